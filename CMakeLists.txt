@@ -1,0 +1,68 @@
+cmake_minimum_required(VERSION 3.25)
+project(headfit VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(HEADFIT_WERROR "Treat warnings as errors" OFF)
+option(HEADFIT_SANITIZE "Build with AddressSanitizer + UBSan" OFF)
+option(HEADFIT_BUILD_TESTS "Build the GoogleTest suites" ON)
+
+add_compile_options(-Wall -Wextra)
+if(HEADFIT_WERROR)
+  add_compile_options(-Werror)
+endif()
+if(HEADFIT_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(Ceres REQUIRED)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d features2d objdetect)
+find_package(OpenMesh REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(yaml-cpp REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(OpenSSL REQUIRED COMPONENTS Crypto)
+find_package(Threads REQUIRED)
+if(HEADFIT_BUILD_TESTS)
+  find_package(GTest REQUIRED)
+  enable_testing()
+  include(GoogleTest)
+endif()
+
+# Absolute paths the tests use to find the repository and ../shared.
+set(HEADFIT_SOURCE_DIR ${CMAKE_CURRENT_SOURCE_DIR})
+add_compile_definitions(HEADFIT_VERSION="${PROJECT_VERSION}"
+                        HEADFIT_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+
+# headfit_add_test(NAME name SOURCES ... LIBS ... [LABELS ...])
+function(headfit_add_test)
+  cmake_parse_arguments(T "" "NAME" "SOURCES;LIBS;LABELS" ${ARGN})
+  if(NOT HEADFIT_BUILD_TESTS)
+    return()
+  endif()
+  add_executable(${T_NAME} ${T_SOURCES})
+  target_link_libraries(${T_NAME} PRIVATE ${T_LIBS} headfit_testing GTest::gtest GTest::gtest_main)
+  if(NOT T_LABELS)
+    set(T_LABELS unit)
+  endif()
+  gtest_discover_tests(${T_NAME} PROPERTIES LABELS "${T_LABELS}"
+                       WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}
+                       DISCOVERY_TIMEOUT 60)
+endfunction()
+
+# Layers: core <- models <- render, calibration, fitting <- pipeline.
+add_subdirectory(core)
+add_subdirectory(models)
+add_subdirectory(fitting)
+add_subdirectory(render)
+add_subdirectory(calibration)
+add_subdirectory(pipeline)
+add_subdirectory(tests)
+add_subdirectory(bench)

@@ -1,0 +1,1 @@
+# calibration module: see the README for its contract.

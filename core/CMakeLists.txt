@@ -1,0 +1,18 @@
+add_library(headfit_core
+  config.cc
+  file_util.cc
+  log.cc
+  mesh.cc
+)
+target_include_directories(headfit_core PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(headfit_core
+  PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json
+  PRIVATE OpenMeshCore yaml-cpp OpenSSL::Crypto)
+
+# Test support: locating ../shared and skipping (or failing under CI).
+add_library(headfit_testing STATIC testing.cc)
+target_link_libraries(headfit_testing PUBLIC headfit_core GTest::gtest)
+
+headfit_add_test(NAME core_test
+  SOURCES config_test.cc file_util_test.cc mesh_test.cc
+  LIBS headfit_core)

@@ -1,0 +1,37 @@
+// Test helpers: where the repository and the read-only ../shared data are.
+#ifndef HEADFIT_CORE_TESTING_H_
+#define HEADFIT_CORE_TESTING_H_
+
+#include <filesystem>
+#include <string>
+
+#include <gtest/gtest.h>
+
+namespace headfit::testing {
+
+std::filesystem::path SourceDir();
+// ../shared/data relative to the repository root.
+std::filesystem::path SharedDataDir();
+// A fresh, empty temporary folder for one test.
+std::filesystem::path MakeTempDir(const std::string& name);
+// True under CI (CI=true), where missing shared data must fail, not skip.
+bool RunningUnderCi();
+
+}  // namespace headfit::testing
+
+// Skips the test when ../shared/data/<relative> is absent, except under CI
+// where the absence is a failure (no test may skip silently there).
+#define HEADFIT_REQUIRE_SHARED(relative)                                          \
+  do {                                                                            \
+    const auto headfit_shared_path =                                              \
+        ::headfit::testing::SharedDataDir() / (relative);                         \
+    if (!std::filesystem::exists(headfit_shared_path)) {                          \
+      if (::headfit::testing::RunningUnderCi()) {                                 \
+        FAIL() << "CI=true but shared data is missing: " << headfit_shared_path;  \
+      }                                                                           \
+      GTEST_SKIP() << "shared data not found at " << headfit_shared_path          \
+                   << " (tests read ../shared/data beside the repository)";       \
+    }                                                                             \
+  } while (0)
+
+#endif  // HEADFIT_CORE_TESTING_H_

@@ -1,0 +1,1 @@
+# fitting module: see the README for its contract.

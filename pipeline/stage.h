@@ -1,0 +1,69 @@
+// What every pipeline stage gets and gives.
+//
+// A stage is a free function `void RunXxxStage(StageContext& context)`. It
+// reads its inputs (upstream stage outputs under context.work_dir, photos,
+// the model) and registers each file it read with AddInput(), so that the
+// manifest can hash them and a later `headfit run` can skip the stage when
+// nothing changed (like make with dependency files). It writes its outputs
+// into context.stage_dir with atomic writes (core/file_util.h). The runner
+// (pipeline/workspace.h) writes manifest.json last, so an interrupted stage is
+// never trusted. Throw InputError / StageError with a clear message on failure.
+#ifndef HEADFIT_PIPELINE_STAGE_H_
+#define HEADFIT_PIPELINE_STAGE_H_
+
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/config.h"
+#include "core/file_util.h"
+#include "models/model.h"
+
+namespace headfit {
+
+struct StageContext {
+  std::string stage;                // "ingest", "landmarks", ...
+  std::filesystem::path work_dir;   // WORK_DIR
+  std::filesystem::path stage_dir;  // WORK_DIR/<stage>, exists
+  std::filesystem::path photos_dir; // from WORK_DIR/workspace.json
+  std::filesystem::path model_path; // the model recorded in the workspace
+  const Config* config = nullptr;   // effective configuration
+
+  // Registers a file the stage read (hashed into the manifest).
+  void AddInput(const std::filesystem::path& path);
+  // Loads the workspace's model once (options from config "model.*") and
+  // registers its files as inputs.
+  const HeadModel& Model();
+  // Path of an upstream stage's output, registered as an input; throws
+  // StageError("run `headfit <stage>` first") if it does not exist.
+  std::filesystem::path UpstreamOutput(const std::string& upstream_stage,
+                                       const std::string& file_name);
+
+  // Facts the stage wants in its manifest ("summary"), e.g. figures.
+  Json summary = Json::object();
+
+  std::vector<std::filesystem::path> inputs;
+
+ private:
+  std::unique_ptr<HeadModel> model_;
+};
+
+// Reads the "model.*" config section.
+ModelOptions ModelOptionsFromConfig(const Config& config);
+
+// Every file a model is made of (for hashing): a folder's files, or a LAD
+// XML with its .llm files.
+std::vector<std::filesystem::path> ModelInputFiles(const std::filesystem::path& model);
+
+// The stages, in pipeline order; each is defined in pipeline/stage_<name>.cc.
+void RunIngestStage(StageContext& context);
+void RunLandmarksStage(StageContext& context);
+void RunReconstructStage(StageContext& context);
+void RunCalibrateStage(StageContext& context);
+void RunFitStage(StageContext& context);
+void RunReportStage(StageContext& context);
+
+}  // namespace headfit
+
+#endif  // HEADFIT_PIPELINE_STAGE_H_

@@ -1,0 +1,1 @@
+# render module: see the README for its contract.
