@@ -1,1 +1,3 @@
-# calibration module: see the README for its contract.
+# calibration module (see README).
+add_library(headfit_calibration INTERFACE)
+target_link_libraries(headfit_calibration INTERFACE headfit_core headfit_models)

@@ -1,1 +1,29 @@
+# The pipeline: workspace, stages and the `headfit` command line.
+add_library(headfit_pipeline
+  cmd_eval.cc
+  cmd_fit.cc
+  cmd_model.cc
+  cmd_run.cc
+  cmd_synth.cc
+  stage_calibrate.cc
+  stage_context.cc
+  stage_fit.cc
+  stage_ingest.cc
+  stage_landmarks.cc
+  stage_reconstruct.cc
+  stage_report.cc
+  workspace.cc
+)
+target_include_directories(headfit_pipeline PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(headfit_pipeline
+  PUBLIC headfit_core headfit_models
+  PRIVATE headfit_fitting headfit_render headfit_calibration
+          CLI11::CLI11 ${OpenCV_LIBS} Threads::Threads)
 
+add_executable(headfit main.cc)
+target_link_libraries(headfit PRIVATE headfit_pipeline CLI11::CLI11)
+set_target_properties(headfit PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
+
+headfit_add_test(NAME pipeline_test
+  SOURCES workspace_test.cc
+  LIBS headfit_pipeline)

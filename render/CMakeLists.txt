@@ -1,1 +1,3 @@
-# render module: see the README for its contract.
+# render module (see README).
+add_library(headfit_render INTERFACE)
+target_link_libraries(headfit_render INTERFACE headfit_core headfit_models)

@@ -1,0 +1,10 @@
+#include "core/error.h"
+#include "pipeline/commands.h"
+
+namespace headfit {
+
+int RunModelCommand(const Args&) {
+  throw NotImplementedError("this command is not implemented yet");
+}
+
+}  // namespace headfit

@@ -1,0 +1,10 @@
+#include "core/error.h"
+#include "pipeline/stage.h"
+
+namespace headfit {
+
+void RunFitStage(StageContext& context) {
+  throw NotImplementedError("stage '" + context.stage + "' is not implemented yet");
+}
+
+}  // namespace headfit
