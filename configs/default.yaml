@@ -45,8 +45,43 @@ calibrate:
 
 # ---- fit (owned by fitting/) ----
 fit:
-  # gd | ceres | irls
+  # Solver: "ceres" (IRLS, bounded Ceres inner solves; default), "irls" (IRLS
+  # with a dedicated active-set inner solve) or "gd" (projected gradient descent).
   solver: "ceres"
+  # phi_i: "count" (1/m_i, m_i = params moving vertex i), "none" (1) or
+  # "jacobian" (inverse Jacobian row norm, median 1).
+  phi: "count"
+  # A param moves a vertex when its full-range displacement exceeds this
+  # fraction of the base mesh's bounding-box diagonal.
+  phi_threshold: 1.0e-4
+  # nu_i from the model's importance data (false: uniform nu = 1).
+  use_importance: true
+  # Estimate rotation + translation of C jointly with alpha.
+  estimate_pose: false
+  # With estimate_pose: also estimate a uniform scale (flags scale-like params).
+  estimate_scale: false
+  # Outer iterations of ceres/irls (one linearisation + bounded inner solve each).
+  max_iterations: 200
+  # ceres/irls stop when the relative loss decrease falls below this ...
+  function_tolerance: 1.0e-10
+  # ... and the largest parameter change falls below this.
+  parameter_tolerance: 1.0e-9
+  # Floor of |r_i| in the IRLS weights, fraction of the bounding-box diagonal.
+  irls_delta: 1.0e-9
+  # gd: maximum number of iterations.
+  gd_max_iterations: 20000
+  # gd: stop when the relative loss decrease of an iteration falls below this.
+  gd_function_tolerance: 1.0e-12
+  # Black box: forward-difference step in alpha of the K+1 linearisation probes.
+  blackbox_probe_step: 1.0e-3
+  # Black box: IRLS iterations on the linearisation between real model calls.
+  blackbox_inner_iterations: 30
+  # Black box: maximum number of model evaluations (calls of the generator).
+  blackbox_max_evaluations: 5000
+  # Identifiability: |cosine| of weighted target columns above this is flagged.
+  duplicate_cosine: 0.99
+  # Identifiability: alpha closer than this to 0 or 1 is flagged at_bound.
+  bound_tolerance: 1.0e-6
 # ---- end fit ----
 
 # ---- report (owned by pipeline/) ----

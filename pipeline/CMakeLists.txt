@@ -3,9 +3,11 @@ add_library(headfit_pipeline
   cmd_eval.cc
   cmd_fit.cc
   cmd_model.cc
+  cli_util.cc
   cmd_run.cc
   cmd_synth.cc
   stage_calibrate.cc
+  image_info.cc
   stage_context.cc
   stage_fit.cc
   stage_ingest.cc

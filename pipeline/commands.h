@@ -19,7 +19,6 @@ int RunEvalCommand(const Args& args);         // headfit eval WORK --truth T
 // `headfit fit WORK_DIR` is a stage; `headfit fit --model M --calibrated C -o
 // OUT` is the standalone form. RunStageCommand("fit") hands the latter here.
 int RunStandaloneFitCommand(const Args& args);
-int RunBenchCommand(const Args& args);        // headfit bench fit|e2e ...
 
 }  // namespace headfit
 

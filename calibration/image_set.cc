@@ -1,0 +1,103 @@
+#include "calibration/image_set.h"
+
+#include <cmath>
+
+#include "core/error.h"
+#include "core/file_util.h"
+
+namespace headfit {
+
+bool ImageSet::AllPosesKnown() const {
+  if (images.empty()) return false;
+  for (const auto& image : images) {
+    if (!image.intrinsics || !image.camera_from_world) return false;
+  }
+  return true;
+}
+
+const PhotoInfo* ImageSet::Find(const std::string& name) const {
+  for (const auto& image : images) {
+    if (image.name == name) return &image;
+  }
+  return nullptr;
+}
+
+Eigen::Matrix4d MatrixFromJson(const Json& json, const std::string& source) {
+  Eigen::Matrix4d m;
+  if (!json.is_array() || json.size() != 4) {
+    throw InputError(source + ": expected a 4x4 matrix as 4 rows of 4 numbers");
+  }
+  for (int r = 0; r < 4; ++r) {
+    if (!json[r].is_array() || json[r].size() != 4) {
+      throw InputError(source + ": expected a 4x4 matrix as 4 rows of 4 numbers");
+    }
+    for (int c = 0; c < 4; ++c) {
+      if (!json[r][c].is_number()) throw InputError(source + ": matrix entry is not a number");
+      m(r, c) = json[r][c].get<double>();
+    }
+  }
+  if (!m.allFinite()) throw InputError(source + ": matrix is not finite");
+  return m;
+}
+
+Json MatrixToJson(const Eigen::Matrix4d& matrix) {
+  Json rows = Json::array();
+  for (int r = 0; r < 4; ++r) {
+    rows.push_back({matrix(r, 0), matrix(r, 1), matrix(r, 2), matrix(r, 3)});
+  }
+  return rows;
+}
+
+ImageSet ReadImageSet(const std::filesystem::path& path) {
+  const Json json = ReadJsonFile(path);
+  if (json.value("format", std::string()) != "headfit-images/1") {
+    throw InputError(path.string() + ": not a headfit-images/1 file (re-run `headfit ingest`)");
+  }
+  ImageSet set;
+  set.photos_dir = json.value("photos_dir", std::string());
+  if (!json.contains("images") || !json.at("images").is_array()) {
+    throw InputError(path.string() + ": \"images\" must be a list");
+  }
+  for (const Json& entry : json.at("images")) {
+    PhotoInfo photo;
+    photo.name = entry.value("name", std::string());
+    const std::string source = path.string() + ": image '" + photo.name + "'";
+    if (photo.name.empty()) throw InputError(path.string() + ": an image has no name");
+    photo.path = entry.value("path", std::string());
+    if (photo.path.empty()) photo.path = set.photos_dir / photo.name;
+    photo.width = entry.value("width", 0);
+    photo.height = entry.value("height", 0);
+    if (photo.width <= 0 || photo.height <= 0) throw InputError(source + ": bad width/height");
+    if (entry.contains("focal_px") && entry.at("focal_px").is_number()) {
+      photo.focal_px = entry.at("focal_px").get<double>();
+    }
+    if (entry.contains("fx") && entry.contains("fy") && entry.contains("cx") &&
+        entry.contains("cy")) {
+      CameraIntrinsics k;
+      k.width = photo.width;
+      k.height = photo.height;
+      k.fx = entry.at("fx").get<double>();
+      k.fy = entry.at("fy").get<double>();
+      k.cx = entry.at("cx").get<double>();
+      k.cy = entry.at("cy").get<double>();
+      if (!(k.fx > 0 && k.fy > 0) || !std::isfinite(k.cx) || !std::isfinite(k.cy)) {
+        throw InputError(source + ": bad intrinsics fx, fy, cx, cy");
+      }
+      photo.intrinsics = k;
+      if (!photo.focal_px) photo.focal_px = 0.5 * (k.fx + k.fy);
+    }
+    if (entry.contains("camera_from_world") && !entry.at("camera_from_world").is_null()) {
+      photo.camera_from_world =
+          MatrixFromJson(entry.at("camera_from_world"), source + ": camera_from_world");
+      const Eigen::Matrix3d r = photo.camera_from_world->topLeftCorner<3, 3>();
+      if ((r * r.transpose() - Eigen::Matrix3d::Identity()).norm() > 1e-4 || r.determinant() < 0) {
+        throw InputError(source + ": camera_from_world is not a rigid transform");
+      }
+    }
+    set.images.push_back(photo);
+  }
+  if (set.images.empty()) throw InputError(path.string() + ": no images");
+  return set;
+}
+
+}  // namespace headfit

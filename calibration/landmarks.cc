@@ -1,0 +1,274 @@
+#include "calibration/landmarks.h"
+
+#include <cmath>
+#include <sstream>
+
+#include "core/config.h"
+#include "core/error.h"
+#include "core/file_util.h"
+
+namespace headfit {
+
+namespace {
+
+std::string Trim(const std::string& text) {
+  const auto begin = text.find_first_not_of(" \t\r\n");
+  if (begin == std::string::npos) return "";
+  const auto end = text.find_last_not_of(" \t\r\n");
+  return text.substr(begin, end - begin + 1);
+}
+
+}  // namespace
+
+int ImageLandmarks::NumFound() const {
+  int count = 0;
+  for (const auto& point : points) count += point.has_value() ? 1 : 0;
+  return count;
+}
+
+ImageLandmarks ReadPtsFile(const std::filesystem::path& path) {
+  const std::string text = ReadFileToString(path);
+  std::istringstream stream(text);
+  std::string line;
+  int line_number = 0;
+  int declared = -1;
+  bool in_points = false;
+  bool closed = false;
+  std::vector<Eigen::Vector2d> read;
+  auto fail = [&](const std::string& problem) {
+    throw InputError(path.string() + ":" + std::to_string(line_number) + ": " + problem);
+  };
+  while (std::getline(stream, line)) {
+    ++line_number;
+    const std::string trimmed = Trim(line);
+    if (trimmed.empty()) continue;
+    if (!in_points) {
+      if (trimmed == "{") {
+        in_points = true;
+      } else if (trimmed.rfind("n_points:", 0) == 0) {
+        try {
+          declared = std::stoi(trimmed.substr(9));
+        } catch (const std::exception&) {
+          fail("bad n_points line '" + trimmed + "'");
+        }
+      } else if (trimmed.rfind("version:", 0) != 0) {
+        fail("unexpected header line '" + trimmed + "' (want version:, n_points:, {)");
+      }
+      continue;
+    }
+    if (trimmed == "}") {
+      closed = true;
+      break;
+    }
+    std::istringstream fields(trimmed);
+    double x = 0, y = 0;
+    std::string rest;
+    if (!(fields >> x >> y) || (fields >> rest) || !std::isfinite(x) || !std::isfinite(y)) {
+      fail("expected two numbers 'x y', got '" + trimmed + "'");
+    }
+    read.emplace_back(x - 1.0, y - 1.0);  // 300-W is 1-based
+  }
+  if (!in_points) fail("no '{' point block");
+  if (!closed) fail("point block not closed with '}'");
+  if (declared != kNumLandmarks) {
+    throw InputError(path.string() + ": n_points is " + std::to_string(declared) +
+                     ", headfit needs the 68-point iBUG scheme");
+  }
+  if (static_cast<int>(read.size()) != declared) {
+    throw InputError(path.string() + ": n_points says " + std::to_string(declared) +
+                     " but the block has " + std::to_string(read.size()) + " points");
+  }
+  ImageLandmarks landmarks;
+  landmarks.backend = "file";
+  landmarks.detector = "annotation";
+  for (int i = 0; i < kNumLandmarks; ++i) landmarks.points[i] = Landmark2d{read[i], 1.0};
+  return landmarks;
+}
+
+void WritePtsFile(const std::filesystem::path& path, const ImageLandmarks& landmarks) {
+  std::ostringstream out;
+  out.precision(10);
+  out << "version: 1\nn_points:  " << kNumLandmarks << "\n{\n";
+  for (int i = 0; i < kNumLandmarks; ++i) {
+    if (!landmarks.points[i]) {
+      throw InputError(path.string() + ": point " + std::to_string(i + 1) +
+                       " is missing; .pts files cannot hold missing points");
+    }
+    out << landmarks.points[i]->xy.x() + 1.0 << ' ' << landmarks.points[i]->xy.y() + 1.0 << '\n';
+  }
+  out << "}\n";
+  WriteFileAtomic(path, out.str());
+}
+
+ImageLandmarks LandmarksFromJson(const Json& json, const std::string& source) {
+  if (!json.is_object() || !json.contains("landmarks")) {
+    throw InputError(source + ": expected an object with \"landmarks\"");
+  }
+  ImageLandmarks landmarks;
+  const Json& points = json.at("landmarks");
+  if (points.is_null()) return landmarks;  // no face found in this image
+  if (!points.is_array() || points.size() != kNumLandmarks) {
+    throw InputError(source + ": \"landmarks\" must be null or a list of 68 entries");
+  }
+  for (int i = 0; i < kNumLandmarks; ++i) {
+    const Json& entry = points[i];
+    if (entry.is_null()) continue;
+    if (!entry.is_array() || entry.size() < 2 || entry.size() > 3 || !entry[0].is_number() ||
+        !entry[1].is_number() || (entry.size() == 3 && !entry[2].is_number())) {
+      throw InputError(source + ": landmark " + std::to_string(i) +
+                       " must be [x, y], [x, y, confidence] or null");
+    }
+    Landmark2d point{{entry[0].get<double>(), entry[1].get<double>()},
+                     entry.size() == 3 ? entry[2].get<double>() : 1.0};
+    if (!point.xy.allFinite()) {
+      throw InputError(source + ": landmark " + std::to_string(i) + " is not finite");
+    }
+    landmarks.points[i] = point;
+  }
+  landmarks.backend = json.value("backend", std::string());
+  landmarks.detector = json.value("detector", std::string());
+  if (json.contains("face_box") && json.at("face_box").is_array() &&
+      json.at("face_box").size() == 4) {
+    std::array<double, 4> box{};
+    for (int k = 0; k < 4; ++k) box[k] = json.at("face_box")[k].get<double>();
+    landmarks.face_box = box;
+  }
+  return landmarks;
+}
+
+Json LandmarksToJson(const ImageLandmarks& landmarks) {
+  Json json = Json::object();
+  if (landmarks.Empty()) {
+    json["landmarks"] = nullptr;
+  } else {
+    Json points = Json::array();
+    for (const auto& point : landmarks.points) {
+      if (point) {
+        points.push_back({point->xy.x(), point->xy.y(), point->confidence});
+      } else {
+        points.push_back(nullptr);
+      }
+    }
+    json["landmarks"] = points;
+  }
+  json["num_found"] = landmarks.NumFound();
+  json["backend"] = landmarks.backend;
+  json["detector"] = landmarks.detector;
+  if (landmarks.face_box) {
+    json["face_box"] = *landmarks.face_box;
+  } else {
+    json["face_box"] = nullptr;
+  }
+  return json;
+}
+
+ImageLandmarks ReadLandmarksJsonFile(const std::filesystem::path& path) {
+  ImageLandmarks landmarks = LandmarksFromJson(ReadJsonFile(path), path.string());
+  landmarks.backend = "file";
+  landmarks.detector = "annotation";
+  return landmarks;
+}
+
+std::map<std::string, ImageLandmarks> ReadTruthLandmarks(const std::filesystem::path& path) {
+  const Json json = ReadJsonFile(path);
+  if (!json.contains("views") || !json.at("views").is_object()) {
+    throw InputError(path.string() + ": expected {\"views\": {name: {...}}}");
+  }
+  std::map<std::string, ImageLandmarks> result;
+  for (const auto& [name, view] : json.at("views").items()) {
+    const std::string source = path.string() + ": view '" + name + "'";
+    if (!view.contains("landmarks") || !view.at("landmarks").is_array() ||
+        view.at("landmarks").size() != kNumLandmarks) {
+      throw InputError(source + ": \"landmarks\" must be a list of 68 [x, y, visible]");
+    }
+    ImageLandmarks landmarks;
+    landmarks.backend = "truth";
+    landmarks.detector = "annotation";
+    for (int i = 0; i < kNumLandmarks; ++i) {
+      const Json& entry = view.at("landmarks")[i];
+      if (!entry.is_array() || entry.size() != 3) {
+        throw InputError(source + ": landmark " + std::to_string(i) + " must be [x, y, visible]");
+      }
+      const bool visible = entry[2].is_boolean() ? entry[2].get<bool>() : entry[2].get<double>() > 0;
+      if (!visible) continue;
+      landmarks.points[i] = Landmark2d{{entry[0].get<double>(), entry[1].get<double>()}, 1.0};
+    }
+    result[name] = landmarks;
+  }
+  return result;
+}
+
+std::optional<std::filesystem::path> FindAnnotationFile(const std::filesystem::path& photo) {
+  for (const std::string suffix : {".pts", ".landmarks.json"}) {
+    auto candidate = photo.parent_path() / (photo.stem().string() + suffix);
+    if (std::filesystem::is_regular_file(candidate)) return candidate;
+  }
+  return std::nullopt;
+}
+
+ImageLandmarks ReadAnnotationFile(const std::filesystem::path& path) {
+  if (path.extension() == ".pts") return ReadPtsFile(path);
+  if (path.extension() == ".json") return ReadLandmarksJsonFile(path);
+  throw InputError(path.string() + ": unknown annotation format (want .pts or .json)");
+}
+
+std::map<std::string, ImageLandmarks> ReadLandmarksFile(const std::filesystem::path& path) {
+  const Json json = ReadJsonFile(path);
+  if (!json.contains("images") || !json.at("images").is_object()) {
+    throw InputError(path.string() + ": expected {\"images\": {name: {...}}}");
+  }
+  std::map<std::string, ImageLandmarks> result;
+  for (const auto& [name, entry] : json.at("images").items()) {
+    result[name] = LandmarksFromJson(entry, path.string() + ": image '" + name + "'");
+  }
+  return result;
+}
+
+double NormalizedMeanError(const ImageLandmarks& estimate, const ImageLandmarks& reference) {
+  const auto& left = reference.points[36];
+  const auto& right = reference.points[45];
+  if (!left || !right) {
+    throw InputError("reference landmarks lack the outer eye corners (37, 46)");
+  }
+  const double normaliser = (left->xy - right->xy).norm();
+  double sum = 0;
+  int count = 0;
+  for (int i = 0; i < kNumLandmarks; ++i) {
+    if (!estimate.points[i] || !reference.points[i]) continue;
+    sum += (estimate.points[i]->xy - reference.points[i]->xy).norm();
+    ++count;
+  }
+  if (count == 0 || normaliser <= 0) {
+    throw InputError("no landmarks in common to compare");
+  }
+  return sum / count / normaliser;
+}
+
+void LandmarksOptions::Check() const {
+  CheckOption(backend == "auto" || backend == "dlib" || backend == "file" || backend == "truth",
+              "landmarks.backend", "must be auto, dlib, file or truth, not '" + backend + "'");
+  CheckOption(detect_min_side_px >= 64, "landmarks.detect_min_side_px", "must be >= 64");
+  CheckOption(detect_max_side_px >= detect_min_side_px, "landmarks.detect_max_side_px",
+              "must be >= landmarks.detect_min_side_px");
+  CheckOption(min_images_with_face >= 0, "landmarks.min_images_with_face", "must be >= 0");
+  CheckOption(overlay_point_radius > 0 && overlay_point_radius < 0.2,
+              "landmarks.overlay_point_radius", "must be in (0, 0.2)");
+}
+
+LandmarksOptions LandmarksOptions::FromConfig(const Config& config) {
+  LandmarksOptions options;
+  options.backend = config.GetString("landmarks.backend");
+  options.dlib_model = config.GetString("landmarks.dlib_model");
+  options.detect_min_side_px = config.GetInt("landmarks.detect_min_side_px");
+  options.detect_max_side_px = config.GetInt("landmarks.detect_max_side_px");
+  options.dlib_adjust_threshold = config.GetDouble("landmarks.dlib_adjust_threshold");
+  options.profile_fallback = config.GetBool("landmarks.profile_fallback");
+  options.profile_cascade = config.GetString("landmarks.profile_cascade");
+  options.neighbour_fallback = config.GetBool("landmarks.neighbour_fallback");
+  options.min_images_with_face = config.GetInt("landmarks.min_images_with_face");
+  options.overlay_point_radius = config.GetDouble("landmarks.overlay_point_radius");
+  options.Check();
+  return options;
+}
+
+}  // namespace headfit

@@ -1,0 +1,177 @@
+#include "fitting/box_qp.h"
+
+#include <cmath>
+#include <vector>
+
+#include <Eigen/Cholesky>
+#include <ceres/ceres.h>
+
+#include "core/error.h"
+
+namespace headfit {
+namespace {
+
+enum class Status { kFree, kAtLower, kAtUpper };
+
+// The residual L^T z + y of the Ceres form; its Jacobian is the constant L^T.
+class CholeskyResidual : public ceres::CostFunction {
+ public:
+  CholeskyResidual(const Eigen::MatrixXd& lt, const Eigen::VectorXd& y, int num_bounded)
+      : lt_(lt), y_(y), num_bounded_(num_bounded) {
+    const int n = static_cast<int>(lt.rows());
+    set_num_residuals(n);
+    mutable_parameter_block_sizes()->push_back(num_bounded);
+    if (n > num_bounded) mutable_parameter_block_sizes()->push_back(n - num_bounded);
+  }
+
+  bool Evaluate(double const* const* parameters, double* residuals,
+                double** jacobians) const override {
+    const int n = static_cast<int>(lt_.rows());
+    const int nf = n - num_bounded_;
+    Eigen::Map<Eigen::VectorXd> r(residuals, n);
+    r = y_ + lt_.leftCols(num_bounded_) *
+                 Eigen::Map<const Eigen::VectorXd>(parameters[0], num_bounded_);
+    if (nf > 0) {
+      r += lt_.rightCols(nf) * Eigen::Map<const Eigen::VectorXd>(parameters[1], nf);
+    }
+    if (jacobians != nullptr) {
+      using RowMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+      if (jacobians[0] != nullptr) {
+        Eigen::Map<RowMat>(jacobians[0], n, num_bounded_) = lt_.leftCols(num_bounded_);
+      }
+      if (nf > 0 && jacobians[1] != nullptr) {
+        Eigen::Map<RowMat>(jacobians[1], n, nf) = lt_.rightCols(nf);
+      }
+    }
+    return true;
+  }
+
+ private:
+  const Eigen::MatrixXd& lt_;
+  const Eigen::VectorXd& y_;
+  int num_bounded_;
+};
+
+}  // namespace
+
+BoxQpResult SolveBoxQpActiveSet(const Eigen::MatrixXd& h, const Eigen::VectorXd& g,
+                                const Eigen::VectorXd& lo, const Eigen::VectorXd& hi) {
+  const int n = static_cast<int>(h.rows());
+  const int nb = static_cast<int>(lo.size());
+  BoxQpResult result;
+  result.z = Eigen::VectorXd::Zero(n);
+  Eigen::VectorXd& z = result.z;
+  std::vector<Status> status(static_cast<size_t>(n), Status::kFree);
+  for (int k = 0; k < nb; ++k) {
+    if (!(lo[k] <= 0.0 && 0.0 <= hi[k])) throw InputError("box QP: z = 0 is infeasible");
+    if (lo[k] == 0.0 && g[k] > 0.0) status[k] = Status::kAtLower;
+    if (hi[k] == 0.0 && g[k] < 0.0) status[k] = Status::kAtUpper;
+  }
+  const double eps = 1e-13 * (1.0 + g.cwiseAbs().maxCoeff()) ;
+  const int max_changes = 10 * n + 20;
+  std::vector<int> free_idx;
+  for (int it = 0; it < max_changes; ++it) {
+    ++result.iterations;
+    free_idx.clear();
+    for (int k = 0; k < n; ++k) {
+      if (status[k] == Status::kFree) free_idx.push_back(k);
+    }
+    const int nf = static_cast<int>(free_idx.size());
+    if (nf > 0) {
+      // Newton point of the free block with the active variables held.
+      Eigen::MatrixXd hff(nf, nf);
+      Eigen::VectorXd rhs(nf);
+      Eigen::VectorXd hz_active = h * z;  // includes the free part; subtract it
+      for (int a = 0; a < nf; ++a) {
+        const int ka = free_idx[a];
+        double fixed_part = hz_active[ka];
+        for (int b = 0; b < nf; ++b) {
+          hff(a, b) = h(ka, free_idx[b]);
+          fixed_part -= h(ka, free_idx[b]) * z[free_idx[b]];
+        }
+        rhs[a] = -(g[ka] + fixed_part);
+      }
+      const Eigen::VectorXd target = hff.llt().solve(rhs);
+      // Longest feasible step towards it.
+      double t = 1.0;
+      int blocking = -1;
+      for (int a = 0; a < nf; ++a) {
+        const int k = free_idx[a];
+        if (k >= nb) continue;
+        const double d = target[a] - z[k];
+        if (d < 0.0 && z[k] + t * d < lo[k]) {
+          t = (lo[k] - z[k]) / d;
+          blocking = k;
+        } else if (d > 0.0 && z[k] + t * d > hi[k]) {
+          t = (hi[k] - z[k]) / d;
+          blocking = k;
+        }
+      }
+      t = std::max(0.0, std::min(1.0, t));
+      for (int a = 0; a < nf; ++a) {
+        const int k = free_idx[a];
+        z[k] += t * (target[a] - z[k]);
+        if (k < nb) z[k] = std::min(hi[k], std::max(lo[k], z[k]));
+      }
+      if (blocking >= 0) {
+        const double d = target[0] * 0.0 + (z[blocking] - lo[blocking]);
+        status[blocking] = (d <= hi[blocking] - z[blocking]) ? Status::kAtLower : Status::kAtUpper;
+        z[blocking] = status[blocking] == Status::kAtLower ? lo[blocking] : hi[blocking];
+        continue;
+      }
+    }
+    // KKT: release the active variable whose multiplier has the wrong sign.
+    const Eigen::VectorXd grad = h * z + g;
+    int release = -1;
+    double worst = eps;
+    for (int k = 0; k < nb; ++k) {
+      if (status[k] == Status::kAtLower && -grad[k] > worst) {
+        worst = -grad[k];
+        release = k;
+      } else if (status[k] == Status::kAtUpper && grad[k] > worst) {
+        worst = grad[k];
+        release = k;
+      }
+    }
+    if (release < 0) return result;
+    status[release] = Status::kFree;
+  }
+  return result;  // iteration cap: z is feasible and improved, if not optimal
+}
+
+BoxQpResult SolveBoxQpCeres(const Eigen::MatrixXd& h, const Eigen::VectorXd& g,
+                            const Eigen::VectorXd& lo, const Eigen::VectorXd& hi) {
+  const int n = static_cast<int>(h.rows());
+  const int nb = static_cast<int>(lo.size());
+  BoxQpResult result;
+  result.z = Eigen::VectorXd::Zero(n);
+  if (nb == 0) throw InputError("box QP: no bounded variables");
+  const Eigen::LLT<Eigen::MatrixXd> llt(h);
+  const Eigen::MatrixXd lt = llt.matrixU();  // L^T, upper triangular
+  const Eigen::VectorXd y = llt.matrixL().solve(g);
+  ceres::Problem::Options problem_options;
+  problem_options.cost_function_ownership = ceres::TAKE_OWNERSHIP;
+  ceres::Problem problem(problem_options);
+  std::vector<double*> blocks{result.z.data()};
+  if (n > nb) blocks.push_back(result.z.data() + nb);
+  problem.AddResidualBlock(new CholeskyResidual(lt, y, nb), nullptr, blocks);
+  for (int k = 0; k < nb; ++k) {
+    problem.SetParameterLowerBound(result.z.data(), k, lo[k]);
+    problem.SetParameterUpperBound(result.z.data(), k, hi[k]);
+  }
+  ceres::Solver::Options options;
+  options.linear_solver_type = ceres::DENSE_QR;
+  options.minimizer_progress_to_stdout = false;
+  options.logging_type = ceres::SILENT;
+  options.max_num_iterations = 200;
+  options.function_tolerance = 1e-15;
+  options.gradient_tolerance = 1e-15;
+  options.parameter_tolerance = 1e-14;
+  options.num_threads = 1;
+  ceres::Solver::Summary summary;
+  ceres::Solve(options, &problem, &summary);
+  result.iterations = static_cast<int>(summary.iterations.size());
+  return result;
+}
+
+}  // namespace headfit

@@ -1,0 +1,55 @@
+#include "fitting/fit_options.h"
+
+namespace headfit {
+
+void FitOptions::Check() const {
+  CheckOption(solver == "ceres" || solver == "irls" || solver == "gd", "fit.solver",
+              "must be \"ceres\", \"irls\" or \"gd\", got \"" + solver + "\"");
+  CheckOption(phi == "count" || phi == "none" || phi == "jacobian", "fit.phi",
+              "must be \"count\", \"none\" or \"jacobian\", got \"" + phi + "\"");
+  CheckOption(phi_threshold >= 0.0 && phi_threshold < 1.0, "fit.phi_threshold",
+              "must be in [0, 1)");
+  CheckOption(!estimate_scale || estimate_pose, "fit.estimate_scale",
+              "needs fit.estimate_pose: true");
+  CheckOption(max_iterations >= 1, "fit.max_iterations", "must be >= 1");
+  CheckOption(function_tolerance >= 0.0, "fit.function_tolerance", "must be >= 0");
+  CheckOption(parameter_tolerance >= 0.0, "fit.parameter_tolerance", "must be >= 0");
+  CheckOption(irls_delta > 0.0 && irls_delta < 1.0, "fit.irls_delta", "must be in (0, 1)");
+  CheckOption(gd_max_iterations >= 1, "fit.gd_max_iterations", "must be >= 1");
+  CheckOption(gd_function_tolerance >= 0.0, "fit.gd_function_tolerance", "must be >= 0");
+  CheckOption(blackbox_probe_step > 0.0 && blackbox_probe_step <= 0.5,
+              "fit.blackbox_probe_step", "must be in (0, 0.5]");
+  CheckOption(blackbox_inner_iterations >= 1, "fit.blackbox_inner_iterations",
+              "must be >= 1");
+  CheckOption(blackbox_max_evaluations >= 2, "fit.blackbox_max_evaluations",
+              "must be >= 2");
+  CheckOption(duplicate_cosine > 0.0 && duplicate_cosine <= 1.0, "fit.duplicate_cosine",
+              "must be in (0, 1]");
+  CheckOption(bound_tolerance >= 0.0 && bound_tolerance < 0.5, "fit.bound_tolerance",
+              "must be in [0, 0.5)");
+}
+
+FitOptions FitOptions::FromConfig(const Config& config) {
+  FitOptions o;
+  o.solver = config.GetString("fit.solver");
+  o.phi = config.GetString("fit.phi");
+  o.phi_threshold = config.GetDouble("fit.phi_threshold");
+  o.use_importance = config.GetBool("fit.use_importance");
+  o.estimate_pose = config.GetBool("fit.estimate_pose");
+  o.estimate_scale = config.GetBool("fit.estimate_scale");
+  o.max_iterations = config.GetInt("fit.max_iterations");
+  o.function_tolerance = config.GetDouble("fit.function_tolerance");
+  o.parameter_tolerance = config.GetDouble("fit.parameter_tolerance");
+  o.irls_delta = config.GetDouble("fit.irls_delta");
+  o.gd_max_iterations = config.GetInt("fit.gd_max_iterations");
+  o.gd_function_tolerance = config.GetDouble("fit.gd_function_tolerance");
+  o.blackbox_probe_step = config.GetDouble("fit.blackbox_probe_step");
+  o.blackbox_inner_iterations = config.GetInt("fit.blackbox_inner_iterations");
+  o.blackbox_max_evaluations = config.GetInt("fit.blackbox_max_evaluations");
+  o.duplicate_cosine = config.GetDouble("fit.duplicate_cosine");
+  o.bound_tolerance = config.GetDouble("fit.bound_tolerance");
+  o.Check();
+  return o;
+}
+
+}  // namespace headfit

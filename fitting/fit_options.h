@@ -1,0 +1,59 @@
+// Options of the fit stage (config section "fit"). See configs/default.yaml
+// for the user-facing documentation of every key.
+#ifndef HEADFIT_FITTING_FIT_OPTIONS_H_
+#define HEADFIT_FITTING_FIT_OPTIONS_H_
+
+#include <string>
+
+#include "core/config.h"
+
+namespace headfit {
+
+struct FitOptions {
+  // "ceres" (IRLS with bounded Ceres inner solves, the default), "irls"
+  // (IRLS with a dedicated active-set inner solve) or "gd" (projected
+  // gradient descent, the baseline of the original method).
+  std::string solver = "ceres";
+  // phi_i: "count" (1 / m_i), "none" (1 everywhere) or "jacobian"
+  // (inverse Jacobian row norm, normalised to median 1).
+  std::string phi = "count";
+  // A parameter moves vertex i when its full-range displacement exceeds this
+  // fraction of the base mesh's bounding-box diagonal.
+  double phi_threshold = 1e-4;
+  // nu_i from the model's importance data; false = uniform.
+  bool use_importance = true;
+  // Estimate rotation and translation of C jointly with alpha.
+  bool estimate_pose = false;
+  // With estimate_pose: also estimate a uniform scale.
+  bool estimate_scale = false;
+  // Outer iterations (one linearisation + one bounded inner solve each).
+  int max_iterations = 200;
+  // Stop when the relative loss decrease of an iteration is below this.
+  double function_tolerance = 1e-10;
+  // ... and the largest parameter change is below this.
+  double parameter_tolerance = 1e-9;
+  // Floor of |r_i| in the IRLS weights, fraction of the bounding-box diagonal.
+  double irls_delta = 1e-9;
+  // gd: iteration limit and relative-decrease stopping tolerance.
+  int gd_max_iterations = 20000;
+  double gd_function_tolerance = 1e-12;
+  // Black box: forward-difference step (in alpha) of the K+1 probes.
+  double blackbox_probe_step = 1e-3;
+  // Black box: IRLS iterations on the linearisation per real model call.
+  int blackbox_inner_iterations = 30;
+  // Black box: maximum number of model evaluations.
+  int blackbox_max_evaluations = 5000;
+  // Identifiability: weighted target columns with |cosine| above this are
+  // flagged near_duplicate (and scale_ambiguous against the scale direction).
+  double duplicate_cosine = 0.99;
+  // Identifiability: a parameter this close to 0 or 1 is flagged at_bound.
+  double bound_tolerance = 1e-6;
+
+  // Throws InputError("option 'fit.<key>': ...").
+  void Check() const;
+  static FitOptions FromConfig(const Config& config);
+};
+
+}  // namespace headfit
+
+#endif  // HEADFIT_FITTING_FIT_OPTIONS_H_

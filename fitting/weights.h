@@ -1,0 +1,47 @@
+// Per-vertex weights of the fit loss: omega_i = nu_i * phi_i.
+//
+// nu_i says how much vertex i matters (the model's importance data, uniform
+// when it has none); seam copies listed in the model's WeldMap share one
+// vertex's weight so a seam point is not counted several times. phi_i says
+// how much vertex i can tell about alpha: by default 1/m_i, where m_i is the
+// number of fitted parameters whose targets move vertex i by more than a
+// threshold, so vertices moved by many parameters do not dominate; m_i = 0
+// gives phi_i = 0 (the vertex says nothing about alpha).
+#ifndef HEADFIT_FITTING_WEIGHTS_H_
+#define HEADFIT_FITTING_WEIGHTS_H_
+
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/SparseCore>
+
+#include "fitting/fit_options.h"
+#include "models/model.h"
+
+namespace headfit {
+
+// dT/dalpha restricted to the fitted parameters, row 3*i+c = vertex i coord c.
+using RowJacobian = Eigen::SparseMatrix<double, Eigen::RowMajor>;
+
+struct VertexWeights {
+  Eigen::VectorXd nu;     // importance after the seam split
+  Eigen::VectorXd phi;    // information weight
+  Eigen::VectorXd omega;  // nu .* phi, the loss weight
+  Eigen::VectorXi moving_params;  // m_i
+};
+
+// `movement(i, k)` = displacement of vertex i over the full range of fitted
+// parameter k (#V x K_fit). `diagonal` = the base mesh's bounding-box
+// diagonal (the threshold is relative to it).
+VertexWeights ComputeVertexWeights(const HeadModel& model,
+                                   const Eigen::SparseMatrix<double>& movement,
+                                   double diagonal, const FitOptions& options);
+
+// Per-vertex, per-parameter displacement norms |J_{i,k}| of a Jacobian
+// (#V x K, sparse); the entry-wise maximum over several Jacobians is taken.
+Eigen::SparseMatrix<double> VertexMovement(const std::vector<const RowJacobian*>& jacobians,
+                                           int num_vertices);
+
+}  // namespace headfit
+
+#endif  // HEADFIT_FITTING_WEIGHTS_H_

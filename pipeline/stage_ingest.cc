@@ -1,0 +1,233 @@
+// ingest: PHOTOS_DIR -> WORK_DIR/ingest/images.json
+//
+//   {"format": "headfit-images/1", "photos_dir": ..., "images": [
+//     {"name", "path", "width", "height", "sha256", "format", "orientation",
+//      "focal_px" (or null), "focal_source", "exif": {...},
+//      "fx", "fy", "cx", "cy", "camera_from_world"   (from the sidecar)}],
+//    "skipped": [{"name", "reason"}]}
+//
+// Intrinsics (and, for a known rig, poses) may come from a sidecar
+// PHOTOS_DIR/intrinsics.json, {"images": {name: {"fx","fy","cx","cy",
+// ["camera_from_world": 4x4 row-major]}}}, which `headfit synth` writes
+// because PNG has no EXIF.
+#include <opencv2/imgcodecs.hpp>
+
+#include <algorithm>
+#include <cctype>
+#include <map>
+
+#include "core/error.h"
+#include "core/log.h"
+#include "pipeline/image_info.h"
+#include "pipeline/stage.h"
+#include "pipeline/workspace.h"
+
+namespace headfit {
+namespace {
+
+struct IngestOptions {
+  // Fewer readable images than this is an error.
+  int min_images = 2;
+  // Larger images (width * height) are refused before decoding.
+  long long max_pixels = 100000000;
+  // Sensor width for EXIF focal lengths without focal-plane data (0: unknown).
+  double sensor_width_mm = 0.0;
+
+  static IngestOptions FromConfig(const Config& config) {
+    IngestOptions options;
+    options.min_images = config.GetInt("ingest.min_images");
+    options.max_pixels = static_cast<long long>(config.GetDouble("ingest.max_pixels"));
+    options.sensor_width_mm = config.GetDouble("ingest.sensor_width_mm");
+    options.Check();
+    return options;
+  }
+  void Check() const {
+    CheckOption(min_images >= 1, "ingest.min_images", "must be at least 1");
+    CheckOption(max_pixels >= 1, "ingest.max_pixels", "must be positive");
+    CheckOption(sensor_width_mm >= 0, "ingest.sensor_width_mm", "must be >= 0");
+  }
+};
+
+bool IsImageExtension(const fs::path& path) {
+  std::string ext = path.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return std::tolower(c); });
+  return ext == ".jpg" || ext == ".jpeg" || ext == ".png" || ext == ".tif" ||
+         ext == ".tiff" || ext == ".ppm";
+}
+
+// Truncation that decoders forgive silently (they fill the rest with grey).
+void CheckComplete(const std::string& bytes, const ImageHeader& header,
+                   const std::string& source) {
+  if (header.format == "jpeg") {
+    size_t end = bytes.size();
+    while (end > 0 && (bytes[end - 1] == '\0' || bytes[end - 1] == '\n')) --end;
+    if (end < 2 || uint8_t(bytes[end - 2]) != 0xFF || uint8_t(bytes[end - 1]) != 0xD9) {
+      throw InputError(source + ": truncated JPEG (no end-of-image marker)");
+    }
+  } else if (header.format == "png") {
+    if (bytes.size() < 12 || bytes.compare(bytes.size() - 8, 4, "IEND") != 0) {
+      throw InputError(source + ": truncated PNG (no IEND chunk)");
+    }
+  }
+}
+
+Json ReadSidecar(const fs::path& photos_dir) {
+  const fs::path path = photos_dir / "intrinsics.json";
+  if (!fs::exists(path)) return Json::object();
+  const Json json = ReadJsonFile(path);
+  if (!json.is_object() || !json.contains("images") || !json["images"].is_object()) {
+    throw InputError(path.string() + ": expected {\"images\": {name: {fx, fy, cx, cy}}}");
+  }
+  for (auto it = json["images"].begin(); it != json["images"].end(); ++it) {
+    for (const char* key : {"fx", "fy", "cx", "cy"}) {
+      if (!it.value().contains(key) || !it.value()[key].is_number() ||
+          !(it.value()[key].get<double>() > 0)) {
+        throw InputError(path.string() + ": image '" + it.key() + "' needs a positive '" +
+                         key + "'");
+      }
+    }
+    if (it.value().contains("camera_from_world")) {
+      const Json& m = it.value()["camera_from_world"];
+      bool ok = m.is_array() && m.size() == 4;
+      for (size_t r = 0; ok && r < 4; ++r) {
+        ok = m[r].is_array() && m[r].size() == 4;
+        for (size_t c = 0; ok && c < 4; ++c) ok = m[r][c].is_number();
+      }
+      if (!ok) {
+        throw InputError(path.string() + ": image '" + it.key() +
+                         "': camera_from_world must be 4 rows of 4 numbers");
+      }
+    }
+  }
+  return json["images"];
+}
+
+}  // namespace
+
+std::vector<fs::path> ListPhotoFiles(const fs::path& photos_dir) {
+  std::vector<fs::path> files;
+  std::error_code ec;
+  if (!fs::is_directory(photos_dir, ec)) {
+    throw InputError(photos_dir.string() + ": photo folder does not exist");
+  }
+  for (const auto& entry : fs::directory_iterator(photos_dir, ec)) {
+    const std::string name = entry.path().filename().string();
+    if (name.empty() || name[0] == '.') continue;
+    if (entry.is_regular_file(ec) && IsImageExtension(entry.path())) {
+      files.push_back(entry.path());
+    }
+  }
+  if (ec) throw InputError(photos_dir.string() + ": cannot list folder: " + ec.message());
+  std::sort(files.begin(), files.end());
+  return files;
+}
+
+std::string PhotoListingHash(const fs::path& photos_dir) {
+  std::string listing;
+  std::error_code ec;
+  if (!fs::is_directory(photos_dir, ec)) return "";
+  for (const fs::path& file : ListPhotoFiles(photos_dir)) {
+    listing += file.filename().string() + "\t" +
+               std::to_string(fs::file_size(file, ec)) + "\n";
+  }
+  return Sha256Hex(listing);
+}
+
+void RunIngestStage(StageContext& context) {
+  const IngestOptions options = IngestOptions::FromConfig(*context.config);
+  const std::vector<fs::path> files = ListPhotoFiles(context.photos_dir);
+  if (files.empty()) {
+    throw InputError(context.photos_dir.string() +
+                     ": no photos found (expected .jpg, .jpeg, .png, .tif, .tiff or .ppm files)");
+  }
+  const Json sidecar = ReadSidecar(context.photos_dir);
+  if (fs::exists(context.photos_dir / "intrinsics.json")) {
+    context.AddInput(context.photos_dir / "intrinsics.json");
+  }
+
+  Json images = Json::array();
+  Json skipped = Json::array();
+  std::map<std::string, std::string> first_with_hash;
+  Progress progress("ingest", static_cast<int>(files.size()));
+  for (const fs::path& file : files) {
+    const std::string name = file.filename().string();
+    try {
+      const std::string bytes = ReadFileToString(file);
+      const ImageHeader header = ParseImageHeader(bytes, file.string());
+      if (static_cast<long long>(header.width) * header.height > options.max_pixels) {
+        throw InputError(file.string() + ": image claims " + std::to_string(header.width) +
+                         "x" + std::to_string(header.height) +
+                         " pixels, more than ingest.max_pixels");
+      }
+      CheckComplete(bytes, header, file.string());
+      const std::vector<uchar> buffer(bytes.begin(), bytes.end());
+      const cv::Mat image = cv::imdecode(buffer, cv::IMREAD_COLOR);
+      if (image.empty()) throw InputError(file.string() + ": cannot decode image (corrupt?)");
+      if (image.cols != header.width || image.rows != header.height) {
+        throw InputError(file.string() + ": decoded size differs from its header");
+      }
+      const std::string sha = Sha256Hex(bytes);
+      if (const auto it = first_with_hash.find(sha); it != first_with_hash.end()) {
+        throw InputError(file.string() + ": duplicate of " + it->second);
+      }
+      first_with_hash[sha] = name;
+
+      const ExifInfo exif = ParseExif(bytes);
+      Json record = {{"name", name},
+                     {"path", fs::absolute(file).lexically_normal().string()},
+                     {"width", header.width},
+                     {"height", header.height},
+                     {"format", header.format},
+                     {"sha256", sha},
+                     {"orientation", exif.orientation},
+                     {"focal_px", nullptr}};
+      Json exif_json = Json::object();
+      if (exif.focal_mm) exif_json["focal_mm"] = *exif.focal_mm;
+      if (exif.focal_35mm) exif_json["focal_35mm"] = *exif.focal_35mm;
+      if (!exif.make.empty()) exif_json["make"] = exif.make;
+      if (!exif.model.empty()) exif_json["model"] = exif.model;
+      record["exif"] = exif_json;
+      if (auto focal = FocalLengthInPixels(exif, header.width, header.height,
+                                           options.sensor_width_mm)) {
+        record["focal_px"] = focal->focal_px;
+        record["focal_source"] = focal->source;
+      }
+      if (sidecar.contains(name)) {
+        const Json& s = sidecar[name];
+        for (const char* key : {"fx", "fy", "cx", "cy"}) record[key] = s[key];
+        record["focal_px"] = 0.5 * (s["fx"].get<double>() + s["fy"].get<double>());
+        record["focal_source"] = "intrinsics.json";
+        if (s.contains("camera_from_world")) record["camera_from_world"] = s["camera_from_world"];
+      }
+      if (exif.orientation != 1) {
+        LogWarning(file.string() + ": EXIF orientation " + std::to_string(exif.orientation) +
+                   " is recorded but the pixels are used as stored");
+      }
+      images.push_back(record);
+      context.AddInput(file);
+    } catch (const InputError& e) {
+      LogWarning(std::string(e.what()) + " (skipped)");
+      skipped.push_back({{"name", name}, {"reason", e.what()}});
+    }
+    progress.Step();
+  }
+  if (static_cast<int>(images.size()) < options.min_images) {
+    throw InputError(context.photos_dir.string() + ": only " +
+                     std::to_string(images.size()) + " usable photo(s) of " +
+                     std::to_string(files.size()) + ", ingest.min_images is " +
+                     std::to_string(options.min_images));
+  }
+  const Json out = {{"format", "headfit-images/1"},
+                    {"photos_dir", fs::absolute(context.photos_dir).lexically_normal().string()},
+                    {"images", images},
+                    {"skipped", skipped}};
+  WriteJsonFile(context.stage_dir / "images.json", out);
+  context.summary = {{"num_images", images.size()},
+                     {"num_skipped", skipped.size()},
+                     {"listing_sha256", PhotoListingHash(context.photos_dir)}};
+  LogInfo("ingest: " + std::to_string(images.size()) + " image(s), " +
+          std::to_string(skipped.size()) + " skipped");
+}
+
+}  // namespace headfit

@@ -1,0 +1,231 @@
+#include "pipeline/workspace.h"
+
+#include <algorithm>
+#include <chrono>
+#include <ctime>
+#include <map>
+
+#include "core/error.h"
+#include "core/log.h"
+
+namespace headfit {
+namespace {
+
+constexpr const char* kManifestFormat = "headfit-manifest/1";
+constexpr const char* kWorkspaceFormat = "headfit-workspace/1";
+
+std::string UtcNow() {
+  const std::time_t now = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&now, &tm);
+  char buffer[32];
+  std::strftime(buffer, sizeof(buffer), "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buffer;
+}
+
+// Paths inside the workspace are stored relative to it, so a workspace can be
+// moved; others are stored absolute.
+std::string StoredPath(const fs::path& work_dir, const fs::path& path) {
+  const fs::path absolute = fs::absolute(path).lexically_normal();
+  const fs::path root = fs::absolute(work_dir).lexically_normal();
+  const fs::path relative = absolute.lexically_relative(root);
+  if (!relative.empty() && *relative.begin() != "..") return relative.string();
+  return absolute.string();
+}
+
+fs::path ResolveStoredPath(const fs::path& work_dir, const std::string& stored) {
+  const fs::path path(stored);
+  return path.is_absolute() ? path : work_dir / path;
+}
+
+fs::path ManifestPath(const fs::path& work_dir, const std::string& stage) {
+  return work_dir / stage / "manifest.json";
+}
+
+void RemoveLeftoverTemporaries(const fs::path& dir) {
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) return;
+  std::vector<fs::path> leftovers;
+  for (const auto& entry : fs::recursive_directory_iterator(dir, ec)) {
+    if (IsTemporaryPath(entry.path())) leftovers.push_back(entry.path());
+  }
+  for (const auto& path : leftovers) fs::remove_all(path, ec);
+}
+
+}  // namespace
+
+const std::vector<std::string>& StageNames() {
+  static const std::vector<std::string> kNames = {"ingest",    "landmarks", "reconstruct",
+                                                  "calibrate", "fit",       "report"};
+  return kNames;
+}
+
+bool IsStageName(const std::string& name) {
+  const auto& names = StageNames();
+  return std::find(names.begin(), names.end(), name) != names.end();
+}
+
+StageFunction StageFunctionFor(const std::string& stage) {
+  static const std::map<std::string, StageFunction> kTable = {
+      {"ingest", &RunIngestStage},       {"landmarks", &RunLandmarksStage},
+      {"reconstruct", &RunReconstructStage}, {"calibrate", &RunCalibrateStage},
+      {"fit", &RunFitStage},             {"report", &RunReportStage}};
+  const auto it = kTable.find(stage);
+  if (it == kTable.end()) throw InputError("unknown stage '" + stage + "'");
+  return it->second;
+}
+
+void WriteWorkspaceInfo(const fs::path& work_dir, const WorkspaceInfo& info) {
+  Json json = {{"format", kWorkspaceFormat},
+               {"headfit_version", HEADFIT_VERSION},
+               {"photos_dir", fs::absolute(info.photos_dir).lexically_normal().string()},
+               {"model", fs::absolute(info.model_path).lexically_normal().string()}};
+  fs::create_directories(work_dir);
+  WriteJsonFile(work_dir / "workspace.json", json);
+}
+
+WorkspaceInfo ReadWorkspaceInfo(const fs::path& work_dir) {
+  const fs::path path = work_dir / "workspace.json";
+  if (!fs::exists(path)) {
+    throw InputError(work_dir.string() +
+                     ": not a headfit workspace (no workspace.json); create one with "
+                     "`headfit run PHOTOS_DIR -o " + work_dir.string() + "`");
+  }
+  const Json json = ReadJsonFile(path);
+  if (!json.is_object() || json.value("format", "") != kWorkspaceFormat ||
+      !json.contains("photos_dir") || !json["photos_dir"].is_string() ||
+      !json.contains("model") || !json["model"].is_string()) {
+    throw InputError(path.string() + ": not a " + std::string(kWorkspaceFormat) + " file");
+  }
+  return {json["photos_dir"].get<std::string>(), json["model"].get<std::string>()};
+}
+
+Json StageOptions(const Config& config, const std::string& stage) {
+  return {{stage, config.Section(stage)}, {"model", config.Section("model")}};
+}
+
+std::string WhyStale(const fs::path& work_dir, const std::string& stage,
+                     const Config& config) {
+  const fs::path manifest_path = ManifestPath(work_dir, stage);
+  if (!fs::exists(manifest_path)) return "no previous result";
+  Json manifest;
+  try {
+    manifest = ReadJsonFile(manifest_path);
+  } catch (const InputError&) {
+    return "its manifest is unreadable";
+  }
+  if (manifest.value("format", "") != kManifestFormat) return "manifest of another format";
+  if (manifest.value("status", "") != "done") {
+    return "the previous run did not finish (" + manifest.value("status", "?") + ")";
+  }
+  if (manifest.value("headfit_version", "") != HEADFIT_VERSION) return "headfit changed";
+  if (manifest.value("options", Json()) != StageOptions(config, stage)) {
+    return "options changed";
+  }
+  if (!manifest.contains("inputs") || !manifest["inputs"].is_array()) return "no inputs";
+  for (const Json& input : manifest["inputs"]) {
+    const fs::path path = ResolveStoredPath(work_dir, input.value("path", ""));
+    if (!fs::exists(path)) return "input " + path.string() + " is gone";
+    if (Sha256OfFile(path) != input.value("sha256", "")) {
+      return "input " + path.string() + " changed";
+    }
+  }
+  if (stage == "ingest") {
+    // New or removed photos are not among the recorded inputs.
+    const WorkspaceInfo info = ReadWorkspaceInfo(work_dir);
+    if (manifest.value("summary", Json::object()).value("listing_sha256", "") !=
+        PhotoListingHash(info.photos_dir)) {
+      return "the photo folder changed";
+    }
+  }
+  return "";
+}
+
+StageOutcome RunStage(const fs::path& work_dir, const std::string& stage,
+                      const Config& config, bool force) {
+  StageOutcome outcome;
+  outcome.stage = stage;
+  const std::string why = WhyStale(work_dir, stage, config);
+  if (!force && why.empty()) {
+    LogInfo(stage + ": up to date, skipped");
+    outcome.skipped = true;
+    const Json manifest = ReadJsonFile(ManifestPath(work_dir, stage));
+    outcome.summary = manifest.value("summary", Json::object());
+    outcome.duration_s = manifest.value("duration_s", 0.0);
+    return outcome;
+  }
+  LogInfo(stage + ": running (" + (force && why.empty() ? "forced" : why) + ")");
+
+  const WorkspaceInfo info = ReadWorkspaceInfo(work_dir);
+  StageContext context;
+  context.stage = stage;
+  context.work_dir = work_dir;
+  context.stage_dir = work_dir / stage;
+  context.photos_dir = info.photos_dir;
+  context.model_path = info.model_path;
+  context.config = &config;
+
+  fs::create_directories(context.stage_dir);
+  RemoveLeftoverTemporaries(context.stage_dir);
+  Json manifest = {{"format", kManifestFormat},
+                   {"headfit_version", HEADFIT_VERSION},
+                   {"stage", stage},
+                   {"status", "running"},
+                   {"options", StageOptions(config, stage)},
+                   {"inputs", Json::array()},
+                   {"started", UtcNow()}};
+  // Written before the stage starts: a killed stage leaves "running", which
+  // no later run trusts.
+  WriteJsonFile(ManifestPath(work_dir, stage), manifest);
+
+  const auto start = std::chrono::steady_clock::now();
+  const auto finish_manifest = [&](const std::string& status) {
+    outcome.duration_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    Json inputs = Json::array();
+    std::vector<fs::path> unique_inputs = context.inputs;
+    std::sort(unique_inputs.begin(), unique_inputs.end());
+    unique_inputs.erase(std::unique(unique_inputs.begin(), unique_inputs.end()),
+                        unique_inputs.end());
+    for (const fs::path& input : unique_inputs) {
+      std::error_code ec;
+      if (!fs::is_regular_file(input, ec)) continue;
+      inputs.push_back({{"path", StoredPath(work_dir, input)},
+                        {"sha256", Sha256OfFile(input)}});
+    }
+    manifest["inputs"] = inputs;
+    manifest["status"] = status;
+    manifest["finished"] = UtcNow();
+    manifest["duration_s"] = outcome.duration_s;
+    manifest["summary"] = context.summary;
+  };
+
+  {
+    std::error_code ec;
+    fs::remove(context.stage_dir / "log.txt", ec);
+    ScopedLogFile log_file(context.stage_dir / "log.txt");
+    try {
+      StageFunctionFor(stage)(context);
+    } catch (const std::exception& e) {
+      finish_manifest("failed");
+      manifest["error"] = e.what();
+      WriteJsonFile(ManifestPath(work_dir, stage), manifest);
+      throw;
+    }
+    finish_manifest("done");
+    WriteJsonFile(ManifestPath(work_dir, stage), manifest);
+  }
+  char seconds[32];
+  std::snprintf(seconds, sizeof(seconds), "%.2f", outcome.duration_s);
+  LogInfo(stage + ": done in " + seconds + " s");
+  outcome.summary = context.summary;
+  return outcome;
+}
+
+fs::path EffectiveConfigPath(const fs::path& work_dir) { return work_dir / "config.yaml"; }
+
+fs::path DefaultModelPath() {
+  return fs::path(HEADFIT_SOURCE_DIR) / "sample_data" / "model";
+}
+
+}  // namespace headfit

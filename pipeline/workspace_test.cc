@@ -1,0 +1,158 @@
+#include "pipeline/workspace.h"
+
+#include <gtest/gtest.h>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "core/error.h"
+#include "core/testing.h"
+#include "pipeline/image_info.h"
+
+namespace headfit {
+namespace {
+
+void WritePhoto(const fs::path& path, int seed) {
+  cv::Mat image(48, 64, CV_8UC3);
+  cv::randu(image, cv::Scalar::all(seed), cv::Scalar::all(seed + 100));
+  ASSERT_TRUE(cv::imwrite(path.string(), image));
+}
+
+class WorkspaceTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    root_ = testing::MakeTempDir(::testing::UnitTest::GetInstance()->current_test_info()->name());
+    photos_ = root_ / "photos";
+    work_ = root_ / "work";
+    fs::create_directories(photos_);
+    WritePhoto(photos_ / "a.png", 1);
+    WritePhoto(photos_ / "b.JPG", 2);
+    WriteWorkspaceInfo(work_, {photos_, DefaultModelPath()});
+    config_ = Config::Load(DefaultConfigPath(), std::nullopt, {});
+  }
+  fs::path root_, photos_, work_;
+  Config config_;
+};
+
+TEST_F(WorkspaceTest, SecondRunSkipsAndForceReruns) {
+  EXPECT_FALSE(RunStage(work_, "ingest", config_, false).skipped);
+  EXPECT_EQ(WhyStale(work_, "ingest", config_), "");
+  EXPECT_TRUE(RunStage(work_, "ingest", config_, false).skipped);
+  EXPECT_FALSE(RunStage(work_, "ingest", config_, true).skipped);
+  const Json manifest = ReadJsonFile(work_ / "ingest" / "manifest.json");
+  EXPECT_EQ(manifest["status"], "done");
+  EXPECT_EQ(manifest["inputs"].size(), 2u);
+  EXPECT_TRUE(fs::exists(work_ / "ingest" / "log.txt"));
+  const Json images = ReadJsonFile(work_ / "ingest" / "images.json");
+  ASSERT_EQ(images["images"].size(), 2u);
+  EXPECT_EQ(images["images"][0]["width"], 64);
+  EXPECT_EQ(images["images"][1]["height"], 48);
+}
+
+TEST_F(WorkspaceTest, ChangedOptionInputOrListingMakesTheStageStale) {
+  RunStage(work_, "ingest", config_, false);
+  Config changed = config_;
+  changed.ApplyOverride("ingest.min_images=1");
+  EXPECT_EQ(WhyStale(work_, "ingest", changed), "options changed");
+  changed.ApplyOverride("model.lad_sex=male");  // every stage depends on the model options
+  EXPECT_EQ(WhyStale(work_, "ingest", changed), "options changed");
+
+  WritePhoto(photos_ / "a.png", 50);
+  EXPECT_NE(WhyStale(work_, "ingest", config_).find("changed"), std::string::npos);
+  RunStage(work_, "ingest", config_, false);
+  WritePhoto(photos_ / "c.png", 9);
+  EXPECT_EQ(WhyStale(work_, "ingest", config_), "the photo folder changed");
+}
+
+TEST_F(WorkspaceTest, InterruptedOrFailedStageIsNotTrusted) {
+  RunStage(work_, "ingest", config_, false);
+  Json manifest = ReadJsonFile(work_ / "ingest" / "manifest.json");
+  manifest["status"] = "running";  // as left by a killed process
+  WriteJsonFile(work_ / "ingest" / "manifest.json", manifest);
+  EXPECT_NE(WhyStale(work_, "ingest", config_).find("did not finish"), std::string::npos);
+
+  fs::remove(photos_ / "a.png");
+  fs::remove(photos_ / "b.JPG");
+  EXPECT_THROW(RunStage(work_, "ingest", config_, false), InputError);
+  EXPECT_EQ(ReadJsonFile(work_ / "ingest" / "manifest.json")["status"], "failed");
+  EXPECT_NE(WhyStale(work_, "ingest", config_), "");
+}
+
+TEST_F(WorkspaceTest, BadPhotosAreSkippedByName) {
+  WritePhoto(photos_ / "c.png", 3);
+  WriteFileAtomic(photos_ / "zero.jpg", "");
+  WriteFileAtomic(photos_ / "notes.png", "this is text");
+  const std::string good = ReadFileToString(photos_ / "c.png");
+  WriteFileAtomic(photos_ / "truncated.png", good.substr(0, good.size() / 2));
+  fs::copy_file(photos_ / "c.png", photos_ / "copy.png");
+  RunStage(work_, "ingest", config_, false);
+  const Json images = ReadJsonFile(work_ / "ingest" / "images.json");
+  EXPECT_EQ(images["images"].size(), 3u);
+  ASSERT_EQ(images["skipped"].size(), 4u);
+  for (const Json& skipped : images["skipped"]) {
+    EXPECT_NE(skipped["reason"].get<std::string>().find(skipped["name"].get<std::string>()),
+              std::string::npos);
+  }
+}
+
+TEST_F(WorkspaceTest, UpstreamOutputRequiresACompletedStage) {
+  StageContext context;
+  context.stage = "landmarks";
+  context.work_dir = work_;
+  EXPECT_THROW(context.UpstreamOutput("ingest", "images.json"), StageError);
+  RunStage(work_, "ingest", config_, false);
+  EXPECT_EQ(context.UpstreamOutput("ingest", "images.json"), work_ / "ingest" / "images.json");
+  EXPECT_EQ(context.inputs.size(), 1u);
+}
+
+TEST(ImageInfoTest, HeaderSizeIsReadWithoutDecoding) {
+  // A PNG header that claims 20000 x 20000 pixels and nothing else.
+  std::string png("\x89PNG\r\n\x1a\n\0\0\0\x0dIHDR\0\0\x4e\x20\0\0\x4e\x20", 24);
+  const ImageHeader header = ParseImageHeader(png, "huge.png");
+  EXPECT_EQ(header.width, 20000);
+  EXPECT_EQ(header.height, 20000);
+  EXPECT_THROW(ParseImageHeader("", "empty.jpg"), InputError);
+  EXPECT_THROW(ParseImageHeader("hello", "text.png"), InputError);
+  EXPECT_THROW(ParseImageHeader(std::string("\xff\xd8\xff\xe0\x00\x10", 6), "cut.jpg"),
+               InputError);
+  EXPECT_EQ(ParseImageHeader("P6\n# c\n640 480\n255\n", "a.ppm").width, 640);
+}
+
+TEST(ImageInfoTest, ExifFocalLengthIsConvertedToPixels) {
+  // A minimal little-endian EXIF block: IFD0 -> ExifIFD with FocalLength
+  // 50/1 mm, FocalPlaneXResolution 100/1 per cm (unit 3), and 35mm 75.
+  std::string tiff = std::string("II*\0\x08\0\0\0", 8);
+  auto u16 = [&](uint16_t v) { tiff += char(v & 255); tiff += char(v >> 8); };
+  auto u32 = [&](uint32_t v) { u16(v & 0xffff); u16(v >> 16); };
+  u16(1);  // IFD0: one entry, ExifIFD pointer
+  u16(0x8769); u16(4); u32(1); u32(26);
+  u32(0);
+  // ExifIFD at 26: 4 entries, then rationals at 26 + 2 + 48 + 4 = 80.
+  u16(4);
+  u16(0x920A); u16(5); u32(1); u32(80);
+  u16(0xA20E); u16(5); u32(1); u32(88);
+  u16(0xA210); u16(3); u32(1); u32(3);
+  u16(0xA405); u16(3); u32(1); u32(75);
+  u32(0);
+  u32(50); u32(1);
+  u32(100); u32(1);
+  const std::string jpeg = std::string("\xff\xd8\xff\xe1", 4) +
+                           char((tiff.size() + 8) >> 8) + char((tiff.size() + 8) & 255) +
+                           std::string("Exif\0\0", 6) + tiff + std::string("\xff\xd9", 2);
+  const ExifInfo exif = ParseExif(jpeg);
+  ASSERT_TRUE(exif.focal_mm.has_value());
+  EXPECT_DOUBLE_EQ(*exif.focal_mm, 50.0);
+  EXPECT_DOUBLE_EQ(*exif.focal_35mm, 75.0);
+  const auto focal = FocalLengthInPixels(exif, 1000, 800, 0.0);
+  ASSERT_TRUE(focal.has_value());
+  EXPECT_DOUBLE_EQ(focal->focal_px, 500.0);  // 50 mm * 10 px/mm
+  ExifInfo only_35mm;
+  only_35mm.focal_35mm = 36.0;
+  EXPECT_DOUBLE_EQ(FocalLengthInPixels(only_35mm, 1000, 800, 0)->focal_px, 1000.0);
+  EXPECT_FALSE(FocalLengthInPixels(ExifInfo{}, 1000, 800, 0).has_value());
+  // Garbage never crashes.
+  EXPECT_FALSE(ParseExif(jpeg.substr(0, 20)).focal_mm.has_value());
+}
+
+}  // namespace
+}  // namespace headfit

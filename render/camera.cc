@@ -1,0 +1,111 @@
+#include "render/camera.h"
+
+#include <cmath>
+
+#include <Eigen/Geometry>
+
+#include "core/error.h"
+
+namespace headfit {
+
+Eigen::Vector3d PinholeCamera::Center() const {
+  const Eigen::Matrix3d rotation = camera_from_world.topLeftCorner<3, 3>();
+  return -rotation.transpose() * camera_from_world.topRightCorner<3, 1>();
+}
+
+PinholeCamera PinholeCamera::Supersampled(int factor) const {
+  PinholeCamera result = *this;
+  result.width = width * factor;
+  result.height = height * factor;
+  result.fx = fx * factor;
+  result.fy = fy * factor;
+  // Pixel centres at integers: u' = s * (u + 0.5) - 0.5.
+  result.cx = factor * (cx + 0.5) - 0.5;
+  result.cy = factor * (cy + 0.5) - 0.5;
+  return result;
+}
+
+nlohmann::json MatrixToJson(const Eigen::Matrix4d& matrix) {
+  nlohmann::json rows = nlohmann::json::array();
+  for (int r = 0; r < 4; ++r) {
+    rows.push_back({matrix(r, 0), matrix(r, 1), matrix(r, 2), matrix(r, 3)});
+  }
+  return rows;
+}
+
+Eigen::Matrix4d MatrixFromJson(const nlohmann::json& json, const std::string& source) {
+  Eigen::Matrix4d matrix;
+  if (!json.is_array() || json.size() != 4) {
+    throw InputError(source + ": camera_from_world must be a list of 4 rows");
+  }
+  for (int r = 0; r < 4; ++r) {
+    const auto& row = json[r];
+    if (!row.is_array() || row.size() != 4) {
+      throw InputError(source + ": camera_from_world row " + std::to_string(r) +
+                       " must have 4 numbers");
+    }
+    for (int c = 0; c < 4; ++c) {
+      if (!row[c].is_number()) {
+        throw InputError(source + ": camera_from_world has a non-number");
+      }
+      matrix(r, c) = row[c].get<double>();
+    }
+  }
+  if (!matrix.allFinite()) throw InputError(source + ": camera_from_world is not finite");
+  const Eigen::Matrix3d rotation = matrix.topLeftCorner<3, 3>();
+  if ((rotation * rotation.transpose() - Eigen::Matrix3d::Identity()).norm() > 1e-6 ||
+      rotation.determinant() < 0.0) {
+    throw InputError(source + ": camera_from_world is not a rigid transform");
+  }
+  return matrix;
+}
+
+nlohmann::json PinholeCamera::ToJson() const {
+  return {{"width", width}, {"height", height}, {"fx", fx}, {"fy", fy},
+          {"cx", cx},       {"cy", cy},         {"camera_from_world", MatrixToJson(camera_from_world)}};
+}
+
+PinholeCamera PinholeCamera::FromJson(const nlohmann::json& json,
+                                      const std::string& source) {
+  if (!json.is_object()) throw InputError(source + ": a camera must be an object");
+  PinholeCamera camera;
+  auto number = [&](const char* key, double& out) {
+    if (!json.contains(key)) return false;
+    if (!json[key].is_number()) throw InputError(source + ": '" + key + "' must be a number");
+    out = json[key].get<double>();
+    return true;
+  };
+  double value = 0.0;
+  if (number("width", value)) camera.width = static_cast<int>(value);
+  if (number("height", value)) camera.height = static_cast<int>(value);
+  number("fx", camera.fx);
+  number("fy", camera.fy);
+  number("cx", camera.cx);
+  number("cy", camera.cy);
+  if (!json.contains("camera_from_world")) {
+    throw InputError(source + ": camera without 'camera_from_world'");
+  }
+  camera.camera_from_world = MatrixFromJson(json["camera_from_world"], source);
+  if (!(camera.fx > 0.0) || !(camera.fy > 0.0)) {
+    throw InputError(source + ": fx and fy must be > 0");
+  }
+  return camera;
+}
+
+Eigen::Matrix4d LookAt(const Eigen::Vector3d& eye, const Eigen::Vector3d& target,
+                       const Eigen::Vector3d& up) {
+  const Eigen::Vector3d z = (target - eye).normalized();
+  // Image y points down, so the camera's y axis is minus the up direction
+  // made orthogonal to the viewing direction.
+  const Eigen::Vector3d y = -(up - up.dot(z) * z).normalized();
+  const Eigen::Vector3d x = y.cross(z);
+  Eigen::Matrix4d camera_from_world = Eigen::Matrix4d::Identity();
+  camera_from_world.block<1, 3>(0, 0) = x.transpose();
+  camera_from_world.block<1, 3>(1, 0) = y.transpose();
+  camera_from_world.block<1, 3>(2, 0) = z.transpose();
+  Eigen::Matrix3d rotation = camera_from_world.topLeftCorner<3, 3>();
+  camera_from_world.topRightCorner<3, 1>() = -rotation * eye;
+  return camera_from_world;
+}
+
+}  // namespace headfit

@@ -1,0 +1,56 @@
+// Pinhole cameras in the OpenCV convention: camera x right, y down, z
+// forward; pixel coordinates are 0-based with pixel centres at integers, so
+// pixel (i, j) covers [i - 0.5, i + 0.5] x [j - 0.5, j + 0.5].
+#ifndef HEADFIT_RENDER_CAMERA_H_
+#define HEADFIT_RENDER_CAMERA_H_
+
+#include <string>
+
+#include <Eigen/Core>
+#include <nlohmann/json.hpp>
+
+namespace headfit {
+
+struct PinholeCamera {
+  int width = 0;
+  int height = 0;
+  double fx = 1.0;
+  double fy = 1.0;
+  double cx = 0.0;
+  double cy = 0.0;
+  Eigen::Matrix4d camera_from_world = Eigen::Matrix4d::Identity();
+
+  Eigen::Vector3d ToCamera(const Eigen::Vector3d& world) const {
+    return camera_from_world.topLeftCorner<3, 3>() * world +
+           camera_from_world.topRightCorner<3, 1>();
+  }
+  // Pixel of a camera-space point with z > 0.
+  Eigen::Vector2d ProjectCamera(const Eigen::Vector3d& p) const {
+    return {fx * p.x() / p.z() + cx, fy * p.y() / p.z() + cy};
+  }
+  // Camera centre in world coordinates.
+  Eigen::Vector3d Center() const;
+  // The same view sampled `factor` times more densely in each direction:
+  // sub-pixel (s*i + a, s*j + b) of the result lies at pixel
+  // (i + (a + 0.5)/s - 0.5, j + (b + 0.5)/s - 0.5) of this camera.
+  PinholeCamera Supersampled(int factor) const;
+
+  // {"width","height","fx","fy","cx","cy","camera_from_world": 4 rows}.
+  nlohmann::json ToJson() const;
+  // Reads the fields above (width/height optional when given separately);
+  // throws InputError naming `source`.
+  static PinholeCamera FromJson(const nlohmann::json& json, const std::string& source);
+};
+
+// camera_from_world of a camera at `eye` looking at `target`, with `up`
+// appearing upwards in the image (up must not be parallel to the view).
+Eigen::Matrix4d LookAt(const Eigen::Vector3d& eye, const Eigen::Vector3d& target,
+                       const Eigen::Vector3d& up);
+
+// A 4x4 matrix as a list of 4 rows, and back (InputError naming `source`).
+nlohmann::json MatrixToJson(const Eigen::Matrix4d& matrix);
+Eigen::Matrix4d MatrixFromJson(const nlohmann::json& json, const std::string& source);
+
+}  // namespace headfit
+
+#endif  // HEADFIT_RENDER_CAMERA_H_

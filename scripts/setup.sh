@@ -1,0 +1,70 @@
+#!/usr/bin/env bash
+# headfit set-up: installs the Debian packages (scripts/packages.txt), builds,
+# and then does one job. Idempotent: installed packages and an existing build
+# are reused.
+#
+#   bash scripts/setup.sh sample   # install + build + run on sample_data/photos
+#   bash scripts/setup.sh test     # install + build + run the default tests
+#   bash scripts/setup.sh test-all # ... including the slow tests
+#   bash scripts/setup.sh build    # install + build only
+#
+# Environment: BUILD_DIR (default build), JOBS (default nproc),
+# WORK_DIR for `sample` (default work/sample), CMAKE_ARGS (extra flags).
+set -euo pipefail
+
+cd "$(dirname "$0")/.."
+job="${1:-build}"
+build_dir="${BUILD_DIR:-build}"
+jobs="${JOBS:-$(nproc)}"
+
+install_packages() {
+  mapfile -t packages < <(sed -e 's/#.*//' -e '/^\s*$/d' scripts/packages.txt)
+  local missing=()
+  for p in "${packages[@]}"; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" ||
+      missing+=("$p")
+  done
+  if [ ${#missing[@]} -eq 0 ]; then
+    echo "setup: all ${#packages[@]} Debian packages present"
+    return
+  fi
+  echo "setup: installing ${#missing[@]} Debian package(s): ${missing[*]}"
+  local sudo=""
+  [ "$(id -u)" -eq 0 ] || sudo="sudo"
+  $sudo apt-get update -q
+  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -q --no-install-recommends "${missing[@]}"
+}
+
+build() {
+  # shellcheck disable=SC2086
+  cmake -S . -B "$build_dir" -DCMAKE_BUILD_TYPE=Release ${CMAKE_ARGS:-}
+  cmake --build "$build_dir" -j "$jobs"
+}
+
+case "$job" in
+  build)
+    install_packages
+    build
+    ;;
+  sample)
+    install_packages
+    build
+    work="${WORK_DIR:-work/sample}"
+    "$build_dir/headfit" run sample_data/photos -o "$work"
+    echo "setup: results in $work (report: $work/report/index.html)"
+    ;;
+  test)
+    install_packages
+    build
+    ctest --test-dir "$build_dir" --output-on-failure -j "$jobs" -LE slow
+    ;;
+  test-all)
+    install_packages
+    build
+    ctest --test-dir "$build_dir" --output-on-failure -j "$jobs"
+    ;;
+  *)
+    echo "usage: bash scripts/setup.sh [build|sample|test|test-all]" >&2
+    exit 2
+    ;;
+esac

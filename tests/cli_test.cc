@@ -1,0 +1,99 @@
+// The command line as a user meets it: the stage table, --help, errors as
+// one line with a non-zero exit, and make-like skipping of `headfit run`.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/core.hpp>
+
+#include "core/file_util.h"
+#include "core/testing.h"
+#include "tests/test_util.h"
+
+namespace headfit {
+namespace {
+
+using testing::RunHeadfit;
+
+fs::path MakePhotoFolder(const std::string& name) {
+  const fs::path dir = testing::MakeTempDir(name) / "my photos";  // a space on purpose
+  fs::create_directories(dir);
+  for (int i = 0; i < 3; ++i) {
+    cv::Mat image(60, 80, CV_8UC3);
+    cv::randu(image, cv::Scalar::all(0), cv::Scalar::all(255));
+    cv::imwrite((dir / ("img_" + std::to_string(i) + ".png")).string(), image);
+  }
+  return dir;
+}
+
+int CountLines(const std::string& text) {
+  return static_cast<int>(std::count(text.begin(), text.end(), '\n'));
+}
+
+TEST(CliTest, HelpListsEveryCommandAndEachCommandHasHelp) {
+  const auto top = RunHeadfit("--help");
+  EXPECT_EQ(top.exit_code, 0);
+  for (const char* command : {"run", "ingest", "landmarks", "reconstruct", "calibrate", "fit",
+                              "report", "model", "synth", "eval"}) {
+    EXPECT_NE(top.output.find(std::string("  ") + command), std::string::npos) << command;
+    const auto help = RunHeadfit(std::string(command) + " --help");
+    EXPECT_EQ(help.exit_code, 0) << command << ": " << help.output;
+    EXPECT_NE(help.output.find("sage"), std::string::npos) << command << ": " << help.output;
+  }
+}
+
+TEST(CliTest, ErrorsAreOneLineWithNonZeroExit) {
+  const auto unknown = RunHeadfit("frobnicate");
+  EXPECT_EQ(unknown.exit_code, 2);
+  const auto missing = RunHeadfit("run /nonexistent/photos -o /tmp/headfit-never");
+  EXPECT_EQ(missing.exit_code, 1);
+  EXPECT_EQ(CountLines(missing.output), 1) << missing.output;
+  EXPECT_NE(missing.output.find("/nonexistent/photos"), std::string::npos);
+
+  const fs::path photos = MakePhotoFolder("cli-errors");
+  const fs::path work = photos.parent_path() / "work";
+  const auto bad_key = RunHeadfit("run '" + photos.string() + "' -o '" + work.string() +
+                                  "' --to ingest --set ingest.no_such_key=1");
+  EXPECT_EQ(bad_key.exit_code, 1);
+  EXPECT_EQ(CountLines(bad_key.output), 1) << bad_key.output;
+  EXPECT_NE(bad_key.output.find("ingest.no_such_key"), std::string::npos);
+  const auto bad_value = RunHeadfit("run '" + photos.string() + "' -o '" + work.string() +
+                                    "' --to ingest --set ingest.min_images=0");
+  EXPECT_EQ(bad_value.exit_code, 1);
+  EXPECT_NE(bad_value.output.find("ingest.min_images"), std::string::npos) << bad_value.output;
+  const auto not_workspace = RunHeadfit("fit '" + photos.string() + "'");
+  EXPECT_EQ(not_workspace.exit_code, 1);
+  EXPECT_NE(not_workspace.output.find("not a headfit workspace"), std::string::npos);
+}
+
+TEST(CliTest, SecondRunSkipsIngestAndFromIngestRerunsIt) {
+  const fs::path photos = MakePhotoFolder("cli-skip");
+  const fs::path work = photos.parent_path() / "work dir";
+  const std::string base =
+      "run '" + photos.string() + "' -o '" + work.string() + "' --to ingest";
+  const auto first = RunHeadfit(base);
+  ASSERT_EQ(first.exit_code, 0) << first.output;
+  EXPECT_NE(first.output.find("ingest: running"), std::string::npos) << first.output;
+  EXPECT_TRUE(fs::exists(work / "ingest" / "images.json"));
+  EXPECT_TRUE(fs::exists(work / "config.yaml"));
+
+  const auto second = RunHeadfit(base);
+  ASSERT_EQ(second.exit_code, 0) << second.output;
+  EXPECT_NE(second.output.find("ingest: up to date, skipped"), std::string::npos)
+      << second.output;
+
+  const auto rerun = RunHeadfit(base + " --from ingest");
+  ASSERT_EQ(rerun.exit_code, 0) << rerun.output;
+  EXPECT_NE(rerun.output.find("ingest: running"), std::string::npos) << rerun.output;
+
+  const auto stage = RunHeadfit("ingest '" + work.string() + "'");
+  EXPECT_EQ(stage.exit_code, 0) << stage.output;
+  EXPECT_NE(stage.output.find("up to date"), std::string::npos) << stage.output;
+  const auto changed = RunHeadfit("ingest '" + work.string() + "' --set ingest.min_images=1");
+  EXPECT_EQ(changed.exit_code, 0) << changed.output;
+  EXPECT_NE(changed.output.find("options changed"), std::string::npos) << changed.output;
+}
+
+}  // namespace
+}  // namespace headfit
