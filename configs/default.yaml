@@ -86,6 +86,10 @@ fit:
 
 # ---- report (owned by pipeline/) ----
 report:
-  # Width in pixels of the report's images.
+  # Width in pixels of the report's photo images (photos are scaled down to it).
   image_width: 800
+  # Number of views around the head for the residual heat maps.
+  heatmap_views: 4
+  # Residual (model units) drawn as full red; 0 = the 95th percentile.
+  heatmap_max: 0.0
 # ---- end report ----

@@ -10,8 +10,10 @@ target_link_libraries(headfit_core
   PRIVATE OpenMeshCore yaml-cpp OpenSSL::Crypto)
 
 # Test support: locating ../shared and skipping (or failing under CI).
-add_library(headfit_testing STATIC testing.cc)
-target_link_libraries(headfit_testing PUBLIC headfit_core GTest::gtest)
+if(HEADFIT_BUILD_TESTS)
+  add_library(headfit_testing STATIC testing.cc)
+  target_link_libraries(headfit_testing PUBLIC headfit_core GTest::gtest)
+endif()
 
 headfit_add_test(NAME core_test
   SOURCES config_test.cc file_util_test.cc mesh_test.cc

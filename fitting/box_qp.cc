@@ -67,7 +67,7 @@ BoxQpResult SolveBoxQpActiveSet(const Eigen::MatrixXd& h, const Eigen::VectorXd&
     if (lo[k] == 0.0 && g[k] > 0.0) status[k] = Status::kAtLower;
     if (hi[k] == 0.0 && g[k] < 0.0) status[k] = Status::kAtUpper;
   }
-  const double eps = 1e-13 * (1.0 + g.cwiseAbs().maxCoeff()) ;
+  const double eps = 1e-13 * (1.0 + g.cwiseAbs().maxCoeff());
   const int max_changes = 10 * n + 20;
   std::vector<int> free_idx;
   for (int it = 0; it < max_changes; ++it) {
@@ -95,6 +95,7 @@ BoxQpResult SolveBoxQpActiveSet(const Eigen::MatrixXd& h, const Eigen::VectorXd&
       // Longest feasible step towards it.
       double t = 1.0;
       int blocking = -1;
+      bool blocking_lower = false;
       for (int a = 0; a < nf; ++a) {
         const int k = free_idx[a];
         if (k >= nb) continue;
@@ -102,9 +103,11 @@ BoxQpResult SolveBoxQpActiveSet(const Eigen::MatrixXd& h, const Eigen::VectorXd&
         if (d < 0.0 && z[k] + t * d < lo[k]) {
           t = (lo[k] - z[k]) / d;
           blocking = k;
+          blocking_lower = true;
         } else if (d > 0.0 && z[k] + t * d > hi[k]) {
           t = (hi[k] - z[k]) / d;
           blocking = k;
+          blocking_lower = false;
         }
       }
       t = std::max(0.0, std::min(1.0, t));
@@ -114,8 +117,7 @@ BoxQpResult SolveBoxQpActiveSet(const Eigen::MatrixXd& h, const Eigen::VectorXd&
         if (k < nb) z[k] = std::min(hi[k], std::max(lo[k], z[k]));
       }
       if (blocking >= 0) {
-        const double d = target[0] * 0.0 + (z[blocking] - lo[blocking]);
-        status[blocking] = (d <= hi[blocking] - z[blocking]) ? Status::kAtLower : Status::kAtUpper;
+        status[blocking] = blocking_lower ? Status::kAtLower : Status::kAtUpper;
         z[blocking] = status[blocking] == Status::kAtLower ? lo[blocking] : hi[blocking];
         continue;
       }

@@ -1,10 +1,406 @@
+// report: WORK_DIR/report/index.html, self-contained (only relative links to
+// PNGs beside it, no scripts, no network), showing every stage:
+//   - each photo with its detected (green) and reprojected (red) landmarks,
+//   - the fitted model T(alpha) drawn over each photo,
+//   - the fit residual ||C_i - T_i|| as a heat map from several angles,
+//   - the parameters as a bar chart with their identifiability flags,
+//   - the time of each stage.
+// Sections whose stage has not run say so instead of being left out.
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <optional>
+#include <sstream>
+
+#include <Eigen/Geometry>
+
 #include "core/error.h"
+#include "core/log.h"
+#include "core/mesh.h"
 #include "pipeline/stage.h"
+#include "pipeline/workspace.h"
+#include "render/camera.h"
+#include "render/rasterizer.h"
 
 namespace headfit {
+namespace {
+
+struct ReportOptions {
+  // Width in pixels of the report's images (photos are scaled to it).
+  int image_width = 800;
+  // Number of views around the head for the residual heat maps.
+  int heatmap_views = 4;
+  // Residual (model units) shown as full red; 0 = the 95th percentile.
+  double heatmap_max = 0.0;
+
+  static ReportOptions FromConfig(const Config& config) {
+    ReportOptions options;
+    options.image_width = config.GetInt("report.image_width");
+    options.heatmap_views = config.GetInt("report.heatmap_views");
+    options.heatmap_max = config.GetDouble("report.heatmap_max");
+    options.Check();
+    return options;
+  }
+  void Check() const {
+    CheckOption(image_width >= 64 && image_width <= 4096, "report.image_width",
+                "must be in [64, 4096]");
+    CheckOption(heatmap_views >= 1 && heatmap_views <= 12, "report.heatmap_views",
+                "must be in [1, 12]");
+    CheckOption(heatmap_max >= 0, "report.heatmap_max", "must be >= 0");
+  }
+};
+
+std::string Escape(const std::string& text) {
+  std::string out;
+  for (char c : text) {
+    switch (c) {
+      case '<': out += "&lt;"; break;
+      case '>': out += "&gt;"; break;
+      case '&': out += "&amp;"; break;
+      case '"': out += "&quot;"; break;
+      default: out += c;
+    }
+  }
+  return out;
+}
+
+std::string Format(const char* format, double value) {
+  char buffer[64];
+  std::snprintf(buffer, sizeof(buffer), format, value);
+  return buffer;
+}
+
+void WriteImageAtomic(const fs::path& path, const cv::Mat& image) {
+  AtomicFile file(path);
+  if (!cv::imwrite(file.temp_path().string(), image)) {
+    throw StageError(path.string() + ": cannot write image");
+  }
+  file.Commit();
+}
+
+// Optional JSON output of a stage: null when the stage did not complete.
+Json StageJson(const fs::path& work_dir, const std::string& stage, const std::string& file,
+               StageContext* context) {
+  const fs::path manifest = work_dir / stage / "manifest.json";
+  const fs::path path = work_dir / stage / file;
+  if (!fs::exists(manifest) || !fs::exists(path)) return nullptr;
+  try {
+    if (ReadJsonFile(manifest).value("status", "") != "done") return nullptr;
+    context->AddInput(path);
+    return ReadJsonFile(path);
+  } catch (const InputError& e) {
+    LogWarning(e.what());
+    return nullptr;
+  }
+}
+
+Eigen::Matrix4d Matrix4FromRows(const Json& rows) {
+  Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
+  for (int r = 0; r < 4; ++r) {
+    for (int c = 0; c < 4; ++c) m(r, c) = rows.at(r).at(c).get<double>();
+  }
+  return m;
+}
+
+// world_from_model of alignment.json: a 4x4 "matrix", or scale/rotation/
+// translation.
+std::optional<Eigen::Matrix4d> WorldFromModel(const Json& alignment) {
+  if (alignment.is_null()) return std::nullopt;
+  try {
+    const Json& s = alignment.contains("world_from_model") ? alignment["world_from_model"]
+                                                          : alignment;
+    if (s.contains("matrix")) return Matrix4FromRows(s["matrix"]);
+    if (s.is_array() && s.size() == 4) return Matrix4FromRows(s);
+    Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
+    const double scale = s.value("scale", 1.0);
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 3; ++c) m(r, c) = scale * s.at("rotation").at(r).at(c).get<double>();
+      m(r, 3) = s.at("translation").at(r).get<double>();
+    }
+    return m;
+  } catch (const std::exception&) {
+    return std::nullopt;
+  }
+}
+
+Vertices Transform(const Eigen::Matrix4d& m, const Vertices& v) {
+  Vertices out(v.rows(), 3);
+  for (Eigen::Index i = 0; i < v.rows(); ++i) {
+    out.row(i) = (m.topLeftCorner<3, 3>() * v.row(i).transpose() + m.topRightCorner<3, 1>())
+                     .transpose();
+  }
+  return out;
+}
+
+// Shades a mesh seen by `camera` into `canvas` (BGR), blending `opacity`;
+// per-vertex colours (RGB 0..255) or a neutral grey when empty.
+void DrawShadedMesh(const PinholeCamera& camera, const Vertices& world, const Faces& faces,
+                    const Eigen::Matrix<double, Eigen::Dynamic, 3>& colors, double opacity,
+                    cv::Mat* canvas) {
+  RasterOptions raster;
+  const RasterBuffers buffers = Rasterize(camera, world, faces, raster);
+  const Vertices normals = VertexNormals(world, faces);
+  const Eigen::Vector3d eye = camera.Center();
+  for (int y = 0; y < buffers.height; ++y) {
+    for (int x = 0; x < buffers.width; ++x) {
+      if (!buffers.Covered(x, y)) continue;
+      const Eigen::Vector3d p = InterpolateAt(buffers, faces, world, x, y);
+      Eigen::Vector3d n = InterpolateAt(buffers, faces, normals, x, y).normalized();
+      const Eigen::Vector3d to_eye = (eye - p).normalized();
+      const double lambert = std::abs(n.dot(to_eye));  // headlight
+      const double shade = 0.25 + 0.75 * lambert;
+      Eigen::Vector3d rgb(200, 190, 180);
+      if (colors.rows() == world.rows()) rgb = InterpolateAt(buffers, faces, colors, x, y);
+      cv::Vec3b& pixel = canvas->at<cv::Vec3b>(y, x);
+      for (int c = 0; c < 3; ++c) {
+        const double value = std::clamp(rgb[2 - c] * shade, 0.0, 255.0);
+        pixel[c] = static_cast<uint8_t>(std::lround((1 - opacity) * pixel[c] + opacity * value));
+      }
+    }
+  }
+}
+
+PinholeCamera CameraFromJson(const Json& view, int width, int height) {
+  PinholeCamera camera;
+  camera.width = width;
+  camera.height = height;
+  camera.fx = view.at("fx").get<double>();
+  camera.fy = view.at("fy").get<double>();
+  camera.cx = view.at("cx").get<double>();
+  camera.cy = view.at("cy").get<double>();
+  camera.camera_from_world = Matrix4FromRows(view.at("camera_from_world"));
+  return camera;
+}
+
+PinholeCamera Scaled(const PinholeCamera& camera, double s) {
+  PinholeCamera scaled = camera;
+  scaled.width = static_cast<int>(std::lround(camera.width * s));
+  scaled.height = static_cast<int>(std::lround(camera.height * s));
+  scaled.fx *= s;
+  scaled.fy *= s;
+  scaled.cx = (camera.cx + 0.5) * s - 0.5;
+  scaled.cy = (camera.cy + 0.5) * s - 0.5;
+  return scaled;
+}
+
+std::string SvgBarChart(const Json& params) {
+  const Json& values = params["params"];
+  const Json identifiability = params.value("identifiability", Json::object());
+  const int rows = static_cast<int>(values.size());
+  const int row_h = 18, label_w = 260, bar_w = 360, width = label_w + bar_w + 260;
+  std::ostringstream svg;
+  svg << "<svg xmlns='http://www.w3.org/2000/svg' width='" << width << "' height='"
+      << rows * row_h + 30 << "' font-family='sans-serif' font-size='12'>";
+  svg << "<text x='" << label_w << "' y='12'>0</text><text x='" << label_w + bar_w - 8
+      << "' y='12'>1</text>";
+  int row = 0;
+  for (auto it = values.begin(); it != values.end(); ++it, ++row) {
+    const double v = it.value().is_number() ? it.value().get<double>() : 0.0;
+    const int y = 18 + row * row_h;
+    std::string flags;
+    if (identifiability.contains(it.key())) {
+      const Json& info = identifiability[it.key()];
+      if (info.contains("flags") && info["flags"].is_array()) {
+        for (const Json& flag : info["flags"]) {
+          if (flag.is_string()) flags += (flags.empty() ? "" : ", ") + flag.get<std::string>();
+        }
+      }
+    }
+    const bool flagged = !flags.empty();
+    svg << "<text x='" << label_w - 6 << "' y='" << y + 12 << "' text-anchor='end'>"
+        << Escape(it.key()) << "</text>";
+    svg << "<rect x='" << label_w << "' y='" << y + 2 << "' width='" << bar_w
+        << "' height='" << row_h - 5 << "' fill='#eee'/>";
+    svg << "<rect x='" << label_w << "' y='" << y + 2 << "' width='"
+        << std::lround(std::clamp(v, 0.0, 1.0) * bar_w) << "' height='" << row_h - 5
+        << "' fill='" << (flagged ? "#d08c2c" : "#3b7dd8") << "'/>";
+    svg << "<text x='" << label_w + bar_w + 6 << "' y='" << y + 12 << "'>" << Format("%.3f", v)
+        << (flagged ? "  [" + Escape(flags) + "]" : "") << "</text>";
+  }
+  svg << "</svg>";
+  return svg.str();
+}
+
+}  // namespace
 
 void RunReportStage(StageContext& context) {
-  throw NotImplementedError("stage '" + context.stage + "' is not implemented yet");
+  const ReportOptions options = ReportOptions::FromConfig(*context.config);
+  const fs::path& out = context.stage_dir;
+  const Json images = StageJson(context.work_dir, "ingest", "images.json", &context);
+  const Json landmarks = StageJson(context.work_dir, "landmarks", "landmarks.json", &context);
+  const Json cameras = StageJson(context.work_dir, "reconstruct", "cameras.json", &context);
+  const Json landmarks3d =
+      StageJson(context.work_dir, "reconstruct", "landmarks3d.json", &context);
+  const Json alignment = StageJson(context.work_dir, "calibrate", "alignment.json", &context);
+  const Json params = StageJson(context.work_dir, "fit", "params.json", &context);
+  std::optional<Mesh> fitted, calibrated;
+  if (!params.is_null() && fs::exists(context.work_dir / "fit" / "fitted.obj")) {
+    fitted = ReadMesh(context.work_dir / "fit" / "fitted.obj");
+    context.AddInput(context.work_dir / "fit" / "fitted.obj");
+  }
+  if (!alignment.is_null() && fs::exists(context.work_dir / "calibrate" / "calibrated.obj")) {
+    calibrated = ReadMesh(context.work_dir / "calibrate" / "calibrated.obj");
+    context.AddInput(context.work_dir / "calibrate" / "calibrated.obj");
+  }
+  const std::optional<Eigen::Matrix4d> world_from_model = WorldFromModel(alignment);
+
+  std::ostringstream html;
+  html << "<!DOCTYPE html>\n<html><head><meta charset='utf-8'><title>headfit report</title>"
+          "<style>body{font-family:sans-serif;margin:2em;max-width:1400px}"
+          "img{max-width:100%;border:1px solid #ccc}figure{display:inline-block;margin:6px;"
+          "vertical-align:top}figcaption{font-size:12px;color:#555}"
+          "table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:3px 8px}"
+          ".missing{color:#a33}</style></head><body>\n";
+  html << "<h1>headfit report</h1>\n<p>Workspace <code>" << Escape(context.work_dir.string())
+       << "</code>, photos <code>" << Escape(context.photos_dir.string()) << "</code>, model <code>"
+       << Escape(context.model_path.string()) << "</code>.</p>\n";
+
+  // Timings.
+  html << "<h2>Stages</h2>\n<table><tr><th>stage</th><th>status</th><th>time (s)</th></tr>\n";
+  for (const std::string& stage : StageNames()) {
+    if (stage == "report") continue;
+    const fs::path manifest_path = context.work_dir / stage / "manifest.json";
+    std::string status = "not run";
+    std::string seconds = "";
+    if (fs::exists(manifest_path)) {
+      try {
+        const Json manifest = ReadJsonFile(manifest_path);
+        status = manifest.value("status", "?");
+        seconds = Format("%.2f", manifest.value("duration_s", 0.0));
+      } catch (const InputError&) {
+        status = "unreadable manifest";
+      }
+    }
+    html << "<tr><td>" << stage << "</td><td>" << Escape(status) << "</td><td>" << seconds
+         << "</td></tr>\n";
+  }
+  html << "</table>\n";
+
+  // Parameters.
+  html << "<h2>Parameters</h2>\n";
+  if (params.is_null() || !params.contains("params")) {
+    html << "<p class='missing'>The fit stage has not completed.</p>\n";
+  } else {
+    html << "<p>Solver " << Escape(params.value("solver", "?")) << ", loss "
+         << Format("%.6g", params.value("loss", 0.0)) << ", "
+         << params.value("iterations", 0) << " iterations, "
+         << params.value("model_evaluations", 0) << " model evaluations. Orange bars are "
+         << "flagged as poorly determined by the data.</p>\n"
+         << SvgBarChart(params) << "\n";
+  }
+
+  // Residual heat maps, in the model frame, from several angles.
+  html << "<h2>Fit residuals ||C<sub>i</sub> &minus; T<sub>i</sub>(&alpha;)||</h2>\n";
+  if (!fitted || !calibrated || fitted->num_vertices() != calibrated->num_vertices()) {
+    html << "<p class='missing'>Needs calibrate and fit outputs.</p>\n";
+  } else {
+    const Eigen::VectorXd residual = (calibrated->vertices - fitted->vertices).rowwise().norm();
+    std::vector<double> sorted(residual.data(), residual.data() + residual.size());
+    std::sort(sorted.begin(), sorted.end());
+    const double hi = options.heatmap_max > 0
+                          ? options.heatmap_max
+                          : std::max(sorted[static_cast<size_t>(0.95 * (sorted.size() - 1))], 1e-12);
+    Eigen::Matrix<double, Eigen::Dynamic, 3> colors(residual.size(), 3);
+    for (Eigen::Index i = 0; i < residual.size(); ++i) {
+      colors.row(i) = HeatmapColor(residual[i], 0.0, hi).cast<double>();
+    }
+    const ModelFrame& frame = context.Model().Frame();
+    const Eigen::Vector3d up = frame.up.normalized();
+    const Eigen::Vector3d forward = frame.forward.normalized();
+    const Eigen::Vector3d centre = fitted->vertices.colwise().mean().transpose();
+    const double radius = BoundingBoxSize(fitted->vertices).norm() * 0.5;
+    const int size = std::min(options.image_width, 480);
+    for (int k = 0; k < options.heatmap_views; ++k) {
+      const double angle = 2.0 * M_PI * k / options.heatmap_views;
+      const Eigen::Vector3d direction =
+          (Eigen::AngleAxisd(angle, up) * forward).normalized();
+      PinholeCamera camera;
+      camera.width = camera.height = size;
+      camera.fx = camera.fy = size * 1.4;
+      camera.cx = camera.cy = (size - 1) / 2.0;
+      camera.camera_from_world = LookAt(centre + direction * radius * 3.2, centre, up);
+      cv::Mat canvas(size, size, CV_8UC3, cv::Scalar(255, 255, 255));
+      DrawShadedMesh(camera, fitted->vertices, fitted->faces, colors, 1.0, &canvas);
+      const std::string name = "residual_" + std::to_string(k) + ".png";
+      WriteImageAtomic(out / name, canvas);
+      html << "<figure><img src='" << name << "' alt='residual view " << k
+           << "'><figcaption>" << Format("%.0f", angle * 180 / M_PI)
+           << "&deg; from the front</figcaption></figure>\n";
+    }
+    html << "<p>Blue 0, red &ge; " << Format("%.4g", hi) << " " << Escape(frame.units)
+         << "; median " << Format("%.4g", sorted[sorted.size() / 2]) << ", max "
+         << Format("%.4g", sorted.back()) << ".</p>\n";
+  }
+
+  // Photos with landmarks and the fitted model.
+  html << "<h2>Photos</h2>\n";
+  if (images.is_null()) {
+    html << "<p class='missing'>The ingest stage has not completed.</p>\n";
+  } else {
+    html << "<p>Green: detected landmarks. Red: 3D landmarks reprojected. Right: the "
+            "fitted model drawn over the photo.</p>\n";
+    Progress progress("report", static_cast<int>(images["images"].size()));
+    for (const Json& record : images["images"]) {
+      const std::string name = record.value("name", "");
+      const fs::path path = record.value("path", "");
+      cv::Mat photo = cv::imread(path.string(), cv::IMREAD_COLOR);
+      progress.Step();
+      if (photo.empty()) continue;
+      context.AddInput(path);
+      const double scale = std::min(1.0, double(options.image_width) / photo.cols / 2.0 * 2.0);
+      cv::Mat small;
+      cv::resize(photo, small, cv::Size(), scale, scale, cv::INTER_AREA);
+      cv::Mat marked = small.clone();
+      const int radius = std::max(2, small.cols / 250);
+      if (!landmarks.is_null() && landmarks["images"].contains(name)) {
+        const Json& points = landmarks["images"][name]["landmarks"];
+        if (points.is_array()) {
+          for (const Json& p : points) {
+            if (!p.is_array() || p.size() < 2) continue;
+            cv::circle(marked, cv::Point2d(p[0].get<double>() * scale, p[1].get<double>() * scale),
+                       radius, cv::Scalar(40, 200, 40), cv::FILLED, cv::LINE_AA);
+          }
+        }
+      }
+      std::optional<PinholeCamera> camera;
+      if (!cameras.is_null() && cameras["images"].contains(name) &&
+          cameras["images"][name].value("registered", false)) {
+        camera = Scaled(CameraFromJson(cameras["images"][name], photo.cols, photo.rows), scale);
+      }
+      if (camera && !landmarks3d.is_null() && landmarks3d.contains("landmarks")) {
+        for (const Json& l : landmarks3d["landmarks"]) {
+          const Json& xyz = l.contains("xyz") ? l["xyz"] : l.value("position", Json());
+          if (!xyz.is_array() || xyz.size() != 3) continue;
+          const Eigen::Vector3d world(xyz[0].get<double>(), xyz[1].get<double>(),
+                                      xyz[2].get<double>());
+          const Eigen::Vector3d p = camera->ToCamera(world);
+          if (p.z() <= 0) continue;
+          const Eigen::Vector2d px = camera->ProjectCamera(p);
+          cv::drawMarker(marked, cv::Point2d(px.x(), px.y()), cv::Scalar(40, 40, 230),
+                         cv::MARKER_CROSS, 3 * radius, 1, cv::LINE_AA);
+        }
+      }
+      const std::string stem = fs::path(name).stem().string();
+      WriteImageAtomic(out / (stem + "_landmarks.png"), marked);
+      html << "<figure><img src='" << Escape(stem) << "_landmarks.png' width='"
+           << small.cols << "'><figcaption>" << Escape(name) << "</figcaption></figure>\n";
+      if (camera && fitted && world_from_model) {
+        cv::Mat overlay = small.clone();
+        DrawShadedMesh(*camera, Transform(*world_from_model, fitted->vertices), fitted->faces,
+                       {}, 0.55, &overlay);
+        WriteImageAtomic(out / (stem + "_fitted.png"), overlay);
+        html << "<figure><img src='" << Escape(stem) << "_fitted.png' width='" << small.cols
+             << "'><figcaption>" << Escape(name) << ": fitted model</figcaption></figure>\n";
+      }
+    }
+  }
+  html << "<p><small>headfit " << HEADFIT_VERSION << "</small></p>\n</body></html>\n";
+  WriteFileAtomic(out / "index.html", html.str());
+  context.summary = {{"index", (out / "index.html").string()}};
+  LogInfo("report: " + (out / "index.html").string());
 }
 
 }  // namespace headfit

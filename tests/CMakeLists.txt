@@ -5,3 +5,18 @@ headfit_add_test(NAME cli_test
   LABELS e2e)
 target_compile_definitions(cli_test PRIVATE HEADFIT_EXECUTABLE="$<TARGET_FILE:headfit>")
 add_dependencies(cli_test headfit)
+
+# The synthetic-photo regression suite: one case in the default run (label
+# e2e), the others labelled slow.
+if(HEADFIT_BUILD_TESTS)
+  add_executable(e2e_test e2e_test.cc test_util.cc)
+  target_link_libraries(e2e_test PRIVATE headfit_core headfit_testing GTest::gtest GTest::gtest_main)
+  target_compile_definitions(e2e_test PRIVATE HEADFIT_EXECUTABLE="$<TARGET_FILE:headfit>")
+  add_dependencies(e2e_test headfit)
+  gtest_discover_tests(e2e_test TEST_FILTER "E2eTest.*" TEST_LIST e2e_fast_tests
+                       PROPERTIES LABELS e2e TIMEOUT 900
+                       WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60)
+  gtest_discover_tests(e2e_test TEST_FILTER "Suite/E2eSlowTest.*" TEST_LIST e2e_slow_tests
+                       PROPERTIES LABELS slow TIMEOUT 1800
+                       WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60)
+endif()

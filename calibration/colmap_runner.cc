@@ -1,0 +1,223 @@
+#include "calibration/colmap_runner.h"
+
+#include <fcntl.h>
+#include <signal.h>
+#include <sqlite3.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstdlib>
+#include <cstring>
+#include <deque>
+#include <memory>
+#include <optional>
+#include <regex>
+#include <sstream>
+
+#include "core/error.h"
+#include "core/log.h"
+
+namespace headfit {
+
+namespace {
+
+bool IsExecutable(const std::filesystem::path& path) {
+  return std::filesystem::is_regular_file(path) && ::access(path.c_str(), X_OK) == 0;
+}
+
+// COLMAP's camera model ids (src/base/camera_models.h).
+int ColmapModelId(const std::string& model) {
+  if (model == "SIMPLE_PINHOLE") return 0;
+  if (model == "PINHOLE") return 1;
+  if (model == "SIMPLE_RADIAL") return 2;
+  if (model == "RADIAL") return 3;
+  if (model == "OPENCV") return 4;
+  throw InputError("COLMAP camera model '" + model + "' is not supported");
+}
+
+struct Database {
+  explicit Database(const std::filesystem::path& path, bool write) : path_(path) {
+    const int flags = write ? SQLITE_OPEN_READWRITE : SQLITE_OPEN_READONLY;
+    if (sqlite3_open_v2(path.c_str(), &db_, flags, nullptr) != SQLITE_OK) {
+      const std::string message = db_ ? sqlite3_errmsg(db_) : "out of memory";
+      sqlite3_close(db_);
+      throw StageError("cannot open COLMAP database " + path.string() + ": " + message);
+    }
+  }
+  ~Database() { sqlite3_close(db_); }
+  Database(const Database&) = delete;
+  Database& operator=(const Database&) = delete;
+
+  sqlite3_stmt* Prepare(const std::string& sql) {
+    sqlite3_stmt* statement = nullptr;
+    if (sqlite3_prepare_v2(db_, sql.c_str(), -1, &statement, nullptr) != SQLITE_OK) {
+      throw StageError("COLMAP database " + path_.string() + ": " + sqlite3_errmsg(db_) +
+                       " in '" + sql + "'");
+    }
+    return statement;
+  }
+  std::string Error() const { return sqlite3_errmsg(db_); }
+
+  std::filesystem::path path_;
+  sqlite3* db_ = nullptr;
+};
+
+struct StatementDeleter {
+  void operator()(sqlite3_stmt* statement) const { sqlite3_finalize(statement); }
+};
+using Statement = std::unique_ptr<sqlite3_stmt, StatementDeleter>;
+
+}  // namespace
+
+std::filesystem::path FindColmapExecutable(const std::string& name_or_path) {
+  const std::string hint =
+      " (install COLMAP, e.g. `apt-get install colmap`, or set reconstruct.colmap to its path)";
+  if (name_or_path.find('/') != std::string::npos) {
+    if (IsExecutable(name_or_path)) return name_or_path;
+    throw StageError("COLMAP executable '" + name_or_path + "' not found or not executable" +
+                     hint);
+  }
+  const char* path_env = std::getenv("PATH");
+  std::stringstream dirs(path_env ? path_env : "");
+  std::string dir;
+  while (std::getline(dirs, dir, ':')) {
+    if (dir.empty()) continue;
+    const auto candidate = std::filesystem::path(dir) / name_or_path;
+    if (IsExecutable(candidate)) return candidate;
+  }
+  throw StageError("COLMAP ('" + name_or_path + "') is not on PATH" + hint);
+}
+
+void RunColmap(const std::filesystem::path& executable, const std::string& command,
+               const ColmapArgs& args, const std::string& label,
+               const std::string& progress_regex, int progress_total) {
+  std::vector<std::string> argv_strings = {executable.string(), command};
+  for (const auto& [key, value] : args) {
+    argv_strings.push_back("--" + key);
+    argv_strings.push_back(value);
+  }
+  std::string command_line;
+  for (const auto& a : argv_strings) command_line += (command_line.empty() ? "" : " ") + a;
+  LogVerbose("running: " + command_line);
+
+  int pipe_fds[2];
+  if (::pipe(pipe_fds) != 0) throw StageError("pipe() failed: " + std::string(strerror(errno)));
+  const pid_t pid = ::fork();
+  if (pid < 0) throw StageError("fork() failed: " + std::string(strerror(errno)));
+  if (pid == 0) {
+    // Child: stdout and stderr into the pipe, no display needed.
+    ::dup2(pipe_fds[1], STDOUT_FILENO);
+    ::dup2(pipe_fds[1], STDERR_FILENO);
+    ::close(pipe_fds[0]);
+    ::close(pipe_fds[1]);
+    ::setenv("QT_QPA_PLATFORM", "offscreen", 1);
+    std::vector<char*> argv;
+    for (auto& a : argv_strings) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    ::execv(argv[0], argv.data());
+    const std::string message = "exec failed: " + std::string(strerror(errno)) + "\n";
+    (void)!::write(STDERR_FILENO, message.data(), message.size());
+    ::_exit(127);
+  }
+  ::close(pipe_fds[1]);
+
+  std::optional<Progress> progress;
+  std::optional<std::regex> pattern;
+  if (!progress_regex.empty() && progress_total > 0) {
+    progress.emplace(label, progress_total);
+    pattern.emplace(progress_regex);
+  }
+  std::deque<std::string> tail;  // last lines, for the error message
+  std::string pending;
+  char buffer[4096];
+  auto handle_line = [&](const std::string& line) {
+    LogVerbose("[colmap " + command + "] " + line);
+    tail.push_back(line);
+    if (tail.size() > 12) tail.pop_front();
+    if (pattern && std::regex_search(line, *pattern)) progress->Step();
+  };
+  while (true) {
+    const ssize_t n = ::read(pipe_fds[0], buffer, sizeof(buffer));
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) break;
+    pending.append(buffer, n);
+    size_t newline;
+    while ((newline = pending.find_first_of("\r\n")) != std::string::npos) {
+      const std::string line = pending.substr(0, newline);
+      pending.erase(0, newline + 1);
+      if (!line.empty()) handle_line(line);
+    }
+  }
+  if (!pending.empty()) handle_line(pending);
+  ::close(pipe_fds[0]);
+  int status = 0;
+  while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+  }
+  progress.reset();
+
+  std::string last_lines;
+  for (const auto& line : tail) last_lines += "\n  " + line;
+  if (WIFSIGNALED(status)) {
+    throw StageError("COLMAP `" + command + "` crashed (signal " +
+                     std::to_string(WTERMSIG(status)) + ": " + strsignal(WTERMSIG(status)) +
+                     "); last output:" + last_lines + "\nfull output in the stage log");
+  }
+  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
+    throw StageError("COLMAP `" + command + "` failed (exit status " +
+                     std::to_string(WEXITSTATUS(status)) + "); last output:" + last_lines +
+                     "\nfull output in the stage log");
+  }
+}
+
+std::vector<ColmapDatabaseImage> ReadColmapDatabaseImages(const std::filesystem::path& database) {
+  Database db(database, false);
+  Statement statement(db.Prepare("SELECT image_id, camera_id, name FROM images"));
+  std::vector<ColmapDatabaseImage> images;
+  int rc;
+  while ((rc = sqlite3_step(statement.get())) == SQLITE_ROW) {
+    ColmapDatabaseImage image;
+    image.image_id = sqlite3_column_int(statement.get(), 0);
+    image.camera_id = sqlite3_column_int(statement.get(), 1);
+    image.name = reinterpret_cast<const char*>(sqlite3_column_text(statement.get(), 2));
+    images.push_back(image);
+  }
+  if (rc != SQLITE_DONE) throw StageError("COLMAP database " + database.string() + ": " + db.Error());
+  return images;
+}
+
+void WriteColmapDatabaseCamera(const std::filesystem::path& database, const ColmapCamera& camera) {
+  Database db(database, true);
+  Statement statement(db.Prepare(
+      "UPDATE cameras SET model = ?, width = ?, height = ?, params = ?, prior_focal_length = 1 "
+      "WHERE camera_id = ?"));
+  sqlite3_bind_int(statement.get(), 1, ColmapModelId(camera.model));
+  sqlite3_bind_int(statement.get(), 2, camera.width);
+  sqlite3_bind_int(statement.get(), 3, camera.height);
+  sqlite3_bind_blob(statement.get(), 4, camera.params.data(),
+                    static_cast<int>(camera.params.size() * sizeof(double)), SQLITE_TRANSIENT);
+  sqlite3_bind_int(statement.get(), 5, camera.camera_id);
+  if (sqlite3_step(statement.get()) != SQLITE_DONE) {
+    throw StageError("COLMAP database " + database.string() + ": " + db.Error());
+  }
+  if (sqlite3_changes(db.db_) != 1) {
+    throw StageError("COLMAP database " + database.string() + ": no camera " +
+                     std::to_string(camera.camera_id));
+  }
+}
+
+std::vector<std::pair<std::string, int>> ReadColmapKeypointCounts(
+    const std::filesystem::path& database) {
+  Database db(database, false);
+  Statement statement(db.Prepare(
+      "SELECT images.name, COALESCE(keypoints.rows, 0) FROM images LEFT JOIN keypoints ON "
+      "images.image_id = keypoints.image_id"));
+  std::vector<std::pair<std::string, int>> counts;
+  while (sqlite3_step(statement.get()) == SQLITE_ROW) {
+    counts.emplace_back(reinterpret_cast<const char*>(sqlite3_column_text(statement.get(), 0)),
+                        sqlite3_column_int(statement.get(), 1));
+  }
+  return counts;
+}
+
+}  // namespace headfit

@@ -1,0 +1,49 @@
+// Running the COLMAP command line (Debian colmap 3.8, CPU only) and the few
+// reads/writes of its SQLite database that known intrinsics and known-rig
+// mode need.
+#ifndef HEADFIT_CALIBRATION_COLMAP_RUNNER_H_
+#define HEADFIT_CALIBRATION_COLMAP_RUNNER_H_
+
+#include <filesystem>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "calibration/colmap_model.h"
+
+namespace headfit {
+
+using ColmapArgs = std::vector<std::pair<std::string, std::string>>;  // --key value
+
+// The COLMAP executable: a path, or a name looked up on PATH. Throws
+// StageError explaining how to install it when it cannot be found.
+std::filesystem::path FindColmapExecutable(const std::string& name_or_path);
+
+// Runs `colmap <command> --key value ...` with QT_QPA_PLATFORM=offscreen.
+// Every output line goes to the stage log (verbose on the console); lines
+// matching `progress_regex` (if not empty) advance a Progress of
+// `progress_total` steps labelled `label`. Throws StageError naming the
+// command, the exit status or signal and the last output lines.
+void RunColmap(const std::filesystem::path& executable, const std::string& command,
+               const ColmapArgs& args, const std::string& label,
+               const std::string& progress_regex = "", int progress_total = 0);
+
+// The images table of a COLMAP database.
+struct ColmapDatabaseImage {
+  int image_id = 0;
+  int camera_id = 0;
+  std::string name;
+};
+std::vector<ColmapDatabaseImage> ReadColmapDatabaseImages(const std::filesystem::path& database);
+
+// Overwrites a camera of the database (COLMAP model name, parameters in
+// COLMAP's pixel convention) and marks its focal length as known.
+void WriteColmapDatabaseCamera(const std::filesystem::path& database, const ColmapCamera& camera);
+
+// Number of keypoints per image name, for diagnostics.
+std::vector<std::pair<std::string, int>> ReadColmapKeypointCounts(
+    const std::filesystem::path& database);
+
+}  // namespace headfit
+
+#endif  // HEADFIT_CALIBRATION_COLMAP_RUNNER_H_

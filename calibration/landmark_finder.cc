@@ -1,0 +1,155 @@
+#include "calibration/landmark_finder.h"
+
+#include <chrono>
+#include <map>
+#include <memory>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "calibration/landmark_detector.h"
+#include "core/error.h"
+#include "core/file_util.h"
+#include "core/log.h"
+
+namespace headfit {
+
+namespace {
+
+// Landmarks found inside a box predicted from neighbouring views are guesses.
+constexpr double kNeighbourConfidence = 0.25;
+
+cv::Mat ReadPhoto(const PhotoInfo& photo) {
+  cv::Mat image = cv::imread(photo.path.string(), cv::IMREAD_COLOR);
+  if (image.empty()) throw InputError(photo.path.string() + ": cannot read the photo");
+  return image;
+}
+
+}  // namespace
+
+nlohmann::json FindLandmarks(const ImageSet& images, const LandmarksOptions& options,
+                             const std::filesystem::path& out_dir,
+                             std::vector<std::filesystem::path>* inputs) {
+  const auto start = std::chrono::steady_clock::now();
+  std::map<std::string, ImageLandmarks> truth;
+  if (options.backend == "truth") {
+    const auto truth_path = images.photos_dir / "truth.json";
+    if (!std::filesystem::exists(truth_path)) {
+      throw InputError(truth_path.string() +
+                       ": not found; landmarks.backend 'truth' is for photo folders made by "
+                       "`headfit synth`");
+    }
+    truth = ReadTruthLandmarks(truth_path);
+    inputs->push_back(truth_path);
+  }
+  std::unique_ptr<FaceLandmarkDetector> detector;
+  auto get_detector = [&]() -> FaceLandmarkDetector& {
+    if (!detector) detector = std::make_unique<FaceLandmarkDetector>(options);
+    return *detector;
+  };
+
+  const int n = static_cast<int>(images.images.size());
+  std::vector<ImageLandmarks> found(n);
+  std::vector<cv::Mat> photos(n);
+  Progress progress("landmarks", n);
+  for (int i = 0; i < n; ++i) {
+    const PhotoInfo& photo = images.images[i];
+    photos[i] = ReadPhoto(photo);
+    const auto annotation = FindAnnotationFile(photo.path);
+    if (options.backend == "truth") {
+      const auto it = truth.find(photo.name);
+      if (it == truth.end()) {
+        LogWarning("truth.json has no view '" + photo.name + "'");
+      } else {
+        found[i] = it->second;
+      }
+    } else if (options.backend == "file" || (options.backend == "auto" && annotation)) {
+      if (!annotation) {
+        throw InputError(photo.path.string() + ": landmarks.backend is 'file' but there is no " +
+                         photo.path.stem().string() + ".pts or " + photo.path.stem().string() +
+                         ".landmarks.json beside it");
+      }
+      found[i] = ReadAnnotationFile(*annotation);
+      inputs->push_back(*annotation);
+    } else {
+      found[i] = get_detector().Detect(photos[i]);
+    }
+    progress.Step();
+  }
+
+  // Turned heads that no detector finds: the face box of the nearest solved
+  // views (in name order, which is capture order for synth and most rigs).
+  const bool detecting = options.backend == "dlib" || options.backend == "auto";
+  if (detecting && options.neighbour_fallback) {
+    for (int i = 0; i < n; ++i) {
+      if (!found[i].Empty() || found[i].backend == "file") continue;
+      std::vector<std::array<double, 4>> boxes;
+      for (int step : {-1, 1}) {
+        for (int j = i + step; j >= 0 && j < n; j += step) {
+          if (found[j].face_box && found[j].detector != "neighbours") {
+            boxes.push_back(*found[j].face_box);
+            break;
+          }
+        }
+      }
+      if (boxes.empty()) continue;
+      std::array<double, 4> box{0, 0, 0, 0};
+      for (const auto& b : boxes) {
+        for (int k = 0; k < 4; ++k) box[k] += b[k] / boxes.size();
+      }
+      found[i] = get_detector().DetectInBox(photos[i], box, kNeighbourConfidence);
+      LogWarning(images.images[i].name + ": no face detected; landmarks from the face box of " +
+                 "the neighbouring views (low confidence)");
+    }
+  }
+
+  Json json_images = Json::object();
+  std::vector<std::string> without_face;
+  int with_face = 0;
+  std::filesystem::create_directories(out_dir / "overlays");
+  for (int i = 0; i < n; ++i) {
+    const PhotoInfo& photo = images.images[i];
+    if (found[i].backend.empty()) found[i].backend = options.backend;
+    if (found[i].Empty()) {
+      without_face.push_back(photo.name);
+    } else {
+      ++with_face;
+    }
+    Json entry = LandmarksToJson(found[i]);
+    entry["width"] = photo.width;
+    entry["height"] = photo.height;
+    json_images[photo.name] = entry;
+    cv::Mat overlay = photos[i];
+    DrawLandmarksOverlay(overlay, found[i], options.overlay_point_radius);
+    AtomicFile file(out_dir / "overlays" / (photo.path.stem().string() + ".png"));
+    if (!cv::imwrite(file.temp_path().string(), overlay)) {
+      throw StageError("cannot write " + file.final_path().string());
+    }
+    file.Commit();
+  }
+  std::string missing_list;
+  for (const auto& name : without_face) missing_list += (missing_list.empty() ? "" : ", ") + name;
+  if (with_face < options.min_images_with_face) {
+    throw InputError("no face found in " + std::to_string(without_face.size()) + " of " +
+                     std::to_string(n) + " photos (" + missing_list +
+                     "); try photos with the face larger and well lit, annotations (<photo>.pts "
+                     "beside each photo with landmarks.backend file), or a lower "
+                     "landmarks.dlib_adjust_threshold");
+  }
+  if (!without_face.empty()) LogWarning("no face found in: " + missing_list);
+  WriteJsonFile(out_dir / "landmarks.json",
+                Json{{"format", "headfit-landmarks/1"},
+                     {"scheme", "ibug68"},
+                     {"coordinates", "0-based pixels"},
+                     {"images", json_images}});
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  LogInfo("landmarks: " + std::to_string(with_face) + "/" + std::to_string(n) +
+          " photos with a face (" + options.backend + ")");
+  return Json{{"backend", options.backend},
+              {"num_images", n},
+              {"num_with_face", with_face},
+              {"images_without_face", without_face},
+              {"seconds", seconds}};
+}
+
+}  // namespace headfit

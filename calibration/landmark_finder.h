@@ -1,0 +1,27 @@
+// The work of the `landmarks` stage, independent of the pipeline runner:
+// 68 landmarks for every photo of an image set by the configured backend,
+// written as landmarks.json with one overlay PNG per photo.
+#ifndef HEADFIT_CALIBRATION_LANDMARK_FINDER_H_
+#define HEADFIT_CALIBRATION_LANDMARK_FINDER_H_
+
+#include <filesystem>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "calibration/image_set.h"
+#include "calibration/landmarks.h"
+
+namespace headfit {
+
+// Writes out_dir/landmarks.json and out_dir/overlays/<stem>.png. Files read
+// (annotations, truth.json, the photos) are appended to `inputs`. Returns a
+// summary for the manifest. Throws InputError when fewer than
+// options.min_images_with_face photos have a face, naming those without.
+nlohmann::json FindLandmarks(const ImageSet& images, const LandmarksOptions& options,
+                             const std::filesystem::path& out_dir,
+                             std::vector<std::filesystem::path>* inputs);
+
+}  // namespace headfit
+
+#endif  // HEADFIT_CALIBRATION_LANDMARK_FINDER_H_

@@ -1,0 +1,79 @@
+// The work of the `reconstruct` stage, independent of the pipeline runner:
+// COLMAP SfM (or triangulation with known poses) on the photos, the 3D
+// landmarks, and the metric scale. Writes cameras.json, points.ply and
+// landmarks3d.json into the output folder, COLMAP's files under colmap/.
+#ifndef HEADFIT_CALIBRATION_RECONSTRUCTION_H_
+#define HEADFIT_CALIBRATION_RECONSTRUCTION_H_
+
+#include <filesystem>
+#include <map>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "calibration/image_set.h"
+#include "calibration/landmarks.h"
+#include "calibration/metric_scale.h"
+#include "calibration/triangulation.h"
+
+namespace headfit {
+
+class Config;
+
+struct ReconstructOptions {
+  // Path or name (looked up on PATH) of the COLMAP executable.
+  std::string colmap = "colmap";
+  // "face-capture" (settings that register close-up face photos) or
+  // "default" (COLMAP's own defaults).
+  std::string preset = "face-capture";
+  // COLMAP camera model: SIMPLE_PINHOLE, PINHOLE, SIMPLE_RADIAL, RADIAL, OPENCV.
+  std::string camera_model = "SIMPLE_RADIAL";
+  // All photos come from one camera with one zoom setting.
+  bool single_camera = true;
+  // Known-rig mode when images.json gives every photo's intrinsics and pose.
+  bool use_known_poses = true;
+  // Restrict features to a dilated hull of the landmarks.
+  bool use_masks = true;
+  // Mask growth beyond the landmark hull, as a fraction of the hull's size.
+  double mask_dilation = 0.35;
+  // COLMAP SiftExtraction.max_image_size and max_num_features.
+  int max_image_size = 3200;
+  int max_num_features = 8192;
+  // COLMAP threads (-1: all cores).
+  int num_threads = -1;
+  // COLMAP --random_seed, for repeatable runs.
+  int random_seed = 0;
+  // Fewer registered photos than this is an error.
+  int min_registered = 3;
+  // Extra COLMAP options "Section.key=value" per command; they override the
+  // preset and the options above.
+  std::vector<std::string> feature_extractor_args;
+  std::vector<std::string> matcher_args;
+  std::vector<std::string> mapper_args;
+  TriangulationOptions triangulation;
+  ScaleOptions scale;
+
+  void Check() const;
+  static ReconstructOptions FromConfig(const Config& config);
+};
+
+// Runs everything; returns a summary for the manifest (timings, counts).
+// Throws StageError when COLMAP is missing or fails or too few photos
+// register (naming them), InputError for unusable input.
+nlohmann::json Reconstruct(const ImageSet& images,
+                           const std::map<std::string, ImageLandmarks>& landmarks,
+                           const ReconstructOptions& options,
+                           const std::filesystem::path& out_dir);
+
+// A registered camera of cameras.json (headfit pixel convention).
+struct RegisteredCamera {
+  CameraIntrinsics intrinsics;
+  Eigen::Matrix4d camera_from_world = Eigen::Matrix4d::Identity();
+};
+// Reads cameras.json: the registered images by name.
+std::map<std::string, RegisteredCamera> ReadCamerasFile(const std::filesystem::path& path);
+
+}  // namespace headfit
+
+#endif  // HEADFIT_CALIBRATION_RECONSTRUCTION_H_

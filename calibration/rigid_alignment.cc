@@ -1,0 +1,386 @@
+#include "calibration/rigid_alignment.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <random>
+#include <string>
+
+#include <Eigen/SVD>
+#include <nanoflann.hpp>
+
+#include "core/config.h"
+#include "core/error.h"
+
+namespace headfit {
+
+Vertices Similarity::Apply(const Vertices& x) const {
+  Vertices y = (scale * (x * rotation.transpose())).rowwise() + translation.transpose();
+  return y;
+}
+
+Similarity Similarity::Inverse() const {
+  Similarity inv;
+  inv.scale = 1.0 / scale;
+  inv.rotation = rotation.transpose();
+  inv.translation = -inv.scale * (inv.rotation * translation);
+  return inv;
+}
+
+Eigen::Matrix4d Similarity::Matrix() const {
+  Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
+  m.topLeftCorner<3, 3>() = scale * rotation;
+  m.topRightCorner<3, 1>() = translation;
+  return m;
+}
+
+nlohmann::json Similarity::ToJson() const {
+  nlohmann::json rot = nlohmann::json::array();
+  for (int r = 0; r < 3; ++r) rot.push_back({rotation(r, 0), rotation(r, 1), rotation(r, 2)});
+  const Eigen::Matrix4d m = Matrix();
+  nlohmann::json mat = nlohmann::json::array();
+  for (int r = 0; r < 4; ++r) mat.push_back({m(r, 0), m(r, 1), m(r, 2), m(r, 3)});
+  return {{"scale", scale},
+          {"rotation", rot},
+          {"translation", {translation.x(), translation.y(), translation.z()}},
+          {"matrix", mat}};
+}
+
+bool EstimateSimilarity(const Eigen::Matrix3Xd& src, const Eigen::Matrix3Xd& dst,
+                        const Eigen::VectorXd& weights, double fixed_scale,
+                        Similarity* result) {
+  const int n = static_cast<int>(src.cols());
+  if (n < 3 || dst.cols() != n) return false;
+  Eigen::VectorXd w = weights.size() == n ? weights : Eigen::VectorXd::Ones(n);
+  const double total = w.sum();
+  if (!(total > 0)) return false;
+  w /= total;
+  const Eigen::Vector3d mu_src = src * w;
+  const Eigen::Vector3d mu_dst = dst * w;
+  const Eigen::Matrix3Xd a = src.colwise() - mu_src;
+  const Eigen::Matrix3Xd b = dst.colwise() - mu_dst;
+  const double var_src = (a.array().square().rowwise() * w.transpose().array()).sum();
+  if (!(var_src > 0)) return false;
+  const Eigen::Matrix3d cov = b * w.asDiagonal() * a.transpose();
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(cov, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  const Eigen::Vector3d sv = svd.singularValues();
+  // Collinear (or coincident) points leave the rotation about their line free.
+  if (sv(1) <= 1e-12 * std::max(sv(0), 1e-300)) return false;
+  Eigen::Matrix3d s = Eigen::Matrix3d::Identity();
+  if ((svd.matrixU() * svd.matrixV().transpose()).determinant() < 0) s(2, 2) = -1;
+  result->rotation = svd.matrixU() * s * svd.matrixV().transpose();
+  result->scale = fixed_scale > 0 ? fixed_scale
+                                  : (sv.asDiagonal() * s).trace() / var_src;
+  result->translation = mu_dst - result->scale * result->rotation * mu_src;
+  return std::isfinite(result->scale) && result->scale > 0;
+}
+
+void RobustSimilarityOptions::Check() const {
+  CheckOption(inlier_fraction_of_extent > 0 && inlier_fraction_of_extent < 1,
+              "calibrate.landmark_inlier_fraction", "must be in (0, 1)");
+  CheckOption(ransac_iterations >= 1, "calibrate.ransac_iterations", "must be >= 1");
+  CheckOption(irls_iterations >= 0, "calibrate.irls_iterations", "must be >= 0");
+}
+
+RobustSimilarityResult EstimateSimilarityRobust(const Eigen::Matrix3Xd& src,
+                                                const Eigen::Matrix3Xd& dst,
+                                                double fixed_scale,
+                                                const RobustSimilarityOptions& options) {
+  const int n = static_cast<int>(src.cols());
+  if (n < 3) {
+    throw StageError("rigid alignment: only " + std::to_string(n) +
+                     " landmark pairs (model landmark + triangulated landmark); need >= 3");
+  }
+  const Eigen::Vector3d centroid = dst.rowwise().mean();
+  const double extent = std::sqrt((dst.colwise() - centroid).squaredNorm() / n);
+  const double threshold = options.inlier_fraction_of_extent * extent;
+
+  auto residuals = [&](const Similarity& t) {
+    Eigen::VectorXd r(n);
+    for (int i = 0; i < n; ++i) r[i] = (t.Apply(Eigen::Vector3d(src.col(i))) - dst.col(i)).norm();
+    return r;
+  };
+  auto subset = [&](const std::vector<int>& idx, Eigen::Matrix3Xd* s, Eigen::Matrix3Xd* d) {
+    s->resize(3, idx.size());
+    d->resize(3, idx.size());
+    for (size_t k = 0; k < idx.size(); ++k) {
+      s->col(k) = src.col(idx[k]);
+      d->col(k) = dst.col(idx[k]);
+    }
+  };
+
+  // RANSAC: the hypothesis with most inliers (ties: smaller inlier error).
+  std::mt19937 rng(options.seed);
+  std::uniform_int_distribution<int> pick(0, n - 1);
+  Similarity best;
+  int best_count = -1;
+  double best_cost = 0;
+  Similarity all;
+  if (EstimateSimilarity(src, dst, {}, fixed_scale, &all)) {
+    // The all-pairs fit is a hypothesis too: with no outliers it is the best.
+    const Eigen::VectorXd r = residuals(all);
+    best = all;
+    best_count = static_cast<int>((r.array() < threshold).count());
+    best_cost = (r.array().min(threshold)).sum();
+  }
+  for (int it = 0; it < options.ransac_iterations && n > 3; ++it) {
+    std::vector<int> idx = {pick(rng), pick(rng), pick(rng)};
+    if (idx[0] == idx[1] || idx[0] == idx[2] || idx[1] == idx[2]) continue;
+    Eigen::Matrix3Xd s, d;
+    subset(idx, &s, &d);
+    Similarity t;
+    if (!EstimateSimilarity(s, d, {}, fixed_scale, &t)) continue;
+    const Eigen::VectorXd r = residuals(t);
+    const int count = static_cast<int>((r.array() < threshold).count());
+    const double cost = (r.array().min(threshold)).sum();
+    if (count > best_count || (count == best_count && cost < best_cost)) {
+      best = t;
+      best_count = count;
+      best_cost = cost;
+    }
+  }
+  if (best_count < 3) {
+    throw StageError("rigid alignment: the model landmarks and the triangulated landmarks do "
+                     "not agree on a similarity (fewer than 3 consistent pairs of " +
+                     std::to_string(n) + "); check landmarks.json / landmarks3d.json");
+  }
+
+  // IRLS with a Cauchy kernel, starting from the RANSAC inliers.
+  RobustSimilarityResult result;
+  result.transform = best;
+  Eigen::VectorXd r = residuals(best);
+  Eigen::VectorXd w = (r.array() < threshold).cast<double>();
+  const double c = 0.5 * threshold;
+  for (int it = 0; it < options.irls_iterations; ++it) {
+    Similarity t;
+    if (!EstimateSimilarity(src, dst, w, fixed_scale, &t)) break;
+    result.transform = t;
+    r = residuals(t);
+    for (int i = 0; i < n; ++i) {
+      w[i] = r[i] < 2 * threshold ? 1.0 / (1.0 + (r[i] / c) * (r[i] / c)) : 0.0;
+    }
+  }
+  r = residuals(result.transform);
+  result.inliers.resize(n);
+  double sum = 0;
+  for (int i = 0; i < n; ++i) {
+    result.inliers[i] = r[i] < threshold;
+    if (result.inliers[i]) {
+      ++result.num_inliers;
+      sum += r[i] * r[i];
+    }
+  }
+  result.rms_inliers = result.num_inliers > 0 ? std::sqrt(sum / result.num_inliers) : 0.0;
+  return result;
+}
+
+// ---- PointIndex -------------------------------------------------------------
+
+namespace {
+struct Matrix3XAdaptor {
+  const Eigen::Matrix3Xd* m;
+  size_t kdtree_get_point_count() const { return m->cols(); }
+  double kdtree_get_pt(uint32_t idx, size_t dim) const { return (*m)(dim, idx); }
+  template <class BBox>
+  bool kdtree_get_bbox(BBox&) const {
+    return false;
+  }
+};
+using KdTree = nanoflann::KDTreeSingleIndexAdaptor<
+    nanoflann::L2_Simple_Adaptor<double, Matrix3XAdaptor>, Matrix3XAdaptor, 3>;
+}  // namespace
+
+struct PointIndex::Impl {
+  Matrix3XAdaptor adaptor;
+  std::unique_ptr<KdTree> tree;
+};
+
+PointIndex::PointIndex(const Eigen::Matrix3Xd& points)
+    : points_(points), impl_(std::make_unique<Impl>()) {
+  impl_->adaptor.m = &points_;
+  impl_->tree = std::make_unique<KdTree>(3, impl_->adaptor,
+                                         nanoflann::KDTreeSingleIndexAdaptorParams(16));
+}
+
+PointIndex::~PointIndex() = default;
+
+void PointIndex::Nearest(const Eigen::Vector3d& query, int k, std::vector<int>* indices,
+                         std::vector<double>* squared_distances) const {
+  k = std::min(k, size());
+  indices->clear();
+  squared_distances->clear();
+  if (k <= 0) return;
+  std::vector<uint32_t> idx(k);
+  std::vector<double> d2(k);
+  const size_t found = impl_->tree->knnSearch(query.data(), k, idx.data(), d2.data());
+  for (size_t i = 0; i < found; ++i) {
+    indices->push_back(static_cast<int>(idx[i]));
+    squared_distances->push_back(d2[i]);
+  }
+}
+
+// ---- closest points on a mesh ----------------------------------------------
+
+Eigen::Vector3d ClosestPointOnTriangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
+                                       const Eigen::Vector3d& b, const Eigen::Vector3d& c,
+                                       Eigen::Vector3d* bary) {
+  // Region classification (Ericson, Real-Time Collision Detection, 5.1.5).
+  const Eigen::Vector3d ab = b - a, ac = c - a, ap = p - a;
+  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+  if (d1 <= 0 && d2 <= 0) {
+    *bary = {1, 0, 0};
+    return a;
+  }
+  const Eigen::Vector3d bp = p - b;
+  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+  if (d3 >= 0 && d4 <= d3) {
+    *bary = {0, 1, 0};
+    return b;
+  }
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) {
+    const double v = d1 / (d1 - d3);
+    *bary = {1 - v, v, 0};
+    return a + v * ab;
+  }
+  const Eigen::Vector3d cp = p - c;
+  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+  if (d6 >= 0 && d5 <= d6) {
+    *bary = {0, 0, 1};
+    return c;
+  }
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) {
+    const double w = d2 / (d2 - d6);
+    *bary = {1 - w, 0, w};
+    return a + w * ac;
+  }
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
+    const double w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+    *bary = {0, 1 - w, w};
+    return b + w * (c - b);
+  }
+  const double denom = va + vb + vc;
+  if (!(std::abs(denom) > 0)) {  // degenerate triangle
+    *bary = {1, 0, 0};
+    return a;
+  }
+  const double v = vb / denom, w = vc / denom;
+  *bary = {1 - v - w, v, w};
+  return a + v * ab + w * ac;
+}
+
+SurfaceQuery::SurfaceQuery(const Vertices& vertices, const Faces& faces,
+                           int vertex_candidates)
+    : vertices_(vertices),
+      faces_(faces),
+      vertex_faces_(vertices.rows()),
+      vertex_points_(vertices.transpose()),
+      vertex_candidates_(vertex_candidates) {
+  for (int f = 0; f < faces.rows(); ++f) {
+    for (int k = 0; k < 3; ++k) vertex_faces_[faces(f, k)].push_back(f);
+  }
+  index_ = std::make_unique<PointIndex>(vertex_points_);
+}
+
+SurfacePoint SurfaceQuery::Closest(const Eigen::Vector3d& query) const {
+  std::vector<int> idx;
+  std::vector<double> d2;
+  index_->Nearest(query, vertex_candidates_, &idx, &d2);
+  SurfacePoint best;
+  best.distance = std::numeric_limits<double>::infinity();
+  for (int v : idx) {
+    for (int f : vertex_faces_[v]) {
+      Eigen::Vector3d bary;
+      const Eigen::Vector3d q = ClosestPointOnTriangle(
+          query, vertices_.row(faces_(f, 0)).transpose(), vertices_.row(faces_(f, 1)).transpose(),
+          vertices_.row(faces_(f, 2)).transpose(), &bary);
+      const double d = (q - query).norm();
+      if (d < best.distance) {
+        best.distance = d;
+        best.face = f;
+        best.barycentric = bary;
+        best.position = q;
+      }
+    }
+  }
+  return best;
+}
+
+// ---- trimmed ICP -------------------------------------------------------------
+
+void IcpOptions::Check() const {
+  CheckOption(iterations >= 0, "calibrate.icp_iterations", "must be >= 0");
+  CheckOption(gate_fraction_of_height > 0, "calibrate.gate_fraction", "must be > 0");
+  CheckOption(trim_fraction > 0 && trim_fraction <= 1, "calibrate.icp_trim_fraction",
+              "must be in (0, 1]");
+  CheckOption(landmark_weight >= 0, "calibrate.icp_landmark_weight", "must be >= 0");
+}
+
+IcpResult TrimmedIcp(const Mesh& mesh, const Eigen::Matrix3Xd& world_points,
+                     const Eigen::Matrix3Xd& model_landmarks,
+                     const Eigen::Matrix3Xd& world_landmarks, const Similarity& initial,
+                     double fixed_scale, const IcpOptions& options) {
+  IcpResult result;
+  result.transform = initial;
+  const int n = static_cast<int>(world_points.cols());
+  const int nl = static_cast<int>(model_landmarks.cols());
+  const double model_height = BoundingBoxSize(mesh.vertices).maxCoeff();
+  for (int it = 0; it < options.iterations && n > 0; ++it) {
+    const Similarity& t = result.transform;
+    const Vertices world_vertices = t.Apply(mesh.vertices);
+    const SurfaceQuery query(world_vertices, mesh.faces);
+    const double gate = options.gate_fraction_of_height * model_height * t.scale;
+    std::vector<std::pair<double, int>> order;
+    std::vector<SurfacePoint> closest(n);
+    for (int j = 0; j < n; ++j) {
+      closest[j] = query.Closest(world_points.col(j));
+      if (closest[j].distance < gate) order.emplace_back(closest[j].distance, j);
+    }
+    if (order.size() < 3) break;
+    std::sort(order.begin(), order.end());
+    const size_t keep = std::max<size_t>(3, static_cast<size_t>(options.trim_fraction * order.size()));
+    order.resize(std::min(keep, order.size()));
+    const int np = static_cast<int>(order.size());
+    Eigen::Matrix3Xd src(3, np + nl), dst(3, np + nl);
+    Eigen::VectorXd w(np + nl);
+    double sum = 0;
+    for (int k = 0; k < np; ++k) {
+      const SurfacePoint& s = closest[order[k].second];
+      Eigen::Vector3d m = Eigen::Vector3d::Zero();
+      for (int c = 0; c < 3; ++c) {
+        m += s.barycentric[c] * mesh.vertices.row(mesh.faces(s.face, c)).transpose();
+      }
+      src.col(k) = m;
+      dst.col(k) = world_points.col(order[k].second);
+      w[k] = 1.0;
+      sum += order[k].first * order[k].first;
+    }
+    const double landmark_each = nl > 0 ? options.landmark_weight * np / nl : 0.0;
+    for (int k = 0; k < nl; ++k) {
+      src.col(np + k) = model_landmarks.col(k);
+      dst.col(np + k) = world_landmarks.col(k);
+      w[np + k] = landmark_each;
+    }
+    result.num_pairs = np;
+    result.rms_points = std::sqrt(sum / np);
+    result.rms_history.push_back(result.rms_points);
+    Similarity next;
+    if (!EstimateSimilarity(src, dst, w, fixed_scale, &next)) break;
+    // Change measured as the largest displacement of the model's bounding box.
+    const double change = (next.Apply(mesh.vertices) - world_vertices).rowwise().norm().maxCoeff();
+    result.transform = next;
+    result.iterations = it + 1;
+    if (change < options.convergence_fraction * model_height * t.scale) break;
+  }
+  double lsum = 0;
+  for (int k = 0; k < nl; ++k) {
+    lsum += (result.transform.Apply(Eigen::Vector3d(model_landmarks.col(k))) -
+             world_landmarks.col(k)).squaredNorm();
+  }
+  result.rms_landmarks = nl > 0 ? std::sqrt(lsum / nl) : 0.0;
+  return result;
+}
+
+}  // namespace headfit

@@ -1,0 +1,157 @@
+// Rigid (similarity) alignment of the base model O to the reconstruction:
+// Umeyama's closed form inside a RANSAC + IRLS loop on landmark pairs, then a
+// trimmed ICP on the SfM point cloud. Also the spatial queries the non-rigid
+// step shares: nearest neighbours (k-d tree) and closest points on a mesh.
+#ifndef HEADFIT_CALIBRATION_RIGID_ALIGNMENT_H_
+#define HEADFIT_CALIBRATION_RIGID_ALIGNMENT_H_
+
+#include <memory>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <nlohmann/json.hpp>
+
+#include "core/mesh.h"
+
+namespace headfit {
+
+class Config;
+
+// y = scale * rotation * x + translation.
+struct Similarity {
+  double scale = 1.0;
+  Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d translation = Eigen::Vector3d::Zero();
+
+  Eigen::Vector3d Apply(const Eigen::Vector3d& x) const {
+    return scale * (rotation * x) + translation;
+  }
+  Vertices Apply(const Vertices& x) const;
+  Similarity Inverse() const;
+  Eigen::Matrix4d Matrix() const;
+  // {"scale", "rotation": 3 rows, "translation", "matrix": 4 rows}.
+  nlohmann::json ToJson() const;
+};
+
+// Weighted least-squares similarity dst ~ T(src) (Umeyama 1991). Columns are
+// points; `weights` may be empty (uniform). With `fixed_scale` > 0 the scale
+// is held at that value. Returns false when the points are degenerate
+// (fewer than 3, or collinear).
+bool EstimateSimilarity(const Eigen::Matrix3Xd& src, const Eigen::Matrix3Xd& dst,
+                        const Eigen::VectorXd& weights, double fixed_scale,
+                        Similarity* result);
+
+struct RobustSimilarityOptions {
+  // A pair is an inlier when its residual is below this fraction of the
+  // target's extent (RMS distance to the centroid).
+  double inlier_fraction_of_extent = 0.08;
+  // RANSAC hypotheses from random 3-point samples.
+  int ransac_iterations = 300;
+  // IRLS refinement rounds with a Cauchy kernel on the inliers.
+  int irls_iterations = 10;
+  // Seed of the sampler (results are deterministic).
+  unsigned seed = 7;
+
+  void Check() const;
+};
+
+struct RobustSimilarityResult {
+  Similarity transform;
+  std::vector<bool> inliers;
+  int num_inliers = 0;
+  double rms_inliers = 0.0;  // target units
+};
+
+// Throws StageError when fewer than 3 non-collinear pairs agree.
+RobustSimilarityResult EstimateSimilarityRobust(const Eigen::Matrix3Xd& src,
+                                                const Eigen::Matrix3Xd& dst,
+                                                double fixed_scale,
+                                                const RobustSimilarityOptions& options);
+
+// Exact nearest neighbours in a fixed 3D point set (k-d tree).
+class PointIndex {
+ public:
+  explicit PointIndex(const Eigen::Matrix3Xd& points);
+  ~PointIndex();
+  PointIndex(const PointIndex&) = delete;
+  PointIndex& operator=(const PointIndex&) = delete;
+
+  int size() const { return static_cast<int>(points_.cols()); }
+  const Eigen::Matrix3Xd& points() const { return points_; }
+  // Up to k nearest points (indices, squared distances), nearest first.
+  void Nearest(const Eigen::Vector3d& query, int k, std::vector<int>* indices,
+               std::vector<double>* squared_distances) const;
+
+ private:
+  struct Impl;
+  Eigen::Matrix3Xd points_;
+  std::unique_ptr<Impl> impl_;
+};
+
+// A point on a triangle mesh: face and barycentric weights.
+struct SurfacePoint {
+  int face = -1;
+  Eigen::Vector3d barycentric = Eigen::Vector3d(1, 0, 0);
+  Eigen::Vector3d position = Eigen::Vector3d::Zero();
+  double distance = 0.0;
+};
+
+// Closest points on a mesh: candidates are the faces around the k nearest
+// vertices, which is exact for queries near a reasonably even mesh (the case
+// here: data points within the ICP gate of the surface).
+class SurfaceQuery {
+ public:
+  SurfaceQuery(const Vertices& vertices, const Faces& faces, int vertex_candidates = 6);
+  SurfacePoint Closest(const Eigen::Vector3d& query) const;
+
+ private:
+  Vertices vertices_;
+  Faces faces_;
+  std::vector<std::vector<int>> vertex_faces_;
+  Eigen::Matrix3Xd vertex_points_;
+  std::unique_ptr<PointIndex> index_;
+  int vertex_candidates_;
+};
+
+// Closest point on triangle (a, b, c) to p; barycentric weights out.
+Eigen::Vector3d ClosestPointOnTriangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
+                                       const Eigen::Vector3d& b, const Eigen::Vector3d& c,
+                                       Eigen::Vector3d* barycentric);
+
+struct IcpOptions {
+  // ICP iterations (each re-finds correspondences).
+  int iterations = 30;
+  // Points further from the aligned surface than this fraction of the model
+  // height are ignored (background, hair, shoulders).
+  double gate_fraction_of_height = 0.06;
+  // Of the gated pairs, keep this fraction with the smallest residuals.
+  double trim_fraction = 0.8;
+  // Weight of all landmark pairs together relative to all point pairs
+  // together; keeps ICP from sliding along the smooth skull.
+  double landmark_weight = 0.5;
+  // Stop when the transform changes less than this fraction of the height.
+  double convergence_fraction = 1e-5;
+
+  void Check() const;
+};
+
+struct IcpResult {
+  Similarity transform;
+  int iterations = 0;
+  int num_pairs = 0;            // trimmed pairs in the last iteration
+  double rms_points = 0.0;      // world units, trimmed pairs
+  double rms_landmarks = 0.0;   // world units
+  std::vector<double> rms_history;
+};
+
+// Refines world_from_model on the point cloud. `mesh` is in the model frame;
+// landmark pairs (model-frame positions, world targets) anchor the fit.
+IcpResult TrimmedIcp(const Mesh& mesh, const Eigen::Matrix3Xd& world_points,
+                     const Eigen::Matrix3Xd& model_landmarks,
+                     const Eigen::Matrix3Xd& world_landmarks, const Similarity& initial,
+                     double fixed_scale, const IcpOptions& options);
+
+}  // namespace headfit
+
+#endif  // HEADFIT_CALIBRATION_RIGID_ALIGNMENT_H_

@@ -1,0 +1,538 @@
+#include "fitting/solvers.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "core/error.h"
+#include "core/log.h"
+#include "fitting/box_qp.h"
+
+namespace headfit {
+namespace {
+
+int PoseDims(const FitProblem& p) {
+  return p.estimate_pose ? (p.estimate_scale ? 7 : 6) : 0;
+}
+
+Eigen::VectorXd FreeValues(const Eigen::VectorXd& alpha, const std::vector<int>& free) {
+  Eigen::VectorXd x(static_cast<Eigen::Index>(free.size()));
+  for (size_t k = 0; k < free.size(); ++k) x[k] = alpha[free[k]];
+  return x;
+}
+
+Eigen::VectorXd WithFree(Eigen::VectorXd alpha, const std::vector<int>& free,
+                         const Eigen::VectorXd& x) {
+  for (size_t k = 0; k < free.size(); ++k) alpha[free[k]] = std::clamp(x[k], 0.0, 1.0);
+  return alpha;
+}
+
+// The pose increment of z (after the free alpha entries) as a similarity
+// acting on the current target C': rotation and scale about `centroid`.
+Similarity PoseIncrement(const Eigen::VectorXd& z, int num_free, int pose_dims, double tau,
+                         const Eigen::Vector3d& centroid) {
+  Similarity d;
+  if (pose_dims == 0) return d;
+  const Eigen::Vector3d w = tau * z.segment<3>(num_free);
+  const Eigen::Vector3d dt = tau * z.segment<3>(num_free + 3);
+  const double ds = pose_dims == 7 ? tau * z[num_free + 6] : 0.0;
+  const double angle = w.norm();
+  if (angle > 0.0) d.rotation = Eigen::AngleAxisd(angle, w / angle).toRotationMatrix();
+  d.scale = std::exp(ds);
+  d.translation = centroid + dt - d.scale * d.rotation * centroid;
+  return d;
+}
+
+// Largest change a pose increment makes, in length units (for the stopping test).
+double PoseStepLength(const Eigen::VectorXd& z, int num_free, int pose_dims, double diagonal) {
+  if (pose_dims == 0) return 0.0;
+  double len = std::max(z.segment<3>(num_free).cwiseAbs().maxCoeff() * diagonal,
+                        z.segment<3>(num_free + 3).cwiseAbs().maxCoeff());
+  if (pose_dims == 7) len = std::max(len, std::abs(z[num_free + 6]) * diagonal);
+  return len;
+}
+
+struct InnerSolve {
+  Eigen::VectorXd z;
+  bool ok = false;
+};
+
+// One IRLS step: reweight, linearise, solve the bounded inner problem.
+// lo/hi bound the free alpha step.
+InnerSolve IrlsStep(const RowJacobian& jacobian, const Vertices& vertices,
+                    const Vertices& target_now, const Eigen::VectorXd& omega, double delta,
+                    int pose_dims, const Eigen::VectorXd& lo, const Eigen::VectorXd& hi,
+                    bool use_ceres, Eigen::Vector3d* centroid) {
+  const Vertices r = vertices - target_now;
+  const Eigen::VectorXd norms = r.rowwise().norm();
+  const Eigen::VectorXd u = omega.array() / norms.array().max(delta);
+  Vertices lever;
+  if (pose_dims > 0) {
+    const double total = u.sum();
+    *centroid = (u.transpose() * target_now).transpose() / std::max(total, 1e-300);
+    lever = target_now.rowwise() - centroid->transpose();
+  }
+  Eigen::MatrixXd h;
+  Eigen::VectorXd g;
+  BuildNormalEquations(jacobian, r, u, lever, pose_dims, &h, &g);
+  InnerSolve out;
+  const double max_diag = h.diagonal().maxCoeff();
+  if (!(max_diag > 0.0)) return out;
+  // A tiny Levenberg term keeps H positive definite when some parameter has
+  // no support (it then simply does not move) without biasing the fixed point.
+  h.diagonal().array() += 1e-12 * max_diag;
+  const BoxQpResult qp =
+      use_ceres ? SolveBoxQpCeres(h, g, lo, hi) : SolveBoxQpActiveSet(h, g, lo, hi);
+  out.z = qp.z;
+  out.ok = out.z.allFinite();
+  return out;
+}
+
+}  // namespace
+
+void BuildNormalEquations(const RowJacobian& jacobian, const Vertices& residual,
+                          const Eigen::VectorXd& u, const Vertices& lever, int pose_dims,
+                          Eigen::MatrixXd* h, Eigen::VectorXd* g) {
+  const int kf = static_cast<int>(jacobian.cols());
+  const int n = kf + pose_dims;
+  h->setZero(n, n);
+  g->setZero(n);
+  Eigen::MatrixXd& hm = *h;
+  Eigen::VectorXd& gv = *g;
+  std::vector<int> cols;
+  std::vector<double> vals;
+  double a[7];
+  const Eigen::Index nv = residual.rows();
+  for (Eigen::Index i = 0; i < nv; ++i) {
+    const double ui = u[i];
+    if (ui == 0.0) continue;
+    for (int c = 0; c < 3; ++c) {
+      const int row = static_cast<int>(3 * i + c);
+      const double rc = residual(i, c);
+      cols.clear();
+      vals.clear();
+      for (RowJacobian::InnerIterator it(jacobian, row); it; ++it) {
+        cols.push_back(static_cast<int>(it.col()));
+        vals.push_back(it.value());
+      }
+      const size_t m = cols.size();
+      for (size_t p = 0; p < m; ++p) {
+        const double uv = ui * vals[p];
+        gv[cols[p]] += uv * rc;
+        for (size_t q = 0; q < m; ++q) hm(cols[p], cols[q]) += uv * vals[q];
+      }
+      if (pose_dims == 0) continue;
+      // d r / d(omega, t, s): r = T - C', C' -> R_d (C' - c) + c + t + s (C' - c).
+      const double qx = lever(i, 0), qy = lever(i, 1), qz = lever(i, 2);
+      const double cross[3][3] = {{0.0, -qz, qy}, {qz, 0.0, -qx}, {-qy, qx, 0.0}};
+      for (int d = 0; d < 3; ++d) a[d] = cross[c][d];
+      for (int d = 0; d < 3; ++d) a[3 + d] = (d == c) ? -1.0 : 0.0;
+      if (pose_dims == 7) a[6] = -lever(i, c);
+      for (int p = 0; p < pose_dims; ++p) {
+        const double ua = ui * a[p];
+        gv[kf + p] += ua * rc;
+        for (int q = 0; q < pose_dims; ++q) hm(kf + p, kf + q) += ua * a[q];
+        for (size_t q = 0; q < m; ++q) {
+          hm(kf + p, cols[q]) += ua * vals[q];
+          hm(cols[q], kf + p) += ua * vals[q];
+        }
+      }
+    }
+  }
+}
+
+RowJacobian FreeColumns(const Eigen::SparseMatrix<double>& jacobian,
+                        const std::vector<int>& free_params) {
+  std::vector<int> map(static_cast<size_t>(jacobian.cols()), -1);
+  for (size_t k = 0; k < free_params.size(); ++k) map[free_params[k]] = static_cast<int>(k);
+  std::vector<Eigen::Triplet<double>> triplets;
+  triplets.reserve(static_cast<size_t>(jacobian.nonZeros()));
+  for (int col = 0; col < jacobian.outerSize(); ++col) {
+    if (map[col] < 0) continue;
+    for (Eigen::SparseMatrix<double>::InnerIterator it(jacobian, col); it; ++it) {
+      if (it.value() != 0.0) triplets.emplace_back(it.row(), map[col], it.value());
+    }
+  }
+  RowJacobian out(jacobian.rows(), static_cast<Eigen::Index>(free_params.size()));
+  out.setFromTriplets(triplets.begin(), triplets.end());
+  return out;
+}
+
+Eigen::MatrixXd ForwardDifferenceJacobian(const HeadModel& model, const Eigen::VectorXd& alpha,
+                                          const Vertices& vertices,
+                                          const std::vector<int>& free_params, double step) {
+  const Eigen::VectorXd base = Flatten(vertices);
+  Eigen::MatrixXd j(base.size(), static_cast<Eigen::Index>(free_params.size()));
+  for (size_t k = 0; k < free_params.size(); ++k) {
+    Eigen::VectorXd probe = alpha;
+    const int p = free_params[k];
+    const double h = alpha[p] + step <= 1.0 ? step : -step;
+    probe[p] = alpha[p] + h;
+    j.col(static_cast<Eigen::Index>(k)) = (Flatten(model.Evaluate(probe)) - base) / h;
+  }
+  return j;
+}
+
+SolverResult SolveIrls(const FitProblem& problem, const FitOptions& options, bool use_ceres) {
+  const HeadModel& model = *problem.model;
+  const std::vector<int>& free = problem.free_params;
+  const int kf = static_cast<int>(free.size());
+  const int pd = PoseDims(problem);
+  const double delta = options.irls_delta * problem.diagonal;
+  // A step whose result differs from the linear prediction by more than this
+  // crossed a kink: re-evaluate the Jacobian there.
+  const double kink_tolerance = 1e-9 * problem.diagonal;
+
+  SolverResult res;
+  res.alpha = problem.start_alpha;
+  res.pose = problem.start_pose;
+  res.vertices = problem.start_vertices.rows() > 0 ? problem.start_vertices
+                                                   : model.Evaluate(res.alpha);
+  if (problem.start_jacobian.rows() > 0) {
+    res.jacobian = problem.start_jacobian;
+  } else {
+    res.jacobian = FreeColumns(model.Jacobian(res.alpha), free);
+    ++res.jacobian_evaluations;
+  }
+  Vertices target_now = res.pose.Apply(problem.target);
+  res.loss = WeightedLoss(res.vertices, target_now, problem.omega);
+  res.loss_history.push_back(res.loss);
+  res.termination = "max_iterations";
+  bool jacobian_current = true;  // evaluated at res.alpha
+  for (int iter = 0; iter < options.max_iterations; ++iter) {
+    if (res.loss == 0.0) {
+      res.termination = "zero_loss";
+      break;
+    }
+    const Eigen::VectorXd x = FreeValues(res.alpha, free);
+    const Eigen::VectorXd lo = -x;
+    const Eigen::VectorXd hi = Eigen::VectorXd::Ones(kf) - x;
+    Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+    const InnerSolve step = IrlsStep(res.jacobian, res.vertices, target_now, problem.omega,
+                                     delta, pd, lo, hi, use_ceres, &centroid);
+    if (!step.ok) {
+      res.termination = "no_support";
+      break;
+    }
+    const double alpha_step = kf > 0 ? step.z.head(kf).cwiseAbs().maxCoeff() : 0.0;
+    const double pose_step = PoseStepLength(step.z, kf, pd, problem.diagonal);
+    if (alpha_step <= options.parameter_tolerance &&
+        pose_step <= options.parameter_tolerance * problem.diagonal) {
+      if (!jacobian_current) {
+        res.jacobian = FreeColumns(model.Jacobian(res.alpha), free);
+        ++res.jacobian_evaluations;
+        jacobian_current = true;
+        continue;
+      }
+      res.termination = "parameter_tolerance";
+      break;
+    }
+    ++res.iterations;
+    // Backtracking on the true loss (the majoriser guarantees descent for
+    // linear models at tau = 1; kinks and the linearised rotation may not).
+    double tau = 1.0;
+    bool accepted = false;
+    Eigen::VectorXd alpha_new;
+    Similarity pose_new;
+    Vertices vertices_new, target_new;
+    double loss_new = 0.0;
+    for (int ls = 0; ls < 12; ++ls, tau *= 0.5) {
+      alpha_new = WithFree(res.alpha, free, x + tau * step.z.head(kf));
+      pose_new = PoseIncrement(step.z, kf, pd, tau, centroid).After(res.pose);
+      vertices_new = model.Evaluate(alpha_new);
+      target_new = pd > 0 ? pose_new.Apply(problem.target) : target_now;
+      loss_new = WeightedLoss(vertices_new, target_new, problem.omega);
+      if (loss_new <= res.loss) {
+        accepted = true;
+        break;
+      }
+    }
+    if (!accepted) {
+      if (!jacobian_current) {
+        res.jacobian = FreeColumns(model.Jacobian(res.alpha), free);
+        ++res.jacobian_evaluations;
+        jacobian_current = true;
+        continue;
+      }
+      res.termination = "no_descent";
+      break;
+    }
+    const Eigen::VectorXd dx = FreeValues(alpha_new, free) - x;
+    const Eigen::VectorXd predicted = Flatten(res.vertices) + res.jacobian * dx;
+    const double mismatch = (Flatten(vertices_new) - predicted).cwiseAbs().maxCoeff();
+    const double rel = (res.loss - loss_new) / res.loss;
+    res.alpha = alpha_new;
+    res.pose = pose_new;
+    res.vertices = std::move(vertices_new);
+    target_now = std::move(target_new);
+    res.loss = loss_new;
+    res.loss_history.push_back(res.loss);
+    jacobian_current = mismatch <= kink_tolerance;
+    if (!jacobian_current) {
+      res.jacobian = FreeColumns(model.Jacobian(res.alpha), free);
+      ++res.jacobian_evaluations;
+      jacobian_current = true;
+    }
+    if (rel < options.function_tolerance &&
+        dx.cwiseAbs().maxCoeff() < std::sqrt(options.parameter_tolerance)) {
+      res.termination = "function_tolerance";
+      break;
+    }
+  }
+  return res;
+}
+
+SolverResult SolveBlackBox(const FitProblem& problem, const FitOptions& options,
+                           bool use_ceres) {
+  const HeadModel& model = *problem.model;
+  const std::vector<int>& free = problem.free_params;
+  const int kf = static_cast<int>(free.size());
+  const int pd = PoseDims(problem);
+  const double delta = options.irls_delta * problem.diagonal;
+  const int64_t calls_at_start = model.EvaluationCount();
+  auto calls = [&]() { return model.EvaluationCount() - calls_at_start; };
+
+  SolverResult res;
+  res.alpha = problem.start_alpha;
+  res.pose = problem.start_pose;
+  res.vertices = problem.start_vertices.rows() > 0 ? problem.start_vertices
+                                                   : model.Evaluate(res.alpha);
+  Eigen::MatrixXd jd = problem.start_dense_jacobian;
+  if (jd.rows() == 0) {
+    jd = ForwardDifferenceJacobian(model, res.alpha, res.vertices, free,
+                                   options.blackbox_probe_step);
+    ++res.jacobian_evaluations;
+  }
+  Vertices target_now = res.pose.Apply(problem.target);
+  res.loss = WeightedLoss(res.vertices, target_now, problem.omega);
+  res.loss_history.push_back(res.loss);
+  res.termination = "max_evaluations";
+  double radius = 1.0;  // trust box half-width in alpha
+  bool fresh = true;    // jd is a full linearisation at res.alpha
+  int no_gain = 0;
+  while (calls() < options.blackbox_max_evaluations) {
+    if (res.loss == 0.0) {
+      res.termination = "zero_loss";
+      break;
+    }
+    ++res.iterations;
+    const RowJacobian jacobian = jd.sparseView(1.0, 0.0);
+    const Eigen::VectorXd x = FreeValues(res.alpha, free);
+    const Eigen::VectorXd base = Flatten(res.vertices);
+    auto surrogate = [&](const Eigen::VectorXd& xs) {
+      return Unflatten(base + jd * (xs - x));
+    };
+    // Fit on the linearisation (no model calls).
+    Eigen::VectorXd xs = x;
+    Similarity pose_s = res.pose;
+    Vertices ts = res.vertices;
+    Vertices target_s = target_now;
+    double fs = res.loss;
+    for (int inner = 0; inner < options.blackbox_inner_iterations; ++inner) {
+      Eigen::VectorXd lo(kf), hi(kf);
+      for (int k = 0; k < kf; ++k) {
+        lo[k] = std::min(0.0, std::max(0.0, x[k] - radius) - xs[k]);
+        hi[k] = std::max(0.0, std::min(1.0, x[k] + radius) - xs[k]);
+      }
+      Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+      const InnerSolve step = IrlsStep(jacobian, ts, target_s, problem.omega, delta, pd, lo,
+                                       hi, use_ceres, &centroid);
+      if (!step.ok) break;
+      const double alpha_step = kf > 0 ? step.z.head(kf).cwiseAbs().maxCoeff() : 0.0;
+      const double pose_step = PoseStepLength(step.z, kf, pd, problem.diagonal);
+      if (alpha_step <= options.parameter_tolerance &&
+          pose_step <= options.parameter_tolerance * problem.diagonal) {
+        break;
+      }
+      bool improved = false;
+      double tau = 1.0;
+      for (int ls = 0; ls < 12; ++ls, tau *= 0.5) {
+        Eigen::VectorXd xn = xs + tau * step.z.head(kf);
+        for (int k = 0; k < kf; ++k) {
+          xn[k] = std::clamp(xn[k], std::max(0.0, x[k] - radius), std::min(1.0, x[k] + radius));
+        }
+        const Similarity pn = PoseIncrement(step.z, kf, pd, tau, centroid).After(pose_s);
+        const Vertices tn = surrogate(xn);
+        const Vertices cn = pd > 0 ? pn.Apply(problem.target) : target_s;
+        const double fn = WeightedLoss(tn, cn, problem.omega);
+        if (fn <= fs) {
+          improved = fn < fs;
+          xs = xn;
+          pose_s = pn;
+          ts = tn;
+          target_s = cn;
+          fs = fn;
+          break;
+        }
+      }
+      if (!improved) break;
+    }
+    const Eigen::VectorXd dx = xs - x;
+    const double pose_change =
+        (pose_s.Apply(problem.target) - target_now).rowwise().norm().maxCoeff();
+    if ((kf == 0 || dx.cwiseAbs().maxCoeff() <= options.parameter_tolerance) &&
+        pose_change <= options.parameter_tolerance * problem.diagonal) {
+      if (!fresh && calls() + kf <= options.blackbox_max_evaluations) {
+        jd = ForwardDifferenceJacobian(model, res.alpha, res.vertices, free,
+                                       options.blackbox_probe_step);
+        ++res.jacobian_evaluations;
+        fresh = true;
+        continue;
+      }
+      res.termination = "converged_on_linearisation";
+      break;
+    }
+    // One real call at the proposal.
+    const Eigen::VectorXd alpha_new = WithFree(res.alpha, free, xs);
+    Vertices vertices_new = model.Evaluate(alpha_new);
+    const Vertices target_new = pose_s.Apply(problem.target);
+    const double loss_new = WeightedLoss(vertices_new, target_new, problem.omega);
+    const double dxdx = dx.squaredNorm();
+    if (dxdx > 0.0) {
+      // Broyden rank-1 secant update: the linearisation now reproduces the
+      // observed change along dx exactly.
+      const Eigen::VectorXd dt = Flatten(vertices_new) - base;
+      jd += ((dt - jd * dx) / dxdx) * dx.transpose();
+      fresh = false;
+    }
+    if (loss_new < res.loss) {
+      const double rel = (res.loss - loss_new) / res.loss;
+      res.alpha = alpha_new;
+      res.pose = pose_s;
+      res.vertices = std::move(vertices_new);
+      target_now = target_new;
+      res.loss = loss_new;
+      res.loss_history.push_back(res.loss);
+      radius = std::min(1.0, 2.0 * std::max(radius, dx.cwiseAbs().maxCoeff()));
+      no_gain = rel < options.function_tolerance ? no_gain + 1 : 0;
+      if (no_gain >= 2) {
+        res.termination = "function_tolerance";
+        break;
+      }
+    } else {
+      radius = 0.25 * std::max(dx.cwiseAbs().maxCoeff(), options.parameter_tolerance);
+      if (radius < 1e-3 && !fresh) {
+        if (calls() + kf > options.blackbox_max_evaluations) break;
+        jd = ForwardDifferenceJacobian(model, res.alpha, res.vertices, free,
+                                       options.blackbox_probe_step);
+        ++res.jacobian_evaluations;
+        fresh = true;
+        radius = 0.1;
+      } else if (radius < options.parameter_tolerance) {
+        res.termination = "no_descent";
+        break;
+      }
+    }
+  }
+  res.jacobian = jd.sparseView(1.0, 0.0);
+  return res;
+}
+
+SolverResult SolveGradientDescent(const FitProblem& problem, const FitOptions& options) {
+  const HeadModel& model = *problem.model;
+  const std::vector<int>& free = problem.free_params;
+  const int kf = static_cast<int>(free.size());
+  const double delta = options.irls_delta * problem.diagonal;
+  const double kink_tolerance = 1e-9 * problem.diagonal;
+  const bool analytic = model.HasJacobian();
+
+  SolverResult res;
+  res.alpha = problem.start_alpha;
+  res.pose = problem.start_pose;
+  res.vertices = problem.start_vertices.rows() > 0 ? problem.start_vertices
+                                                   : model.Evaluate(res.alpha);
+  auto linearise = [&]() {
+    ++res.jacobian_evaluations;
+    if (analytic) return FreeColumns(model.Jacobian(res.alpha), free);
+    const Eigen::MatrixXd jd = ForwardDifferenceJacobian(model, res.alpha, res.vertices, free,
+                                                         options.blackbox_probe_step);
+    return RowJacobian(jd.sparseView(1.0, 0.0));
+  };
+  if (problem.start_jacobian.rows() > 0) {
+    res.jacobian = problem.start_jacobian;
+  } else if (problem.start_dense_jacobian.rows() > 0) {
+    res.jacobian = problem.start_dense_jacobian.sparseView(1.0, 0.0);
+  } else {
+    res.jacobian = linearise();
+  }
+  Vertices target_now = res.pose.Apply(problem.target);
+  Eigen::VectorXd norms;
+  res.loss = WeightedLoss(res.vertices, target_now, problem.omega, &norms);
+  res.loss_history.push_back(res.loss);
+  res.termination = "max_iterations";
+  double t = 0.0;
+  for (int iter = 0; iter < options.gd_max_iterations; ++iter) {
+    if (res.loss == 0.0) {
+      res.termination = "zero_loss";
+      break;
+    }
+    ++res.iterations;
+    if (problem.estimate_pose) {
+      const Eigen::VectorXd u = problem.omega.array() / norms.array().max(delta);
+      const Similarity pose =
+          WeightedUmeyama(problem.target, res.vertices, u, problem.estimate_scale);
+      const Vertices target = pose.Apply(problem.target);
+      Eigen::VectorXd n;
+      const double loss = WeightedLoss(res.vertices, target, problem.omega, &n);
+      if (loss < res.loss) {
+        res.pose = pose;
+        target_now = target;
+        res.loss = loss;
+        norms = n;
+      }
+    }
+    const Eigen::VectorXd grad =
+        LossGradient(res.vertices, target_now, problem.omega, res.jacobian);
+    const double gmax = kf > 0 ? grad.cwiseAbs().maxCoeff() : 0.0;
+    if (!(gmax > 0.0)) {
+      res.termination = "zero_gradient";
+      break;
+    }
+    t = t == 0.0 ? 0.1 / gmax : 2.0 * t;
+    const Eigen::VectorXd x = FreeValues(res.alpha, free);
+    bool accepted = false;
+    bool vanished = false;
+    Eigen::VectorXd alpha_new, x_new;
+    Vertices vertices_new;
+    double loss_new = 0.0;
+    for (int ls = 0; ls < 60; ++ls, t *= 0.5) {
+      x_new = (x - t * grad).cwiseMax(0.0).cwiseMin(1.0);
+      const Eigen::VectorXd d = x_new - x;
+      if (d.cwiseAbs().maxCoeff() < 1e-15) {
+        vanished = true;
+        break;
+      }
+      alpha_new = WithFree(res.alpha, free, x_new);
+      vertices_new = model.Evaluate(alpha_new);
+      loss_new = WeightedLoss(vertices_new, target_now, problem.omega);
+      if (loss_new <= res.loss + 1e-4 * grad.dot(d)) {
+        accepted = true;
+        break;
+      }
+    }
+    if (!accepted) {
+      res.termination = vanished ? "step_vanished" : "line_search_failed";
+      break;
+    }
+    const Eigen::VectorXd dx = x_new - x;
+    const double rel = (res.loss - loss_new) / res.loss;
+    bool relinearise = !analytic;
+    if (analytic) {
+      const Eigen::VectorXd predicted = Flatten(res.vertices) + res.jacobian * dx;
+      relinearise =
+          (Flatten(vertices_new) - predicted).cwiseAbs().maxCoeff() > kink_tolerance;
+    }
+    res.alpha = alpha_new;
+    res.vertices = std::move(vertices_new);
+    res.loss = WeightedLoss(res.vertices, target_now, problem.omega, &norms);
+    res.loss_history.push_back(res.loss);
+    if (relinearise) res.jacobian = linearise();
+    if (rel < options.gd_function_tolerance) {
+      res.termination = "function_tolerance";
+      break;
+    }
+  }
+  return res;
+}
+
+}  // namespace headfit

@@ -1,0 +1,18 @@
+# libFuzzer targets (configure with clang and -DHEADFIT_FUZZ=ON; see fuzz/README.md).
+if(NOT HEADFIT_FUZZ)
+  return()
+endif()
+if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  message(FATAL_ERROR "HEADFIT_FUZZ needs clang (CXX=clang++)")
+endif()
+
+function(headfit_add_fuzzer name source)
+  add_executable(${name} ${source})
+  target_compile_options(${name} PRIVATE -fsanitize=fuzzer)
+  target_link_options(${name} PRIVATE -fsanitize=fuzzer)
+  target_link_libraries(${name} PRIVATE ${ARGN})
+endfunction()
+
+headfit_add_fuzzer(fuzz_obj fuzz_obj.cc headfit_core)
+headfit_add_fuzzer(fuzz_config fuzz_config.cc headfit_core)
+headfit_add_fuzzer(fuzz_image_header fuzz_image_header.cc headfit_pipeline)

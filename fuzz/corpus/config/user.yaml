@@ -1,0 +1,4 @@
+fit:
+  solver: gd
+ingest:
+  min_images: 3

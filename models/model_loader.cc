@@ -1,0 +1,48 @@
+// LoadModel: picks the implementation from what the path names.
+#include <algorithm>
+#include <cctype>
+
+#include "core/error.h"
+#include "core/file_util.h"
+#include "models/command_model.h"
+#include "models/lad_model.h"
+#include "models/model.h"
+#include "models/morph_model.h"
+
+namespace headfit {
+
+std::unique_ptr<HeadModel> LoadModel(const std::filesystem::path& path,
+                                     const ModelOptions& options) {
+  options.Check();
+  if (!std::filesystem::exists(path)) {
+    throw InputError("model " + path.string() + ": no such file or folder");
+  }
+  std::filesystem::path file = path;
+  if (std::filesystem::is_directory(path)) {
+    file = path / "model.json";
+    if (!std::filesystem::exists(file)) {
+      if (std::filesystem::exists(path / "avatar_lad.xml")) {
+        return LoadLadModel(path / "avatar_lad.xml", options);
+      }
+      throw InputError("model folder " + path.string() +
+                       " has no model.json (nor avatar_lad.xml)");
+    }
+  }
+  std::string ext = file.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return std::tolower(c); });
+  if (ext == ".xml") return LoadLadModel(file, options);
+  if (ext != ".json") {
+    throw InputError("model " + file.string() +
+                     ": expected a folder, a model.json or an avatar_lad.xml");
+  }
+  const Json json = ReadJsonFile(file);
+  if (!json.is_object()) throw InputError(file.string() + ": must hold a JSON object");
+  const std::string type = json.value("type", std::string("morph"));
+  if (type == "command") return CommandModel::Load(file, json, options);
+  if (type == "morph") return MorphModel::Load(file, json);
+  throw InputError(file.string() + ": unknown model \"type\" \"" + type +
+                   "\" (expected \"morph\" or \"command\")");
+}
+
+}  // namespace headfit

@@ -1,0 +1,56 @@
+// Photographs of a head: rasterise with supersampling, shade each sample
+// (Lambert + ambient, lights fixed in the model frame, albedo from
+// HeadAppearance at the interpolated base position), average, add sensor
+// noise, and composite over a smooth backdrop that changes per view.
+#ifndef HEADFIT_RENDER_RENDERER_H_
+#define HEADFIT_RENDER_RENDERER_H_
+
+#include <cstdint>
+
+#include "core/config.h"
+#include "core/mesh.h"
+#include "models/model.h"
+#include "render/appearance.h"
+#include "render/camera.h"
+#include "render/image.h"
+#include "render/rasterizer.h"
+
+namespace headfit {
+
+struct RenderOptions {
+  // Samples per pixel along each axis (odd values put one sample exactly at
+  // the pixel centre, which then also gives the returned buffers).
+  int supersample = 3;
+  // Rasteriser / shading threads; the output does not depend on it.
+  int threads = 2;
+  // Ambient light (fraction of albedo).
+  double ambient = 0.30;
+  // Key, fill and back light intensities; the lights are fixed in the model
+  // frame, so a surface point looks the same from every camera (Lambert).
+  double key_light = 0.80;
+  double fill_light = 0.30;
+  double back_light = 0.25;
+  // Standard deviation of Gaussian pixel noise in 8-bit units (0 = none).
+  double noise_sigma = 0.0;
+  // Seed for the backdrop and noise (mixed with the view index).
+  uint64_t seed = 0;
+
+  void Check() const;  // InputError naming "synth.*" options
+};
+
+struct RenderResult {
+  Image image;
+  // Depth / face id / barycentrics at the pixel centres of `image`.
+  RasterBuffers buffers;
+};
+
+// Renders `vertices` (T(alpha), world = model frame) seen by `camera`.
+// `view_index` varies the backdrop and the noise between views.
+RenderResult RenderHead(const PinholeCamera& camera, const Vertices& vertices,
+                        const Faces& faces, const HeadAppearance& appearance,
+                        const ModelFrame& frame, const RenderOptions& options,
+                        int view_index);
+
+}  // namespace headfit
+
+#endif  // HEADFIT_RENDER_RENDERER_H_

@@ -1,0 +1,89 @@
+// The synthetic-photo regression suite: `headfit synth` renders a model at a
+// random alpha*, `headfit run` goes from the photos to parameters, and
+// `headfit eval` compares with the ground truth.
+//
+// Bounds (issue 8): without image noise param_mae <= 0.03 and
+// fitted_rmse_rel <= 0.5 % of the head height; with noise (sigma = 4 grey
+// levels) the looser bounds param_mae <= 0.05 and fitted_rmse_rel <= 1 %.
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <string>
+
+#include "core/file_util.h"
+#include "core/testing.h"
+#include "tests/test_util.h"
+
+namespace headfit {
+namespace {
+
+using testing::RunHeadfit;
+
+struct E2eCase {
+  std::string name;
+  std::string model;  // relative to the repository, or "lad"
+  int seed = 1;
+  std::string synth_flags;
+  double max_param_mae = 0.03;
+  double max_fitted_rmse_rel = 0.005;
+};
+
+std::string ModelPath(const std::string& model) {
+  if (model == "lad") return (testing::SharedDataDir() / "lad" / "avatar_lad.xml").string();
+  return (testing::SourceDir() / model).string();
+}
+
+void RunCase(const E2eCase& c) {
+  const fs::path root = testing::MakeTempDir("e2e-" + c.name);
+  const fs::path photos = root / "photos";
+  const fs::path work = root / "work";
+  const std::string model = ModelPath(c.model);
+  const auto synth = RunHeadfit("synth --model '" + model + "' -o '" + photos.string() +
+                                "' --random " + std::to_string(c.seed) + " " + c.synth_flags);
+  ASSERT_EQ(synth.exit_code, 0) << synth.output;
+  const auto run = RunHeadfit("run '" + photos.string() + "' -o '" + work.string() +
+                              "' --model '" + model + "'");
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  const auto eval =
+      RunHeadfit("eval '" + work.string() + "' --truth '" + (photos / "truth.json").string() + "'");
+  ASSERT_EQ(eval.exit_code, 0) << eval.output;
+  const Json result = ReadJsonFile(work / "eval.json");
+  ASSERT_TRUE(result["param_mae"].is_number()) << result.dump(2);
+  ASSERT_TRUE(result["fitted_rmse_rel"].is_number()) << result.dump(2);
+  const double mae = result["param_mae"].get<double>();
+  const double rmse_rel = result["fitted_rmse_rel"].get<double>();
+  std::printf("[%s] param_mae %.4f  param_max_err %.4f  fitted_rmse_rel %.5f  "
+              "calibrated_rmse_rel %s\n",
+              c.name.c_str(), mae, result.value("param_max_err", -1.0), rmse_rel,
+              result["calibrated_rmse_rel"].dump().c_str());
+  EXPECT_LE(mae, c.max_param_mae) << result.dump(2);
+  EXPECT_LE(rmse_rel, c.max_fitted_rmse_rel) << result.dump(2);
+  EXPECT_TRUE(fs::exists(work / "report" / "index.html"));
+}
+
+// The default run's end-to-end case: the sample model, a 12-view ring.
+TEST(E2eTest, SampleModelRing) {
+  RunCase({"sample-ring", "sample_data/model", 11, "--views 12 --rig ring --size 800x600"});
+}
+
+class E2eSlowTest : public ::testing::TestWithParam<E2eCase> {};
+
+TEST_P(E2eSlowTest, RecoversParameters) {
+  if (GetParam().model == "lad") HEADFIT_REQUIRE_SHARED("lad/avatar_lad.xml");
+  RunCase(GetParam());
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Suite, E2eSlowTest,
+    ::testing::Values(
+        E2eCase{"sample_ring_seed2", "sample_data/model", 2, "--views 12 --rig ring"},
+        E2eCase{"sample_dome", "sample_data/model", 3, "--views 15 --rig dome"},
+        E2eCase{"sample_few_views", "sample_data/model", 4, "--views 6 --rig ring"},
+        E2eCase{"sample_noise", "sample_data/model", 5, "--views 12 --rig ring --noise 4",
+                0.05, 0.01},
+        E2eCase{"lad_ring", "lad", 6, "--views 12 --rig ring"},
+        E2eCase{"lad_noise", "lad", 7, "--views 12 --rig ring --noise 4", 0.05, 0.01}),
+    [](const ::testing::TestParamInfo<E2eCase>& info) { return info.param.name; });
+
+}  // namespace
+}  // namespace headfit
