@@ -2,11 +2,15 @@
 # landmark triangulation and metric scale; later the calibrate stage.
 find_package(dlib REQUIRED)
 find_package(SQLite3 REQUIRED)
+# ArUco markers for the metric scale (OpenCV contrib, Debian libopencv-contrib-dev).
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs objdetect aruco)
 
 add_library(headfit_calibration
   colmap_model.cc
   colmap_runner.cc
   face_mask.cc
+  image_set.cc
+  landmark_finder.cc
   landmark_detector.cc
   landmarks.cc
   metric_scale.cc
@@ -15,8 +19,9 @@ add_library(headfit_calibration
 )
 target_include_directories(headfit_calibration PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(headfit_calibration
-  PUBLIC headfit_core headfit_models ${OpenCV_LIBS}
-  PRIVATE Ceres::ceres dlib::dlib SQLite::SQLite3)
+  PUBLIC headfit_core headfit_models opencv_core opencv_imgproc opencv_imgcodecs
+  PRIVATE opencv_objdetect opencv_aruco
+          Ceres::ceres dlib::dlib SQLite::SQLite3)
 
 headfit_add_test(NAME calibration_test
   SOURCES colmap_model_test.cc face_mask_test.cc landmarks_test.cc
@@ -28,3 +33,6 @@ headfit_add_test(NAME calibration_slow_test
   SOURCES landmark_detector_test.cc colmap_runner_test.cc
   LIBS headfit_calibration
   LABELS slow)
+include(${CMAKE_CURRENT_SOURCE_DIR}/calibrate.cmake)
+# The pipeline links headfit_calibration only; it brings the calibrate engine.
+target_link_libraries(headfit_calibration PUBLIC headfit_calibrate)

@@ -22,7 +22,7 @@ const PhotoInfo* ImageSet::Find(const std::string& name) const {
   return nullptr;
 }
 
-Eigen::Matrix4d MatrixFromJson(const Json& json, const std::string& source) {
+Eigen::Matrix4d Matrix4dFromJson(const Json& json, const std::string& source) {
   Eigen::Matrix4d m;
   if (!json.is_array() || json.size() != 4) {
     throw InputError(source + ": expected a 4x4 matrix as 4 rows of 4 numbers");
@@ -40,7 +40,7 @@ Eigen::Matrix4d MatrixFromJson(const Json& json, const std::string& source) {
   return m;
 }
 
-Json MatrixToJson(const Eigen::Matrix4d& matrix) {
+Json Matrix4dToJson(const Eigen::Matrix4d& matrix) {
   Json rows = Json::array();
   for (int r = 0; r < 4; ++r) {
     rows.push_back({matrix(r, 0), matrix(r, 1), matrix(r, 2), matrix(r, 3)});
@@ -88,7 +88,7 @@ ImageSet ReadImageSet(const std::filesystem::path& path) {
     }
     if (entry.contains("camera_from_world") && !entry.at("camera_from_world").is_null()) {
       photo.camera_from_world =
-          MatrixFromJson(entry.at("camera_from_world"), source + ": camera_from_world");
+          Matrix4dFromJson(entry.at("camera_from_world"), source + ": camera_from_world");
       const Eigen::Matrix3d r = photo.camera_from_world->topLeftCorner<3, 3>();
       if ((r * r.transpose() - Eigen::Matrix3d::Identity()).norm() > 1e-4 || r.determinant() < 0) {
         throw InputError(source + ": camera_from_world is not a rigid transform");

@@ -39,8 +39,8 @@ struct ImageSet {
 ImageSet ReadImageSet(const std::filesystem::path& path);
 
 // A 4x4 matrix from JSON rows (list of 4 lists of 4 numbers) and back.
-Eigen::Matrix4d MatrixFromJson(const nlohmann::json& json, const std::string& source);
-nlohmann::json MatrixToJson(const Eigen::Matrix4d& matrix);
+Eigen::Matrix4d Matrix4dFromJson(const nlohmann::json& json, const std::string& source);
+nlohmann::json Matrix4dToJson(const Eigen::Matrix4d& matrix);
 
 }  // namespace headfit
 

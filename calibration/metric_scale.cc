@@ -1,6 +1,9 @@
 #include "calibration/metric_scale.h"
 
 #include <cmath>
+#include <map>
+
+#include <opencv2/aruco.hpp>
 
 #include "core/config.h"
 #include "core/error.h"
@@ -14,6 +17,8 @@ void ScaleOptions::Check() const {
   CheckOption(ipd_mm > 20 && ipd_mm < 120, "reconstruct.ipd_mm",
               "must be a plausible interpupillary distance in mm (20..120)");
   CheckOption(marker_size_mm > 0, "reconstruct.marker_size_mm", "must be > 0");
+  CheckOption(marker_dictionary.rfind("DICT_", 0) == 0, "reconstruct.marker_dictionary",
+              "must be an OpenCV ArUco dictionary name such as DICT_4X4_50");
 }
 
 nlohmann::json ScaleResult::ToJson() const {
@@ -79,9 +84,91 @@ ScaleResult EstimateScale(const ScaleOptions& options, bool known_rig,
     result.details = {{"ipd_mm", options.ipd_mm}, {"ipd_reconstruction_units", distance}};
     return result;
   }
-  throw NotImplementedError(
-      "option 'reconstruct.scale': 'marker' (ArUco board) is not implemented yet; use rig, ipd "
-      "or free");
+  throw std::logic_error("EstimateScale: 'marker' is handled by MarkerScale()");
+}
+
+namespace {
+
+cv::Ptr<cv::aruco::Dictionary> Dictionary(const std::string& name) {
+  static const std::map<std::string, cv::aruco::PREDEFINED_DICTIONARY_NAME> kNames = {
+      {"DICT_4X4_50", cv::aruco::DICT_4X4_50},
+      {"DICT_4X4_100", cv::aruco::DICT_4X4_100},
+      {"DICT_4X4_250", cv::aruco::DICT_4X4_250},
+      {"DICT_5X5_50", cv::aruco::DICT_5X5_50},
+      {"DICT_5X5_100", cv::aruco::DICT_5X5_100},
+      {"DICT_5X5_250", cv::aruco::DICT_5X5_250},
+      {"DICT_6X6_50", cv::aruco::DICT_6X6_50},
+      {"DICT_6X6_250", cv::aruco::DICT_6X6_250},
+      {"DICT_7X7_50", cv::aruco::DICT_7X7_50},
+      {"DICT_ARUCO_ORIGINAL", cv::aruco::DICT_ARUCO_ORIGINAL}};
+  const auto it = kNames.find(name);
+  if (it == kNames.end()) {
+    throw InputError("option 'reconstruct.marker_dictionary': unknown ArUco dictionary '" + name +
+                     "' (e.g. DICT_4X4_50, DICT_5X5_100, DICT_6X6_250, DICT_ARUCO_ORIGINAL)");
+  }
+  return cv::aruco::getPredefinedDictionary(it->second);
+}
+
+}  // namespace
+
+std::vector<MarkerObservation> DetectArucoMarkers(const cv::Mat& image, int view,
+                                                  const std::string& dictionary) {
+  std::vector<std::vector<cv::Point2f>> corners;
+  std::vector<int> ids;
+  cv::Ptr<cv::aruco::DetectorParameters> parameters = cv::aruco::DetectorParameters::create();
+  // Sub-pixel corners: the scale is only as good as the corner positions.
+  parameters->cornerRefinementMethod = cv::aruco::CORNER_REFINE_SUBPIX;
+  cv::aruco::detectMarkers(image, Dictionary(dictionary), corners, ids, parameters);
+  std::vector<MarkerObservation> observations;
+  for (size_t m = 0; m < ids.size(); ++m) {
+    MarkerObservation observation;
+    observation.view = view;
+    observation.marker_id = ids[m];
+    for (int c = 0; c < 4; ++c) observation.corners[c] = {corners[m][c].x, corners[m][c].y};
+    observations.push_back(observation);
+  }
+  return observations;
+}
+
+ScaleResult MarkerScale(const ScaleOptions& options, const std::vector<TriangulationView>& views,
+                        const std::vector<MarkerObservation>& observations,
+                        const TriangulationOptions& triangulation) {
+  std::map<int, std::vector<const MarkerObservation*>> by_marker;
+  for (const auto& o : observations) by_marker[o.marker_id].push_back(&o);
+  double side_sum = 0;
+  int side_count = 0;
+  nlohmann::json markers = nlohmann::json::array();
+  for (const auto& [id, seen] : by_marker) {
+    std::array<Eigen::Vector3d, 4> corners;
+    bool complete = true;
+    for (int c = 0; c < 4 && complete; ++c) {
+      std::vector<PointObservation> rays;
+      for (const MarkerObservation* o : seen) rays.push_back({o->view, o->corners[c], 1.0});
+      const TriangulatedPoint point = TriangulateRobust(views, rays, triangulation);
+      complete = point.xyz.has_value();
+      if (complete) corners[c] = *point.xyz;
+    }
+    if (!complete) continue;
+    double sides = 0;
+    for (int c = 0; c < 4; ++c) sides += (corners[c] - corners[(c + 1) % 4]).norm();
+    side_sum += sides;
+    side_count += 4;
+    markers.push_back({{"id", id}, {"views", seen.size()}, {"mean_side", sides / 4}});
+  }
+  if (side_count == 0) {
+    throw InputError(
+        "option 'reconstruct.scale': 'marker' found no " + options.marker_dictionary +
+        " marker in two registered photos; print the marker flat, keep it in view, check "
+        "reconstruct.marker_dictionary, or use ipd or free");
+  }
+  ScaleResult result;
+  result.method = "marker";
+  result.scale = options.marker_size_mm / (side_sum / side_count);
+  result.metric = true;
+  result.details = {{"marker_size_mm", options.marker_size_mm},
+                    {"dictionary", options.marker_dictionary},
+                    {"markers", markers}};
+  return result;
 }
 
 Eigen::Matrix4d ScaleCameraFromWorld(const Eigen::Matrix4d& camera_from_world, double scale) {

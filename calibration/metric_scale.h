@@ -8,8 +8,13 @@
 #include <string>
 #include <vector>
 
+#include <array>
+
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+
+#include "calibration/triangulation.h"
 
 namespace headfit {
 
@@ -21,6 +26,8 @@ struct ScaleOptions {
   double ipd_mm = 63.0;
   // Side length in mm of the printed marker for "marker".
   double marker_size_mm = 50.0;
+  // OpenCV ArUco dictionary of the marker, e.g. "DICT_4X4_50".
+  std::string marker_dictionary = "DICT_4X4_50";
 
   void Check() const;
 };
@@ -39,11 +46,31 @@ struct ScaleResult {
 std::optional<std::pair<Eigen::Vector3d, Eigen::Vector3d>> EyeCentres(
     const std::vector<std::optional<Eigen::Vector3d>>& landmarks3d);
 
-// Decides the scale. `known_rig`: the poses came from the user (metric).
-// Throws InputError when the chosen method cannot work on this input, and
-// NotImplementedError for "marker".
+// Decides the scale for auto, rig, ipd and free. `known_rig`: the poses came
+// from the user (metric). Throws InputError when the chosen method cannot work
+// on this input; "marker" goes through MarkerScale() instead.
 ScaleResult EstimateScale(const ScaleOptions& options, bool known_rig,
                           const std::vector<std::optional<Eigen::Vector3d>>& landmarks3d);
+
+// The four corners of one ArUco marker seen in one view (OpenCV's order:
+// clockwise from the top-left of the printed marker).
+struct MarkerObservation {
+  int view = 0;
+  int marker_id = 0;
+  std::array<Eigen::Vector2d, 4> corners;
+};
+
+// Detects the markers of `dictionary` in a photo (OpenCV contrib aruco).
+// Throws InputError naming the option for an unknown dictionary.
+std::vector<MarkerObservation> DetectArucoMarkers(const cv::Mat& image, int view,
+                                                  const std::string& dictionary);
+
+// Scale from markers of known size: each corner is triangulated from the
+// views that saw it and the scale is marker_size_mm over the mean side
+// length. Throws InputError when no marker is seen in two views.
+ScaleResult MarkerScale(const ScaleOptions& options, const std::vector<TriangulationView>& views,
+                        const std::vector<MarkerObservation>& observations,
+                        const TriangulationOptions& triangulation);
 
 // Scaling the world by s: points are multiplied by s and so is each
 // camera_from_world translation (x_cam' = s * x_cam keeps the images fixed).

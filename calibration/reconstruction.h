@@ -36,7 +36,7 @@ struct ReconstructOptions {
   // Restrict features to a dilated hull of the landmarks.
   bool use_masks = true;
   // Mask growth beyond the landmark hull, as a fraction of the hull's size.
-  double mask_dilation = 0.35;
+  double mask_dilation = 0.6;
   // COLMAP SiftExtraction.max_image_size and max_num_features.
   int max_image_size = 3200;
   int max_num_features = 8192;

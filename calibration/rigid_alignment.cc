@@ -6,6 +6,7 @@
 #include <random>
 #include <string>
 
+#include <Eigen/Cholesky>
 #include <Eigen/SVD>
 #include <nanoflann.hpp>
 
@@ -312,11 +313,72 @@ SurfacePoint SurfaceQuery::Closest(const Eigen::Vector3d& query) const {
 
 void IcpOptions::Check() const {
   CheckOption(iterations >= 0, "calibrate.icp_iterations", "must be >= 0");
-  CheckOption(gate_fraction_of_height > 0, "calibrate.gate_fraction", "must be > 0");
+  CheckOption(gate_fraction_of_height > 0, "calibrate.icp_gate_fraction", "must be > 0");
   CheckOption(trim_fraction > 0 && trim_fraction <= 1, "calibrate.icp_trim_fraction",
               "must be in (0, 1]");
   CheckOption(landmark_weight >= 0, "calibrate.icp_landmark_weight", "must be >= 0");
 }
+
+namespace {
+
+// One Gauss-Newton step of point-to-plane (points) + point-to-point
+// (landmarks) for a similarity increment about `c`:
+// x' = c + (1 + ds) R(w) (x - c) + dt, linearised in (w, dt, ds).
+bool PointToPlaneStep(const std::vector<Eigen::Vector3d>& q, const std::vector<Eigen::Vector3d>& p,
+                      const std::vector<Eigen::Vector3d>& n, const std::vector<double>& w,
+                      const Eigen::Matrix3Xd& lq, const Eigen::Matrix3Xd& lp, double lw,
+                      const Eigen::Vector3d& c, bool scale_free, Similarity* increment) {
+  const int dof = scale_free ? 7 : 6;
+  Eigen::Matrix<double, 7, 7> ata = Eigen::Matrix<double, 7, 7>::Zero();
+  Eigen::Matrix<double, 7, 1> atb = Eigen::Matrix<double, 7, 1>::Zero();
+  auto add_row = [&](const Eigen::Matrix<double, 7, 1>& a, double b, double weight) {
+    ata += weight * a * a.transpose();
+    atb += weight * a * b;
+  };
+  for (size_t k = 0; k < q.size(); ++k) {
+    const Eigen::Vector3d d = q[k] - c;
+    Eigen::Matrix<double, 7, 1> a;
+    a << d.cross(n[k]), n[k], n[k].dot(d);
+    add_row(a, -n[k].dot(q[k] - p[k]), w[k]);
+  }
+  for (int k = 0; k < lq.cols(); ++k) {
+    const Eigen::Vector3d d = lq.col(k) - c;
+    for (int axis = 0; axis < 3; ++axis) {
+      const Eigen::Vector3d e = Eigen::Vector3d::Unit(axis);
+      Eigen::Matrix<double, 7, 1> a;
+      a << d.cross(e), e, e.dot(d);
+      add_row(a, -(lq(axis, k) - lp(axis, k)), lw);
+    }
+  }
+  const Eigen::MatrixXd m = ata.topLeftCorner(dof, dof);
+  Eigen::LDLT<Eigen::MatrixXd> ldlt(m);
+  if (ldlt.info() != Eigen::Success) return false;
+  const Eigen::VectorXd x = ldlt.solve(atb.head(dof));
+  if (!x.allFinite()) return false;
+  const Eigen::Vector3d omega = x.head<3>();
+  const double ds = scale_free ? x[6] : 0.0;
+  Similarity inc;
+  inc.scale = 1.0 + ds;
+  inc.rotation = omega.norm() > 0
+                     ? Eigen::AngleAxisd(omega.norm(), omega.normalized()).toRotationMatrix()
+                     : Eigen::Matrix3d::Identity();
+  inc.translation = c + x.segment<3>(3) - inc.scale * inc.rotation * c;
+  *increment = inc;
+  return inc.scale > 0;
+}
+
+Similarity Compose(const Similarity& a, const Similarity& b) {  // a after b
+  Similarity r;
+  r.scale = a.scale * b.scale;
+  r.rotation = a.rotation * b.rotation;
+  r.translation = a.scale * (a.rotation * b.translation) + a.translation;
+  // Re-orthonormalise against drift.
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(r.rotation, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  r.rotation = svd.matrixU() * svd.matrixV().transpose();
+  return r;
+}
+
+}  // namespace
 
 IcpResult TrimmedIcp(const Mesh& mesh, const Eigen::Matrix3Xd& world_points,
                      const Eigen::Matrix3Xd& model_landmarks,
@@ -324,9 +386,11 @@ IcpResult TrimmedIcp(const Mesh& mesh, const Eigen::Matrix3Xd& world_points,
                      double fixed_scale, const IcpOptions& options) {
   IcpResult result;
   result.transform = initial;
+  if (fixed_scale > 0) result.transform.scale = fixed_scale;
   const int n = static_cast<int>(world_points.cols());
   const int nl = static_cast<int>(model_landmarks.cols());
   const double model_height = BoundingBoxSize(mesh.vertices).maxCoeff();
+  const Vertices model_normals = VertexNormals(mesh.vertices, mesh.faces);
   for (int it = 0; it < options.iterations && n > 0; ++it) {
     const Similarity& t = result.transform;
     const Vertices world_vertices = t.Apply(mesh.vertices);
@@ -338,39 +402,49 @@ IcpResult TrimmedIcp(const Mesh& mesh, const Eigen::Matrix3Xd& world_points,
       closest[j] = query.Closest(world_points.col(j));
       if (closest[j].distance < gate) order.emplace_back(closest[j].distance, j);
     }
-    if (order.size() < 3) break;
+    if (order.size() < 7) break;
     std::sort(order.begin(), order.end());
-    const size_t keep = std::max<size_t>(3, static_cast<size_t>(options.trim_fraction * order.size()));
+    const size_t keep = std::max<size_t>(7, static_cast<size_t>(options.trim_fraction * order.size()));
     order.resize(std::min(keep, order.size()));
     const int np = static_cast<int>(order.size());
-    Eigen::Matrix3Xd src(3, np + nl), dst(3, np + nl);
-    Eigen::VectorXd w(np + nl);
     double sum = 0;
+    std::vector<Eigen::Vector3d> q(np), p(np), normals(np);
+    std::vector<double> w(np, 1.0);
+    const double robust = 0.5 * gate;
     for (int k = 0; k < np; ++k) {
       const SurfacePoint& s = closest[order[k].second];
-      Eigen::Vector3d m = Eigen::Vector3d::Zero();
+      Eigen::Vector3d nm = Eigen::Vector3d::Zero();
       for (int c = 0; c < 3; ++c) {
-        m += s.barycentric[c] * mesh.vertices.row(mesh.faces(s.face, c)).transpose();
+        nm += s.barycentric[c] * model_normals.row(mesh.faces(s.face, c)).transpose();
       }
-      src.col(k) = m;
-      dst.col(k) = world_points.col(order[k].second);
-      w[k] = 1.0;
+      q[k] = s.position;
+      p[k] = world_points.col(order[k].second);
+      normals[k] = (t.rotation * nm).normalized();
+      const double r = order[k].first / robust;
+      w[k] = 1.0 / (1.0 + r * r);  // Cauchy IRLS weight
       sum += order[k].first * order[k].first;
     }
-    const double landmark_each = nl > 0 ? options.landmark_weight * np / nl : 0.0;
-    for (int k = 0; k < nl; ++k) {
-      src.col(np + k) = model_landmarks.col(k);
-      dst.col(np + k) = world_landmarks.col(k);
-      w[np + k] = landmark_each;
-    }
+    Eigen::Matrix3Xd lq(3, nl);
+    for (int k = 0; k < nl; ++k) lq.col(k) = t.Apply(Eigen::Vector3d(model_landmarks.col(k)));
+    double wsum = 0;
+    for (double x : w) wsum += x;
+    const double landmark_each = nl > 0 ? options.landmark_weight * wsum / nl : 0.0;
     result.num_pairs = np;
     result.rms_points = std::sqrt(sum / np);
     result.rms_history.push_back(result.rms_points);
-    Similarity next;
-    if (!EstimateSimilarity(src, dst, w, fixed_scale, &next)) break;
-    // Change measured as the largest displacement of the model's bounding box.
+    Eigen::Vector3d center = Eigen::Vector3d::Zero();
+    for (const auto& x : q) center += x;
+    center /= np;
+    Similarity increment;
+    if (!PointToPlaneStep(q, p, normals, w, lq, world_landmarks, landmark_each, center,
+                          fixed_scale <= 0, &increment)) {
+      break;
+    }
+    const Similarity next = Compose(increment, t);
+    // Change measured as the largest displacement of the model's vertices.
     const double change = (next.Apply(mesh.vertices) - world_vertices).rowwise().norm().maxCoeff();
     result.transform = next;
+    if (fixed_scale > 0) result.transform.scale = fixed_scale;
     result.iterations = it + 1;
     if (change < options.convergence_fraction * model_height * t.scale) break;
   }

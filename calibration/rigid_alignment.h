@@ -1,6 +1,6 @@
 // Rigid (similarity) alignment of the base model O to the reconstruction:
 // Umeyama's closed form inside a RANSAC + IRLS loop on landmark pairs, then a
-// trimmed ICP on the SfM point cloud. Also the spatial queries the non-rigid
+// trimmed point-to-plane ICP (Cauchy IRLS weights) on the SfM point cloud. Also the spatial queries the non-rigid
 // step shares: nearest neighbours (k-d tree) and closest points on a mesh.
 #ifndef HEADFIT_CALIBRATION_RIGID_ALIGNMENT_H_
 #define HEADFIT_CALIBRATION_RIGID_ALIGNMENT_H_
@@ -145,7 +145,8 @@ struct IcpResult {
   std::vector<double> rms_history;
 };
 
-// Refines world_from_model on the point cloud. `mesh` is in the model frame;
+// Refines world_from_model on the point cloud (Gauss-Newton on a similarity
+// increment; scale held at `fixed_scale` when > 0). `mesh` is in the model frame;
 // landmark pairs (model-frame positions, world targets) anchor the fit.
 IcpResult TrimmedIcp(const Mesh& mesh, const Eigen::Matrix3Xd& world_points,
                      const Eigen::Matrix3Xd& model_landmarks,

@@ -89,6 +89,8 @@ void TriangulationOptions::Check() const {
   CheckOption(max_reprojection_error_px > 0, "reconstruct.landmark_max_reprojection_error_px",
               "must be > 0");
   CheckOption(robust_loss_scale_px > 0, "reconstruct.landmark_robust_loss_px", "must be > 0");
+  CheckOption(min_confidence >= 0 && min_confidence <= 1, "reconstruct.landmark_min_confidence",
+              "must be in [0, 1]");
   CheckOption(min_views >= 2, "reconstruct.landmark_min_views", "must be >= 2");
   CheckOption(min_triangulation_angle_deg >= 0 && min_triangulation_angle_deg < 90,
               "reconstruct.landmark_min_angle_deg", "must be in [0, 90)");
@@ -125,9 +127,17 @@ std::optional<Eigen::Vector3d> TriangulateDlt(const std::vector<TriangulationVie
 }
 
 TriangulatedPoint TriangulateRobust(const std::vector<TriangulationView>& views,
-                                    const std::vector<PointObservation>& observations,
+                                    const std::vector<PointObservation>& all_observations,
                                     const TriangulationOptions& options) {
   TriangulatedPoint result;
+  std::vector<PointObservation> observations;
+  for (const auto& o : all_observations) {
+    if (o.weight >= options.min_confidence) {
+      observations.push_back(o);
+    } else {
+      result.outlier_views.push_back(o.view);
+    }
+  }
   const int n = static_cast<int>(observations.size());
   if (n < options.min_views) {
     result.failure = "seen in " + std::to_string(n) + " view(s), need " +

@@ -33,6 +33,9 @@ struct TriangulationOptions {
   double max_reprojection_error_px = 8.0;
   // Scale of the Cauchy loss in the refinement (pixels).
   double robust_loss_scale_px = 2.0;
+  // Observations less confident than this are not used (e.g. landmarks
+  // from a face box guessed from neighbouring views, confidence 0.25).
+  double min_confidence = 0.3;
   // A point needs this many inlier views.
   int min_views = 2;
   // Largest angle (degrees) between inlier rays must reach this: smaller

@@ -27,20 +27,148 @@ ingest:
 
 # ---- landmarks (owned by calibration/) ----
 landmarks:
-  # auto | dlib | file | truth
+  # auto (annotation <photo>.pts / <photo>.landmarks.json beside a photo when
+  # present, else dlib) | dlib | file (annotations required) | truth (synth's
+  # truth.json in the photo folder, for tests).
   backend: "auto"
+  # dlib's 68-point shape predictor (Debian package libdlib-data).
+  dlib_model: "/usr/share/dlib/shape_predictor_68_face_landmarks.dat"
+  # Photos are scaled up for detection until their shorter side has this many
+  # pixels (dlib's detector misses faces smaller than about 80 px).
+  detect_min_side_px: 480
+  # Photos are scaled down for detection above this shorter side (speed).
+  detect_max_side_px: 1200
+  # dlib detector threshold adjustment: lower finds more, less certain faces.
+  dlib_adjust_threshold: 0.0
+  # Try OpenCV's profile-face cascade (and its mirror) when dlib finds no face.
+  profile_fallback: true
+  # The profile cascade (Debian package opencv-data).
+  profile_cascade: "/usr/share/opencv4/haarcascades/haarcascade_profileface.xml"
+  # When no detector finds the face, use the face box of the neighbouring
+  # views (name order) with low confidence.
+  neighbour_fallback: true
+  # Fewer photos with a face than this is an error.
+  min_images_with_face: 1
+  # Radius of the overlay points, as a fraction of the face box size.
+  overlay_point_radius: 0.012
 # ---- end landmarks ----
 
 # ---- reconstruct (owned by calibration/) ----
 reconstruct:
   # Path or name of the COLMAP executable.
   colmap: "colmap"
+  # face-capture (settings that register close-up face photos: affine shape,
+  # domain-size pooling, lower peak threshold, guided matching, relaxed
+  # initial-pair and absolute-pose thresholds) | default (COLMAP's defaults).
+  preset: "face-capture"
+  # COLMAP camera model: SIMPLE_PINHOLE, PINHOLE, SIMPLE_RADIAL, RADIAL, OPENCV.
+  camera_model: "SIMPLE_RADIAL"
+  # All photos were taken by one camera at one zoom setting.
+  single_camera: true
+  # Known-rig mode when ingest gives every photo's intrinsics and pose:
+  # triangulate with the poses fixed instead of solving them.
+  use_known_poses: true
+  # Keep features only inside a dilated hull of each photo's landmarks.
+  use_masks: true
+  # How far the mask grows beyond the landmark hull, as a fraction of the
+  # hull's size (forehead, ears and hair are outside the 68 points).
+  mask_dilation: 0.6
+  # COLMAP SiftExtraction.max_image_size (pixels of the longer side).
+  max_image_size: 3200
+  # COLMAP SiftExtraction.max_num_features per photo.
+  max_num_features: 8192
+  # COLMAP threads (-1: all cores).
+  num_threads: -1
+  # COLMAP --random_seed, for repeatable runs.
+  random_seed: 0
+  # Fewer registered photos than this is an error.
+  min_registered: 3
+  # Extra feature_extractor options "Section.option=value"; they override the
+  # preset and the options above.
+  feature_extractor_args: []
+  # Extra exhaustive_matcher options "Section.option=value".
+  matcher_args: []
+  # Extra mapper (or point_triangulator) options "Section.option=value".
+  mapper_args: []
+  # 3D landmarks: observations reprojecting further than this (pixels) are
+  # rejected as outliers.
+  landmark_max_reprojection_error_px: 8.0
+  # 3D landmarks: scale of the Cauchy loss in the refinement (pixels).
+  landmark_robust_loss_px: 2.0
+  # 3D landmarks: detections less confident than this are not used (landmarks
+  # in a face box guessed from neighbouring views have 0.25, profile 0.4).
+  landmark_min_confidence: 0.3
+  # 3D landmarks: a landmark needs this many agreeing views.
+  landmark_min_views: 2
+  # 3D landmarks: minimum angle (degrees) between the rays of its views.
+  landmark_min_angle_deg: 2.0
+  # Metric scale: auto (rig when poses are known, else free) | rig | ipd
+  # (known interpupillary distance) | marker (a printed ArUco marker of known
+  # size in the photos) | free (SfM units, left to the later stages).
+  scale: "auto"
+  # Interpupillary distance in mm used by scale ipd (adult mean about 63).
+  ipd_mm: 63.0
+  # Side length in mm of the printed marker used by scale marker.
+  marker_size_mm: 50.0
+  # OpenCV ArUco dictionary of the printed marker (DICT_4X4_50, DICT_6X6_250, ...).
+  marker_dictionary: "DICT_4X4_50"
 # ---- end reconstruct ----
 
 # ---- calibrate (owned by calibration/) ----
 calibrate:
-  # Weight of the 3D landmark term in the non-rigid step.
+  # With a metric reconstruction (rig, ipd, marker), hold the model-to-world
+  # scale at the unit ratio; the non-rigid step then absorbs the real size.
+  keep_metric_scale: true
+  # Fewer triangulated landmarks bound on the model than this is an error.
+  min_landmarks: 6
+  # Fewer SfM points near the head than this: landmarks only, stiffest level.
+  min_points: 150
+  # SfM points further than this fraction of the head height from the
+  # rigidly aligned O are dropped (background, shoulders, hair).
+  head_gate_fraction: 0.15
+  # Weight of the jaw-contour landmarks (iBUG 1-17), which follow the
+  # silhouette on a turned head rather than a fixed surface point.
+  contour_landmark_weight: 0.3
+  # 2D landmarks further than this (pixels) from the aligned model are ignored.
+  max_landmark_error_px: 40.0
+  # "procrustes": C's frame is the similarity that best maps O onto the
+  # deformed mesh (C differs from O as little as possible); "data": the
+  # rigid step's landmark + ICP alignment.
+  frame: "procrustes"
+  # Stop after the rigid step (C = aligned O), for debugging.
+  rigid_only: false
+  # Landmark RANSAC inlier threshold, fraction of the landmarks' extent.
+  landmark_inlier_fraction: 0.08
+  # Landmark RANSAC hypotheses (3-point samples).
+  ransac_iterations: 300
+  # Point-to-plane ICP iterations of the rigid refinement.
+  icp_iterations: 30
+  # ICP ignores points further than this fraction of the head height.
+  icp_gate_fraction: 0.06
+  # ICP keeps this fraction of the gated pairs (smallest residuals).
+  icp_trim_fraction: 0.8
+  # ICP weight of all landmark pairs together relative to all point pairs.
+  icp_landmark_weight: 0.5
+  # Non-rigid stiffness per level, stiff to soft (unit-height mesh, data
+  # terms normalised to one point per vertex).
+  stiffness_schedule: [100.0, 40.0, 15.0, 6.0, 3.0, 1.5, 0.7, 0.3]
+  # Correspondence + solve rounds per stiffness level.
+  iterations_per_level: 4
+  # Non-rigid step ignores points further than this fraction of the height.
+  nonrigid_gate_fraction: 0.03
+  # Non-rigid step keeps this fraction of the gated points.
+  trim_fraction: 0.9
+  # Smallest scale of the Cauchy kernel on point distances, fraction of the
+  # height (the kernel is at least the median match distance).
+  robust_scale_fraction: 0.005
+  # Weight of all SfM points together.
+  point_weight: 1.0
+  # Weight of all triangulated 3D landmarks together.
   landmark_weight: 1.0
+  # Weight of all 2D landmark viewing rays together (reprojection term).
+  ray_weight: 1.0
+  # A level that folds more than this fraction of faces is rejected.
+  max_flipped_fraction: 0.002
 # ---- end calibrate ----
 
 # ---- fit (owned by fitting/) ----

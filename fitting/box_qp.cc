@@ -18,16 +18,16 @@ class CholeskyResidual : public ceres::CostFunction {
  public:
   CholeskyResidual(const Eigen::MatrixXd& lt, const Eigen::VectorXd& y, int num_bounded)
       : lt_(lt), y_(y), num_bounded_(num_bounded) {
-    const int n = static_cast<int>(lt.rows());
-    set_num_residuals(n);
+    const int m = static_cast<int>(lt.cols());
+    set_num_residuals(static_cast<int>(lt.rows()));
     mutable_parameter_block_sizes()->push_back(num_bounded);
-    if (n > num_bounded) mutable_parameter_block_sizes()->push_back(n - num_bounded);
+    if (m > num_bounded) mutable_parameter_block_sizes()->push_back(m - num_bounded);
   }
 
   bool Evaluate(double const* const* parameters, double* residuals,
                 double** jacobians) const override {
     const int n = static_cast<int>(lt_.rows());
-    const int nf = n - num_bounded_;
+    const int nf = static_cast<int>(lt_.cols()) - num_bounded_;
     Eigen::Map<Eigen::VectorXd> r(residuals, n);
     r = y_ + lt_.leftCols(num_bounded_) *
                  Eigen::Map<const Eigen::VectorXd>(parameters[0], num_bounded_);
@@ -47,8 +47,8 @@ class CholeskyResidual : public ceres::CostFunction {
   }
 
  private:
-  const Eigen::MatrixXd& lt_;
-  const Eigen::VectorXd& y_;
+  const Eigen::MatrixXd lt_;
+  const Eigen::VectorXd y_;
   int num_bounded_;
 };
 
@@ -147,32 +147,89 @@ BoxQpResult SolveBoxQpCeres(const Eigen::MatrixXd& h, const Eigen::VectorXd& g,
   const int nb = static_cast<int>(lo.size());
   BoxQpResult result;
   result.z = Eigen::VectorXd::Zero(n);
-  if (nb == 0) throw InputError("box QP: no bounded variables");
+  Eigen::VectorXd& z = result.z;
   const Eigen::LLT<Eigen::MatrixXd> llt(h);
-  const Eigen::MatrixXd lt = llt.matrixU();  // L^T, upper triangular
+  const Eigen::MatrixXd lt = llt.matrixU();  // L^T
   const Eigen::VectorXd y = llt.matrixL().solve(g);
-  ceres::Problem::Options problem_options;
-  problem_options.cost_function_ownership = ceres::TAKE_OWNERSHIP;
-  ceres::Problem problem(problem_options);
-  std::vector<double*> blocks{result.z.data()};
-  if (n > nb) blocks.push_back(result.z.data() + nb);
-  problem.AddResidualBlock(new CholeskyResidual(lt, y, nb), nullptr, blocks);
-  for (int k = 0; k < nb; ++k) {
-    problem.SetParameterLowerBound(result.z.data(), k, lo[k]);
-    problem.SetParameterUpperBound(result.z.data(), k, hi[k]);
-  }
   ceres::Solver::Options options;
-  options.linear_solver_type = ceres::DENSE_QR;
+  options.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
+  // The Jacobian L^T is already well scaled.
+  options.jacobi_scaling = false;
   options.minimizer_progress_to_stdout = false;
   options.logging_type = ceres::SILENT;
-  options.max_num_iterations = 200;
+  // Short rounds: when bounds make Ceres stall, holding the pressed
+  // variables (below) helps more than further projected iterations.
+  options.max_num_iterations = 8;
   options.function_tolerance = 1e-15;
   options.gradient_tolerance = 1e-15;
   options.parameter_tolerance = 1e-14;
   options.num_threads = 1;
-  ceres::Solver::Summary summary;
-  ceres::Solve(options, &problem, &summary);
-  result.iterations = static_cast<int>(summary.iterations.size());
+  // The problem is an exact quadratic: start with a huge trust region so the
+  // first Levenberg-Marquardt step is (almost) the Newton step.
+  options.initial_trust_region_radius = 1e12;
+  // Ceres projects its trust-region steps onto the bounds, which can stall
+  // (the radius collapses) while variables press against their bounds. So
+  // variables that sit on a bound with the gradient pointing outwards are
+  // held there and Ceres re-solves the rest, until the KKT conditions hold.
+  std::vector<bool> held(static_cast<size_t>(n), false);
+  Eigen::VectorXd grad = g;
+  for (int k = 0; k < nb; ++k) {
+    held[k] = (lo[k] == 0.0 && g[k] > 0.0) || (hi[k] == 0.0 && g[k] < 0.0);
+  }
+  for (int round = 0; round < 4 * n + 4; ++round) {
+    std::vector<int> free_bounded, free_unbounded;
+    for (int k = 0; k < n; ++k) {
+      if (held[k]) continue;
+      (k < nb ? free_bounded : free_unbounded).push_back(k);
+    }
+    std::vector<int> order = free_bounded;
+    order.insert(order.end(), free_unbounded.begin(), free_unbounded.end());
+    const int nf = static_cast<int>(order.size());
+    const int nfb = static_cast<int>(free_bounded.size());
+    if (nf > 0) {
+      Eigen::MatrixXd lt_free(n, nf);
+      Eigen::VectorXd y_eff = y;
+      for (int k = 0; k < n; ++k) {
+        if (held[k]) y_eff += lt.col(k) * z[k];
+      }
+      Eigen::VectorXd zf(nf);
+      for (int a = 0; a < nf; ++a) {
+        lt_free.col(a) = lt.col(order[a]);
+        zf[a] = z[order[a]];
+      }
+      // Blocks: bounded free variables, then unbounded ones (both optional).
+      const int first = nfb > 0 ? nfb : nf;
+      ceres::Problem::Options problem_options;
+      ceres::Problem problem(problem_options);
+      std::vector<double*> blocks{zf.data()};
+      if (nfb > 0 && nf > nfb) blocks.push_back(zf.data() + nfb);
+      problem.AddResidualBlock(new CholeskyResidual(lt_free, y_eff, first), nullptr, blocks);
+      for (int a = 0; a < nfb; ++a) {
+        problem.SetParameterLowerBound(zf.data(), a, lo[order[a]]);
+        problem.SetParameterUpperBound(zf.data(), a, hi[order[a]]);
+      }
+      ceres::Solver::Summary summary;
+      ceres::Solve(options, &problem, &summary);
+      result.iterations += static_cast<int>(summary.iterations.size());
+      for (int a = 0; a < nf; ++a) {
+        z[order[a]] = a < nfb ? std::clamp(zf[a], lo[order[a]], hi[order[a]]) : zf[a];
+      }
+    }
+    grad = h * z + g;
+    // New held set: on a bound with an outward gradient (a valid multiplier).
+    double violation = 0.0;
+    for (int k = 0; k < n; ++k) {
+      bool hold = false;
+      if (k < nb) {
+        hold = (z[k] <= lo[k] && grad[k] > 0.0) || (z[k] >= hi[k] && grad[k] < 0.0);
+      }
+      if (!hold) violation = std::max(violation, std::abs(grad[k]));
+      held[k] = hold;
+    }
+    // Otherwise another round: a new held set, or a restart of the trust
+    // region from the current point.
+    if (violation <= 1e-10 * (1.0 + g.cwiseAbs().maxCoeff())) break;
+  }
   return result;
 }
 

@@ -51,8 +51,6 @@ std::vector<ParamIdentifiability> AnalyseIdentifiability(
   // Sensitivity sum_i omega_i |J_ik|.
   Eigen::VectorXd sensitivity = Eigen::VectorXd::Zero(kf);
   {
-    Eigen::MatrixXd col_sq = Eigen::MatrixXd::Zero(1, 1);
-    std::vector<double> acc(static_cast<size_t>(kf), 0.0);
     const Eigen::Index nv = residual.rows();
     std::vector<double> per_vertex(static_cast<size_t>(kf), 0.0);
     std::vector<int> touched;

@@ -4,22 +4,22 @@
 
 namespace headfit {
 
-Vertices Similarity::Apply(const Vertices& points) const {
+Vertices FitPose::Apply(const Vertices& points) const {
   Vertices out = (scale * points * rotation.transpose()).rowwise() + translation.transpose();
   return out;
 }
 
-Similarity Similarity::After(const Similarity& first) const {
-  Similarity s;
+FitPose FitPose::After(const FitPose& first) const {
+  FitPose s;
   s.rotation = rotation * first.rotation;
   s.scale = scale * first.scale;
   s.translation = scale * rotation * first.translation + translation;
   return s;
 }
 
-Similarity WeightedUmeyama(const Vertices& from, const Vertices& to,
+FitPose WeightedUmeyama(const Vertices& from, const Vertices& to,
                            const Eigen::VectorXd& weights, bool with_scale) {
-  Similarity result;
+  FitPose result;
   const double total = weights.sum();
   if (!(total > 0.0)) return result;
   const Eigen::RowVector3d mean_from = (weights.transpose() * from) / total;

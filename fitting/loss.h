@@ -14,19 +14,19 @@
 namespace headfit {
 
 // x -> scale * rotation * x + translation.
-struct Similarity {
+struct FitPose {
   Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();
   Eigen::Vector3d translation = Eigen::Vector3d::Zero();
   double scale = 1.0;
 
   Vertices Apply(const Vertices& points) const;
   // this after `first`: x -> this(first(x)).
-  Similarity After(const Similarity& first) const;
+  FitPose After(const FitPose& first) const;
 };
 
 // The weighted least-squares similarity (Umeyama 1991) mapping `from` onto
 // `to`: argmin sum_i w_i |s R from_i + t - to_i|^2. Without scale s = 1.
-Similarity WeightedUmeyama(const Vertices& from, const Vertices& to,
+FitPose WeightedUmeyama(const Vertices& from, const Vertices& to,
                            const Eigen::VectorXd& weights, bool with_scale);
 
 // F = sum_i omega_i |model_i - target_i|; per-vertex norms if requested.

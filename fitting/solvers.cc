@@ -29,9 +29,9 @@ Eigen::VectorXd WithFree(Eigen::VectorXd alpha, const std::vector<int>& free,
 
 // The pose increment of z (after the free alpha entries) as a similarity
 // acting on the current target C': rotation and scale about `centroid`.
-Similarity PoseIncrement(const Eigen::VectorXd& z, int num_free, int pose_dims, double tau,
+FitPose PoseIncrement(const Eigen::VectorXd& z, int num_free, int pose_dims, double tau,
                          const Eigen::Vector3d& centroid) {
-  Similarity d;
+  FitPose d;
   if (pose_dims == 0) return d;
   const Eigen::Vector3d w = tau * z.segment<3>(num_free);
   const Eigen::Vector3d dt = tau * z.segment<3>(num_free + 3);
@@ -143,19 +143,25 @@ void BuildNormalEquations(const RowJacobian& jacobian, const Vertices& residual,
 
 RowJacobian FreeColumns(const Eigen::SparseMatrix<double>& jacobian,
                         const std::vector<int>& free_params) {
-  std::vector<int> map(static_cast<size_t>(jacobian.cols()), -1);
-  for (size_t k = 0; k < free_params.size(); ++k) map[free_params[k]] = static_cast<int>(k);
-  std::vector<Eigen::Triplet<double>> triplets;
-  triplets.reserve(static_cast<size_t>(jacobian.nonZeros()));
-  for (int col = 0; col < jacobian.outerSize(); ++col) {
-    if (map[col] < 0) continue;
-    for (Eigen::SparseMatrix<double>::InnerIterator it(jacobian, col); it; ++it) {
-      if (it.value() != 0.0) triplets.emplace_back(it.row(), map[col], it.value());
+  bool identity = static_cast<Eigen::Index>(free_params.size()) == jacobian.cols();
+  for (size_t k = 0; identity && k < free_params.size(); ++k) {
+    identity = free_params[k] == static_cast<int>(k);
+  }
+  if (identity) return RowJacobian(jacobian);  // plain storage-order conversion
+  // Select the free columns (cheap in column-major), then convert.
+  Eigen::SparseMatrix<double> selected(jacobian.rows(),
+                                       static_cast<Eigen::Index>(free_params.size()));
+  Eigen::Index nnz = 0;
+  for (int p : free_params) nnz += jacobian.col(p).nonZeros();
+  selected.reserve(nnz);
+  for (size_t k = 0; k < free_params.size(); ++k) {
+    selected.startVec(static_cast<Eigen::Index>(k));
+    for (Eigen::SparseMatrix<double>::InnerIterator it(jacobian, free_params[k]); it; ++it) {
+      selected.insertBack(it.row(), static_cast<Eigen::Index>(k)) = it.value();
     }
   }
-  RowJacobian out(jacobian.rows(), static_cast<Eigen::Index>(free_params.size()));
-  out.setFromTriplets(triplets.begin(), triplets.end());
-  return out;
+  selected.finalize();
+  return RowJacobian(selected);
 }
 
 Eigen::MatrixXd ForwardDifferenceJacobian(const HeadModel& model, const Eigen::VectorXd& alpha,
@@ -199,14 +205,73 @@ SolverResult SolveIrls(const FitProblem& problem, const FitOptions& options, boo
   res.loss_history.push_back(res.loss);
   res.termination = "max_iterations";
   bool jacobian_current = true;  // evaluated at res.alpha
+  // At a kink the model reports the right-hand piece. When no step helps on
+  // it, the pieces on both sides (Jacobians just below / above) are compared:
+  // each kinked parameter takes the side whose one-sided slope of F
+  // descends, and the next step may move it only into that side, where its
+  // linearisation is exact.
+  bool tried_pieces = false;
+  Eigen::VectorXi side_lock = Eigen::VectorXi::Zero(kf);  // +1 up only, -1 down only
+  auto try_other_pieces = [&]() {
+    if (tried_pieces) return false;
+    tried_pieces = true;
+    // Probe a little to either side: alpha may sit a rounding error away
+    // from the kink on either side.
+    Eigen::VectorXd below = res.alpha, above = res.alpha;
+    for (int k : free) {
+      below[k] = std::max(0.0, below[k] - 1e-6);
+      above[k] = std::min(1.0, above[k] + 1e-6);
+    }
+    const RowJacobian right = FreeColumns(model.Jacobian(above), free);
+    const RowJacobian left = FreeColumns(model.Jacobian(below), free);
+    res.jacobian_evaluations += 2;
+    const Eigen::SparseMatrix<double> diff = Eigen::SparseMatrix<double>(left - right);
+    std::vector<bool> kinked(static_cast<size_t>(kf), false);
+    bool any = false;
+    const double scale = 1e-12 * (1.0 + right.coeffs().cwiseAbs().maxCoeff());
+    for (int k = 0; k < diff.outerSize(); ++k) {
+      for (Eigen::SparseMatrix<double>::InnerIterator it(diff, k); it; ++it) {
+        if (std::abs(it.value()) > scale) kinked[k] = any = true;
+      }
+    }
+    if (!any) return false;
+    const Eigen::VectorXd g_right = LossGradient(res.vertices, target_now, problem.omega, right);
+    const Eigen::VectorXd g_left = LossGradient(res.vertices, target_now, problem.omega, left);
+    std::vector<bool> use_left(static_cast<size_t>(kf), false);
+    side_lock.setZero();
+    for (int k = 0; k < kf; ++k) {
+      if (!kinked[k]) continue;
+      // Slope of F when increasing (right piece) / decreasing (left piece).
+      const double up = g_right[k], down = -g_left[k];
+      use_left[k] = down < 0.0 && down < up;
+      side_lock[k] = use_left[k] ? -1 : +1;
+    }
+    std::vector<Eigen::Triplet<double>> t;
+    const Eigen::SparseMatrix<double> rc = right, lc = left;
+    for (int k = 0; k < kf; ++k) {
+      const auto& src = use_left[k] ? lc : rc;
+      for (Eigen::SparseMatrix<double>::InnerIterator it(src, k); it; ++it) {
+        t.emplace_back(it.row(), k, it.value());
+      }
+    }
+    RowJacobian mixed(right.rows(), kf);
+    mixed.setFromTriplets(t.begin(), t.end());
+    res.jacobian = std::move(mixed);
+    jacobian_current = true;
+    return true;
+  };
   for (int iter = 0; iter < options.max_iterations; ++iter) {
     if (res.loss == 0.0) {
       res.termination = "zero_loss";
       break;
     }
     const Eigen::VectorXd x = FreeValues(res.alpha, free);
-    const Eigen::VectorXd lo = -x;
-    const Eigen::VectorXd hi = Eigen::VectorXd::Ones(kf) - x;
+    Eigen::VectorXd lo = -x;
+    Eigen::VectorXd hi = Eigen::VectorXd::Ones(kf) - x;
+    for (int k = 0; k < kf; ++k) {
+      if (side_lock[k] > 0) lo[k] = 0.0;
+      if (side_lock[k] < 0) hi[k] = 0.0;
+    }
     Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
     const InnerSolve step = IrlsStep(res.jacobian, res.vertices, target_now, problem.omega,
                                      delta, pd, lo, hi, use_ceres, &centroid);
@@ -224,6 +289,7 @@ SolverResult SolveIrls(const FitProblem& problem, const FitOptions& options, boo
         jacobian_current = true;
         continue;
       }
+      if (try_other_pieces()) continue;
       res.termination = "parameter_tolerance";
       break;
     }
@@ -233,7 +299,7 @@ SolverResult SolveIrls(const FitProblem& problem, const FitOptions& options, boo
     double tau = 1.0;
     bool accepted = false;
     Eigen::VectorXd alpha_new;
-    Similarity pose_new;
+    FitPose pose_new;
     Vertices vertices_new, target_new;
     double loss_new = 0.0;
     for (int ls = 0; ls < 12; ++ls, tau *= 0.5) {
@@ -254,6 +320,7 @@ SolverResult SolveIrls(const FitProblem& problem, const FitOptions& options, boo
         jacobian_current = true;
         continue;
       }
+      if (try_other_pieces()) continue;
       res.termination = "no_descent";
       break;
     }
@@ -267,6 +334,8 @@ SolverResult SolveIrls(const FitProblem& problem, const FitOptions& options, boo
     target_now = std::move(target_new);
     res.loss = loss_new;
     res.loss_history.push_back(res.loss);
+    tried_pieces = false;
+    side_lock.setZero();
     jacobian_current = mismatch <= kink_tolerance;
     if (!jacobian_current) {
       res.jacobian = FreeColumns(model.Jacobian(res.alpha), free);
@@ -275,6 +344,7 @@ SolverResult SolveIrls(const FitProblem& problem, const FitOptions& options, boo
     }
     if (rel < options.function_tolerance &&
         dx.cwiseAbs().maxCoeff() < std::sqrt(options.parameter_tolerance)) {
+      if (try_other_pieces()) continue;
       res.termination = "function_tolerance";
       break;
     }
@@ -324,7 +394,7 @@ SolverResult SolveBlackBox(const FitProblem& problem, const FitOptions& options,
     };
     // Fit on the linearisation (no model calls).
     Eigen::VectorXd xs = x;
-    Similarity pose_s = res.pose;
+    FitPose pose_s = res.pose;
     Vertices ts = res.vertices;
     Vertices target_s = target_now;
     double fs = res.loss;
@@ -351,7 +421,7 @@ SolverResult SolveBlackBox(const FitProblem& problem, const FitOptions& options,
         for (int k = 0; k < kf; ++k) {
           xn[k] = std::clamp(xn[k], std::max(0.0, x[k] - radius), std::min(1.0, x[k] + radius));
         }
-        const Similarity pn = PoseIncrement(step.z, kf, pd, tau, centroid).After(pose_s);
+        const FitPose pn = PoseIncrement(step.z, kf, pd, tau, centroid).After(pose_s);
         const Vertices tn = surrogate(xn);
         const Vertices cn = pd > 0 ? pn.Apply(problem.target) : target_s;
         const double fn = WeightedLoss(tn, cn, problem.omega);
@@ -469,7 +539,7 @@ SolverResult SolveGradientDescent(const FitProblem& problem, const FitOptions& o
     ++res.iterations;
     if (problem.estimate_pose) {
       const Eigen::VectorXd u = problem.omega.array() / norms.array().max(delta);
-      const Similarity pose =
+      const FitPose pose =
           WeightedUmeyama(problem.target, res.vertices, u, problem.estimate_scale);
       const Vertices target = pose.Apply(problem.target);
       Eigen::VectorXd n;

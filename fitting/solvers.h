@@ -56,7 +56,7 @@ struct FitProblem {
   Eigen::VectorXd omega;           // per-vertex loss weight
   std::vector<int> free_params;    // indices of the fitted parameters
   Eigen::VectorXd start_alpha;     // all K parameters, in [0,1]
-  Similarity start_pose;
+  FitPose start_pose;
   bool estimate_pose = false;
   bool estimate_scale = false;
   double diagonal = 1.0;           // bounding-box diagonal: length scale
@@ -69,7 +69,7 @@ struct FitProblem {
 
 struct SolverResult {
   Eigen::VectorXd alpha;  // all K
-  Similarity pose;
+  FitPose pose;
   Vertices vertices;      // T(alpha)
   double loss = 0.0;
   int iterations = 0;

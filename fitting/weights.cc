@@ -1,6 +1,7 @@
 #include "fitting/weights.h"
 
 #include <algorithm>
+#include <cmath>
 #include <unordered_map>
 
 #include "core/error.h"
@@ -9,26 +10,36 @@ namespace headfit {
 
 Eigen::SparseMatrix<double> VertexMovement(const std::vector<const RowJacobian*>& jacobians,
                                            int num_vertices) {
-  // Accumulate squared displacements per (vertex, param) for each Jacobian,
-  // then take the maximum norm over the Jacobians (pieces of a kinked model).
-  Eigen::SparseMatrix<double> result;
+  // Per (vertex, param): the norm of the 3-vector J_{3i..3i+2, k}; the
+  // maximum over the Jacobians (pieces of a kinked model) is kept.
+  std::vector<Eigen::Triplet<double>> triplets;
+  int cols = 0;
   for (const RowJacobian* jacobian : jacobians) {
     if (jacobian->rows() != 3 * num_vertices) {
       throw InputError("Jacobian has " + std::to_string(jacobian->rows()) +
                        " rows, expected " + std::to_string(3 * num_vertices));
     }
-    std::vector<Eigen::Triplet<double>> triplets;
-    triplets.reserve(static_cast<size_t>(jacobian->nonZeros()));
-    for (int row = 0; row < jacobian->outerSize(); ++row) {
-      for (RowJacobian::InnerIterator it(*jacobian, row); it; ++it) {
-        triplets.emplace_back(row / 3, static_cast<int>(it.col()), it.value() * it.value());
+    cols = static_cast<int>(jacobian->cols());
+    std::vector<double> sq(static_cast<size_t>(cols), 0.0);
+    std::vector<int> touched;
+    for (int i = 0; i < num_vertices; ++i) {
+      touched.clear();
+      for (int c = 0; c < 3; ++c) {
+        for (RowJacobian::InnerIterator it(*jacobian, 3 * i + c); it; ++it) {
+          const int k = static_cast<int>(it.col());
+          if (sq[k] == 0.0) touched.push_back(k);
+          sq[k] += it.value() * it.value();
+        }
+      }
+      for (int k : touched) {
+        triplets.emplace_back(i, k, std::sqrt(sq[k]));
+        sq[k] = 0.0;
       }
     }
-    Eigen::SparseMatrix<double> squared(num_vertices, jacobian->cols());
-    squared.setFromTriplets(triplets.begin(), triplets.end());  // sums coords
-    squared = squared.cwiseSqrt();
-    result = result.size() == 0 ? squared : Eigen::SparseMatrix<double>(result.cwiseMax(squared));
   }
+  Eigen::SparseMatrix<double> result(num_vertices, cols);
+  result.setFromTriplets(triplets.begin(), triplets.end(),
+                         [](double a, double b) { return std::max(a, b); });
   return result;
 }
 

@@ -39,3 +39,8 @@ if(TARGET models_test)
     HEADFIT_MAKE_SAMPLE_MODEL="$<TARGET_FILE:headfit_make_sample_model>"
     HEADFIT_BLACKBOX_EXAMPLE="$<TARGET_FILE:headfit_blackbox_example>")
 endif()
+
+# Picks the LAD landmark map once from the head's geometry
+# (configs/lad_landmarks.json is its stored output).
+add_executable(headfit_make_lad_landmarks tools/make_lad_landmarks.cc)
+target_link_libraries(headfit_make_lad_landmarks PRIVATE headfit_models)

@@ -1,1 +1,378 @@
+// The LAD loader against the spec (../shared/docs/lad_format.md): test
+// vectors of section 10.1, an independent evaluation, the Jacobian, the
+// weld map, the landmark map and the archetype export.
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <optional>
+#include <random>
+#include <cstring>
+#include <set>
+
 #include <gtest/gtest.h>
+
+#include "core/error.h"
+#include "core/file_util.h"
+#include "core/testing.h"
+#include "models/lad_export.h"
+#include "models/lad_model.h"
+#include "models/landmarks_io.h"
+#include "models/llm_reader.h"
+
+namespace headfit {
+namespace {
+
+constexpr double kSpecTol = 1e-6;  // the spec's "agree within about 1e-6"
+
+std::filesystem::path LadXml() { return testing::SharedDataDir() / "lad" / "avatar_lad.xml"; }
+
+std::unique_ptr<LadModel> Load(const ModelOptions& options = {}) {
+  return LadModel::Load(LadXml(), options);
+}
+
+int Param(const LadModel& model, int id) {
+  const int k = model.FindParam(std::to_string(id));
+  EXPECT_GE(k, 0) << "no param with id " << id;
+  return k;
+}
+
+struct Expected {
+  int nonzero_weights;
+  int moved;
+  double max_move;
+  Eigen::Vector3d sum, v454, v62, v700;
+};
+
+// `pop_eye_spec` (if set) replaces the weight of Pop_Eye (664) before the
+// comparison; see ReproducesTheSpecTestVectors.
+void CheckCase(const LadModel& model, const Eigen::VectorXd& alpha, const Expected& e,
+               const std::string& name, std::optional<double> pop_eye_spec = std::nullopt) {
+  SCOPED_TRACE(name);
+  Vertices t = model.Evaluate(alpha);
+  if (pop_eye_spec) {
+    double mine = 0;
+    for (const auto& w : model.HeadMorphWeights(alpha)) {
+      if (w.id == 664) mine = w.weight;
+    }
+    for (const LlmMorph& m : model.llm().morphs) {
+      if (m.name != "Pop_Eye") continue;
+      for (size_t j = 0; j < m.indices.size(); ++j) {
+        t.row(m.indices[j]) += (*pop_eye_spec - mine) * m.delta_position[j].transpose();
+      }
+    }
+  }
+  const Vertices& b = model.llm().positions;
+  int nonzero = 0;
+  for (const auto& w : model.HeadMorphWeights(alpha)) nonzero += w.weight != 0.0 ? 1 : 0;
+  EXPECT_EQ(nonzero, e.nonzero_weights);
+  int moved = 0;
+  double max_move = 0;
+  for (int i = 0; i < t.rows(); ++i) {
+    const double d = (t.row(i) - b.row(i)).norm();
+    moved += d > 0 ? 1 : 0;
+    max_move = std::max(max_move, d);
+  }
+  EXPECT_EQ(moved, e.moved);
+  EXPECT_NEAR(max_move, e.max_move, kSpecTol);
+  const Eigen::Vector3d sum = t.colwise().sum().transpose();
+  for (int c = 0; c < 3; ++c) {
+    EXPECT_NEAR(sum[c], e.sum[c], kSpecTol) << "sum " << c;
+    EXPECT_NEAR(t(454, c), e.v454[c], kSpecTol) << "vertex 454 " << c;
+    EXPECT_NEAR(t(62, c), e.v62[c], kSpecTol) << "vertex 62 " << c;
+    EXPECT_NEAR(t(700, c), e.v700[c], kSpecTol) << "vertex 700 " << c;
+  }
+}
+
+TEST(LadTest, LoadsTheHeadSlidersAndMesh) {
+  HEADFIT_REQUIRE_SHARED("lad/avatar_lad.xml");
+  const auto model = Load();
+  EXPECT_EQ(model->Kind(), "lad");
+  EXPECT_EQ(model->NumVertices(), 1132);
+  EXPECT_EQ(model->GetFaces().rows(), 1844);
+  EXPECT_EQ(model->NumParams(), 60);
+  std::set<std::string> names;
+  for (const auto& p : model->Params()) EXPECT_TRUE(names.insert(p.name).second) << p.name;
+  const auto& sex = model->Params()[Param(*model, 80)];
+  EXPECT_FALSE(sex.fitted);
+  EXPECT_EQ(sex.neutral, 0.0);
+  EXPECT_FALSE(model->Params()[Param(*model, 682)].fitted) << "Head Size moves no morph";
+  EXPECT_EQ(model->Params()[Param(*model, 759)].neutral, 0.5);
+  EXPECT_EQ(model->Frame().units, "m");
+  EXPECT_EQ(model->Frame().up, Eigen::Vector3d::UnitZ());
+  EXPECT_EQ(model->Frame().forward, Eigen::Vector3d::UnitX());
+  // Weld map: 175 remaps -> 957 distinct positions (spec 2.3).
+  const std::vector<int> weld = model->WeldMap();
+  std::set<int> reps(weld.begin(), weld.end());
+  EXPECT_EQ(reps.size(), 957u);
+  for (size_t i = 0; i < weld.size(); ++i) {
+    EXPECT_LT((model->llm().positions.row(i) - model->llm().positions.row(weld[i])).norm(),
+              1e-9);
+  }
+  ModelOptions with_expressions;
+  with_expressions.lad_include_expressions = true;
+  EXPECT_EQ(Load(with_expressions)->NumParams(), 60 + 24);
+  ModelOptions male;
+  male.lad_sex = "male";
+  const auto male_model = Load(male);
+  EXPECT_EQ(male_model->Params()[Param(*male_model, 80)].neutral, 1.0);
+}
+
+TEST(LadTest, ReproducesTheSpecTestVectors) {
+  HEADFIT_REQUIRE_SHARED("lad/avatar_head.llm");
+  const auto model = Load();
+  const Vertices& b = model->llm().positions;
+  const Eigen::Vector3d base_sum = b.colwise().sum().transpose();
+  EXPECT_NEAR(base_sum.x(), 58.946918, kSpecTol);
+  EXPECT_NEAR(base_sum.y(), 0.0, kSpecTol);
+  EXPECT_NEAR(base_sum.z(), 1954.204791, kSpecTol);
+  EXPECT_NEAR(b(0, 0), -0.069382, kSpecTol);
+  EXPECT_NEAR(b(0, 2), 1.629469, kSpecTol);
+
+  const Eigen::VectorXd neutral = model->NeutralAlpha();
+  CheckCase(*model, neutral,
+            {7, 300, 0.003522, {58.934097, 0, 1954.153310}, {0.125697, 0, 1.728343},
+             {0.080535, 0, 1.634588}, {0.101771, 0.007573, 1.755760}},
+            "A: defaults");
+  EXPECT_NEAR(model->Evaluate(neutral)(0, 0), -0.069382, kSpecTol);
+
+  // Cases B and C move Pop_Eye (664) to its slider ends. Its head-mesh
+  // param, declared first, has the range [-1.3, 1.3]; the shared eyelash
+  // copy declared later has [-2, 2]. Spec 5.2 says the first param is the
+  // slider (the copy only follows it, clamped to its own range), so the
+  // model uses +-1.3; the published vectors for B and C were evidently made
+  // with the eyelash copy's range (+-2). We check that exactly this and
+  // nothing else separates us from them.
+  const Eigen::VectorXd zeros = Eigen::VectorXd::Zero(model->NumParams());
+  EXPECT_EQ(model->Params()[Param(*model, 664)].min, -1.3);
+  CheckCase(*model, zeros,
+            {55, 1106, 0.057585, {47.513079, -5.153114, 1958.656581},
+             {0.075003, -0.021246, 1.716047}, {0.097192, 0, 1.653362},
+             {0.063807, -0.004216, 1.752091}},
+            "B: all zero", -2.0);
+
+  Eigen::VectorXd ones = Eigen::VectorXd::Ones(model->NumParams());
+  ones[Param(*model, 80)] = 0.0;
+  CheckCase(*model, ones,
+            {59, 1132, 0.111537, {70.690072, 5.152103, 1951.011030},
+             {0.205638, 0.021246, 1.738080}, {0.053428, 0, 1.608892},
+             {0.154383, 0.021542, 1.760135}},
+            "C: all one, female", 2.0);
+  EXPECT_NEAR(model->Evaluate(ones)(0, 0), -0.086005, kSpecTol);
+
+  Eigen::VectorXd nose = neutral;
+  nose[Param(*model, 2)] = 1.0;
+  CheckCase(*model, nose,
+            {8, 426, 0.032715, {61.938162, 0, 1954.177110}, {0.158412, 0, 1.728343},
+             {0.080535, 0, 1.634588}, {0.112901, 0.009793, 1.755760}},
+            "D: nose size");
+
+  Eigen::VectorXd male = neutral;
+  male[Param(*model, 80)] = 1.0;
+  male[Param(*model, 752)] = 0.0;
+  CheckCase(*model, male,
+            {8, 578, 0.016799, {59.465881, 0, 1953.806486}, {0.131128, 0, 1.726959},
+             {0.081925, 0, 1.630761}, {0.110299, 0.007573, 1.755760}},
+            "E: male");
+  EXPECT_NEAR(model->Evaluate(male)(0, 0), -0.079207, kSpecTol);
+}
+
+// Section 6 map, written again here from the spec text (not the model's).
+double SpecMap(double x, double lo, double hi, const LadDriven& d, double dlo, double dhi) {
+  const double min1 = d.min1 ? *d.min1 : lo;
+  const double max1 = d.max1 ? *d.max1 : hi;
+  const double max2 = d.max2 ? *d.max2 : hi;
+  const double min2 = d.min2 ? *d.min2 : hi;
+  double r = dlo;
+  if (x <= min1) {
+    r = (min1 == max1 && min1 <= lo) ? dhi : dlo;
+  } else if (x <= max1) {
+    r = dlo + (x - min1) / (max1 - min1) * (dhi - dlo);
+  } else if (x <= max2) {
+    r = dhi;
+  } else if (x <= min2) {
+    r = dhi + (x - max2) / (min2 - max2) * (dlo - dhi);
+  } else {
+    r = max2 >= hi ? dhi : dlo;
+  }
+  return std::min(std::max(r, dlo), dhi);
+}
+
+TEST(LadTest, AgreesWithAnIndependentEvaluationAtRandomAlpha) {
+  HEADFIT_REQUIRE_SHARED("lad/avatar_head.llm");
+  const auto model = Load();
+  const LadDefinition& def = model->definition();
+  const LlmMesh llm = ReadLlm(testing::SharedDataDir() / "lad" / "avatar_head.llm");
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  for (int trial = 0; trial < 4; ++trial) {
+    Eigen::VectorXd alpha(model->NumParams());
+    for (int k = 0; k < alpha.size(); ++k) alpha[k] = u(rng);
+    // Slider weights by id.
+    std::map<int, double> w;
+    for (int k = 0; k < alpha.size(); ++k) {
+      w[std::stoi(model->Params()[k].id)] = model->Params()[k].ToRaw(alpha[k]);
+    }
+    const bool male = w.at(80) > 0.5;
+    Vertices t = llm.positions;
+    for (const LadParam& p : def.params) {
+      if (p.kind != LadParam::Kind::kMorph || p.mesh_type != "headMesh" || p.mesh_lod != 0) {
+        continue;
+      }
+      double e = p.value_default;
+      if (w.count(p.id)) {
+        e = w.at(p.id);
+      } else {
+        for (const LadParam& d : def.params) {
+          if (d.kind != LadParam::Kind::kDriver) continue;
+          for (const LadDriven& link : d.driven) {
+            if (link.id == p.id && w.count(d.id)) {
+              e = SpecMap(w.at(d.id), d.value_min, d.value_max, link, p.value_min, p.value_max);
+            }
+          }
+        }
+      }
+      if (!(p.sex == "both" || p.sex == (male ? "male" : "female"))) e = p.value_default;
+      std::string name = p.name;
+      const LlmMorph* morph = nullptr;
+      for (const LlmMorph& m : llm.morphs) {
+        if (m.name == name) morph = &m;
+      }
+      if (!morph && name.find("_Driven") != std::string::npos) {
+        name = name.substr(0, name.find("_Driven"));
+        for (const LlmMorph& m : llm.morphs) {
+          if (m.name == name) morph = &m;
+        }
+      }
+      ASSERT_NE(morph, nullptr) << p.name;
+      for (size_t j = 0; j < morph->indices.size(); ++j) {
+        t.row(morph->indices[j]) += e * morph->delta_position[j].transpose();
+      }
+    }
+    const Vertices mine = model->Evaluate(alpha);
+    EXPECT_LT((mine - t).cwiseAbs().maxCoeff(), 1e-12) << "trial " << trial;
+  }
+}
+
+void CheckJacobian(const HeadModel& model, const Eigen::VectorXd& alpha, double tol) {
+  const Eigen::SparseMatrix<double> j = model.Jacobian(alpha);
+  ASSERT_EQ(j.rows(), 3 * model.NumVertices());
+  ASSERT_EQ(j.cols(), model.NumParams());
+  constexpr double kStep = 1e-7;
+  const Vertices at = model.Evaluate(alpha);
+  for (int k = 0; k < model.NumParams(); ++k) {
+    Eigen::VectorXd plus = alpha;
+    plus[k] = std::min(1.0, alpha[k] + kStep);
+    const double h = plus[k] - alpha[k];
+    const Vertices d = (model.Evaluate(plus) - at) / h;
+    const Eigen::VectorXd column = Eigen::VectorXd(j.col(k));
+    double err = 0;
+    for (int i = 0; i < d.rows(); ++i) {
+      for (int c = 0; c < 3; ++c) err = std::max(err, std::abs(d(i, c) - column[3 * i + c]));
+    }
+    EXPECT_LT(err, tol) << model.Params()[k].name;
+  }
+}
+
+TEST(LadTest, JacobianMatchesFiniteDifferences) {
+  HEADFIT_REQUIRE_SHARED("lad/avatar_head.llm");
+  const auto model = Load();
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(0.0, 0.999);
+  Eigen::VectorXd alpha(model->NumParams());
+  for (int k = 0; k < alpha.size(); ++k) alpha[k] = u(rng);
+  CheckJacobian(*model, alpha, 1e-6);
+  // At the split drivers' kink (0.5) the right-hand piece is used.
+  Eigen::VectorXd kink = model->NeutralAlpha();
+  CheckJacobian(*model, kink, 1e-6);
+  ModelOptions scaled;
+  scaled.lad_head_size_bone_scale = true;
+  const auto bone = Load(scaled);
+  EXPECT_TRUE(bone->Params()[Param(*bone, 682)].fitted);
+  CheckJacobian(*bone, alpha, 1e-6);
+}
+
+TEST(LadTest, HeadSizeBoneScaleDrawsTheDefaultHeadAt925Percent) {
+  HEADFIT_REQUIRE_SHARED("lad/avatar_head.llm");
+  ModelOptions scaled;
+  scaled.lad_head_size_bone_scale = true;
+  const auto bone = Load(scaled);
+  const auto plain = Load();
+  const Eigen::VectorXd neutral = plain->NeutralAlpha();
+  const Vertices a = plain->Evaluate(neutral);
+  const Vertices b = bone->Evaluate(neutral);
+  ASSERT_NEAR(plain->llm().weights[454], 2.0, 1e-6);  // the nose tip is fully mHead
+  const Eigen::Vector3d expected =
+      kLadHeadPivot + 0.925 * (a.row(454).transpose() - kLadHeadPivot);
+  EXPECT_LT((b.row(454).transpose() - expected).norm(), 1e-9);
+}
+
+TEST(LadTest, LandmarkMapIsSymmetricAndAttached) {
+  HEADFIT_REQUIRE_SHARED("lad/avatar_head.llm");
+  const auto model = Load();
+  const LandmarkMap& map = model->Landmarks();
+  ASSERT_EQ(map.bindings.size(), 68u);
+  const Vertices& b = model->llm().positions;
+  constexpr double kMirrorTol = 1e-4;  // metres
+  for (const auto& l : map.bindings) {
+    const auto& m = map.bindings[static_cast<size_t>(IbugMirror(l.ibug_index) - 1)];
+    ASSERT_EQ(m.ibug_index, IbugMirror(l.ibug_index));
+    const Eigen::Vector3d p = map.Position(l, b, model->GetFaces());
+    const Eigen::Vector3d q = map.Position(m, b, model->GetFaces());
+    EXPECT_NEAR(p.x(), q.x(), kMirrorTol) << l.ibug_index;
+    EXPECT_NEAR(p.y(), -q.y(), kMirrorTol) << l.ibug_index;
+    EXPECT_NEAR(p.z(), q.z(), kMirrorTol) << l.ibug_index;
+  }
+  // The spec's nose tip and chin; the subject's right (iBUG 1, 37) at -y.
+  EXPECT_EQ(map.bindings[30].vertex, 454);
+  EXPECT_EQ(map.bindings[8].vertex, 62);
+  EXPECT_LT(map.Position(map.bindings[0], b, model->GetFaces()).y(), -0.05);
+  EXPECT_LT(map.Position(map.bindings[36], b, model->GetFaces()).y(), -0.02);
+}
+
+TEST(LadTest, ExportsAGenepoolArchetype) {
+  HEADFIT_REQUIRE_SHARED("lad/avatar_lad.xml");
+  const auto model = Load();
+  Eigen::VectorXd alpha = model->NeutralAlpha();
+  alpha[Param(*model, 2)] = 1.0;
+  const std::string xml = LadArchetypeXml(*model, alpha, "fit & test");
+  EXPECT_NE(xml.find("<linden_genepool version=\"1.0\">"), std::string::npos);
+  EXPECT_NE(xml.find("<archetype name=\"fit &amp; test\">"), std::string::npos);
+  EXPECT_NE(xml.find("<param id=\"2\" name=\"Nose_Big_Out\" value=\"2.5\"/>"), std::string::npos);
+  EXPECT_NE(xml.find("<param id=\"759\" name=\"Low_Septum_Nose\" value=\"0.5\"/>"),
+            std::string::npos);
+  // Group-0 params that are not head sliders keep their defaults.
+  EXPECT_NE(xml.find("<param id=\"683\" name=\"Neck Thickness\" value=\"-0.15\"/>"),
+            std::string::npos);
+}
+
+TEST(LadTest, RejectsCorruptLlmFilesNamingTheOffset) {
+  HEADFIT_REQUIRE_SHARED("lad/avatar_head.llm");
+  const std::string bytes =
+      ReadFileToString(testing::SharedDataDir() / "lad" / "avatar_head.llm");
+  try {
+    ParseLlm(bytes.substr(0, 30000), "cut.llm");
+    FAIL() << "a truncated file must be rejected";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("cut.llm: at byte offset 27233"), std::string::npos)
+        << e.what();
+  }
+  std::string bad = bytes;
+  bad[0] = 'X';
+  EXPECT_THROW(ParseLlm(bad, "magic.llm"), InputError);
+  std::string bad_face = bytes;
+  const int16_t huge = 5000;
+  std::memcpy(&bad_face[54403], &huge, 2);
+  try {
+    ParseLlm(bad_face, "face.llm");
+    FAIL() << "a face index out of range must be rejected";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("face.llm: at byte offset 54405"), std::string::npos)
+        << e.what();
+  }
+  const LlmMesh ok = ParseLlm(bytes, "ok.llm");
+  EXPECT_EQ(ok.morphs.size(), 95u);
+  EXPECT_EQ(ok.remaps.size(), 175u);
+}
+
+}  // namespace
+}  // namespace headfit

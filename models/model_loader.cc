@@ -38,6 +38,9 @@ std::unique_ptr<HeadModel> LoadModel(const std::filesystem::path& path,
   }
   const Json json = ReadJsonFile(file);
   if (!json.is_object()) throw InputError(file.string() + ": must hold a JSON object");
+  if (json.contains("type") && !json["type"].is_string()) {
+    throw InputError(file.string() + ": \"type\" must be a string");
+  }
   const std::string type = json.value("type", std::string("morph"));
   if (type == "command") return CommandModel::Load(file, json, options);
   if (type == "morph") return MorphModel::Load(file, json);

@@ -19,7 +19,7 @@ add_library(headfit_pipeline
 target_include_directories(headfit_pipeline PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(headfit_pipeline
   PUBLIC headfit_core headfit_models
-  PRIVATE headfit_fitting headfit_render headfit_calibration
+  PRIVATE headfit_fitting headfit_render headfit_calibration headfit_calibrate
           CLI11::CLI11 ${OpenCV_LIBS} Threads::Threads)
 
 add_executable(headfit main.cc)

@@ -1,10 +1,34 @@
+// The fit stage: WORK_DIR/calibrate/calibrated.obj + the workspace's model
+// -> WORK_DIR/fit/{params.json, fitted.obj, residuals.ply, weights.ply}.
 #include "core/error.h"
+#include "core/log.h"
+#include "core/mesh.h"
+#include "fitting/fit.h"
+#include "fitting/fit_outputs.h"
 #include "pipeline/stage.h"
 
 namespace headfit {
 
 void RunFitStage(StageContext& context) {
-  throw NotImplementedError("stage '" + context.stage + "' is not implemented yet");
+  const FitOptions options = FitOptions::FromConfig(*context.config);
+  const auto calibrated_path = context.UpstreamOutput("calibrate", "calibrated.obj");
+  const Mesh calibrated = ReadMesh(calibrated_path);
+  const HeadModel& model = context.Model();
+  if (calibrated.num_vertices() != model.NumVertices()) {
+    throw InputError(calibrated_path.string() + ": " +
+                     std::to_string(calibrated.num_vertices()) + " vertices, but model " +
+                     model.Name() + " has " + std::to_string(model.NumVertices()) +
+                     " (the calibrated model must keep the model's vertex order)");
+  }
+  LogInfo("fit: " + std::to_string(model.NumParams()) + " parameters, solver " +
+          options.solver);
+  const FitResult result = FitModel(model, calibrated.vertices, options);
+  WriteFitOutputs(context.stage_dir, model, result);
+  context.summary = FitSummaryJson(model, result);
+  LogInfo("fit: loss " + std::to_string(result.loss) + " after " +
+          std::to_string(result.iterations) + " iterations, " +
+          std::to_string(result.model_evaluations) + " model evaluations, " +
+          std::to_string(result.time_ms) + " ms (" + result.termination + ")");
 }
 
 }  // namespace headfit

@@ -1,10 +1,18 @@
-#include "core/error.h"
+// The `landmarks` stage: 68 iBUG landmarks per photo (calibration/).
+#include "calibration/image_set.h"
+#include "calibration/landmark_finder.h"
+#include "calibration/landmarks.h"
 #include "pipeline/stage.h"
 
 namespace headfit {
 
 void RunLandmarksStage(StageContext& context) {
-  throw NotImplementedError("stage '" + context.stage + "' is not implemented yet");
+  const LandmarksOptions options = LandmarksOptions::FromConfig(*context.config);
+  const ImageSet images = ReadImageSet(context.UpstreamOutput("ingest", "images.json"));
+  std::vector<std::filesystem::path> inputs;
+  context.summary = FindLandmarks(images, options, context.stage_dir, &inputs);
+  // The photos themselves are hashed by ingest; annotations are ours.
+  for (const auto& path : inputs) context.AddInput(path);
 }
 
 }  // namespace headfit

@@ -1,3 +1,40 @@
-# render module (see README).
-add_library(headfit_render INTERFACE)
-target_link_libraries(headfit_render INTERFACE headfit_core headfit_models)
+# render: software rasteriser, synthetic photos and their ground truth (see README.md).
+add_library(headfit_render
+  appearance.cc
+  camera.cc
+  evaluation.cc
+  image.cc
+  noise.cc
+  overlay.cc
+  rasterizer.cc
+  renderer.cc
+  rig.cc
+  synth.cc
+)
+target_include_directories(headfit_render PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(headfit_render
+  PUBLIC headfit_core headfit_models
+  PRIVATE ${OpenCV_LIBS} Threads::Threads)
+# Bit-identical images across machines: never fuse a*b+c into an FMA (the
+# default on some targets), which would change rounding.
+target_compile_options(headfit_render PRIVATE -ffp-contract=off)
+
+# An in-memory head-like model for tests of this and other modules.
+add_library(headfit_render_testing STATIC test_head_model.cc)
+target_link_libraries(headfit_render_testing PUBLIC headfit_models)
+
+headfit_add_test(NAME render_test
+  SOURCES rasterizer_test.cc renderer_test.cc synth_test.cc evaluation_test.cc
+  LIBS headfit_render headfit_render_testing)
+
+# The sample photos regenerate bit-identically, and COLMAP registers all
+# their views (about two minutes of CPU).
+headfit_add_test(NAME render_slow_test
+  SOURCES colmap_test.cc
+  LIBS headfit_render
+  LABELS slow)
+if(TARGET render_slow_test)
+  # `headfit` is defined in pipeline/ (added later; resolved at generate time).
+  add_dependencies(render_slow_test headfit)
+  target_compile_definitions(render_slow_test PRIVATE HEADFIT_BINARY="$<TARGET_FILE:headfit>")
+endif()

@@ -58,29 +58,30 @@ bool InsidePolygon(const std::vector<Vector2d>& poly, const Vector2d& p) {
 double DistanceToPolyline(const std::vector<Vector2d>& poly, bool closed,
                           const Vector2d& p, double* along = nullptr) {
   double best = std::numeric_limits<double>::infinity();
-  double total = 0.0, best_at = 0.0;
+  double start = 0.0, best_at = 0.0;
   const size_t segments = closed ? poly.size() : poly.size() - 1;
-  std::vector<double> lengths(segments);
-  for (size_t i = 0; i < segments; ++i) {
-    lengths[i] = (poly[(i + 1) % poly.size()] - poly[i]).norm();
-    total += lengths[i];
-  }
-  double start = 0.0;
   for (size_t i = 0; i < segments; ++i) {
     const Vector2d& a = poly[i];
     const Vector2d& b = poly[(i + 1) % poly.size()];
     const Vector2d ab = b - a;
     const double len2 = ab.squaredNorm();
     const double t = len2 > 0.0 ? std::clamp((p - a).dot(ab) / len2, 0.0, 1.0) : 0.0;
-    const double d = (a + t * ab - p).norm();
-    if (d < best) {
-      best = d;
-      best_at = start + t * lengths[i];
+    const double d2 = (a + t * ab - p).squaredNorm();
+    const double length = along != nullptr ? std::sqrt(len2) : 0.0;
+    if (d2 < best) {
+      best = d2;
+      best_at = start + t * length;
     }
-    start += lengths[i];
+    start += length;
   }
-  if (along != nullptr) *along = total > 0.0 ? best_at / total : 0.0;
-  return best;
+  if (along != nullptr) *along = start > 0.0 ? best_at / start : 0.0;
+  return std::sqrt(best);
+}
+
+// True when p is farther than `margin` from the outline's bounding box.
+bool FarFrom(const HeadAppearance::Outline& outline, const Vector2d& p, double margin) {
+  return p.x() < outline.lo.x() - margin || p.y() < outline.lo.y() - margin ||
+         p.x() > outline.hi.x() + margin || p.y() > outline.hi.y() + margin;
 }
 
 Vector3d Mix(const Vector3d& a, const Vector3d& b, double t) { return a + t * (b - a); }
@@ -162,6 +163,15 @@ void HeadAppearance::Build(const Faces& faces, const LandmarkMap& landmarks) {
   for (Outline& brow : brows_) {
     for (Vector2d& p : brow.points) p.y() -= 2.0;
   }
+  for (Outline* outline : {&eyes_[0], &eyes_[1], &brows_[0], &brows_[1], &outer_lip_,
+                           &inner_lip_}) {
+    if (!outline->valid) continue;
+    outline->lo = outline->hi = outline->points[0];
+    for (const Vector2d& p : outline->points) {
+      outline->lo = outline->lo.cwiseMin(p);
+      outline->hi = outline->hi.cwiseMax(p);
+    }
+  }
   if (brows_[0].valid && brows_[1].valid && has_eyes()) {
     brow_top_mm_ = -std::numeric_limits<double>::infinity();
     for (int i = 18; i <= 27; ++i) brow_top_mm_ = std::max(brow_top_mm_, point[i].y());
@@ -228,7 +238,7 @@ Vector3d HeadAppearance::Albedo(const Vector3d& base_position) const {
   }
 
   for (const Outline& brow : brows_) {
-    if (!brow.valid || std::abs(q.z() - brow.depth_mm) > 25.0) continue;
+    if (!brow.valid || std::abs(q.z() - brow.depth_mm) > 25.0 || FarFrom(brow, xy, 6.0)) continue;
     double along = 0.0;
     const double d = DistanceToPolyline(brow.points, false, xy, &along);
     // Thick near the nose, thin at the tail: the inner end is the one
@@ -246,7 +256,8 @@ Vector3d HeadAppearance::Albedo(const Vector3d& base_position) const {
     }
   }
 
-  if (outer_lip_.valid && std::abs(q.z() - outer_lip_.depth_mm) < 20.0) {
+  if (outer_lip_.valid && std::abs(q.z() - outer_lip_.depth_mm) < 20.0 &&
+      !FarFrom(outer_lip_, xy, 2.0)) {
     const double d = DistanceToPolyline(outer_lip_.points, true, xy);
     const bool inside = InsidePolygon(outer_lip_.points, xy);
     const double signed_d = inside ? -d : d;
@@ -268,7 +279,7 @@ Vector3d HeadAppearance::Albedo(const Vector3d& base_position) const {
   }
 
   for (const Outline& eye : eyes_) {
-    if (!eye.valid || std::abs(q.z() - eye.depth_mm) > 18.0) continue;
+    if (!eye.valid || std::abs(q.z() - eye.depth_mm) > 18.0 || FarFrom(eye, xy, 4.0)) continue;
     const double d = DistanceToPolyline(eye.points, true, xy);
     const bool inside = InsidePolygon(eye.points, xy);
     const bool upper = q.y() > eye.centre.y();

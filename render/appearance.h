@@ -26,7 +26,7 @@ struct AppearanceOptions {
   // Paint a hair cap on the scalp (the models are bald).
   bool hair = true;
   // Freckle density in [0, 1]; freckles are the strongest keypoints.
-  double freckles = 0.6;
+  double freckles = 0.7;
 
   void Check() const;
 };
@@ -54,6 +54,7 @@ class HeadAppearance {
     Eigen::Vector2d centre = Eigen::Vector2d::Zero();
     double width_mm = 0.0;
     double height_mm = 0.0;
+    Eigen::Vector2d lo = Eigen::Vector2d::Zero(), hi = Eigen::Vector2d::Zero();  // bounds
   };
 
  private:

@@ -83,7 +83,7 @@ std::vector<RigView> MakeRig(const RigOptions& options, const Vertices& vertices
   double distance = base.fy * height / (options.fill * options.height);
   distance = std::max(distance, base.fx * across / (0.9 * options.width));
   // The near side of the head is closer than the centre.
-  distance += 0.5 * across;
+  distance += 0.25 * across;
 
   std::vector<double> elevations;
   if (options.rig == "ring") {

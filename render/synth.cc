@@ -149,8 +149,19 @@ void SynthesizePhotos(const HeadModel& model, const std::string& model_reference
     raw[info.name] = info.ToRaw(alpha[k]);
   }
   WriteMesh(out_dir / "truth.obj", mesh);
+  // Also the model relative to the photos, so eval finds it from any
+  // working directory when the folders move together.
+  Json model_from_truth = nullptr;
+  std::error_code ec;
+  if (std::filesystem::exists(model_reference, ec)) {
+    model_from_truth = std::filesystem::absolute(model_reference)
+                           .lexically_normal()
+                           .lexically_relative(std::filesystem::absolute(out_dir).lexically_normal())
+                           .generic_string();
+  }
   Json truth = {{"format", "headfit-truth/1"},
                 {"model", model_reference},
+                {"model_from_truth_dir", model_from_truth},
                 {"model_kind", model.Kind()},
                 {"model_name", model.Name()},
                 {"params", params},

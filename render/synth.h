@@ -2,7 +2,8 @@
 // truth (truth.json, truth.obj) and an intrinsics sidecar for ingest.
 //
 // truth.json:
-//   {"format": "headfit-truth/1", "model": MODEL as given, "model_kind",
+//   {"format": "headfit-truth/1", "model": MODEL as given,
+//    "model_from_truth_dir": the same relative to the photos (or null), "model_kind",
 //    "model_name", "params": {name: alpha}, "raw_values": {name: raw},
 //    "mesh": "truth.obj", "image_size": [w, h],
 //    "pixel_convention": "0-based, pixel centres at integer coordinates",

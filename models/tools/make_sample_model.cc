@@ -146,14 +146,16 @@ bool InsideSkull(const Vec3& p) {
 
 // A short neck stub: a rounded cylinder under the head.
 bool InsideNeck(const Vec3& p) {
-  const double rho = std::hypot(p.x() / 1.05, p.z() + 18.0) / 54.0;
+  const double rho = std::hypot(p.x() / 1.05, p.z() + 22.0) / 50.0;
   const double h = (p.y() + 65.0) / 60.0;
   return std::pow(rho, 6.0) + std::pow(std::abs(h), 6.0) <= 1.0;
 }
 
-double BaseRadius(const Vec3& u) {
+// `on_skull` says whether the skull (not the neck) forms the surface there.
+double BaseRadius(const Vec3& u, bool* on_skull) {
   const double r1 = RayDistance(u, InsideSkull);
   const double r2 = RayDistance(u, InsideNeck);
+  *on_skull = r1 >= r2;
   // Smooth union of the two star-shaped solids.
   constexpr double kP = 10.0;
   return std::pow(std::pow(r1, kP) + std::pow(r2, kP), 1.0 / kP);
@@ -168,17 +170,17 @@ double FaceRelief(const Vec3& p0) {
   const double face = SmoothStep(p0.z(), 15.0, 55.0);
   double h = 0.0;
   // Brow ridge and glabella.
-  h += 6.0 * Bump2(ax, y, 31, 25, 26, 9);
+  h += 8.0 * Bump2(ax, y, 31, 25, 26, 9);
   h += 3.0 * Bump2(x, y, 0, 21, 12, 9);
   // Eye sockets with the eyeballs inside them.
-  h -= 10.0 * Bump2(ax, y, 32, 9, 21, 15);
-  h += 7.5 * Bump2(ax, y, 32, 8.5, 13, 8.5);
+  h -= 15.0 * Bump2(ax, y, 32, 9, 21, 15);
+  h += 9.0 * Bump2(ax, y, 32, 8.5, 12, 7.5);
   // Upper eyelid fold.
   h += 1.2 * Bump2(ax, y, 32, 14.5, 13, 3);
   // Nose: a ridge rising from the bridge to the tip, then the alae.
   if (y < 22 && y > -40) {
     const double t = std::clamp((20.0 - y) / 48.0, 0.0, 1.0);
-    double height = 3.0 + 23.0 * std::pow(t, 1.6);
+    double height = 3.0 + 19.0 * std::pow(t, 1.6);
     if (y < -28) height *= 1.0 - SmoothStep(-28.0 - y, 0.0, 11.0);
     height *= SmoothStep(22.0 - y, 0.0, 6.0);
     const double half_width = 8.0 + 8.0 * t;
@@ -189,9 +191,9 @@ double FaceRelief(const Vec3& p0) {
   h -= 3.0 * Bump2(ax, y, 7, -37, 4, 2.6);
   // Cheekbones and the hollow of the cheeks.
   h += 6.0 * Bump2(ax, y, 47, -8, 22, 14);
-  h -= 3.0 * Bump2(ax, y, 42, -46, 18, 16);
+  h -= 1.5 * Bump2(ax, y, 42, -46, 18, 16);
   // Mouth: the muzzle, both lips, the line between them and the corners.
-  h += 6.0 * Bump2(x, y, 0, -56, 36, 22);
+  h += 10.0 * Bump2(x, y, 0, -58, 38, 26);
   h += 5.0 * Bump2(x, y, 0, -50.5, 26, 6.5);
   h += 5.5 * Bump2(x, y, 0, -61, 22, 6.5);
   h -= 3.5 * Bump2(x, y, 0, -55.5, 26, 2.4);
@@ -342,11 +344,14 @@ SparseDelta MakeTarget(const std::string& name, const std::vector<Field>& fields
 // ---- landmarks -----------------------------------------------------------
 
 // The front vertex nearest (in the frontal x-y projection) to a face point.
+// A point on the midline (x = 0) binds to a midline vertex, so that the
+// map stays exactly mirror-symmetric.
 int FrontVertex(const std::vector<Vec3>& v, double x, double y) {
   int best = -1;
   double best_d = 1e300;
   for (size_t i = 0; i < v.size(); ++i) {
     if (v[i].z() < 30.0) continue;
+    if (x == 0.0 && v[i].x() != 0.0) continue;
     const double d = std::hypot(v[i].x() - x, v[i].y() - y);
     // Among near ties keep the most forward vertex (the visible surface).
     if (d < best_d - 1e-9) {
@@ -359,13 +364,15 @@ int FrontVertex(const std::vector<Vec3>& v, double x, double y) {
 
 // The frontal-silhouette vertex in a 2D direction from a centre: the face
 // point farthest out within a narrow angular wedge.
-int SilhouetteVertex(const std::vector<Vec3>& v, double cx, double cy, double angle_deg) {
+int SilhouetteVertex(const std::vector<Vec3>& v, const std::vector<bool>& on_skull, double cx,
+                     double cy, double angle_deg) {
   const double a = angle_deg * M_PI / 180.0;
   const Eigen::Vector2d dir(std::cos(a), std::sin(a));
   int best = -1;
   double best_r = -1;
   for (size_t i = 0; i < v.size(); ++i) {
-    if (v[i].z() < 15.0) continue;
+    if (v[i].z() < 15.0 || !on_skull[i]) continue;
+    if (std::abs(dir.x()) < 1e-9 && v[i].x() != 0.0) continue;  // midline point
     const Eigen::Vector2d q(v[i].x() - cx, v[i].y() - cy);
     const double along = q.dot(dir);
     const double across = std::abs(q.x() * dir.y() - q.y() * dir.x());
@@ -378,10 +385,10 @@ int SilhouetteVertex(const std::vector<Vec3>& v, double cx, double cy, double an
   return best;
 }
 
-LandmarkMap MakeLandmarks(const std::vector<Vec3>& v) {
+LandmarkMap MakeLandmarks(const std::vector<Vec3>& v, const std::vector<bool>& on_skull) {
   std::vector<std::pair<int, int>> pairs;  // (ibug, vertex)
   for (int j = 1; j <= 17; ++j) {
-    pairs.emplace_back(j, SilhouetteVertex(v, 0, -22, 162.0 + (j - 1) * (216.0 / 16.0)));
+    pairs.emplace_back(j, SilhouetteVertex(v, on_skull, 0, -22, 162.0 + (j - 1) * (216.0 / 16.0)));
   }
   const double brow_x[5] = {-52, -42, -32, -22, -12};
   const double brow_y[5] = {21, 26.5, 28.5, 28, 26};
@@ -436,9 +443,12 @@ void Run(const std::filesystem::path& out) {
   Geodesic(kFrequency, &sphere, &faces);
 
   std::vector<Vec3> vertices(sphere.size());
+  std::vector<bool> on_skull(sphere.size());
   for (size_t i = 0; i < sphere.size(); ++i) {
     const Vec3 u = ZoomToFront(sphere[i]);
-    const double r = BaseRadius(u);
+    bool skull = false;
+    const double r = BaseRadius(u, &skull);
+    on_skull[i] = skull;
     const Vec3 p = (r + FaceRelief(r * u)) * u;
     // Round now so that everything below sees exactly what base.obj holds.
     for (int c = 0; c < 3; ++c) vertices[i][c] = std::stod(Fixed(p[c]));
@@ -483,14 +493,15 @@ void Run(const std::filesystem::path& out) {
     const double face = SmoothStep(p.z(), 10.0, 60.0) * (1.0 - SmoothStep(p.y(), 55.0, 85.0)) *
                         (1.0 - SmoothStep(-p.y(), 100.0, 112.0));
     const double ear = 0.4 * SmoothStep(std::abs(p.x()), 62.0, 75.0) *
-                       (1.0 - SmoothStep(std::abs(p.y()), 30.0, 45.0));
+                       (1.0 - SmoothStep(std::abs(p.y()), 30.0, 45.0)) *
+                       (1.0 - SmoothStep(-p.z(), 25.0, 40.0));
     char buffer[32];
     std::snprintf(buffer, sizeof(buffer), "%.3f\n", std::max(0.05 + 0.95 * face, 0.05 + ear));
     importance += buffer;
   }
   WriteFileAtomic(out / "importance.txt", importance);
 
-  WriteLandmarkMap(out / "landmarks.json", MakeLandmarks(vertices));
+  WriteLandmarkMap(out / "landmarks.json", MakeLandmarks(vertices, on_skull));
 
   Json model = {{"format", "headfit-model/1"},
                 {"name", "sample"},

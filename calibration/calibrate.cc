@@ -1,0 +1,741 @@
+#include "calibration/calibrate.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+
+#include "core/config.h"
+#include "core/error.h"
+#include "core/file_util.h"
+#include "core/log.h"
+
+namespace headfit {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double SecondsSince(Clock::time_point start) {
+  return std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+Eigen::Vector2d Distort(const CalibrationView& v, const Eigen::Vector2d& n) {
+  const double x = n.x(), y = n.y(), r2 = x * x + y * y;
+  const double radial = 1 + v.k1 * r2 + v.k2 * r2 * r2;
+  return {x * radial + 2 * v.p1 * x * y + v.p2 * (r2 + 2 * x * x),
+          y * radial + v.p1 * (r2 + 2 * y * y) + 2 * v.p2 * x * y};
+}
+
+bool IsContour(int ibug) { return ibug >= 1 && ibug <= 17; }
+
+std::string Fmt(double value) {
+  std::ostringstream out;
+  out.precision(4);
+  out << value;
+  return out.str();
+}
+
+}  // namespace
+
+// ---- views ----------------------------------------------------------------
+
+Eigen::Vector2d CalibrationView::Project(const Eigen::Vector3d& world) const {
+  const Eigen::Vector3d p = ToCamera(world);
+  const Eigen::Vector2d d = Distort(*this, {p.x() / p.z(), p.y() / p.z()});
+  return {fx * d.x() + cx, fy * d.y() + cy};
+}
+
+Eigen::Vector3d CalibrationView::Center() const {
+  const Eigen::Matrix3d r = camera_from_world.topLeftCorner<3, 3>();
+  return -r.transpose() * camera_from_world.topRightCorner<3, 1>();
+}
+
+Eigen::Vector3d CalibrationView::RayDirection(const Eigen::Vector2d& pixel) const {
+  const Eigen::Vector2d distorted((pixel.x() - cx) / fx, (pixel.y() - cy) / fy);
+  Eigen::Vector2d n = distorted;
+  // Undistort by fixed-point iteration (converges for moderate distortion).
+  for (int it = 0; it < 20 && (k1 != 0 || k2 != 0 || p1 != 0 || p2 != 0); ++it) {
+    n += distorted - Distort(*this, n);
+  }
+  const Eigen::Matrix3d r = camera_from_world.topLeftCorner<3, 3>();
+  return (r.transpose() * Eigen::Vector3d(n.x(), n.y(), 1.0)).normalized();
+}
+
+// ---- options ----------------------------------------------------------------
+
+void CalibrateOptions::Check() const {
+  CheckOption(min_landmarks >= 3, "calibrate.min_landmarks", "must be >= 3");
+  CheckOption(min_points >= 0, "calibrate.min_points", "must be >= 0");
+  CheckOption(head_gate_fraction > 0, "calibrate.head_gate_fraction", "must be > 0");
+  CheckOption(contour_landmark_weight >= 0, "calibrate.contour_landmark_weight",
+              "must be >= 0");
+  CheckOption(frame == "procrustes" || frame == "data", "calibrate.frame",
+              "must be 'procrustes' or 'data', not '" + frame + "'");
+  CheckOption(max_landmark_error_px > 0, "calibrate.max_landmark_error_px", "must be > 0");
+  landmark_alignment.Check();
+  icp.Check();
+  nonrigid.Check();
+}
+
+CalibrateOptions CalibrateOptions::FromConfig(const Config& config) {
+  CalibrateOptions o;
+  o.keep_metric_scale = config.GetBool("calibrate.keep_metric_scale");
+  o.min_landmarks = config.GetInt("calibrate.min_landmarks");
+  o.min_points = config.GetInt("calibrate.min_points");
+  o.head_gate_fraction = config.GetDouble("calibrate.head_gate_fraction");
+  o.contour_landmark_weight = config.GetDouble("calibrate.contour_landmark_weight");
+  o.max_landmark_error_px = config.GetDouble("calibrate.max_landmark_error_px");
+  o.rigid_only = config.GetBool("calibrate.rigid_only");
+  o.frame = config.GetString("calibrate.frame");
+  o.landmark_alignment.inlier_fraction_of_extent =
+      config.GetDouble("calibrate.landmark_inlier_fraction");
+  o.landmark_alignment.ransac_iterations = config.GetInt("calibrate.ransac_iterations");
+  o.icp.iterations = config.GetInt("calibrate.icp_iterations");
+  o.icp.gate_fraction_of_height = config.GetDouble("calibrate.icp_gate_fraction");
+  o.icp.trim_fraction = config.GetDouble("calibrate.icp_trim_fraction");
+  o.icp.landmark_weight = config.GetDouble("calibrate.icp_landmark_weight");
+  o.nonrigid.stiffness_schedule = config.GetDoubleList("calibrate.stiffness_schedule");
+  o.nonrigid.iterations_per_level = config.GetInt("calibrate.iterations_per_level");
+  o.nonrigid.gate_fraction_of_height = config.GetDouble("calibrate.nonrigid_gate_fraction");
+  o.nonrigid.trim_fraction = config.GetDouble("calibrate.trim_fraction");
+  o.nonrigid.robust_scale_fraction = config.GetDouble("calibrate.robust_scale_fraction");
+  o.nonrigid.point_weight = config.GetDouble("calibrate.point_weight");
+  o.nonrigid.landmark_weight = config.GetDouble("calibrate.landmark_weight");
+  o.nonrigid.ray_weight = config.GetDouble("calibrate.ray_weight");
+  o.nonrigid.max_flipped_fraction = config.GetDouble("calibrate.max_flipped_fraction");
+  o.Check();
+  return o;
+}
+
+// ---- the calibration ------------------------------------------------------
+
+CalibrationResult Calibrate(const CalibrationInput& input, const CalibrateOptions& options) {
+  options.Check();
+  const auto start = Clock::now();
+  CalibrationResult result;
+  const Mesh& base = input.base;
+  if (base.num_vertices() == 0 || base.num_faces() == 0) {
+    throw StageError("calibrate: the base model O has no vertices or faces");
+  }
+  const double height =
+      input.model_height > 0 ? input.model_height : BoundingBoxSize(base.vertices).maxCoeff();
+  auto warn = [&](const std::string& message) {
+    result.warnings.push_back(message);
+    LogWarning("calibrate: " + message);
+  };
+
+  // Landmark pairs: model binding + triangulated position.
+  struct Pair {
+    int ibug;
+    BoundPoint point;
+    Eigen::Vector3d model;
+    Eigen::Vector3d world;
+  };
+  std::vector<Pair> pairs;
+  std::vector<const LandmarkBinding*> binding_of(kNumIbugLandmarks + 1, nullptr);
+  for (const auto& b : input.landmark_map.bindings) {
+    if (b.ibug_index < 1 || b.ibug_index > kNumIbugLandmarks) continue;
+    binding_of[b.ibug_index] = &b;
+  }
+  auto bound_point = [&](const LandmarkBinding& b) {
+    BoundPoint p;
+    if (b.vertex >= 0) {
+      p.vertices.setConstant(b.vertex);
+      p.weights = {1, 0, 0};
+    } else {
+      p.vertices = base.faces.row(b.face).transpose();
+      p.weights = b.barycentric;
+    }
+    return p;
+  };
+  for (int i = 1; i <= kNumIbugLandmarks; ++i) {
+    if (!binding_of[i] || static_cast<int>(input.landmarks3d.size()) < i ||
+        !input.landmarks3d[i - 1]) {
+      continue;
+    }
+    Pair p;
+    p.ibug = i;
+    p.point = bound_point(*binding_of[i]);
+    p.model = p.point.On(base.vertices);
+    p.world = *input.landmarks3d[i - 1];
+    pairs.push_back(p);
+  }
+  int num_registered = 0;
+  for (const auto& v : input.views) num_registered += v.registered ? 1 : 0;
+  if (static_cast<int>(pairs.size()) < options.min_landmarks) {
+    int seen_once = 0;
+    for (int i = 0; i < kNumIbugLandmarks; ++i) {
+      int views = 0;
+      for (const auto& v : input.views) {
+        if (v.registered && static_cast<int>(v.landmarks.size()) > i && v.landmarks[i]) ++views;
+      }
+      if (views == 1) ++seen_once;
+    }
+    throw StageError(
+        "calibrate: only " + std::to_string(pairs.size()) +
+        " landmarks are both triangulated (landmarks3d.json) and bound on the model; need >= " +
+        std::to_string(options.min_landmarks) + ". " + std::to_string(num_registered) +
+        " views are registered and " + std::to_string(seen_once) +
+        " landmarks were found in one view only (a 3D landmark needs two views): add photos "
+        "that see the face from several angles, or check the landmarks stage's overlays");
+  }
+
+  // 1. Robust similarity from the landmark pairs.
+  const double fixed_scale = (input.metric && options.keep_metric_scale)
+                                 ? input.model_meters_per_unit / 0.001
+                                 : 0.0;
+  Eigen::Matrix3Xd src(3, pairs.size()), dst(3, pairs.size());
+  for (size_t k = 0; k < pairs.size(); ++k) {
+    src.col(k) = pairs[k].model;
+    dst.col(k) = pairs[k].world;
+  }
+  const auto t_rigid = Clock::now();
+  const RobustSimilarityResult robust =
+      EstimateSimilarityRobust(src, dst, fixed_scale, options.landmark_alignment);
+  if (robust.num_inliers < options.min_landmarks) {
+    throw StageError("calibrate: only " + std::to_string(robust.num_inliers) + " of " +
+                     std::to_string(pairs.size()) +
+                     " triangulated landmarks agree with the model's landmark layout; the "
+                     "landmarks or the reconstruction are unreliable");
+  }
+  std::vector<Pair> inlier_pairs;
+  Json rejected_landmarks = Json::array();
+  for (size_t k = 0; k < pairs.size(); ++k) {
+    if (robust.inliers[k]) {
+      inlier_pairs.push_back(pairs[k]);
+    } else {
+      rejected_landmarks.push_back(pairs[k].ibug);
+    }
+  }
+  Json diag_landmarks = {{"pairs", pairs.size()},
+                         {"inliers", robust.num_inliers},
+                         {"rejected_ibug", rejected_landmarks},
+                         {"rms", robust.rms_inliers},
+                         {"rms_rel_height", robust.rms_inliers / (height * robust.transform.scale)},
+                         {"scale_fixed", fixed_scale > 0}};
+
+  // 2. Points near the head, then trimmed ICP.
+  auto near_head = [&](const Similarity& t, double fraction) {
+    std::vector<int> keep;
+    if (input.points.cols() == 0) return keep;
+    const SurfaceQuery query(t.Apply(base.vertices), base.faces);
+    const double gate = fraction * height * t.scale;
+    for (int j = 0; j < input.points.cols(); ++j) {
+      if (query.Closest(input.points.col(j)).distance < gate) keep.push_back(j);
+    }
+    return keep;
+  };
+  auto gather = [&](const std::vector<int>& idx) {
+    Eigen::Matrix3Xd p(3, idx.size());
+    for (size_t k = 0; k < idx.size(); ++k) p.col(k) = input.points.col(idx[k]);
+    return p;
+  };
+  Eigen::Matrix3Xd head_points = gather(near_head(robust.transform, options.head_gate_fraction));
+  Eigen::Matrix3Xd lm_model(3, inlier_pairs.size()), lm_world(3, inlier_pairs.size());
+  for (size_t k = 0; k < inlier_pairs.size(); ++k) {
+    lm_model.col(k) = inlier_pairs[k].model;
+    lm_world.col(k) = inlier_pairs[k].world;
+  }
+  Similarity world_from_model = robust.transform;
+  Json diag_icp = {{"points_total", input.points.cols()},
+                   {"points_near_head", head_points.cols()}};
+  if (head_points.cols() >= 3) {
+    const IcpResult icp = TrimmedIcp(base, head_points, lm_model, lm_world, robust.transform,
+                                     fixed_scale, options.icp);
+    world_from_model = icp.transform;
+    diag_icp["iterations"] = icp.iterations;
+    diag_icp["pairs"] = icp.num_pairs;
+    diag_icp["rms_points"] = icp.rms_points;
+    diag_icp["rms_landmarks"] = icp.rms_landmarks;
+    diag_icp["rms_history"] = icp.rms_history;
+    // Re-gate with the refined pose.
+    head_points = gather(near_head(world_from_model, options.head_gate_fraction));
+  }
+  diag_icp["points_used"] = head_points.cols();
+  diag_icp["seconds"] = SecondsSince(t_rigid);
+  const bool few_points = head_points.cols() < options.min_points;
+  if (few_points) {
+    warn("only " + std::to_string(head_points.cols()) + " SfM points lie near the head (of " +
+         std::to_string(input.points.cols()) + "; need " + std::to_string(options.min_points) +
+         " for a free-form fit): the non-rigid step uses the landmarks only, at the stiffest "
+         "level, so C stays close to the rigidly aligned O");
+  }
+  const Vertices rigid_world = world_from_model.Apply(base.vertices);
+
+  // 3. Non-rigid data in the world frame.
+  NonrigidData data;
+  if (!few_points) data.points = head_points;
+  for (const auto& p : inlier_pairs) {
+    LandmarkTarget t;
+    t.landmark = p.ibug;
+    t.point = p.point;
+    t.target = p.world;
+    t.weight = IsContour(p.ibug) ? options.contour_landmark_weight : 1.0;
+    data.landmarks.push_back(t);
+  }
+  int dropped_2d = 0;
+  std::vector<int> views_per_landmark(kNumIbugLandmarks + 1, 0);
+  for (size_t v = 0; v < input.views.size(); ++v) {
+    const CalibrationView& view = input.views[v];
+    if (!view.registered) continue;
+    for (int i = 1; i <= kNumIbugLandmarks; ++i) {
+      if (!binding_of[i] || static_cast<int>(view.landmarks.size()) < i ||
+          !view.landmarks[i - 1]) {
+        continue;
+      }
+      const Eigen::Vector3d& obs = *view.landmarks[i - 1];
+      const BoundPoint bp = bound_point(*binding_of[i]);
+      const Eigen::Vector3d x = bp.On(rigid_world);
+      if (view.ToCamera(x).z() <= 0) continue;
+      if ((view.Project(x) - obs.head<2>()).norm() > options.max_landmark_error_px) {
+        ++dropped_2d;
+        continue;
+      }
+      RayTarget r;
+      r.landmark = i;
+      r.view = static_cast<int>(v);
+      r.point = bp;
+      r.origin = view.Center();
+      r.direction = view.RayDirection(obs.head<2>());
+      const double confidence = obs.z() > 0 ? std::min(obs.z(), 1.0) : 1.0;
+      r.weight = confidence * (IsContour(i) ? options.contour_landmark_weight : 1.0);
+      data.rays.push_back(r);
+      ++views_per_landmark[i];
+    }
+  }
+  if (dropped_2d > 0) {
+    warn(std::to_string(dropped_2d) + " 2D landmarks lie more than " +
+         Fmt(options.max_landmark_error_px) +
+         " px from the aligned model and were ignored (detector failures?)");
+  }
+
+  // 4. Non-rigid ICP.
+  const auto t_nonrigid = Clock::now();
+  Vertices calibrated_world = rigid_world;
+  Json diag_nonrigid = Json::object();
+  if (options.rigid_only) {
+    diag_nonrigid["skipped"] = "calibrate.rigid_only";
+  } else {
+    NonrigidOptions nonrigid = options.nonrigid;
+    if (few_points) nonrigid.stiffness_schedule.resize(1);
+    Mesh rigid_mesh{rigid_world, base.faces};
+    const NonrigidResult nr = DeformNonrigid(rigid_mesh, data, nonrigid);
+    for (const auto& w : nr.warnings) result.warnings.push_back(w);
+    calibrated_world = nr.vertices;
+    Json levels = Json::array();
+    for (const auto& l : nr.levels) {
+      levels.push_back({{"stiffness", l.stiffness},
+                        {"points", l.num_points},
+                        {"rms_points", l.rms_points},
+                        {"rms_landmarks", l.rms_landmarks},
+                        {"rms_rays", l.rms_rays},
+                        {"flipped_fraction", l.flipped_fraction},
+                        {"accepted", l.accepted},
+                        {"seconds", l.seconds}});
+    }
+    diag_nonrigid["levels"] = levels;
+    diag_nonrigid["rays"] = data.rays.size();
+    diag_nonrigid["landmarks"] = data.landmarks.size();
+    diag_nonrigid["points"] = data.points.cols();
+  }
+  diag_nonrigid["seconds"] = SecondsSince(t_nonrigid);
+
+  // 5. Back to the model frame; diagnostics.
+  result.data_world_from_model = world_from_model;
+  if (options.frame == "procrustes" && !options.rigid_only) {
+    Similarity procrustes;
+    if (EstimateSimilarity(base.vertices.transpose(), calibrated_world.transpose(), {},
+                           fixed_scale, &procrustes)) {
+      world_from_model = procrustes;
+    }
+  }
+  const Similarity model_from_world = world_from_model.Inverse();
+  result.world_from_model = world_from_model;
+  result.calibrated.vertices = model_from_world.Apply(calibrated_world);
+  result.calibrated.faces = base.faces;
+  const Eigen::VectorXd displacement =
+      (result.calibrated.vertices - base.vertices).rowwise().norm();
+  diag_nonrigid["displacement_mean_rel_height"] = displacement.mean() / height;
+  diag_nonrigid["displacement_max_rel_height"] = displacement.maxCoeff() / height;
+
+  // Distance of every vertex of C to the data used (points and landmarks).
+  Eigen::Matrix3Xd data_points(3, head_points.cols() + inlier_pairs.size());
+  data_points << head_points, lm_world;
+  result.distance_to_data = Eigen::VectorXd::Zero(base.num_vertices());
+  {
+    const PointIndex index(data_points);
+    std::vector<int> idx;
+    std::vector<double> d2;
+    for (int i = 0; i < base.num_vertices(); ++i) {
+      index.Nearest(calibrated_world.row(i).transpose(), 1, &idx, &d2);
+      result.distance_to_data[i] = std::sqrt(d2[0]) / world_from_model.scale;
+    }
+  }
+  // Point-to-surface residual of the used points, after the rigid and the
+  // non-rigid step (model units).
+  auto surface_rms = [&](const Vertices& world_vertices) {
+    if (head_points.cols() == 0) return 0.0;
+    const SurfaceQuery query(world_vertices, base.faces);
+    std::vector<double> d;
+    for (int j = 0; j < head_points.cols(); ++j) d.push_back(query.Closest(head_points.col(j)).distance);
+    std::sort(d.begin(), d.end());
+    d.resize(std::max<size_t>(1, static_cast<size_t>(0.9 * d.size())));
+    double s = 0;
+    for (double x : d) s += x * x;
+    return std::sqrt(s / d.size()) / world_from_model.scale;
+  };
+  const double rigid_rms = surface_rms(rigid_world);
+  const double final_rms = surface_rms(calibrated_world);
+
+  // Reprojection per view.
+  Json diag_views = Json::array();
+  for (const auto& view : input.views) {
+    if (!view.registered) continue;
+    ViewReprojection rep;
+    rep.name = view.name;
+    double sum = 0, sum_rigid = 0;
+    for (int i = 1; i <= kNumIbugLandmarks; ++i) {
+      if (!binding_of[i] || static_cast<int>(view.landmarks.size()) < i ||
+          !view.landmarks[i - 1]) {
+        continue;
+      }
+      const BoundPoint bp = bound_point(*binding_of[i]);
+      const Eigen::Vector3d x = bp.On(calibrated_world), x0 = bp.On(rigid_world);
+      if (view.ToCamera(x).z() <= 0) continue;
+      const Eigen::Vector2d obs = view.landmarks[i - 1]->head<2>();
+      const double e = (view.Project(x) - obs).norm();
+      const double e0 = (view.Project(x0) - obs).norm();
+      sum += e * e;
+      sum_rigid += e0 * e0;
+      rep.max_px = std::max(rep.max_px, e);
+      ++rep.num_landmarks;
+    }
+    if (rep.num_landmarks > 0) {
+      rep.rms_px = std::sqrt(sum / rep.num_landmarks);
+      rep.rigid_rms_px = std::sqrt(sum_rigid / rep.num_landmarks);
+    }
+    diag_views.push_back({{"name", rep.name},
+                          {"landmarks", rep.num_landmarks},
+                          {"rms_px", rep.rms_px},
+                          {"max_px", rep.max_px},
+                          {"rigid_rms_px", rep.rigid_rms_px}});
+    result.reprojection.push_back(rep);
+  }
+  int multi_view = 0;
+  for (int i = 1; i <= kNumIbugLandmarks; ++i) multi_view += views_per_landmark[i] >= 2 ? 1 : 0;
+  if (multi_view == 0 && !data.rays.empty()) {
+    warn("every 2D landmark was seen in one view only; depth comes from the 3D landmarks and "
+         "the point cloud alone");
+  }
+
+  result.diagnostics = {
+      {"model_height", height},
+      {"metric", input.metric},
+      {"frame", options.frame},
+      {"data_world_from_model", result.data_world_from_model.ToJson()},
+      {"landmark_alignment", diag_landmarks},
+      {"icp", diag_icp},
+      {"nonrigid", diag_nonrigid},
+      {"surface_rms_rigid", rigid_rms},
+      {"surface_rms_calibrated", final_rms},
+      {"surface_rms_rigid_rel_height", rigid_rms / height},
+      {"surface_rms_calibrated_rel_height", final_rms / height},
+      {"views", diag_views},
+      {"seconds", SecondsSince(start)}};
+  LogInfo("calibrate: scale " + Fmt(world_from_model.scale) + ", " +
+          std::to_string(head_points.cols()) + " points, point-to-surface rms " +
+          Fmt(100 * rigid_rms / height) + "% -> " + Fmt(100 * final_rms / height) +
+          "% of head height");
+  return result;
+}
+
+// ---- readers ----------------------------------------------------------------
+
+namespace {
+
+struct PlyProperty {
+  std::string name;
+  std::string type;        // scalar type, or the item type of a list
+  std::string count_type;  // non-empty for lists
+};
+struct PlyElement {
+  std::string name;
+  int64_t count = 0;
+  std::vector<PlyProperty> properties;
+};
+
+int PlyTypeSize(const std::string& type, const std::string& source) {
+  if (type == "char" || type == "uchar" || type == "int8" || type == "uint8") return 1;
+  if (type == "short" || type == "ushort" || type == "int16" || type == "uint16") return 2;
+  if (type == "int" || type == "uint" || type == "int32" || type == "uint32" ||
+      type == "float" || type == "float32") {
+    return 4;
+  }
+  if (type == "double" || type == "float64") return 8;
+  throw InputError(source + ": unknown PLY property type '" + type + "'");
+}
+
+double ReadBinary(const char* data, const std::string& type, bool swap) {
+  char buffer[8];
+  const int size = (type == "double" || type == "float64") ? 8
+                   : (type == "float" || type == "float32" || type == "int" || type == "uint" ||
+                      type == "int32" || type == "uint32")
+                       ? 4
+                   : (type == "short" || type == "ushort" || type == "int16" || type == "uint16")
+                       ? 2
+                       : 1;
+  std::memcpy(buffer, data, size);
+  if (swap) std::reverse(buffer, buffer + size);
+  auto as = [&](auto value) {
+    std::memcpy(&value, buffer, sizeof(value));
+    return static_cast<double>(value);
+  };
+  if (type == "char" || type == "int8") return as(int8_t{});
+  if (type == "uchar" || type == "uint8") return as(uint8_t{});
+  if (type == "short" || type == "int16") return as(int16_t{});
+  if (type == "ushort" || type == "uint16") return as(uint16_t{});
+  if (type == "int" || type == "int32") return as(int32_t{});
+  if (type == "uint" || type == "uint32") return as(uint32_t{});
+  if (type == "float" || type == "float32") return as(float{});
+  return as(double{});
+}
+
+}  // namespace
+
+Eigen::Matrix3Xd ReadPlyPoints(const std::filesystem::path& path) {
+  const std::string source = path.string();
+  const std::string content = ReadFileToString(path);
+  const size_t header_end = content.find("end_header");
+  if (content.rfind("ply", 0) != 0 || header_end == std::string::npos) {
+    throw InputError(source + ": not a PLY file (no 'ply' magic or 'end_header')");
+  }
+  size_t body = content.find('\n', header_end);
+  if (body == std::string::npos) throw InputError(source + ": PLY header not terminated");
+  ++body;
+  std::istringstream header(content.substr(0, header_end));
+  std::string format;
+  std::vector<PlyElement> elements;
+  std::string line;
+  int line_number = 0;
+  while (std::getline(header, line)) {
+    ++line_number;
+    std::istringstream in(line);
+    std::string word;
+    in >> word;
+    if (word == "format") {
+      in >> format;
+    } else if (word == "element") {
+      PlyElement e;
+      in >> e.name >> e.count;
+      if (!in || e.count < 0) {
+        throw InputError(source + ":" + std::to_string(line_number) + ": bad element line");
+      }
+      elements.push_back(e);
+    } else if (word == "property") {
+      if (elements.empty()) {
+        throw InputError(source + ":" + std::to_string(line_number) +
+                         ": property before any element");
+      }
+      PlyProperty p;
+      std::string type;
+      in >> type;
+      if (type == "list") {
+        in >> p.count_type >> p.type >> p.name;
+      } else {
+        p.type = type;
+        in >> p.name;
+      }
+      elements.back().properties.push_back(p);
+    }
+  }
+  if (format != "ascii" && format != "binary_little_endian" && format != "binary_big_endian") {
+    throw InputError(source + ": unsupported PLY format '" + format + "'");
+  }
+  const bool ascii = format == "ascii";
+  const uint16_t probe = 1;
+  const bool little_host = *reinterpret_cast<const uint8_t*>(&probe) == 1;
+  const bool swap = !ascii && ((format == "binary_little_endian") != little_host);
+
+  std::istringstream text(ascii ? content.substr(body) : std::string());
+  size_t offset = body;
+  for (const PlyElement& e : elements) {
+    const bool is_vertex = e.name == "vertex";
+    int ix = -1, iy = -1, iz = -1;
+    for (size_t k = 0; k < e.properties.size(); ++k) {
+      if (e.properties[k].name == "x") ix = static_cast<int>(k);
+      if (e.properties[k].name == "y") iy = static_cast<int>(k);
+      if (e.properties[k].name == "z") iz = static_cast<int>(k);
+    }
+    if (is_vertex && (ix < 0 || iy < 0 || iz < 0)) {
+      throw InputError(source + ": the vertex element has no x, y, z properties");
+    }
+    Eigen::Matrix3Xd points(3, is_vertex ? e.count : 0);
+    for (int64_t r = 0; r < e.count; ++r) {
+      double xyz[3] = {0, 0, 0};
+      for (size_t k = 0; k < e.properties.size(); ++k) {
+        const PlyProperty& p = e.properties[k];
+        int items = 1;
+        double value = 0;
+        if (ascii) {
+          if (!p.count_type.empty()) {
+            if (!(text >> value)) throw InputError(source + ": PLY data ends early");
+            items = static_cast<int>(value);
+          }
+          for (int i = 0; i < items; ++i) {
+            if (!(text >> value)) throw InputError(source + ": PLY data ends early");
+          }
+        } else {
+          if (!p.count_type.empty()) {
+            const int size = PlyTypeSize(p.count_type, source);
+            if (offset + size > content.size()) throw InputError(source + ": PLY data ends early");
+            items = static_cast<int>(ReadBinary(content.data() + offset, p.count_type, swap));
+            offset += size;
+          }
+          const int size = PlyTypeSize(p.type, source);
+          if (offset + static_cast<size_t>(size) * items > content.size()) {
+            throw InputError(source + ": PLY data ends early");
+          }
+          if (items == 1) value = ReadBinary(content.data() + offset, p.type, swap);
+          offset += static_cast<size_t>(size) * items;
+        }
+        if (is_vertex && static_cast<int>(k) == ix) xyz[0] = value;
+        if (is_vertex && static_cast<int>(k) == iy) xyz[1] = value;
+        if (is_vertex && static_cast<int>(k) == iz) xyz[2] = value;
+      }
+      if (is_vertex) {
+        if (!std::isfinite(xyz[0]) || !std::isfinite(xyz[1]) || !std::isfinite(xyz[2])) {
+          throw InputError(source + ": vertex " + std::to_string(r) + " is not finite");
+        }
+        points.col(r) = Eigen::Vector3d(xyz[0], xyz[1], xyz[2]);
+      }
+    }
+    if (is_vertex) return points;
+  }
+  throw InputError(source + ": the PLY file has no vertex element");
+}
+
+std::vector<CalibrationView> ReadViews(const std::filesystem::path& cameras_json,
+                                       const std::filesystem::path& landmarks_json,
+                                       bool* metric) {
+  const std::string source = cameras_json.string();
+  const Json cameras = ReadJsonFile(cameras_json);
+  if (!cameras.contains("images") || !cameras["images"].is_object()) {
+    throw InputError(source + ": no \"images\" object");
+  }
+  if (metric) {
+    *metric = false;
+    if (cameras.contains("scale") && cameras["scale"].is_object()) {
+      const Json& s = cameras["scale"];
+      if (s.contains("metric") && s["metric"].is_boolean()) {
+        *metric = s["metric"].get<bool>();
+      } else if (s.contains("method") && s["method"].is_string()) {
+        *metric = s["method"].get<std::string>() != "free";
+      }
+    }
+  }
+  Json landmarks = Json::object();
+  if (!landmarks_json.empty()) {
+    const Json all = ReadJsonFile(landmarks_json);
+    if (!all.contains("images") || !all["images"].is_object()) {
+      throw InputError(landmarks_json.string() + ": no \"images\" object");
+    }
+    landmarks = all["images"];
+  }
+  std::vector<CalibrationView> views;
+  try {
+    for (const auto& [name, entry] : cameras["images"].items()) {
+      CalibrationView v;
+      v.name = name;
+      v.registered = entry.value("registered", false);
+      if (v.registered) {
+        v.fx = entry.at("fx").get<double>();
+        v.fy = entry.at("fy").get<double>();
+        v.cx = entry.at("cx").get<double>();
+        v.cy = entry.at("cy").get<double>();
+        v.width = entry.value("width", 0);
+        v.height = entry.value("height", 0);
+        if (entry.contains("distortion") && entry["distortion"].is_object()) {
+          const Json& d = entry["distortion"];
+          v.k1 = d.value("k1", 0.0);
+          v.k2 = d.value("k2", 0.0);
+          v.p1 = d.value("p1", 0.0);
+          v.p2 = d.value("p2", 0.0);
+        }
+        const Json& m = entry.at("camera_from_world");
+        if (!m.is_array() || m.size() != 4) {
+          throw InputError(source + ": image '" + name + "': camera_from_world must be 4 rows");
+        }
+        for (int r = 0; r < 4; ++r) {
+          if (!m[r].is_array() || m[r].size() != 4) {
+            throw InputError(source + ": image '" + name + "': camera_from_world row " +
+                             std::to_string(r) + " must have 4 numbers");
+          }
+          for (int c = 0; c < 4; ++c) v.camera_from_world(r, c) = m[r][c].get<double>();
+        }
+        if (!(v.fx > 0 && v.fy > 0) || !v.camera_from_world.allFinite()) {
+          throw InputError(source + ": image '" + name + "': bad intrinsics or pose");
+        }
+      }
+      v.landmarks.assign(kNumIbugLandmarks, std::nullopt);
+      if (landmarks.contains(name) && landmarks[name].contains("landmarks") &&
+          landmarks[name]["landmarks"].is_array()) {
+        const Json& l = landmarks[name]["landmarks"];
+        for (size_t i = 0; i < l.size() && i < kNumIbugLandmarks; ++i) {
+          if (l[i].is_null()) continue;
+          if (!l[i].is_array() || l[i].size() < 2) {
+            throw InputError(landmarks_json.string() + ": image '" + name + "' landmark " +
+                             std::to_string(i + 1) + " must be [x, y, confidence] or null");
+          }
+          v.landmarks[i] = Eigen::Vector3d(l[i][0].get<double>(), l[i][1].get<double>(),
+                                           l[i].size() > 2 ? l[i][2].get<double>() : 1.0);
+        }
+      }
+      views.push_back(v);
+    }
+  } catch (const Json::exception& e) {
+    throw InputError(source + ": " + e.what());
+  }
+  return views;
+}
+
+std::vector<std::optional<Eigen::Vector3d>> ReadLandmarks3d(const std::filesystem::path& path) {
+  const std::string source = path.string();
+  const Json json = ReadJsonFile(path);
+  const Json& list = json.contains("landmarks") ? json["landmarks"] : json;
+  if (!list.is_array()) throw InputError(source + ": no \"landmarks\" array");
+  std::vector<std::optional<Eigen::Vector3d>> out(kNumIbugLandmarks);
+  try {
+    for (size_t k = 0; k < list.size(); ++k) {
+      const Json& e = list[k];
+      int ibug = static_cast<int>(k) + 1;
+      const Json* xyz = &e;
+      if (e.is_object()) {
+        ibug = e.value("ibug", ibug);
+        xyz = &e.at("xyz");
+      }
+      if (ibug < 1 || ibug > kNumIbugLandmarks) {
+        throw InputError(source + ": landmark " + std::to_string(k) + " has iBUG index " +
+                         std::to_string(ibug) + " outside 1..68");
+      }
+      if (xyz->is_null()) continue;
+      if (!xyz->is_array() || xyz->size() != 3) {
+        throw InputError(source + ": landmark " + std::to_string(ibug) +
+                         ": xyz must be 3 numbers or null");
+      }
+      const Eigen::Vector3d p((*xyz)[0].get<double>(), (*xyz)[1].get<double>(),
+                              (*xyz)[2].get<double>());
+      if (!p.allFinite()) {
+        throw InputError(source + ": landmark " + std::to_string(ibug) + " is not finite");
+      }
+      out[ibug - 1] = p;
+    }
+  } catch (const Json::exception& e) {
+    throw InputError(source + ": " + e.what());
+  }
+  return out;
+}
+
+}  // namespace headfit

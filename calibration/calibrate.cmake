@@ -1,0 +1,28 @@
+# The calibrate stage's engine: rigid + non-rigid registration of the base
+# model O to the reconstruction (owned by the calibrate work, issue 7).
+# Included from calibration/CMakeLists.txt.
+add_library(headfit_calibrate
+  ${CMAKE_CURRENT_LIST_DIR}/calibrate.cc
+  ${CMAKE_CURRENT_LIST_DIR}/nonrigid.cc
+  ${CMAKE_CURRENT_LIST_DIR}/rigid_alignment.cc
+)
+target_include_directories(headfit_calibrate PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(headfit_calibrate
+  PUBLIC headfit_core headfit_models
+  PRIVATE Ceres::ceres)
+# CHOLMOD's supernodal Cholesky (SuiteSparse, already pulled in by Ceres)
+# factorises the non-rigid system several times faster than Eigen's
+# SimplicialLDLT, which remains the fallback.
+find_path(HEADFIT_CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse)
+find_library(HEADFIT_CHOLMOD_LIBRARY cholmod)
+if(HEADFIT_CHOLMOD_INCLUDE_DIR AND HEADFIT_CHOLMOD_LIBRARY)
+  target_include_directories(headfit_calibrate SYSTEM PRIVATE ${HEADFIT_CHOLMOD_INCLUDE_DIR})
+  target_link_libraries(headfit_calibrate PRIVATE ${HEADFIT_CHOLMOD_LIBRARY})
+  target_compile_definitions(headfit_calibrate PRIVATE HEADFIT_HAVE_CHOLMOD=1)
+endif()
+
+headfit_add_test(NAME calibrate_test
+  SOURCES ${CMAKE_CURRENT_LIST_DIR}/rigid_alignment_test.cc
+          ${CMAKE_CURRENT_LIST_DIR}/nonrigid_test.cc
+          ${CMAKE_CURRENT_LIST_DIR}/calibrate_test.cc
+  LIBS headfit_calibrate)

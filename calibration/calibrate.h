@@ -1,0 +1,142 @@
+// The calibrate stage's engine: deforms the base model O into the calibrated
+// model C that matches the photos. Model-free: C is O's mesh moved vertex by
+// vertex (rigid similarity, then non-rigid ICP), never the parametric model
+// evaluated at some alpha; the fit stage finds alpha afterwards.
+//
+// Inputs come from the reconstruct/landmarks stages' files (readers below):
+// cameras, the SfM point cloud, triangulated 3D landmarks and per-view 2D
+// landmarks. C keeps O's vertex order and faces and lives in O's frame.
+#ifndef HEADFIT_CALIBRATION_CALIBRATE_H_
+#define HEADFIT_CALIBRATION_CALIBRATE_H_
+
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <nlohmann/json.hpp>
+
+#include "calibration/nonrigid.h"
+#include "calibration/rigid_alignment.h"
+#include "core/mesh.h"
+#include "models/model.h"
+
+namespace headfit {
+
+class Config;
+
+constexpr int kNumIbugLandmarks = 68;
+
+// One registered photo: pinhole intrinsics, pose and its 2D landmarks.
+struct CalibrationView {
+  std::string name;
+  bool registered = false;
+  int width = 0;  // 0 when unknown
+  int height = 0;
+  double fx = 1, fy = 1, cx = 0, cy = 0;
+  // Radial-tangential distortion (OpenCV/COLMAP convention), 0 = none.
+  double k1 = 0, k2 = 0, p1 = 0, p2 = 0;
+  Eigen::Matrix4d camera_from_world = Eigen::Matrix4d::Identity();
+  // 68 entries (iBUG order): pixel x, y (0-based) and confidence; nullopt
+  // where the detector found no point.
+  std::vector<std::optional<Eigen::Vector3d>> landmarks;
+
+  Eigen::Vector3d ToCamera(const Eigen::Vector3d& world) const {
+    return camera_from_world.topLeftCorner<3, 3>() * world +
+           camera_from_world.topRightCorner<3, 1>();
+  }
+  // Pixel of a world point (in front of the camera), with distortion.
+  Eigen::Vector2d Project(const Eigen::Vector3d& world) const;
+  Eigen::Vector3d Center() const;
+  // Unit viewing ray of a pixel, in world coordinates.
+  Eigen::Vector3d RayDirection(const Eigen::Vector2d& pixel) const;
+};
+
+struct CalibrationInput {
+  Mesh base;                    // O, model frame
+  LandmarkMap landmark_map;     // iBUG 1..68 -> O
+  double model_height = 0;      // 0: from O's bounding box
+  // Triangulated landmarks (index = iBUG - 1), world frame.
+  std::vector<std::optional<Eigen::Vector3d>> landmarks3d;
+  Eigen::Matrix3Xd points;      // SfM points, world frame
+  std::vector<CalibrationView> views;
+  bool metric = false;          // world units are millimetres
+  double model_meters_per_unit = 0.001;
+};
+
+struct CalibrateOptions {
+  // With a metric reconstruction, hold the similarity's scale at the unit
+  // ratio (the non-rigid step then absorbs the head's real size).
+  bool keep_metric_scale = true;
+  // Fewer triangulated landmarks with a model binding than this is an error.
+  int min_landmarks = 6;
+  // Fewer SfM points near the head than this: the point term is dropped and
+  // only the stiffest non-rigid level runs (landmarks alone cannot carry a
+  // soft deformation).
+  int min_points = 150;
+  // SfM points further than this fraction of the head height from the
+  // rigidly aligned O are discarded before ICP (background, shoulders).
+  double head_gate_fraction = 0.15;
+  // Weight of the jaw-contour landmarks (iBUG 1..17): on a turned head they
+  // follow the silhouette, not fixed surface points.
+  double contour_landmark_weight = 0.3;
+  // 2D landmarks further than this (pixels) from the rigidly aligned model's
+  // projection are treated as detector failures and ignored.
+  double max_landmark_error_px = 40.0;
+  // Which similarity places C in the model frame: "procrustes" (the one that
+  // best maps O onto the deformed mesh, so C differs from O as little as
+  // possible: the natural "same frame as O") or "data" (the rigid alignment
+  // found from the landmarks and ICP).
+  std::string frame = "procrustes";
+  // Skip the non-rigid step entirely (C = rigidly aligned O), for debugging.
+  bool rigid_only = false;
+
+  RobustSimilarityOptions landmark_alignment;
+  IcpOptions icp;
+  NonrigidOptions nonrigid;
+
+  void Check() const;
+  static CalibrateOptions FromConfig(const Config& config);
+};
+
+struct ViewReprojection {
+  std::string name;
+  int num_landmarks = 0;
+  double rms_px = 0;       // C's landmarks against the 2D observations
+  double max_px = 0;
+  double rigid_rms_px = 0;  // the rigidly aligned O, for comparison
+};
+
+struct CalibrationResult {
+  Mesh calibrated;  // C in the model frame, O's vertex order and faces
+  Similarity world_from_model;       // C's placement (see options.frame)
+  Similarity data_world_from_model;  // the rigid step's alignment of O
+  // Per vertex of C: distance to the nearest used SfM point (model units).
+  Eigen::VectorXd distance_to_data;
+  std::vector<ViewReprojection> reprojection;
+  std::vector<std::string> warnings;
+  nlohmann::json diagnostics = nlohmann::json::object();
+};
+
+// Throws StageError when the data cannot support a calibration (too few
+// triangulated landmarks, no registered view, inconsistent landmarks).
+CalibrationResult Calibrate(const CalibrationInput& input, const CalibrateOptions& options);
+
+// ---- readers of the upstream stages' files (InputError naming the file) ----
+
+// Vertex x, y, z of an ASCII or binary (little/big endian) PLY.
+Eigen::Matrix3Xd ReadPlyPoints(const std::filesystem::path& path);
+
+// cameras.json (+ landmarks.json, optional: empty path) -> views, in the
+// order of cameras.json. `metric` is set from cameras.json's "scale".
+std::vector<CalibrationView> ReadViews(const std::filesystem::path& cameras_json,
+                                       const std::filesystem::path& landmarks_json,
+                                       bool* metric);
+
+// landmarks3d.json: 68 entries (index = iBUG - 1), nullopt where missing.
+std::vector<std::optional<Eigen::Vector3d>> ReadLandmarks3d(const std::filesystem::path& path);
+
+}  // namespace headfit
+
+#endif  // HEADFIT_CALIBRATION_CALIBRATE_H_

@@ -1,0 +1,616 @@
+#include "calibration/reconstruction.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <fstream>
+#include <set>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "calibration/colmap_model.h"
+#include "calibration/colmap_runner.h"
+#include "calibration/face_mask.h"
+#include "core/config.h"
+#include "core/error.h"
+#include "core/file_util.h"
+#include "core/log.h"
+#include "core/mesh.h"
+
+namespace headfit {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double SecondsSince(Clock::time_point start) {
+  return std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+// Sets --key value, replacing an earlier value of the same key.
+void SetArg(ColmapArgs* args, const std::string& key, const std::string& value) {
+  for (auto& [k, v] : *args) {
+    if (k == key) {
+      v = value;
+      return;
+    }
+  }
+  args->emplace_back(key, value);
+}
+
+void ApplyUserArgs(ColmapArgs* args, const std::vector<std::string>& user, const std::string& key) {
+  for (const auto& assignment : user) {
+    const auto equals = assignment.find('=');
+    if (equals == std::string::npos || equals == 0) {
+      throw InputError("option '" + key + "': entry '" + assignment +
+                       "' must be 'Section.option=value'");
+    }
+    SetArg(args, assignment.substr(0, equals), assignment.substr(equals + 1));
+  }
+}
+
+std::string FormatDouble(double value) {
+  char buffer[64];
+  std::snprintf(buffer, sizeof(buffer), "%.10g", value);
+  return buffer;
+}
+
+// COLMAP parameters of `model` for known intrinsics (COLMAP pixel convention).
+std::vector<double> ColmapParams(const std::string& model, const CameraIntrinsics& k) {
+  const double f = 0.5 * (k.fx + k.fy);
+  const double cx = k.cx + kColmapPixelOffset, cy = k.cy + kColmapPixelOffset;
+  if (model == "SIMPLE_PINHOLE") return {f, cx, cy};
+  if (model == "PINHOLE") return {k.fx, k.fy, cx, cy};
+  if (model == "SIMPLE_RADIAL") return {f, cx, cy, k.k1};
+  if (model == "RADIAL") return {f, cx, cy, k.k1, k.k2};
+  if (model == "OPENCV") return {k.fx, k.fy, cx, cy, k.k1, k.k2, k.p1, k.p2};
+  throw InputError("option 'reconstruct.camera_model': unsupported '" + model + "'");
+}
+
+std::string JoinParams(const std::vector<double>& params) {
+  std::string text;
+  for (double p : params) text += (text.empty() ? "" : ",") + FormatDouble(p);
+  return text;
+}
+
+// What headfit knows about a photo's camera before SfM.
+CameraIntrinsics PriorIntrinsics(const PhotoInfo& photo) {
+  if (photo.intrinsics) return *photo.intrinsics;
+  CameraIntrinsics k;
+  k.width = photo.width;
+  k.height = photo.height;
+  k.fx = k.fy = photo.focal_px.value_or(0);
+  // COLMAP's default principal point is the image centre (w/2 in its
+  // convention, w/2 - 0.5 in ours).
+  k.cx = photo.width / 2.0 - kColmapPixelOffset;
+  k.cy = photo.height / 2.0 - kColmapPixelOffset;
+  return k;
+}
+
+bool SameIntrinsics(const CameraIntrinsics& a, const CameraIntrinsics& b) {
+  return a.width == b.width && a.height == b.height && std::abs(a.fx - b.fx) < 1e-9 &&
+         std::abs(a.fy - b.fy) < 1e-9 && std::abs(a.cx - b.cx) < 1e-9 &&
+         std::abs(a.cy - b.cy) < 1e-9;
+}
+
+// Number of images in a binary COLMAP model (images.bin starts with it).
+uint64_t NumImagesInBinaryModel(const std::filesystem::path& dir) {
+  std::ifstream in(dir / "images.bin", std::ios::binary);
+  uint64_t count = 0;
+  if (!in.read(reinterpret_cast<char*>(&count), sizeof(count))) return 0;
+  return count;
+}
+
+std::string JoinNames(const std::vector<std::string>& names) {
+  std::string text;
+  for (const auto& name : names) text += (text.empty() ? "" : ", ") + name;
+  return text;
+}
+
+}  // namespace
+
+void ReconstructOptions::Check() const {
+  CheckOption(!colmap.empty(), "reconstruct.colmap", "must not be empty");
+  CheckOption(preset == "face-capture" || preset == "default", "reconstruct.preset",
+              "must be face-capture or default, not '" + preset + "'");
+  CheckOption(camera_model == "SIMPLE_PINHOLE" || camera_model == "PINHOLE" ||
+                  camera_model == "SIMPLE_RADIAL" || camera_model == "RADIAL" ||
+                  camera_model == "OPENCV",
+              "reconstruct.camera_model",
+              "must be SIMPLE_PINHOLE, PINHOLE, SIMPLE_RADIAL, RADIAL or OPENCV");
+  CheckOption(mask_dilation >= 0 && mask_dilation <= 3, "reconstruct.mask_dilation",
+              "must be in [0, 3]");
+  CheckOption(max_image_size >= 100, "reconstruct.max_image_size", "must be >= 100");
+  CheckOption(max_num_features >= 100, "reconstruct.max_num_features", "must be >= 100");
+  CheckOption(num_threads == -1 || num_threads >= 1, "reconstruct.num_threads",
+              "must be -1 (all cores) or >= 1");
+  CheckOption(min_registered >= 2, "reconstruct.min_registered", "must be >= 2");
+  triangulation.Check();
+  scale.Check();
+}
+
+ReconstructOptions ReconstructOptions::FromConfig(const Config& config) {
+  ReconstructOptions o;
+  o.colmap = config.GetString("reconstruct.colmap");
+  o.preset = config.GetString("reconstruct.preset");
+  o.camera_model = config.GetString("reconstruct.camera_model");
+  o.single_camera = config.GetBool("reconstruct.single_camera");
+  o.use_known_poses = config.GetBool("reconstruct.use_known_poses");
+  o.use_masks = config.GetBool("reconstruct.use_masks");
+  o.mask_dilation = config.GetDouble("reconstruct.mask_dilation");
+  o.max_image_size = config.GetInt("reconstruct.max_image_size");
+  o.max_num_features = config.GetInt("reconstruct.max_num_features");
+  o.num_threads = config.GetInt("reconstruct.num_threads");
+  o.random_seed = config.GetInt("reconstruct.random_seed");
+  o.min_registered = config.GetInt("reconstruct.min_registered");
+  o.feature_extractor_args = config.GetStringList("reconstruct.feature_extractor_args");
+  o.matcher_args = config.GetStringList("reconstruct.matcher_args");
+  o.mapper_args = config.GetStringList("reconstruct.mapper_args");
+  o.triangulation.max_reprojection_error_px =
+      config.GetDouble("reconstruct.landmark_max_reprojection_error_px");
+  o.triangulation.robust_loss_scale_px = config.GetDouble("reconstruct.landmark_robust_loss_px");
+  o.triangulation.min_views = config.GetInt("reconstruct.landmark_min_views");
+  o.triangulation.min_confidence = config.GetDouble("reconstruct.landmark_min_confidence");
+  o.triangulation.min_triangulation_angle_deg =
+      config.GetDouble("reconstruct.landmark_min_angle_deg");
+  o.scale.method = config.GetString("reconstruct.scale");
+  o.scale.ipd_mm = config.GetDouble("reconstruct.ipd_mm");
+  o.scale.marker_size_mm = config.GetDouble("reconstruct.marker_size_mm");
+  o.scale.marker_dictionary = config.GetString("reconstruct.marker_dictionary");
+  o.Check();
+  return o;
+}
+
+nlohmann::json Reconstruct(const ImageSet& images,
+                           const std::map<std::string, ImageLandmarks>& landmarks,
+                           const ReconstructOptions& options,
+                           const std::filesystem::path& out_dir) {
+  const auto start = Clock::now();
+  Json timings = Json::object();
+  const std::filesystem::path executable = FindColmapExecutable(options.colmap);
+  const int n = static_cast<int>(images.images.size());
+  if (n < options.min_registered) {
+    throw InputError("reconstruct needs at least reconstruct.min_registered = " +
+                     std::to_string(options.min_registered) + " photos, got " + std::to_string(n));
+  }
+  const bool known_rig = options.use_known_poses && images.AllPosesKnown();
+
+  // A fresh COLMAP workspace each run: a stale database would mix old images.
+  const auto colmap_dir = out_dir / "colmap";
+  std::filesystem::remove_all(colmap_dir);
+  std::filesystem::create_directories(colmap_dir);
+  const auto database = colmap_dir / "database.db";
+  const auto image_root = images.photos_dir;
+  std::string image_list;
+  std::vector<std::string> names;
+  for (const auto& photo : images.images) names.push_back(photo.name);
+  std::map<std::string, std::string> colmap_name_of;  // headfit name -> COLMAP name
+  std::map<std::string, std::string> headfit_name_of;
+  for (const auto& photo : images.images) {
+    const auto relative = photo.path.lexically_relative(image_root);
+    if (relative.empty() || *relative.begin() == "..") {
+      throw InputError(photo.path.string() + ": not inside the photo folder " +
+                       image_root.string());
+    }
+    colmap_name_of[photo.name] = relative.generic_string();
+    headfit_name_of[relative.generic_string()] = photo.name;
+    image_list += relative.generic_string() + "\n";
+  }
+  WriteFileAtomic(colmap_dir / "image_list.txt", image_list);
+
+  // Face masks: COLMAP reads <mask_path>/<image name>.png.
+  if (options.use_masks) {
+    std::vector<std::string> unmasked;
+    for (const auto& photo : images.images) {
+      const auto it = landmarks.find(photo.name);
+      cv::Mat mask;
+      if (it != landmarks.end() && it->second.NumFound() >= 3) {
+        mask = FaceMask(it->second, photo.width, photo.height, options.mask_dilation);
+      } else {
+        // Without landmarks the whole photo is used rather than none of it.
+        mask = cv::Mat(photo.height, photo.width, CV_8UC1, cv::Scalar(255));
+        unmasked.push_back(photo.name);
+      }
+      const auto path = colmap_dir / "masks" / (colmap_name_of[photo.name] + ".png");
+      std::filesystem::create_directories(path.parent_path());
+      AtomicFile file(path);
+      if (!cv::imwrite(file.temp_path().string(), mask)) {
+        throw StageError("cannot write " + path.string());
+      }
+      file.Commit();
+    }
+    if (!unmasked.empty()) {
+      LogWarning("no landmarks, so no face mask, for: " + JoinNames(unmasked));
+    }
+  }
+
+  // Camera priors: one shared known camera, per-photo known cameras, or none.
+  std::vector<CameraIntrinsics> priors;
+  bool all_focal_known = true, all_intrinsics_known = true;
+  for (const auto& photo : images.images) {
+    priors.push_back(PriorIntrinsics(photo));
+    all_focal_known = all_focal_known && priors.back().fx > 0;
+    all_intrinsics_known = all_intrinsics_known && photo.intrinsics.has_value();
+  }
+  bool shared_prior = all_focal_known;
+  for (const auto& k : priors) shared_prior = shared_prior && SameIntrinsics(k, priors[0]);
+  const std::string camera_model = known_rig ? "PINHOLE" : options.camera_model;
+
+  const std::string seed = std::to_string(options.random_seed);
+  const std::string threads = std::to_string(options.num_threads);
+  ColmapArgs extract = {{"random_seed", seed},
+                        {"database_path", database.string()},
+                        {"image_path", image_root.string()},
+                        {"image_list_path", (colmap_dir / "image_list.txt").string()},
+                        {"ImageReader.camera_model", camera_model},
+                        {"SiftExtraction.use_gpu", "0"},
+                        {"SiftExtraction.num_threads", threads},
+                        {"SiftExtraction.max_image_size", std::to_string(options.max_image_size)},
+                        {"SiftExtraction.max_num_features",
+                         std::to_string(options.max_num_features)}};
+  const bool update_database_cameras = all_focal_known && !(shared_prior && options.single_camera);
+  if (shared_prior && options.single_camera) {
+    SetArg(&extract, "ImageReader.single_camera", "1");
+    SetArg(&extract, "ImageReader.camera_params", JoinParams(ColmapParams(camera_model, priors[0])));
+  } else if (update_database_cameras) {
+    SetArg(&extract, "ImageReader.single_camera_per_image", "1");
+  } else {
+    SetArg(&extract, "ImageReader.single_camera", options.single_camera ? "1" : "0");
+  }
+  if (options.use_masks) SetArg(&extract, "ImageReader.mask_path", (colmap_dir / "masks").string());
+  if (options.preset == "face-capture") {
+    // Skin has little texture: keep weaker extrema and describe them robustly
+    // under the strong perspective change of close-up views.
+    SetArg(&extract, "SiftExtraction.estimate_affine_shape", "1");
+    SetArg(&extract, "SiftExtraction.domain_size_pooling", "1");
+    SetArg(&extract, "SiftExtraction.peak_threshold", "0.004");
+  }
+  ApplyUserArgs(&extract, options.feature_extractor_args, "reconstruct.feature_extractor_args");
+  auto step_start = Clock::now();
+  LogInfo("reconstruct: extracting features (" + std::to_string(n) + " photos)");
+  RunColmap(executable, "feature_extractor", extract, "features", "Processed file \\[", n);
+  timings["feature_extractor_s"] = SecondsSince(step_start);
+
+  const auto database_images = ReadColmapDatabaseImages(database);
+  if (update_database_cameras) {
+    // Per-photo known intrinsics: COLMAP's command line takes only one set.
+    for (const auto& db_image : database_images) {
+      const auto name = headfit_name_of.at(db_image.name);
+      const int index = static_cast<int>(
+          std::find_if(images.images.begin(), images.images.end(),
+                       [&](const PhotoInfo& p) { return p.name == name; }) -
+          images.images.begin());
+      ColmapCamera camera;
+      camera.camera_id = db_image.camera_id;
+      camera.model = camera_model;
+      camera.width = priors[index].width;
+      camera.height = priors[index].height;
+      camera.params = ColmapParams(camera_model, priors[index]);
+      WriteColmapDatabaseCamera(database, camera);
+    }
+  }
+  Json keypoints = Json::object();
+  std::vector<std::string> featureless;
+  for (const auto& [name, count] : ReadColmapKeypointCounts(database)) {
+    keypoints[name] = count;
+    if (count < 50) featureless.push_back(name);
+  }
+  if (!featureless.empty()) {
+    LogWarning("few SIFT features (< 50) in: " + JoinNames(featureless) +
+               " (blurred, dark or textureless photos, or masks too tight: "
+               "reconstruct.mask_dilation)");
+  }
+
+  ColmapArgs match = {{"random_seed", seed},
+                      {"database_path", database.string()},
+                      {"SiftMatching.use_gpu", "0"},
+                      {"SiftMatching.num_threads", threads}};
+  if (options.preset == "face-capture") SetArg(&match, "SiftMatching.guided_matching", "1");
+  ApplyUserArgs(&match, options.matcher_args, "reconstruct.matcher_args");
+  step_start = Clock::now();
+  LogInfo("reconstruct: matching features");
+  const int blocks = (n + 49) / 50;
+  RunColmap(executable, "exhaustive_matcher", match, "matching", "Matching block \\[",
+            blocks * blocks);
+  timings["matcher_s"] = SecondsSince(step_start);
+
+  const auto sparse_dir = colmap_dir / "sparse";
+  std::filesystem::create_directories(sparse_dir);
+  std::filesystem::path model_dir;
+  step_start = Clock::now();
+  ColmapArgs map = {{"random_seed", seed},
+                    {"database_path", database.string()},
+                    {"image_path", image_root.string()},
+                    {"Mapper.num_threads", threads}};
+  if (all_intrinsics_known || known_rig) {
+    // Calibrated cameras: keep their intrinsics fixed.
+    SetArg(&map, "Mapper.ba_refine_focal_length", "0");
+    SetArg(&map, "Mapper.ba_refine_principal_point", "0");
+    SetArg(&map, "Mapper.ba_refine_extra_params", "0");
+  }
+  if (known_rig) {
+    ColmapModel rig;
+    for (const auto& db_image : database_images) {
+      const PhotoInfo* photo = images.Find(headfit_name_of.at(db_image.name));
+      rig.cameras[db_image.camera_id] = PinholeToColmap(db_image.camera_id, *photo->intrinsics);
+      WriteColmapDatabaseCamera(database, rig.cameras[db_image.camera_id]);
+      ColmapImage image;
+      image.image_id = db_image.image_id;
+      image.camera_id = db_image.camera_id;
+      image.name = db_image.name;
+      image.SetCameraFromWorld(*photo->camera_from_world);
+      rig.images[image.image_id] = image;
+    }
+    WriteColmapTextModel(colmap_dir / "known_poses", rig);
+    model_dir = sparse_dir / "0";
+    std::filesystem::create_directories(model_dir);
+    SetArg(&map, "input_path", (colmap_dir / "known_poses").string());
+    SetArg(&map, "output_path", model_dir.string());
+    map.erase(std::remove_if(map.begin(), map.end(),
+                             [](const auto& kv) { return kv.first == "Mapper.num_threads"; }),
+              map.end());
+    ApplyUserArgs(&map, options.mapper_args, "reconstruct.mapper_args");
+    LogInfo("reconstruct: triangulating with the known poses (known-rig mode)");
+    RunColmap(executable, "point_triangulator", map, "triangulation", "Triangulating image #", n);
+  } else {
+    SetArg(&map, "output_path", sparse_dir.string());
+    if (options.preset == "face-capture") {
+      // Few, close views of a small object: accept weaker initial pairs and
+      // registrations than COLMAP's defaults (tuned for scenes). The initial
+      // triangulation angle stays at COLMAP's 16 degrees: from a pair 10
+      // degrees apart a rounded object's relative pose is ambiguous, and
+      // COLMAP halves the angle itself when no pair qualifies.
+      SetArg(&map, "Mapper.init_min_num_inliers", "50");
+      SetArg(&map, "Mapper.init_max_error", "4");
+      SetArg(&map, "Mapper.abs_pose_min_num_inliers", "15");
+      SetArg(&map, "Mapper.abs_pose_min_inlier_ratio", "0.15");
+      SetArg(&map, "Mapper.abs_pose_max_error", "12");
+      SetArg(&map, "Mapper.min_num_matches", "10");
+      SetArg(&map, "Mapper.multiple_models", "0");
+    }
+    ApplyUserArgs(&map, options.mapper_args, "reconstruct.mapper_args");
+    LogInfo("reconstruct: structure from motion (COLMAP mapper)");
+    std::string mapper_failure;
+    try {
+      RunColmap(executable, "mapper", map, "mapper", "Registering image #", n);
+    } catch (const StageError& error) {
+      // COLMAP exits with an error when no initial pair is found; that is the
+      // "nothing registered" case below, reported with its output.
+      mapper_failure = error.what();
+    }
+    uint64_t best = 0;
+    for (const auto& entry : std::filesystem::directory_iterator(sparse_dir)) {
+      if (!entry.is_directory()) continue;
+      const uint64_t count = NumImagesInBinaryModel(entry.path());
+      if (count > best) {
+        best = count;
+        model_dir = entry.path();
+      }
+    }
+    if (model_dir.empty()) {
+      throw StageError(
+          "COLMAP registered no photos of " + JoinNames(names) +
+          ": no initial pair could be matched. Try more photos with more overlap (15-30 "
+          "degrees apart), reconstruct.preset face-capture, a known focal length "
+          "(intrinsics.json), or reconstruct.use_masks false" +
+          (mapper_failure.empty() ? std::string() : "\n" + mapper_failure));
+    }
+    if (!mapper_failure.empty()) LogWarning(mapper_failure);
+  }
+  timings[known_rig ? "point_triangulator_s" : "mapper_s"] = SecondsSince(step_start);
+
+  const auto text_dir = colmap_dir / "text";
+  std::filesystem::create_directories(text_dir);
+  RunColmap(executable, "model_converter",
+            {{"input_path", model_dir.string()},
+             {"output_path", text_dir.string()},
+             {"output_type", "TXT"}},
+            "convert");
+  const ColmapModel model = ReadColmapTextModel(text_dir);
+
+  // Registered cameras in headfit's convention.
+  std::map<std::string, RegisteredCamera> registered;
+  std::vector<std::string> unregistered;
+  for (const auto& photo : images.images) {
+    const ColmapImage* image = model.FindImage(colmap_name_of[photo.name]);
+    if (!image) {
+      unregistered.push_back(photo.name);
+      continue;
+    }
+    registered[photo.name] = {IntrinsicsFromColmap(model.cameras.at(image->camera_id)),
+                              image->CameraFromWorld()};
+  }
+  const int num_registered = static_cast<int>(registered.size());
+  LogInfo("reconstruct: " + std::to_string(num_registered) + "/" + std::to_string(n) +
+          " photos registered, " + std::to_string(model.points.size()) + " points, mean " +
+          "reprojection error " + FormatDouble(model.MeanReprojectionError()) + " px");
+  if (num_registered < options.min_registered) {
+    throw StageError("only " + std::to_string(num_registered) + " of " + std::to_string(n) +
+                     " photos registered (reconstruct.min_registered = " +
+                     std::to_string(options.min_registered) + "); not registered: " +
+                     JoinNames(unregistered) +
+                     ". Try reconstruct.preset face-capture, more photos with more overlap, "
+                     "a known focal length (intrinsics.json), or check the face masks in " +
+                     (colmap_dir / "masks").string());
+  }
+  if (!unregistered.empty()) LogWarning("not registered: " + JoinNames(unregistered));
+
+  // 3D landmarks from every registered view that found them.
+  std::vector<std::string> view_names;
+  std::vector<TriangulationView> views;
+  for (const auto& [name, camera] : registered) {
+    if (!landmarks.count(name)) continue;
+    view_names.push_back(name);
+    views.push_back({camera.intrinsics, camera.camera_from_world});
+  }
+  std::vector<TriangulatedPoint> triangulated(kNumLandmarks);
+  std::vector<std::optional<Eigen::Vector3d>> landmark_xyz(kNumLandmarks);
+  for (int k = 0; k < kNumLandmarks; ++k) {
+    std::vector<PointObservation> observations;
+    for (size_t v = 0; v < views.size(); ++v) {
+      const auto& point = landmarks.at(view_names[v]).points[k];
+      if (point) observations.push_back({static_cast<int>(v), point->xy, point->confidence});
+    }
+    triangulated[k] = TriangulateRobust(views, observations, options.triangulation);
+    landmark_xyz[k] = triangulated[k].xyz;
+  }
+  const int num_landmarks3d = static_cast<int>(
+      std::count_if(landmark_xyz.begin(), landmark_xyz.end(), [](const auto& p) { return p; }));
+  if (num_landmarks3d == 0) {
+    LogWarning("no landmark could be triangulated (each needs two registered views that found "
+               "it); the calibrate stage will lack 3D landmarks");
+  }
+
+  // Metric scale, applied to everything written below.
+  ScaleResult scale;
+  if (options.scale.method == "marker") {
+    std::vector<TriangulationView> marker_views;
+    std::vector<MarkerObservation> markers;
+    for (const auto& [name, camera] : registered) {
+      const PhotoInfo* photo = images.Find(name);
+      const cv::Mat image = cv::imread(photo->path.string(), cv::IMREAD_GRAYSCALE);
+      if (image.empty()) throw InputError(photo->path.string() + ": cannot read the photo");
+      const auto found = DetectArucoMarkers(image, static_cast<int>(marker_views.size()),
+                                            options.scale.marker_dictionary);
+      markers.insert(markers.end(), found.begin(), found.end());
+      marker_views.push_back({camera.intrinsics, camera.camera_from_world});
+    }
+    scale = MarkerScale(options.scale, marker_views, markers, options.triangulation);
+  } else {
+    scale = EstimateScale(options.scale, known_rig, landmark_xyz);
+  }
+  const double s = scale.scale;
+  LogInfo("reconstruct: scale '" + scale.method + "' = " + FormatDouble(s) +
+          (scale.metric ? " (world in mm)" : " (arbitrary units)"));
+
+  Json cameras_json = Json::object();
+  for (const auto& photo : images.images) {
+    const auto it = registered.find(photo.name);
+    if (it == registered.end()) {
+      cameras_json[photo.name] = {{"registered", false}};
+      continue;
+    }
+    const CameraIntrinsics& k = it->second.intrinsics;
+    const Eigen::Matrix4d camera_from_world = ScaleCameraFromWorld(it->second.camera_from_world, s);
+    const Eigen::Vector3d centre = RigidInverse(camera_from_world).topRightCorner<3, 1>();
+    const ColmapImage* image = model.FindImage(colmap_name_of[photo.name]);
+    const ColmapCamera& camera = model.cameras.at(image->camera_id);
+    cameras_json[photo.name] = {
+        {"registered", true},
+        {"width", k.width},
+        {"height", k.height},
+        {"fx", k.fx},
+        {"fy", k.fy},
+        {"cx", k.cx},
+        {"cy", k.cy},
+        {"distortion", {{"k1", k.k1}, {"k2", k.k2}, {"p1", k.p1}, {"p2", k.p2}}},
+        {"colmap_camera_model", camera.model},
+        {"colmap_camera_id", camera.camera_id},
+        {"camera_from_world", Matrix4dToJson(camera_from_world)},
+        {"centre", {centre.x(), centre.y(), centre.z()}},
+        {"num_observations", image->observations.size()}};
+  }
+  WriteJsonFile(out_dir / "cameras.json",
+                Json{{"format", "headfit-cameras/1"},
+                     {"pixel_convention", "0-based pixel centres (COLMAP's cx, cy minus 0.5)"},
+                     {"mode", known_rig ? "known-rig" : "sfm"},
+                     {"images", cameras_json},
+                     {"num_images", n},
+                     {"num_registered", num_registered},
+                     {"unregistered", unregistered},
+                     {"num_points", model.points.size()},
+                     {"mean_reprojection_error", model.MeanReprojectionError()},
+                     {"scale", scale.ToJson()},
+                     {"colmap_model", model_dir.string()}});
+
+  Mesh cloud;
+  cloud.vertices.resize(static_cast<int>(model.points.size()), 3);
+  cloud.faces.resize(0, 3);
+  VertexAttributes attributes;
+  attributes.colors.resize(cloud.vertices.rows(), 3);
+  Eigen::VectorXd errors(cloud.vertices.rows()), track_lengths(cloud.vertices.rows());
+  int row = 0;
+  for (const auto& [id, point] : model.points) {
+    cloud.vertices.row(row) = s * point.xyz.transpose();
+    attributes.colors.row(row) = point.rgb.transpose();
+    errors[row] = point.error;
+    track_lengths[row] = static_cast<double>(point.track.size());
+    ++row;
+  }
+  attributes.scalars = {{"reprojection_error", errors}, {"track_length", track_lengths}};
+  WritePlyWithAttributes(out_dir / "points.ply", cloud, attributes);
+
+  Json landmarks_json = Json::array();
+  for (int k = 0; k < kNumLandmarks; ++k) {
+    const auto& t = triangulated[k];
+    Json used = Json::array(), rejected = Json::array();
+    for (int v : t.inlier_views) used.push_back(view_names[v]);
+    for (int v : t.outlier_views) rejected.push_back(view_names[v]);
+    Json entry = {{"index", k},
+                  {"ibug", k + 1},
+                  {"num_views", t.xyz ? t.inlier_views.size() : 0},
+                  {"views", used},
+                  {"rejected_views", rejected},
+                  {"reprojection_error_px", t.xyz ? Json(t.rms_reprojection_error_px) : Json()}};
+    if (t.xyz) {
+      const Eigen::Vector3d p = s * *t.xyz;
+      entry["xyz"] = {p.x(), p.y(), p.z()};
+    } else {
+      entry["xyz"] = nullptr;
+      entry["failure"] = t.failure;
+    }
+    landmarks_json.push_back(entry);
+  }
+  WriteJsonFile(out_dir / "landmarks3d.json",
+                Json{{"format", "headfit-landmarks3d/1"},
+                     {"scheme", "ibug68"},
+                     {"units", scale.metric ? "mm" : "arbitrary"},
+                     {"num_triangulated", num_landmarks3d},
+                     {"landmarks", landmarks_json}});
+
+  timings["total_s"] = SecondsSince(start);
+  return Json{{"mode", known_rig ? "known-rig" : "sfm"},
+              {"preset", options.preset},
+              {"num_images", n},
+              {"num_registered", num_registered},
+              {"unregistered", unregistered},
+              {"num_points", model.points.size()},
+              {"mean_reprojection_error_px", model.MeanReprojectionError()},
+              {"num_landmarks3d", num_landmarks3d},
+              {"keypoints", keypoints},
+              {"scale", scale.ToJson()},
+              {"timings", timings}};
+}
+
+std::map<std::string, RegisteredCamera> ReadCamerasFile(const std::filesystem::path& path) {
+  const Json json = ReadJsonFile(path);
+  if (!json.contains("images") || !json.at("images").is_object()) {
+    throw InputError(path.string() + ": expected {\"images\": {...}}");
+  }
+  std::map<std::string, RegisteredCamera> cameras;
+  for (const auto& [name, entry] : json.at("images").items()) {
+    if (!entry.value("registered", false)) continue;
+    const std::string source = path.string() + ": image '" + name + "'";
+    RegisteredCamera camera;
+    CameraIntrinsics& k = camera.intrinsics;
+    k.width = entry.value("width", 0);
+    k.height = entry.value("height", 0);
+    k.fx = entry.at("fx").get<double>();
+    k.fy = entry.at("fy").get<double>();
+    k.cx = entry.at("cx").get<double>();
+    k.cy = entry.at("cy").get<double>();
+    if (entry.contains("distortion")) {
+      const Json& d = entry.at("distortion");
+      k.k1 = d.value("k1", 0.0);
+      k.k2 = d.value("k2", 0.0);
+      k.p1 = d.value("p1", 0.0);
+      k.p2 = d.value("p2", 0.0);
+    }
+    camera.camera_from_world = Matrix4dFromJson(entry.at("camera_from_world"), source);
+    cameras[name] = camera;
+  }
+  return cameras;
+}
+
+}  // namespace headfit

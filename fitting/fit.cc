@@ -1,0 +1,133 @@
+#include "fitting/fit.h"
+
+#include <algorithm>
+#include <chrono>
+
+#include "core/error.h"
+#include "core/log.h"
+#include "fitting/solvers.h"
+
+namespace headfit {
+namespace {
+
+// Cheap exact comparison (linear models return the same matrix everywhere).
+bool SameSparse(const Eigen::SparseMatrix<double>& a, const Eigen::SparseMatrix<double>& b) {
+  if (a.rows() != b.rows() || a.cols() != b.cols() || a.nonZeros() != b.nonZeros() ||
+      !a.isCompressed() || !b.isCompressed()) {
+    return false;
+  }
+  const Eigen::Index nnz = a.nonZeros();
+  return std::equal(a.outerIndexPtr(), a.outerIndexPtr() + a.cols() + 1, b.outerIndexPtr()) &&
+         std::equal(a.innerIndexPtr(), a.innerIndexPtr() + nnz, b.innerIndexPtr()) &&
+         std::equal(a.valuePtr(), a.valuePtr() + nnz, b.valuePtr());
+}
+
+}  // namespace
+
+FitResult FitModel(const HeadModel& model, const Vertices& calibrated,
+                   const FitOptions& options) {
+  options.Check();
+  if (calibrated.rows() != model.NumVertices()) {
+    throw InputError("calibrated model has " + std::to_string(calibrated.rows()) +
+                     " vertices but model " + model.Name() + " has " +
+                     std::to_string(model.NumVertices()) +
+                     " (C must be in the model's vertex order)");
+  }
+  if (!calibrated.allFinite()) throw InputError("calibrated model has non-finite vertices");
+  const auto start = std::chrono::steady_clock::now();
+  const int64_t calls_before = model.EvaluationCount();
+
+  FitProblem problem;
+  problem.model = &model;
+  problem.target = calibrated;
+  problem.estimate_pose = options.estimate_pose;
+  problem.estimate_scale = options.estimate_scale;
+  const auto& params = model.Params();
+  for (int k = 0; k < model.NumParams(); ++k) {
+    if (params[k].fitted) problem.free_params.push_back(k);
+  }
+  problem.start_alpha = model.NeutralAlpha().cwiseMax(0.0).cwiseMin(1.0);
+  problem.start_vertices = model.Evaluate(problem.start_alpha);
+  problem.diagonal = BoundingBoxSize(problem.start_vertices).norm();
+  if (!(problem.diagonal > 0.0)) problem.diagonal = 1.0;
+
+  // Linearisation at the start and how far each parameter moves each vertex.
+  Eigen::SparseMatrix<double> movement;
+  const int nv = model.NumVertices();
+  if (model.HasJacobian()) {
+    // Piecewise-linear models: also look at the pieces at the ends of the range.
+    Eigen::VectorXd lo = problem.start_alpha, hi = problem.start_alpha;
+    for (int k : problem.free_params) {
+      lo[k] = 0.0;
+      hi[k] = 1.0;
+    }
+    const Eigen::SparseMatrix<double> j0 = model.Jacobian(problem.start_alpha);
+    problem.start_jacobian = FreeColumns(j0, problem.free_params);
+    std::vector<RowJacobian> others;
+    for (const Eigen::VectorXd* a : {&lo, &hi}) {
+      const Eigen::SparseMatrix<double> j = model.Jacobian(*a);
+      if (!SameSparse(j, j0)) others.push_back(FreeColumns(j, problem.free_params));
+    }
+    std::vector<const RowJacobian*> all{&problem.start_jacobian};
+    for (const auto& j : others) all.push_back(&j);
+    movement = VertexMovement(all, nv);
+  } else {
+    LogVerbose("fit: linearising black-box model from " +
+               std::to_string(problem.free_params.size() + 1) + " probes");
+    problem.start_dense_jacobian =
+        ForwardDifferenceJacobian(model, problem.start_alpha, problem.start_vertices,
+                                  problem.free_params, options.blackbox_probe_step);
+    const RowJacobian j = problem.start_dense_jacobian.sparseView(1.0, 0.0);
+    movement = VertexMovement({&j}, nv);
+  }
+  FitResult result;
+  result.weights = ComputeVertexWeights(model, movement, problem.diagonal, options);
+  problem.omega = result.weights.omega;
+  if (!(problem.omega.sum() > 0.0)) {
+    throw InputError("model " + model.Name() +
+                     ": every vertex has zero fit weight (no importance or no parameter "
+                     "moves any vertex); nothing to fit");
+  }
+  if (options.estimate_pose) {
+    problem.start_pose = WeightedUmeyama(calibrated, problem.start_vertices, problem.omega,
+                                         options.estimate_scale);
+  }
+
+  SolverResult solved;
+  if (options.solver == "gd") {
+    solved = SolveGradientDescent(problem, options);
+  } else if (model.HasJacobian()) {
+    solved = SolveIrls(problem, options, options.solver == "ceres");
+  } else {
+    solved = SolveBlackBox(problem, options, options.solver == "ceres");
+  }
+  const auto solved_at = std::chrono::steady_clock::now();
+
+  result.alpha = solved.alpha;
+  result.pose = solved.pose;
+  result.pose_estimated = options.estimate_pose;
+  result.fitted = solved.vertices;
+  result.target = solved.pose.Apply(calibrated);
+  result.loss = WeightedLoss(result.fitted, result.target, problem.omega, &result.residuals);
+  result.solver = options.solver;
+  result.termination = solved.termination;
+  result.iterations = solved.iterations;
+  result.model_evaluations = model.EvaluationCount() - calls_before;
+  result.jacobian_evaluations = solved.jacobian_evaluations;
+  result.loss_history = std::move(solved.loss_history);
+  result.time_ms = std::chrono::duration<double, std::milli>(solved_at - start).count();
+
+  // The solvers return the Jacobian at their final alpha (for kinked models
+  // possibly the one-sided piece chosen there, which is the informative one).
+  const RowJacobian& jacobian = solved.jacobian;
+  result.identifiability = AnalyseIdentifiability(
+      model, problem.free_params, result.alpha, jacobian, problem.omega,
+      result.fitted - result.target, result.target, options.estimate_pose,
+      options.estimate_scale, options);
+  result.identifiability_ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - solved_at)
+          .count();
+  return result;
+}
+
+}  // namespace headfit

@@ -1,0 +1,231 @@
+#include "fitting/fit.h"
+
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "core/config.h"
+#include "core/error.h"
+#include "fitting/test_models.h"
+
+namespace headfit {
+namespace {
+
+using testing::MakeTestModel;
+using testing::TestModelSpec;
+
+constexpr double kExactTolerance = 1e-4;  // max |alpha - alpha*|, the bound
+
+Eigen::VectorXd RandomAlpha(int k, uint32_t seed, double bound_share = 0.0) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> uni(0.0, 1.0);
+  Eigen::VectorXd a(k);
+  for (int i = 0; i < k; ++i) {
+    const double u = uni(rng);
+    a[i] = u < bound_share / 2 ? 0.0 : (u < bound_share ? 1.0 : uni(rng));
+  }
+  return a;
+}
+
+double MaxError(const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
+  return (a - b).cwiseAbs().maxCoeff();
+}
+
+TEST(FitTest, ExactRecoveryLinearAllSolversOfIrlsFamily) {
+  const auto model = MakeTestModel(TestModelSpec{});
+  for (const std::string solver : {"ceres", "irls"}) {
+    for (uint32_t seed = 1; seed <= 3; ++seed) {
+      const Eigen::VectorXd truth = RandomAlpha(model->NumParams(), seed);
+      FitOptions options;
+      options.solver = solver;
+      const FitResult r = FitModel(*model, model->Evaluate(truth), options);
+      EXPECT_LT(MaxError(r.alpha, truth), kExactTolerance) << solver << " seed " << seed;
+      EXPECT_LT(r.loss, 1e-6);
+      EXPECT_EQ(r.solver, solver);
+      EXPECT_GT(r.model_evaluations, 0);
+    }
+  }
+}
+
+TEST(FitTest, ExactRecoveryWithParametersOnBounds) {
+  const auto model = MakeTestModel(TestModelSpec{});
+  const Eigen::VectorXd truth = RandomAlpha(model->NumParams(), 11, 0.6);
+  ASSERT_TRUE((truth.array() == 0.0).any() && (truth.array() == 1.0).any());
+  for (const std::string solver : {"ceres", "irls"}) {
+    FitOptions options;
+    options.solver = solver;
+    const FitResult r = FitModel(*model, model->Evaluate(truth), options);
+    EXPECT_LT(MaxError(r.alpha, truth), kExactTolerance) << solver;
+    EXPECT_TRUE((r.alpha.array() >= 0.0).all() && (r.alpha.array() <= 1.0).all());
+  }
+}
+
+TEST(FitTest, TargetOutsideTheBoxIsClampedToTheBounds) {
+  // C beyond alpha = 1 along one parameter: the bounded optimum sits on the bound.
+  const auto model = MakeTestModel(TestModelSpec{});
+  Eigen::VectorXd truth = RandomAlpha(model->NumParams(), 4);
+  truth[1] = 1.0;
+  Eigen::VectorXd beyond = truth;
+  beyond[1] = 0.9;
+  // Extrapolate the model linearly to alpha_1 = 1.3.
+  const Vertices c = model->Evaluate(truth) + 3.0 * (model->Evaluate(truth) - model->Evaluate(beyond));
+  FitOptions options;
+  const FitResult r = FitModel(*model, c, options);
+  EXPECT_DOUBLE_EQ(r.alpha[1], 1.0);
+  EXPECT_TRUE(r.identifiability[1].HasFlag("at_bound"));
+}
+
+TEST(FitTest, ExactRecoveryPiecewiseLinear) {
+  TestModelSpec spec;
+  spec.kind = TestModelSpec::Kind::kPiecewise;
+  const auto model = MakeTestModel(spec);
+  for (uint32_t seed = 1; seed <= 3; ++seed) {
+    const Eigen::VectorXd truth = RandomAlpha(model->NumParams(), 20 + seed);
+    FitOptions options;
+    const FitResult r = FitModel(*model, model->Evaluate(truth), options);
+    EXPECT_LT(MaxError(r.alpha, truth), kExactTolerance)
+        << "seed " << seed << " " << r.termination << " loss " << r.loss << "\n"
+        << r.alpha.transpose() << "\n"
+        << truth.transpose() << "\n" << model->NeutralAlpha().transpose();
+    EXPECT_GT(r.jacobian_evaluations, 0);  // kinks crossed -> re-linearised
+  }
+}
+
+TEST(FitTest, BoundedErrorUnderVertexNoise) {
+  const auto model = MakeTestModel(TestModelSpec{});
+  const Eigen::VectorXd truth = RandomAlpha(model->NumParams(), 7);
+  Vertices c = model->Evaluate(truth);
+  std::mt19937 rng(3);
+  const double sigma = 0.2;  // model units; heads are ~200 tall, targets ~5-15
+  std::normal_distribution<double> normal(0.0, sigma);
+  for (Eigen::Index i = 0; i < c.rows(); ++i) {
+    for (int k = 0; k < 3; ++k) c(i, k) += normal(rng);
+  }
+  FitOptions options;
+  const FitResult r = FitModel(*model, c, options);
+  for (int k = 0; k < model->NumParams(); ++k) {
+    const auto& id = r.identifiability[k];
+    ASSERT_GE(id.uncertainty, 0.0);
+    // The L1-type estimator is a little less efficient than least squares:
+    // allow 5 reported standard deviations.
+    EXPECT_LT(std::abs(r.alpha[k] - truth[k]), 5.0 * id.uncertainty + 1e-3) << "param " << k;
+  }
+  EXPECT_LT(MaxError(r.alpha, truth), 0.05);
+  EXPECT_NEAR(r.identifiability[0].uncertainty / r.identifiability[0].std_per_unit_noise, sigma,
+              0.2 * sigma);
+}
+
+TEST(FitTest, RecoversAlphaUnderRandomSimilarityWithPose) {
+  const auto model = MakeTestModel(TestModelSpec{});
+  const Eigen::VectorXd truth = RandomAlpha(model->NumParams(), 9);
+  for (const bool with_scale : {false, true}) {
+    FitPose pose;
+    pose.rotation =
+        Eigen::AngleAxisd(0.4, Eigen::Vector3d(0.3, 1.0, -0.2).normalized()).toRotationMatrix();
+    pose.translation << 12.0, -30.0, 5.0;
+    pose.scale = with_scale ? 1.15 : 1.0;
+    const Vertices c = pose.Apply(model->Evaluate(truth));
+    for (const std::string solver : {"ceres", "irls"}) {
+      FitOptions options;
+      options.solver = solver;
+      options.estimate_pose = true;
+      options.estimate_scale = with_scale;
+      const FitResult r = FitModel(*model, c, options);
+      EXPECT_LT(MaxError(r.alpha, truth), 1e-4) << solver << " scale " << with_scale;
+      // The estimated pose maps C back onto the model frame.
+      EXPECT_NEAR(r.pose.scale * pose.scale, 1.0, 1e-6);
+      EXPECT_LT(r.residuals.maxCoeff(), 1e-4);
+    }
+  }
+}
+
+TEST(FitTest, GradientDescentAndCeresReachTheSameOptimum) {
+  TestModelSpec spec;
+  spec.num_params = 6;
+  const auto model = MakeTestModel(spec);
+  const Eigen::VectorXd truth = RandomAlpha(model->NumParams(), 13);
+  Vertices c = model->Evaluate(truth);
+  std::mt19937 rng(1);
+  std::normal_distribution<double> normal(0.0, 0.5);
+  for (Eigen::Index i = 0; i < c.rows(); ++i) {
+    for (int k = 0; k < 3; ++k) c(i, k) += normal(rng);
+  }
+  FitOptions options;
+  const FitResult ceres = FitModel(*model, c, options);
+  options.solver = "irls";
+  const FitResult irls = FitModel(*model, c, options);
+  options.solver = "gd";
+  options.gd_max_iterations = 5000;
+  const FitResult gd = FitModel(*model, c, options);
+  EXPECT_LT(std::abs(gd.loss - ceres.loss) / ceres.loss, 1e-5);
+  EXPECT_LT(std::abs(irls.loss - ceres.loss) / ceres.loss, 1e-9);
+  EXPECT_LT(MaxError(gd.alpha, ceres.alpha), 2e-3);
+  EXPECT_LT(MaxError(irls.alpha, ceres.alpha), 1e-5);
+  // Neither is worse than the other by more than the tolerance: the same optimum.
+  EXPECT_LE(ceres.loss, gd.loss * (1.0 + 1e-9));
+}
+
+TEST(FitTest, BlackBoxRecoveredWithReportedCallCount) {
+  TestModelSpec spec;
+  spec.kind = TestModelSpec::Kind::kBlackBox;
+  const auto model = MakeTestModel(spec);
+  ASSERT_FALSE(model->HasJacobian());
+  const Eigen::VectorXd truth = RandomAlpha(model->NumParams(), 17);
+  const Vertices c = model->Evaluate(truth);
+  const int64_t before = model->EvaluationCount();
+  FitOptions options;
+  const FitResult r = FitModel(*model, c, options);
+  EXPECT_LT(MaxError(r.alpha, truth), kExactTolerance);
+  EXPECT_EQ(r.model_evaluations, model->EvaluationCount() - before);
+  // At least the K + 1 probes, and far fewer calls than the budget.
+  EXPECT_GT(r.model_evaluations, model->NumParams() + 1);
+  EXPECT_LT(r.model_evaluations, 10 * (model->NumParams() + 1));
+}
+
+TEST(FitTest, NonFittedParameterStaysNeutral) {
+  TestModelSpec spec;
+  spec.fixed_param = true;
+  const auto model = MakeTestModel(spec);
+  const int fixed = model->NumParams() - 1;
+  ASSERT_FALSE(model->Params()[fixed].fitted);
+  Eigen::VectorXd truth = RandomAlpha(model->NumParams(), 2);
+  truth[fixed] = model->NeutralAlpha()[fixed];
+  const FitResult r = FitModel(*model, model->Evaluate(truth), FitOptions{});
+  EXPECT_EQ(r.alpha[fixed], model->NeutralAlpha()[fixed]);
+  EXPECT_LT(MaxError(r.alpha, truth), kExactTolerance);
+  EXPECT_TRUE(r.identifiability[fixed].HasFlag("not_fitted"));
+}
+
+TEST(FitTest, RejectsWrongVertexCount) {
+  const auto model = MakeTestModel(TestModelSpec{});
+  EXPECT_THROW(FitModel(*model, Vertices::Zero(3, 3), FitOptions{}), InputError);
+}
+
+TEST(FitOptionsTest, CheckNamesTheKey) {
+  FitOptions options;
+  options.solver = "newton";
+  try {
+    options.Check();
+    FAIL() << "expected InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("fit.solver"), std::string::npos);
+  }
+  options = FitOptions{};
+  options.estimate_scale = true;
+  EXPECT_THROW(options.Check(), InputError);
+}
+
+TEST(FitOptionsTest, DefaultConfigMatchesStructDefaults) {
+  const Config config = Config::Load(DefaultConfigPath(), std::nullopt, {});
+  const FitOptions from_config = FitOptions::FromConfig(config);
+  const FitOptions defaults;
+  EXPECT_EQ(from_config.solver, defaults.solver);
+  EXPECT_EQ(from_config.phi, defaults.phi);
+  EXPECT_EQ(from_config.max_iterations, defaults.max_iterations);
+  EXPECT_DOUBLE_EQ(from_config.irls_delta, defaults.irls_delta);
+  EXPECT_DOUBLE_EQ(from_config.phi_threshold, defaults.phi_threshold);
+  EXPECT_EQ(from_config.blackbox_max_evaluations, defaults.blackbox_max_evaluations);
+}
+
+}  // namespace
+}  // namespace headfit

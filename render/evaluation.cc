@@ -1,0 +1,312 @@
+#include "render/evaluation.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <unordered_map>
+
+#include "core/error.h"
+
+namespace headfit {
+namespace {
+
+using Eigen::Vector3d;
+
+// Closest point on triangle abc to p (Ericson, Real-Time Collision
+// Detection, 5.1.5), returned as a distance.
+double PointTriangleDistance(const Vector3d& p, const Vector3d& a, const Vector3d& b,
+                             const Vector3d& c) {
+  const Vector3d ab = b - a, ac = c - a, ap = p - a;
+  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+  if (d1 <= 0 && d2 <= 0) return (p - a).norm();
+  const Vector3d bp = p - b;
+  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+  if (d3 >= 0 && d4 <= d3) return (p - b).norm();
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) return (p - (a + d1 / (d1 - d3) * ab)).norm();
+  const Vector3d cp = p - c;
+  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+  if (d6 >= 0 && d5 <= d6) return (p - c).norm();
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) return (p - (a + d2 / (d2 - d6) * ac)).norm();
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
+    return (p - (b + (d4 - d3) / ((d4 - d3) + (d5 - d6)) * (c - b))).norm();
+  }
+  const double denom = 1.0 / (va + vb + vc);
+  return (p - (a + ab * (vb * denom) + ac * (vc * denom))).norm();
+}
+
+// A uniform grid of triangle bounding boxes for nearest-surface queries.
+class TriangleGrid {
+ public:
+  explicit TriangleGrid(const Mesh& mesh) : mesh_(mesh) {
+    lo_ = mesh.vertices.colwise().minCoeff().transpose();
+    const Vector3d hi = mesh.vertices.colwise().maxCoeff().transpose();
+    cell_ = std::max(2.0 * MeanEdgeLength(mesh), 1e-9);
+    for (int k = 0; k < 3; ++k) {
+      dims_[k] = std::max(1, static_cast<int>(std::ceil((hi[k] - lo_[k]) / cell_)) + 1);
+    }
+    for (int f = 0; f < mesh.num_faces(); ++f) {
+      Vector3d a = mesh.vertices.row(mesh.faces(f, 0)).transpose(), b = a;
+      for (int k = 1; k < 3; ++k) {
+        a = a.cwiseMin(mesh.vertices.row(mesh.faces(f, k)).transpose());
+        b = b.cwiseMax(mesh.vertices.row(mesh.faces(f, k)).transpose());
+      }
+      const Eigen::Vector3i c0 = CellOf(a), c1 = CellOf(b);
+      for (int x = c0[0]; x <= c1[0]; ++x)
+        for (int y = c0[1]; y <= c1[1]; ++y)
+          for (int z = c0[2]; z <= c1[2]; ++z) cells_[Key(x, y, z)].push_back(f);
+    }
+  }
+
+  double Distance(const Vector3d& p) const {
+    const Eigen::Vector3i c = CellOf(p);
+    double best = std::numeric_limits<double>::infinity();
+    const int max_ring = std::max({dims_[0], dims_[1], dims_[2]});
+    for (int ring = 0; ring <= max_ring; ++ring) {
+      // Every point within ring * cell of p lies in the searched cube.
+      if (best <= (ring - 1) * cell_) break;
+      for (int x = c[0] - ring; x <= c[0] + ring; ++x)
+        for (int y = c[1] - ring; y <= c[1] + ring; ++y)
+          for (int z = c[2] - ring; z <= c[2] + ring; ++z) {
+            if (std::max({std::abs(x - c[0]), std::abs(y - c[1]), std::abs(z - c[2])}) != ring)
+              continue;
+            const auto it = cells_.find(Key(x, y, z));
+            if (it == cells_.end()) continue;
+            for (int f : it->second) {
+              best = std::min(best, PointTriangleDistance(
+                                        p, mesh_.vertices.row(mesh_.faces(f, 0)).transpose(),
+                                        mesh_.vertices.row(mesh_.faces(f, 1)).transpose(),
+                                        mesh_.vertices.row(mesh_.faces(f, 2)).transpose()));
+            }
+          }
+    }
+    return best;
+  }
+
+ private:
+  Eigen::Vector3i CellOf(const Vector3d& p) const {
+    Eigen::Vector3i c;
+    for (int k = 0; k < 3; ++k) {
+      c[k] = std::clamp(static_cast<int>(std::floor((p[k] - lo_[k]) / cell_)), 0, dims_[k] - 1);
+    }
+    return c;
+  }
+  int64_t Key(int x, int y, int z) const {
+    return (static_cast<int64_t>(x) * dims_[1] + y) * dims_[2] + z;
+  }
+
+  const Mesh& mesh_;
+  Vector3d lo_;
+  double cell_;
+  int dims_[3];
+  std::unordered_map<int64_t, std::vector<int>> cells_;
+};
+
+// Face / side / back by position in the model frame: "face" is in front of
+// the head centre and inside the landmarks' frontal bounding box (grown by
+// 10%), "back" is behind the centre, the rest is "side".
+class RegionClassifier {
+ public:
+  RegionClassifier(const Mesh& truth, const HeadModel& model) {
+    up_ = model.Frame().up.normalized();
+    forward_ = (model.Frame().forward - model.Frame().forward.dot(up_) * up_).normalized();
+    left_ = up_.cross(forward_);
+    centre_ = 0.5 * (truth.vertices.colwise().minCoeff() + truth.vertices.colwise().maxCoeff())
+                        .transpose();
+    lo_ = Eigen::Vector2d::Constant(std::numeric_limits<double>::infinity());
+    hi_ = -lo_;
+    for (const LandmarkBinding& b : model.Landmarks().bindings) {
+      const Vector3d p = model.Landmarks().Position(b, truth.vertices, truth.faces) - centre_;
+      const Eigen::Vector2d f(p.dot(left_), p.dot(up_));
+      lo_ = lo_.cwiseMin(f);
+      hi_ = hi_.cwiseMax(f);
+    }
+    if (lo_.x() <= hi_.x()) {
+      const Eigen::Vector2d grow = 0.1 * (hi_ - lo_);
+      lo_ -= grow;
+      hi_ += grow;
+    }
+  }
+  const char* Region(const Vector3d& point) const {
+    const Vector3d p = point - centre_;
+    if (p.dot(forward_) < 0.0) return "back";
+    const Eigen::Vector2d f(p.dot(left_), p.dot(up_));
+    if (f.x() >= lo_.x() && f.x() <= hi_.x() && f.y() >= lo_.y() && f.y() <= hi_.y()) {
+      return "face";
+    }
+    return "side";
+  }
+
+ private:
+  Vector3d up_, forward_, left_, centre_;
+  Eigen::Vector2d lo_, hi_;
+};
+
+Json Rmse(double sum_sq, double count) {
+  return count > 0 ? Json(std::sqrt(sum_sq / count)) : Json(nullptr);
+}
+
+// Fills result[prefix + "_rmse"] etc. for one mesh output.
+void EvaluateMesh(const std::filesystem::path& path, const std::string& prefix,
+                  const std::string& stage, const Mesh& truth, const HeadModel& model,
+                  const RegionClassifier& regions, double head_height, Json& result) {
+  result[prefix + "_rmse"] = nullptr;
+  result[prefix + "_rmse_rel"] = nullptr;
+  if (!std::filesystem::exists(path)) {
+    result["missing"].push_back(path.string() + " not found: run `headfit " + stage + "` first");
+    return;
+  }
+  const Mesh mesh = ReadMesh(path);
+  std::string method;
+  const std::vector<double> distances = DistancesToTruth(mesh, truth, &method);
+  const bool per_vertex = method == "per-vertex";
+  // Seam copies count once (per-vertex only: the model's weld map).
+  std::vector<int> weld;
+  if (per_vertex) weld = model.WeldMap();
+  const Eigen::VectorXd& importance = model.Importance();
+  const bool weighted = per_vertex && importance.size() == mesh.num_vertices();
+  double sum = 0.0, count = 0.0, wsum = 0.0, wtotal = 0.0, max_err = 0.0;
+  std::map<std::string, std::pair<double, double>> by_region;
+  for (int v = 0; v < mesh.num_vertices(); ++v) {
+    if (per_vertex && static_cast<size_t>(v) < weld.size() && weld[v] != v) continue;
+    const double d = distances[v];
+    sum += d * d;
+    count += 1.0;
+    max_err = std::max(max_err, d);
+    if (weighted) {
+      wsum += importance[v] * d * d;
+      wtotal += importance[v];
+    }
+    const Vector3d at = per_vertex ? Vector3d(truth.vertices.row(v).transpose())
+                                   : Vector3d(mesh.vertices.row(v).transpose());
+    auto& region = by_region[regions.Region(at)];
+    region.first += d * d;
+    region.second += 1.0;
+  }
+  result[prefix + "_rmse"] = Rmse(sum, count);
+  result[prefix + "_max_err"] = max_err;
+  result[prefix + "_method"] = method;
+  if (head_height > 0.0 && count > 0) {
+    result[prefix + "_rmse_rel"] = std::sqrt(sum / count) / head_height;
+  }
+  result[prefix + "_rmse_importance_weighted"] =
+      weighted && wtotal > 0 ? Json(std::sqrt(wsum / wtotal)) : Json(nullptr);
+  Json region_json = Json::object();
+  for (const char* name : {"face", "side", "back"}) {
+    const auto it = by_region.find(name);
+    region_json[name] = it == by_region.end()
+                            ? Json({{"rmse", nullptr}, {"points", 0}})
+                            : Json({{"rmse", Rmse(it->second.first, it->second.second)},
+                                    {"points", static_cast<int>(it->second.second)}});
+  }
+  result["regions"][prefix] = region_json;
+}
+
+}  // namespace
+
+std::vector<double> DistancesToTruth(const Mesh& query, const Mesh& truth, std::string* method) {
+  std::vector<double> distances(static_cast<size_t>(query.num_vertices()));
+  if (query.num_vertices() == truth.num_vertices()) {
+    if (method) *method = "per-vertex";
+    for (int v = 0; v < query.num_vertices(); ++v) {
+      distances[v] = (query.vertices.row(v) - truth.vertices.row(v)).norm();
+    }
+    return distances;
+  }
+  if (method) *method = "point-to-surface";
+  if (truth.num_faces() == 0) throw InputError("eval: truth.obj has no faces");
+  const TriangleGrid grid(truth);
+  for (int v = 0; v < query.num_vertices(); ++v) {
+    distances[v] = grid.Distance(query.vertices.row(v).transpose());
+  }
+  return distances;
+}
+
+std::filesystem::path ResolveTruthModel(const std::filesystem::path& truth_json) {
+  const Json truth = ReadJsonFile(truth_json);
+  if (!truth.contains("model") || !truth["model"].is_string()) {
+    throw InputError(truth_json.string() + ": no \"model\" entry");
+  }
+  const std::filesystem::path model = truth["model"].get<std::string>();
+  if (std::filesystem::exists(model)) return model;
+  if (truth.contains("model_from_truth_dir") && truth["model_from_truth_dir"].is_string()) {
+    const std::filesystem::path beside =
+        truth_json.parent_path() / truth["model_from_truth_dir"].get<std::string>();
+    if (std::filesystem::exists(beside)) return beside;
+  }
+  const std::filesystem::path beside = truth_json.parent_path() / model;
+  if (model.is_relative() && std::filesystem::exists(beside)) return beside;
+  throw InputError(truth_json.string() + ": model '" + model.string() +
+                   "' not found (as given, nor relative to the truth file)");
+}
+
+Json EvaluateAgainstTruth(const std::filesystem::path& work_dir,
+                          const std::filesystem::path& truth_json, const HeadModel& model) {
+  const Json truth = ReadJsonFile(truth_json);
+  if (!truth.contains("params") || !truth["params"].is_object()) {
+    throw InputError(truth_json.string() + ": no \"params\" object");
+  }
+  const std::string mesh_name = truth.value("mesh", std::string("truth.obj"));
+  const Mesh truth_mesh = ReadMesh(truth_json.parent_path() / mesh_name);
+  Json result = {{"truth", truth_json.string()},
+                 {"work_dir", work_dir.string()},
+                 {"model", model.Name()},
+                 {"missing", Json::array()}};
+
+  // Head height: extent of the truth mesh along the model's up axis.
+  const Vector3d up = model.Frame().up.normalized();
+  const Eigen::VectorXd heights = truth_mesh.vertices * up;
+  const double head_height = heights.size() > 0 ? heights.maxCoeff() - heights.minCoeff() : 0.0;
+  result["head_height"] = head_height;
+  result["units"] = model.Frame().units;
+
+  // Parameters.
+  result["param_mae"] = nullptr;
+  result["param_max_err"] = nullptr;
+  const std::filesystem::path params_path = work_dir / "fit" / "params.json";
+  if (!std::filesystem::exists(params_path)) {
+    result["missing"].push_back(params_path.string() + " not found: run `headfit fit` first");
+  } else {
+    const Json fitted = ReadJsonFile(params_path);
+    if (!fitted.contains("params") || !fitted["params"].is_object()) {
+      throw InputError(params_path.string() + ": expected {\"params\": {name: value01}}");
+    }
+    Json errors = Json::object();
+    double sum = 0.0, max_err = 0.0;
+    int count = 0;
+    for (const auto& [name, value] : truth["params"].items()) {
+      const int k = model.FindParam(name);
+      if (k >= 0 && !model.Params()[k].fitted) continue;
+      if (!fitted["params"].contains(name) || !fitted["params"][name].is_number()) {
+        result["missing"].push_back(params_path.string() + ": no value for parameter '" +
+                                    name + "'");
+        errors[name] = nullptr;
+        continue;
+      }
+      const double err = std::abs(fitted["params"][name].get<double>() - value.get<double>());
+      errors[name] = err;
+      sum += err;
+      max_err = std::max(max_err, err);
+      ++count;
+    }
+    result["param_errors"] = errors;
+    result["param_count"] = count;
+    if (count > 0) {
+      result["param_mae"] = sum / count;
+      result["param_max_err"] = max_err;
+    }
+  }
+
+  const RegionClassifier regions(truth_mesh, model);
+  result["regions"] = Json::object();
+  EvaluateMesh(work_dir / "fit" / "fitted.obj", "fitted", "fit", truth_mesh, model, regions,
+               head_height, result);
+  EvaluateMesh(work_dir / "calibrate" / "calibrated.obj", "calibrated", "calibrate",
+               truth_mesh, model, regions, head_height, result);
+  return result;
+}
+
+}  // namespace headfit

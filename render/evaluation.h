@@ -1,0 +1,40 @@
+// `headfit eval`: how far a workspace's results are from the synthetic
+// ground truth written by `headfit synth`.
+//
+// eval.json: param_mae, param_max_err (normalised parameters, fitted ones
+// only), param_errors {name: |a_hat - a*|}, fitted_rmse / calibrated_rmse
+// (model units, T(a_hat) = fit/fitted.obj and C = calibrate/calibrated.obj
+// against truth.obj in the model frame), *_rmse_rel (divided by the head
+// height = extent of truth.obj along Frame().up), per-region errors
+// (face / side / back), and "missing": messages for absent stage outputs,
+// whose figures are null rather than guessed.
+#ifndef HEADFIT_RENDER_EVALUATION_H_
+#define HEADFIT_RENDER_EVALUATION_H_
+
+#include <filesystem>
+#include <vector>
+
+#include "core/file_util.h"
+#include "core/mesh.h"
+#include "models/model.h"
+
+namespace headfit {
+
+// Per-point distances from `query` to the truth: by vertex index when the
+// topologies match (the model's own meshes), else to the nearest point of
+// the truth surface. `method` receives "per-vertex" or "point-to-surface".
+std::vector<double> DistancesToTruth(const Mesh& query, const Mesh& truth,
+                                     std::string* method = nullptr);
+
+// Evaluates WORK_DIR against truth.json using `model` (the model named in
+// the truth file). Does not write anything.
+Json EvaluateAgainstTruth(const std::filesystem::path& work_dir,
+                          const std::filesystem::path& truth_json, const HeadModel& model);
+
+// The model named in truth.json: its "model" path as given, else
+// "model_from_truth_dir" or "model" relative to the truth file's folder. Throws InputError if neither exists.
+std::filesystem::path ResolveTruthModel(const std::filesystem::path& truth_json);
+
+}  // namespace headfit
+
+#endif  // HEADFIT_RENDER_EVALUATION_H_

@@ -1,0 +1,72 @@
+#include "render/evaluation.h"
+
+#include <gtest/gtest.h>
+
+#include "core/testing.h"
+#include "render/synth.h"
+#include "render/test_head_model.h"
+
+namespace headfit {
+namespace {
+
+TEST(EvaluationTest, ReportsErrorsAndMissingOutputs) {
+  const auto model = MakeTestHeadModel(24);
+  const auto dir = testing::MakeTempDir("eval");
+  const Eigen::VectorXd alpha = RandomAlpha(*model, 9, 0.2, 0.8);
+  SynthOptions options;
+  options.rig.width = 64;
+  options.rig.height = 48;
+  options.rig.views = 1;
+  SynthesizePhotos(*model, "memory:test-head", alpha, options, dir / "photos");
+  const auto truth = dir / "photos" / "truth.json";
+
+  // Nothing run yet: every figure is null and each absence is named.
+  Json result = EvaluateAgainstTruth(dir / "work", truth, *model);
+  EXPECT_TRUE(result["param_mae"].is_null());
+  EXPECT_TRUE(result["fitted_rmse"].is_null());
+  EXPECT_TRUE(result["calibrated_rmse"].is_null());
+  EXPECT_EQ(result["missing"].size(), 3u);
+
+  // A fit that is off by 0.1 in "nose" and exact in "width".
+  Eigen::VectorXd fitted = alpha;
+  fitted[1] = alpha[1] + 0.1;
+  std::filesystem::create_directories(dir / "work" / "fit");
+  WriteJsonFile(dir / "work" / "fit" / "params.json",
+                {{"params", {{"width", fitted[0]}, {"nose", fitted[1]}}}});
+  WriteMesh(dir / "work" / "fit" / "fitted.obj", model->EvaluateMesh(fitted));
+  result = EvaluateAgainstTruth(dir / "work", truth, *model);
+  EXPECT_NEAR(result["param_mae"].get<double>(), 0.05, 1e-9);
+  EXPECT_NEAR(result["param_max_err"].get<double>(), 0.1, 1e-9);
+  EXPECT_EQ(result["fitted_method"], "per-vertex");
+  const double rmse = result["fitted_rmse"].get<double>();
+  EXPECT_GT(rmse, 0.0);
+  EXPECT_NEAR(result["fitted_rmse_rel"].get<double>(), rmse / 200.0, 1e-9);  // 2 x 100 mm
+  // The nose moved: the face region carries the error, the back none.
+  EXPECT_GT(result["regions"]["fitted"]["face"]["rmse"].get<double>(), rmse);
+  // (The nose's Gaussian tail is negligible, not zero, behind the centre.)
+  EXPECT_LT(result["regions"]["fitted"]["back"]["rmse"].get<double>(), 1e-3 * rmse);
+  EXPECT_TRUE(result["calibrated_rmse"].is_null());
+  EXPECT_EQ(result["missing"].size(), 1u);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(EvaluationTest, PointToSurfaceDistanceForOtherTopologies) {
+  // Truth: the unit square z = 0; query points at known heights above it.
+  Mesh truth;
+  truth.vertices.resize(4, 3);
+  truth.vertices << 0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0;
+  truth.faces.resize(2, 3);
+  truth.faces << 0, 1, 2, 0, 2, 3;
+  Mesh query;
+  query.vertices.resize(3, 3);
+  query.vertices << 0.5, 0.5, 0.25, 0.2, 0.7, -0.5, 2.0, 0.5, 0.0;
+  std::string method;
+  const auto d = DistancesToTruth(query, truth, &method);
+  EXPECT_EQ(method, "point-to-surface");
+  EXPECT_NEAR(d[0], 0.25, 1e-12);
+  EXPECT_NEAR(d[1], 0.5, 1e-12);
+  EXPECT_NEAR(d[2], 1.0, 1e-12);
+}
+
+}  // namespace
+}  // namespace headfit
