@@ -26,3 +26,9 @@ headfit_add_test(NAME calibrate_test
           ${CMAKE_CURRENT_LIST_DIR}/nonrigid_test.cc
           ${CMAKE_CURRENT_LIST_DIR}/calibrate_test.cc
   LIBS headfit_calibrate)
+
+# Non-rigid accuracy on a synthetic head: several seconds.
+headfit_add_test(NAME calibrate_slow_test
+  SOURCES ${CMAKE_CURRENT_LIST_DIR}/calibrate_slow_test.cc
+  LIBS headfit_calibrate
+  LABELS slow)

@@ -80,7 +80,7 @@ void RobustSimilarityOptions::Check() const {
   CheckOption(inlier_fraction_of_extent > 0 && inlier_fraction_of_extent < 1,
               "calibrate.landmark_inlier_fraction", "must be in (0, 1)");
   CheckOption(ransac_iterations >= 1, "calibrate.ransac_iterations", "must be >= 1");
-  CheckOption(irls_iterations >= 0, "calibrate.irls_iterations", "must be >= 0");
+  CheckOption(irls_iterations >= 0, "RobustSimilarityOptions.irls_iterations", "must be >= 0");
 }
 
 RobustSimilarityResult EstimateSimilarityRobust(const Eigen::Matrix3Xd& src,

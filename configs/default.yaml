@@ -198,7 +198,7 @@ fit:
   irls_delta: 1.0e-9
   # gd: maximum number of iterations.
   gd_max_iterations: 20000
-  # gd: stop when the relative loss decrease of an iteration falls below this.
+  # gd: stop when the relative loss decrease stays below this for 20 iterations.
   gd_function_tolerance: 1.0e-12
   # Black box: forward-difference step in alpha of the K+1 linearisation probes.
   blackbox_probe_step: 1.0e-3

@@ -34,7 +34,8 @@ struct FitOptions {
   double parameter_tolerance = 1e-9;
   // Floor of |r_i| in the IRLS weights, fraction of the bounding-box diagonal.
   double irls_delta = 1e-9;
-  // gd: iteration limit and relative-decrease stopping tolerance.
+  // gd: iteration limit, and the relative decrease below which 20
+  // consecutive iterations stop it.
   int gd_max_iterations = 20000;
   double gd_function_tolerance = 1e-12;
   // Black box: forward-difference step (in alpha) of the K+1 probes.

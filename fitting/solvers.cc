@@ -531,6 +531,7 @@ SolverResult SolveGradientDescent(const FitProblem& problem, const FitOptions& o
   res.loss_history.push_back(res.loss);
   res.termination = "max_iterations";
   double t = 0.0;
+  int small_steps = 0;
   for (int iter = 0; iter < options.gd_max_iterations; ++iter) {
     if (res.loss == 0.0) {
       res.termination = "zero_loss";
@@ -597,7 +598,10 @@ SolverResult SolveGradientDescent(const FitProblem& problem, const FitOptions& o
     res.loss = WeightedLoss(res.vertices, target_now, problem.omega, &norms);
     res.loss_history.push_back(res.loss);
     if (relinearise) res.jacobian = linearise();
-    if (rel < options.gd_function_tolerance) {
+    // Tiny accepted steps happen at the loss's kinks (zero residuals); only
+    // a run of them means the descent has stalled.
+    small_steps = rel < options.gd_function_tolerance ? small_steps + 1 : 0;
+    if (small_steps >= 20) {
       res.termination = "function_tolerance";
       break;
     }

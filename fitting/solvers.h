@@ -31,8 +31,8 @@
 // `gd` is projected gradient descent on F, the baseline: step
 // alpha' = clip(alpha - t grad F) with Armijo backtracking (accept when
 // F(alpha') <= F(alpha) + 1e-4 grad^T (alpha' - alpha), else halve t; the
-// next iteration starts from 2t), stopping when the relative decrease of an
-// iteration falls below gd_function_tolerance, the step vanishes, or after
+// next iteration starts from 2t), stopping when the relative decrease stays
+// below gd_function_tolerance for 20 iterations, the step vanishes, or after
 // gd_max_iterations. With pose estimation, each iteration first takes a
 // weighted Umeyama step (weights omega_i / n_i, a majorisation step as well).
 #ifndef HEADFIT_FITTING_SOLVERS_H_

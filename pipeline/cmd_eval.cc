@@ -1,9 +1,8 @@
 // `headfit eval WORK_DIR --truth PHOTOS_DIR/truth.json`: compare a workspace
 // with the ground truth of synthetic photos; writes WORK_DIR/eval.json.
+#include <CLI/CLI.hpp>
 #include <cstdio>
 #include <iostream>
-
-#include <CLI/CLI.hpp>
 
 #include "core/error.h"
 #include "core/log.h"
@@ -15,31 +14,38 @@
 namespace headfit {
 namespace {
 
-std::string Figure(const Json& value, const char* format = "%.6g") {
+// A figure for the console: "n/a" when null (stage output missing).
+std::string Figure(const Json& value, const std::string& units = "") {
   if (!value.is_number()) return "n/a";
   char text[64];
-  std::snprintf(text, sizeof(text), format, value.get<double>());
-  return text;
+  std::snprintf(text, sizeof(text), "%.6g", value.get<double>());
+  return units.empty() ? std::string(text) : std::string(text) + " " + units;
 }
 
 }  // namespace
 
 int RunEvalCommand(const Args& args) {
   CLI::App app(
-      "Compare WORK_DIR's results with the ground truth written by `headfit synth`:\n"
-      "parameter errors (fit/params.json), and RMSE of T(alpha_hat) (fit/fitted.obj)\n"
-      "and of C (calibrate/calibrated.obj) against truth.obj, overall, relative to\n"
-      "the head height and per region. Writes WORK_DIR/eval.json. Missing stage\n"
+      "Compare WORK_DIR's results with the ground truth written by `headfit "
+      "synth`:\n"
+      "parameter errors (fit/params.json), and RMSE of T(alpha_hat) "
+      "(fit/fitted.obj)\n"
+      "and of C (calibrate/calibrated.obj) against truth.obj, overall, "
+      "relative to\n"
+      "the head height and per region. Writes WORK_DIR/eval.json. Missing "
+      "stage\n"
       "outputs are reported (figures null), not guessed.",
       "eval");
   std::string work_dir, truth_path;
   CommonOptions common;
   app.add_option("WORK_DIR", work_dir, "Workspace folder")->required();
-  app.add_option("--truth", truth_path, "truth.json written by headfit synth")->required();
+  app.add_option("--truth", truth_path, "truth.json written by headfit synth")
+      ->required();
   AddCommonOptions(app, &common);
   if (auto code = ParseArgs(app, args)) return *code;
   ApplyVerbosity(common);
-  if (!fs::is_directory(work_dir)) throw InputError(work_dir + ": workspace does not exist");
+  if (!fs::is_directory(work_dir))
+    throw InputError(work_dir + ": workspace does not exist");
   const Config config = LoadConfig(common);
   const fs::path model_path = ResolveTruthModel(truth_path);
   const auto model = LoadModel(model_path, ModelOptionsFromConfig(config));
@@ -48,17 +54,22 @@ int RunEvalCommand(const Args& args) {
 
   const std::string units = result.value("units", std::string());
   std::cout << "param_mae            " << Figure(result["param_mae"]) << "\n"
-            << "param_max_err        " << Figure(result["param_max_err"]) << "\n"
-            << "fitted_rmse          " << Figure(result["fitted_rmse"]) << " " << units << "\n"
-            << "fitted_rmse_rel      " << Figure(result["fitted_rmse_rel"]) << "\n"
-            << "calibrated_rmse      " << Figure(result["calibrated_rmse"]) << " " << units
+            << "param_max_err        " << Figure(result["param_max_err"])
             << "\n"
-            << "calibrated_rmse_rel  " << Figure(result["calibrated_rmse_rel"]) << "\n";
+            << "fitted_rmse          " << Figure(result["fitted_rmse"], units)
+            << "\n"
+            << "fitted_rmse_rel      " << Figure(result["fitted_rmse_rel"])
+            << "\n"
+            << "calibrated_rmse      "
+            << Figure(result["calibrated_rmse"], units) << "\n"
+            << "calibrated_rmse_rel  " << Figure(result["calibrated_rmse_rel"])
+            << "\n";
   for (const char* mesh : {"fitted", "calibrated"}) {
     if (!result["regions"].contains(mesh)) continue;
     std::cout << mesh << " rmse by region:";
     for (const char* region : {"face", "side", "back"}) {
-      std::cout << "  " << region << " " << Figure(result["regions"][mesh][region]["rmse"]);
+      std::cout << "  " << region << " "
+                << Figure(result["regions"][mesh][region]["rmse"], units);
     }
     std::cout << "\n";
   }

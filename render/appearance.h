@@ -10,10 +10,9 @@
 #ifndef HEADFIT_RENDER_APPEARANCE_H_
 #define HEADFIT_RENDER_APPEARANCE_H_
 
+#include <Eigen/Core>
 #include <cstdint>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "core/mesh.h"
 #include "models/model.h"
@@ -54,7 +53,8 @@ class HeadAppearance {
     Eigen::Vector2d centre = Eigen::Vector2d::Zero();
     double width_mm = 0.0;
     double height_mm = 0.0;
-    Eigen::Vector2d lo = Eigen::Vector2d::Zero(), hi = Eigen::Vector2d::Zero();  // bounds
+    Eigen::Vector2d lo = Eigen::Vector2d::Zero(),
+                    hi = Eigen::Vector2d::Zero();  // bounds
   };
 
  private:

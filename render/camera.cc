@@ -1,8 +1,7 @@
 #include "render/camera.h"
 
-#include <cmath>
-
 #include <Eigen/Geometry>
+#include <cmath>
 
 #include "core/error.h"
 
@@ -33,7 +32,8 @@ nlohmann::json MatrixToJson(const Eigen::Matrix4d& matrix) {
   return rows;
 }
 
-Eigen::Matrix4d MatrixFromJson(const nlohmann::json& json, const std::string& source) {
+Eigen::Matrix4d MatrixFromJson(const nlohmann::json& json,
+                               const std::string& source) {
   Eigen::Matrix4d matrix;
   if (!json.is_array() || json.size() != 4) {
     throw InputError(source + ": camera_from_world must be a list of 4 rows");
@@ -51,9 +51,11 @@ Eigen::Matrix4d MatrixFromJson(const nlohmann::json& json, const std::string& so
       matrix(r, c) = row[c].get<double>();
     }
   }
-  if (!matrix.allFinite()) throw InputError(source + ": camera_from_world is not finite");
+  if (!matrix.allFinite())
+    throw InputError(source + ": camera_from_world is not finite");
   const Eigen::Matrix3d rotation = matrix.topLeftCorner<3, 3>();
-  if ((rotation * rotation.transpose() - Eigen::Matrix3d::Identity()).norm() > 1e-6 ||
+  if ((rotation * rotation.transpose() - Eigen::Matrix3d::Identity()).norm() >
+          1e-6 ||
       rotation.determinant() < 0.0) {
     throw InputError(source + ": camera_from_world is not a rigid transform");
   }
@@ -61,17 +63,24 @@ Eigen::Matrix4d MatrixFromJson(const nlohmann::json& json, const std::string& so
 }
 
 nlohmann::json PinholeCamera::ToJson() const {
-  return {{"width", width}, {"height", height}, {"fx", fx}, {"fy", fy},
-          {"cx", cx},       {"cy", cy},         {"camera_from_world", MatrixToJson(camera_from_world)}};
+  return {{"width", width},
+          {"height", height},
+          {"fx", fx},
+          {"fy", fy},
+          {"cx", cx},
+          {"cy", cy},
+          {"camera_from_world", MatrixToJson(camera_from_world)}};
 }
 
 PinholeCamera PinholeCamera::FromJson(const nlohmann::json& json,
                                       const std::string& source) {
-  if (!json.is_object()) throw InputError(source + ": a camera must be an object");
+  if (!json.is_object())
+    throw InputError(source + ": a camera must be an object");
   PinholeCamera camera;
   auto number = [&](const char* key, double& out) {
     if (!json.contains(key)) return false;
-    if (!json[key].is_number()) throw InputError(source + ": '" + key + "' must be a number");
+    if (!json[key].is_number())
+      throw InputError(source + ": '" + key + "' must be a number");
     out = json[key].get<double>();
     return true;
   };
@@ -92,7 +101,8 @@ PinholeCamera PinholeCamera::FromJson(const nlohmann::json& json,
   return camera;
 }
 
-Eigen::Matrix4d LookAt(const Eigen::Vector3d& eye, const Eigen::Vector3d& target,
+Eigen::Matrix4d LookAt(const Eigen::Vector3d& eye,
+                       const Eigen::Vector3d& target,
                        const Eigen::Vector3d& up) {
   const Eigen::Vector3d z = (target - eye).normalized();
   // Image y points down, so the camera's y axis is minus the up direction

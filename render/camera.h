@@ -4,10 +4,9 @@
 #ifndef HEADFIT_RENDER_CAMERA_H_
 #define HEADFIT_RENDER_CAMERA_H_
 
-#include <string>
-
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
+#include <string>
 
 namespace headfit {
 
@@ -39,17 +38,20 @@ struct PinholeCamera {
   nlohmann::json ToJson() const;
   // Reads the fields above (width/height optional when given separately);
   // throws InputError naming `source`.
-  static PinholeCamera FromJson(const nlohmann::json& json, const std::string& source);
+  static PinholeCamera FromJson(const nlohmann::json& json,
+                                const std::string& source);
 };
 
 // camera_from_world of a camera at `eye` looking at `target`, with `up`
 // appearing upwards in the image (up must not be parallel to the view).
-Eigen::Matrix4d LookAt(const Eigen::Vector3d& eye, const Eigen::Vector3d& target,
+Eigen::Matrix4d LookAt(const Eigen::Vector3d& eye,
+                       const Eigen::Vector3d& target,
                        const Eigen::Vector3d& up);
 
 // A 4x4 matrix as a list of 4 rows, and back (InputError naming `source`).
 nlohmann::json MatrixToJson(const Eigen::Matrix4d& matrix);
-Eigen::Matrix4d MatrixFromJson(const nlohmann::json& json, const std::string& source);
+Eigen::Matrix4d MatrixFromJson(const nlohmann::json& json,
+                               const std::string& source);
 
 }  // namespace headfit
 

@@ -29,11 +29,14 @@ std::vector<double> DistancesToTruth(const Mesh& query, const Mesh& truth,
 // Evaluates WORK_DIR against truth.json using `model` (the model named in
 // the truth file). Does not write anything.
 Json EvaluateAgainstTruth(const std::filesystem::path& work_dir,
-                          const std::filesystem::path& truth_json, const HeadModel& model);
+                          const std::filesystem::path& truth_json,
+                          const HeadModel& model);
 
 // The model named in truth.json: its "model" path as given, else
-// "model_from_truth_dir" or "model" relative to the truth file's folder. Throws InputError if neither exists.
-std::filesystem::path ResolveTruthModel(const std::filesystem::path& truth_json);
+// "model_from_truth_dir" or "model" relative to the truth file's folder. Throws
+// InputError if neither exists.
+std::filesystem::path ResolveTruthModel(
+    const std::filesystem::path& truth_json);
 
 }  // namespace headfit
 

@@ -40,11 +40,13 @@ TEST(EvaluationTest, ReportsErrorsAndMissingOutputs) {
   EXPECT_EQ(result["fitted_method"], "per-vertex");
   const double rmse = result["fitted_rmse"].get<double>();
   EXPECT_GT(rmse, 0.0);
-  EXPECT_NEAR(result["fitted_rmse_rel"].get<double>(), rmse / 200.0, 1e-9);  // 2 x 100 mm
+  EXPECT_NEAR(result["fitted_rmse_rel"].get<double>(), rmse / 200.0,
+              1e-9);  // 2 x 100 mm
   // The nose moved: the face region carries the error, the back none.
   EXPECT_GT(result["regions"]["fitted"]["face"]["rmse"].get<double>(), rmse);
   // (The nose's Gaussian tail is negligible, not zero, behind the centre.)
-  EXPECT_LT(result["regions"]["fitted"]["back"]["rmse"].get<double>(), 1e-3 * rmse);
+  EXPECT_LT(result["regions"]["fitted"]["back"]["rmse"].get<double>(),
+            1e-3 * rmse);
   EXPECT_TRUE(result["calibrated_rmse"].is_null());
   EXPECT_EQ(result["missing"].size(), 1u);
   std::filesystem::remove_all(dir);

@@ -20,8 +20,8 @@ struct ClipVertex {
 // A screen-space triangle ready for scan conversion.
 struct ScreenTriangle {
   int face = 0;
-  double x[3], y[3];      // pixel coordinates
-  double inv_z[3];        // 1 / camera z
+  double x[3], y[3];  // pixel coordinates
+  double inv_z[3];    // 1 / camera z
   Eigen::Vector3d weights[3];
   int min_x, max_x, min_y, max_y;  // inclusive pixel bounds (clamped)
 };
@@ -51,7 +51,8 @@ int ClipNear(const std::array<ClipVertex, 3>& in, double near_z,
 
 void ScanConvert(const ScreenTriangle& tri, int row_begin, int row_end,
                  RasterBuffers& buffers) {
-  const double area = Edge(tri.x[0], tri.y[0], tri.x[1], tri.y[1], tri.x[2], tri.y[2]);
+  const double area =
+      Edge(tri.x[0], tri.y[0], tri.x[1], tri.y[1], tri.x[2], tri.y[2]);
   if (area == 0.0 || !std::isfinite(area)) return;
   const double inv_area = 1.0 / area;
   const int y0 = std::max(tri.min_y, row_begin);
@@ -60,13 +61,16 @@ void ScanConvert(const ScreenTriangle& tri, int row_begin, int row_end,
     for (int px = tri.min_x; px <= tri.max_x; ++px) {
       // Screen-space barycentrics; inclusive on every edge so that shared
       // edges never leave holes (the depth test resolves double hits).
-      const double l0 = Edge(tri.x[1], tri.y[1], tri.x[2], tri.y[2], px, py) * inv_area;
-      const double l1 = Edge(tri.x[2], tri.y[2], tri.x[0], tri.y[0], px, py) * inv_area;
+      const double l0 =
+          Edge(tri.x[1], tri.y[1], tri.x[2], tri.y[2], px, py) * inv_area;
+      const double l1 =
+          Edge(tri.x[2], tri.y[2], tri.x[0], tri.y[0], px, py) * inv_area;
       const double l2 = 1.0 - l0 - l1;
       if (l0 < 0.0 || l1 < 0.0 || l2 < 0.0) continue;
       // 1/z is affine in screen space; dividing by it makes the attribute
       // weights perspective-correct.
-      const double inv_z = l0 * tri.inv_z[0] + l1 * tri.inv_z[1] + l2 * tri.inv_z[2];
+      const double inv_z =
+          l0 * tri.inv_z[0] + l1 * tri.inv_z[1] + l2 * tri.inv_z[2];
       if (!(inv_z > 0.0)) continue;
       const double z = 1.0 / inv_z;
       const size_t index = buffers.Index(px, py);
@@ -95,8 +99,9 @@ void RasterOptions::Check() const {
   }
 }
 
-RasterBuffers Rasterize(const PinholeCamera& camera, const Vertices& world_vertices,
-                        const Faces& faces, const RasterOptions& options) {
+RasterBuffers Rasterize(const PinholeCamera& camera,
+                        const Vertices& world_vertices, const Faces& faces,
+                        const RasterOptions& options) {
   options.Check();
   RasterBuffers buffers;
   buffers.width = camera.width;
@@ -108,8 +113,10 @@ RasterBuffers Rasterize(const PinholeCamera& camera, const Vertices& world_verti
   if (pixels == 0) return buffers;
 
   // Transform once.
-  const Eigen::Matrix3d rotation = camera.camera_from_world.topLeftCorner<3, 3>();
-  const Eigen::Vector3d translation = camera.camera_from_world.topRightCorner<3, 1>();
+  const Eigen::Matrix3d rotation =
+      camera.camera_from_world.topLeftCorner<3, 3>();
+  const Eigen::Vector3d translation =
+      camera.camera_from_world.topRightCorner<3, 1>();
   Vertices camera_vertices = (world_vertices * rotation.transpose()).rowwise() +
                              translation.transpose();
 
@@ -144,7 +151,8 @@ RasterBuffers Rasterize(const PinholeCamera& camera, const Vertices& world_verti
         max_y = std::max(max_y, p.y());
       }
       if (options.cull_back_faces &&
-          Edge(tri.x[0], tri.y[0], tri.x[1], tri.y[1], tri.x[2], tri.y[2]) >= 0.0) {
+          Edge(tri.x[0], tri.y[0], tri.x[1], tri.y[1], tri.x[2], tri.y[2]) >=
+              0.0) {
         continue;
       }
       if (max_x < 0.0 || max_y < 0.0 || min_x > camera.width - 1 ||
@@ -152,9 +160,11 @@ RasterBuffers Rasterize(const PinholeCamera& camera, const Vertices& world_verti
         continue;
       }
       tri.min_x = std::max(0, static_cast<int>(std::ceil(min_x)));
-      tri.max_x = std::min(camera.width - 1, static_cast<int>(std::floor(max_x)));
+      tri.max_x =
+          std::min(camera.width - 1, static_cast<int>(std::floor(max_x)));
       tri.min_y = std::max(0, static_cast<int>(std::ceil(min_y)));
-      tri.max_y = std::min(camera.height - 1, static_cast<int>(std::floor(max_y)));
+      tri.max_y =
+          std::min(camera.height - 1, static_cast<int>(std::floor(max_y)));
       if (tri.min_x > tri.max_x || tri.min_y > tri.max_y) continue;
       triangles.push_back(tri);
     }

@@ -1,8 +1,8 @@
 #include "render/rasterizer.h"
 
-#include <cmath>
-
 #include <gtest/gtest.h>
+
+#include <cmath>
 
 #include "render/camera.h"
 #include "render/test_head_model.h"
@@ -24,16 +24,17 @@ PinholeCamera TestCamera(int width = 160, int height = 120) {
 Mesh TiltedQuad() {
   Mesh mesh;
   mesh.vertices.resize(4, 3);
-  mesh.vertices << -3, -2, 2,  3, -2, 2,  3, 2, 8,  -3, 2, 8;
+  mesh.vertices << -3, -2, 2, 3, -2, 2, 3, 2, 8, -3, 2, 8;
   mesh.faces.resize(2, 3);
-  mesh.faces << 0, 2, 1,  0, 3, 2;
+  mesh.faces << 0, 2, 1, 0, 3, 2;
   return mesh;
 }
 
 TEST(RasterizerTest, PerspectiveCorrectInterpolationReprojectsToPixelCentre) {
   const PinholeCamera camera = TestCamera();
   const Mesh quad = TiltedQuad();
-  const RasterBuffers buffers = Rasterize(camera, quad.vertices, quad.faces, {});
+  const RasterBuffers buffers =
+      Rasterize(camera, quad.vertices, quad.faces, {});
   // Interpolating world positions with the returned weights must give the
   // surface point seen through the pixel centre; screen-linear weights would
   // miss it by many pixels on this tilted quad.
@@ -44,7 +45,8 @@ TEST(RasterizerTest, PerspectiveCorrectInterpolationReprojectsToPixelCentre) {
     for (int x = 0; x < camera.width; ++x) {
       if (!buffers.Covered(x, y)) continue;
       ++covered;
-      const Eigen::Vector3d p = InterpolateAt(buffers, quad.faces, quad.vertices, x, y);
+      const Eigen::Vector3d p =
+          InterpolateAt(buffers, quad.faces, quad.vertices, x, y);
       const Eigen::Vector2d pixel = camera.ProjectCamera(camera.ToCamera(p));
       EXPECT_NEAR(pixel.x(), x, kPixelTolerance);
       EXPECT_NEAR(pixel.y(), y, kPixelTolerance);
@@ -61,15 +63,16 @@ TEST(RasterizerTest, NearerTriangleWinsInEitherOrder) {
   const PinholeCamera camera = TestCamera();
   Mesh mesh;
   mesh.vertices.resize(6, 3);
-  mesh.vertices << -1, -1, 5,  1, -1, 5,  0, 1, 5,  -1, -1, 3,  1, -1, 3,  0, 1, 3;
+  mesh.vertices << -1, -1, 5, 1, -1, 5, 0, 1, 5, -1, -1, 3, 1, -1, 3, 0, 1, 3;
   for (int order = 0; order < 2; ++order) {
     mesh.faces.resize(2, 3);
     if (order == 0) {
-      mesh.faces << 0, 1, 2,  3, 4, 5;
+      mesh.faces << 0, 1, 2, 3, 4, 5;
     } else {
-      mesh.faces << 3, 4, 5,  0, 1, 2;
+      mesh.faces << 3, 4, 5, 0, 1, 2;
     }
-    const RasterBuffers buffers = Rasterize(camera, mesh.vertices, mesh.faces, {});
+    const RasterBuffers buffers =
+        Rasterize(camera, mesh.vertices, mesh.faces, {});
     const int cx = camera.width / 2, cy = camera.height / 2;
     EXPECT_NEAR(buffers.DepthAt(cx, cy), 3.0, 1e-5);
     EXPECT_EQ(buffers.FaceAt(cx, cy), order == 0 ? 1 : 0);
@@ -82,12 +85,13 @@ TEST(RasterizerTest, ClipsTrianglesCrossingTheNearPlane) {
   mesh.vertices.resize(3, 3);
   // One vertex behind the camera: only the part with z >= near is drawn,
   // and every drawn depth respects the near plane.
-  mesh.vertices << -1, 0.5, 4,  1, 0.5, 4,  0, 0.5, -2;
+  mesh.vertices << -1, 0.5, 4, 1, 0.5, 4, 0, 0.5, -2;
   mesh.faces.resize(1, 3);
   mesh.faces << 0, 1, 2;
   RasterOptions options;
   options.near_z = 0.5;
-  const RasterBuffers buffers = Rasterize(camera, mesh.vertices, mesh.faces, options);
+  const RasterBuffers buffers =
+      Rasterize(camera, mesh.vertices, mesh.faces, options);
   int covered = 0;
   for (int i = 0; i < camera.width * camera.height; ++i) {
     if (buffers.face[i] < 0) continue;
@@ -140,7 +144,8 @@ TEST(CameraTest, LookAtFollowsOpenCvAxes) {
   const PinholeCamera fine = camera.Supersampled(3);
   // The centre sub-pixel (1, 1) of pixel (0, 0) sees pixel centre (0, 0).
   const Eigen::Vector3d p(0.1, -0.2, 5.0);
-  const Eigen::Vector2d coarse = camera.ProjectCamera(p), dense = fine.ProjectCamera(p);
+  const Eigen::Vector2d coarse = camera.ProjectCamera(p),
+                        dense = fine.ProjectCamera(p);
   EXPECT_NEAR(dense.x(), 3 * coarse.x() + 1, 1e-9);
   EXPECT_NEAR(dense.y(), 3 * coarse.y() + 1, 1e-9);
 }

@@ -20,7 +20,8 @@ class SrgbEncoder {
     table_.resize(kSize + 1);
     for (int i = 0; i <= kSize; ++i) {
       const double c = static_cast<double>(i) / kSize;
-      const double s = c <= 0.0031308 ? 12.92 * c : 1.055 * std::pow(c, 1.0 / 2.4) - 0.055;
+      const double s =
+          c <= 0.0031308 ? 12.92 * c : 1.055 * std::pow(c, 1.0 / 2.4) - 0.055;
       table_[i] = static_cast<float>(255.0 * s);
     }
   }
@@ -61,7 +62,8 @@ void RenderOptions::Check() const {
   if (supersample < 1 || supersample > 8) {
     throw InputError("option 'synth.supersample': must be in [1, 8]");
   }
-  if (threads < 1 || threads > 64) throw InputError("option 'synth.threads': must be in [1, 64]");
+  if (threads < 1 || threads > 64)
+    throw InputError("option 'synth.threads': must be in [1, 64]");
   if (!(ambient >= 0.0) || !(key_light >= 0.0) || !(fill_light >= 0.0) ||
       !(back_light >= 0.0)) {
     throw InputError("option 'synth.ambient'/'synth.*_light': must be >= 0");
@@ -78,7 +80,8 @@ RenderResult RenderHead(const PinholeCamera& camera, const Vertices& vertices,
   options.Check();
   const Vertices& base = appearance.base_vertices();
   if (base.rows() != vertices.rows()) {
-    throw InputError("render: the base mesh and T(alpha) have different vertex counts");
+    throw InputError(
+        "render: the base mesh and T(alpha) have different vertex counts");
   }
   const int s = options.supersample;
   const PinholeCamera fine_camera = camera.Supersampled(s);
@@ -92,23 +95,27 @@ RenderResult RenderHead(const PinholeCamera& camera, const Vertices& vertices,
   const Vertices normals = VertexNormals(vertices, faces);
 
   const Vector3d up = frame.up.normalized();
-  const Vector3d forward = (frame.forward - frame.forward.dot(up) * up).normalized();
+  const Vector3d forward =
+      (frame.forward - frame.forward.dot(up) * up).normalized();
   const Vector3d left = up.cross(forward);
   const Vector3d key = (0.45 * left + 0.55 * up + 0.75 * forward).normalized();
   const Vector3d fill = (-0.7 * left + 0.05 * up + 0.6 * forward).normalized();
   const Vector3d rim = (0.2 * left + 0.4 * up - 0.9 * forward).normalized();
   const Vector3d eye = camera.Center();
 
-  const uint64_t view_seed = HashCombine(options.seed, static_cast<uint64_t>(view_index));
+  const uint64_t view_seed =
+      HashCombine(options.seed, static_cast<uint64_t>(view_index));
   Random tint(view_seed);
-  const Vector3d top = Vector3d(0.30, 0.34, 0.40) +
-                       Vector3d(tint.Uniform(-0.06, 0.06), tint.Uniform(-0.06, 0.06),
-                                tint.Uniform(-0.06, 0.06));
+  const Vector3d top =
+      Vector3d(0.30, 0.34, 0.40) + Vector3d(tint.Uniform(-0.06, 0.06),
+                                            tint.Uniform(-0.06, 0.06),
+                                            tint.Uniform(-0.06, 0.06));
   const Vector3d bottom = 0.45 * top + Vector3d(0.03, 0.03, 0.03);
 
   RenderResult result;
   result.image = Image(camera.width, camera.height);
-  std::vector<float> linear(static_cast<size_t>(camera.width) * camera.height * 3, 0.0f);
+  std::vector<float> linear(
+      static_cast<size_t>(camera.width) * camera.height * 3, 0.0f);
   const double inv_samples = 1.0 / (s * s);
 
   auto shade_rows = [&](int row_begin, int row_end) {
@@ -136,22 +143,26 @@ RenderResult RenderHead(const PinholeCamera& camera, const Vertices& vertices,
                          w[1] * normals.row(i1).transpose() +
                          w[2] * normals.row(i2).transpose();
             const double length = n.norm();
-            n = length > 0.0 ? Vector3d(n / length) : Vector3d((eye - world_p).normalized());
+            n = length > 0.0 ? Vector3d(n / length)
+                             : Vector3d((eye - world_p).normalized());
             // Two-sided: a surface seen from behind (inside of the neck
             // opening) is lit as if facing the camera.
             if (n.dot(eye - world_p) < 0.0) n = -n;
-            const double light = options.ambient +
-                                 options.key_light * std::max(0.0, n.dot(key)) +
-                                 options.fill_light * std::max(0.0, n.dot(fill)) +
-                                 options.back_light * std::max(0.0, n.dot(rim));
+            const double light =
+                options.ambient +
+                options.key_light * std::max(0.0, n.dot(key)) +
+                options.fill_light * std::max(0.0, n.dot(fill)) +
+                options.back_light * std::max(0.0, n.dot(rim));
             sum += light * appearance.Albedo(base_p);
           }
         }
         if (empty > 0) {
-          sum += empty * Backdrop(x, y, camera.width, camera.height, view_seed, top, bottom);
+          sum += empty * Backdrop(x, y, camera.width, camera.height, view_seed,
+                                  top, bottom);
         }
         float* out = &linear[(static_cast<size_t>(y) * camera.width + x) * 3];
-        for (int c = 0; c < 3; ++c) out[c] = static_cast<float>(sum[c] * inv_samples);
+        for (int c = 0; c < 3; ++c)
+          out[c] = static_cast<float>(sum[c] * inv_samples);
       }
     }
   };
@@ -169,8 +180,10 @@ RenderResult RenderHead(const PinholeCamera& camera, const Vertices& vertices,
   const SrgbEncoder& encoder = Encoder();
   for (size_t i = 0; i < linear.size(); ++i) {
     double value = encoder.Encode(linear[i]);
-    if (options.noise_sigma > 0.0) value += options.noise_sigma * noise.Gaussian();
-    result.image.rgb[i] = static_cast<uint8_t>(std::clamp(std::floor(value + 0.5), 0.0, 255.0));
+    if (options.noise_sigma > 0.0)
+      value += options.noise_sigma * noise.Gaussian();
+    result.image.rgb[i] =
+        static_cast<uint8_t>(std::clamp(std::floor(value + 0.5), 0.0, 255.0));
   }
 
   // Full-resolution buffers: the centre sample of each pixel when the
@@ -186,10 +199,12 @@ RenderResult RenderHead(const PinholeCamera& camera, const Vertices& vertices,
     const int c = s / 2;
     for (int y = 0; y < camera.height; ++y) {
       for (int x = 0; x < camera.width; ++x) {
-        const size_t from = fine.Index(s * x + c, s * y + c), to = out.Index(x, y);
+        const size_t from = fine.Index(s * x + c, s * y + c),
+                     to = out.Index(x, y);
         out.depth[to] = fine.depth[from];
         out.face[to] = fine.face[from];
-        for (int k = 0; k < 3; ++k) out.barycentric[to * 3 + k] = fine.barycentric[from * 3 + k];
+        for (int k = 0; k < 3; ++k)
+          out.barycentric[to * 3 + k] = fine.barycentric[from * 3 + k];
       }
     }
   } else {

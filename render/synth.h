@@ -3,11 +3,11 @@
 //
 // truth.json:
 //   {"format": "headfit-truth/1", "model": MODEL as given,
-//    "model_from_truth_dir": the same relative to the photos (or null), "model_kind",
-//    "model_name", "params": {name: alpha}, "raw_values": {name: raw},
-//    "mesh": "truth.obj", "image_size": [w, h],
-//    "pixel_convention": "0-based, pixel centres at integer coordinates",
-//    "views": {"view_000.png": {"fx", "fy", "cx", "cy",
+//    "model_from_truth_dir": the same relative to the photos (or null),
+//    "model_kind", "model_name", "params": {name: alpha}, "raw_values": {name:
+//    raw}, "mesh": "truth.obj", "image_size": [w, h], "pixel_convention":
+//    "0-based, pixel centres at integer coordinates", "views": {"view_000.png":
+//    {"fx", "fy", "cx", "cy",
 //              "camera_from_world": 4 rows (model frame -> camera, OpenCV
 //              axes), "landmarks": 68 x [x, y, visible(1/0)]; a landmark the
 //              model does not bind is [null, null, 0]}}}
@@ -16,12 +16,11 @@
 #ifndef HEADFIT_RENDER_SYNTH_H_
 #define HEADFIT_RENDER_SYNTH_H_
 
+#include <Eigen/Core>
 #include <cstdint>
 #include <filesystem>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "core/file_util.h"
 #include "models/model.h"
@@ -49,23 +48,26 @@ struct SynthOptions {
 
 // {"params": {name: value01}}; parameters it does not name stay neutral.
 // Throws InputError naming the file for unknown names or values off [0, 1].
-Eigen::VectorXd ReadParamsFile(const std::filesystem::path& path, const HeadModel& model);
+Eigen::VectorXd ReadParamsFile(const std::filesystem::path& path,
+                               const HeadModel& model);
 
 // Neutral alpha with every fitted parameter drawn uniformly in [lo, hi].
-Eigen::VectorXd RandomAlpha(const HeadModel& model, uint64_t seed, double lo, double hi);
+Eigen::VectorXd RandomAlpha(const HeadModel& model, uint64_t seed, double lo,
+                            double hi);
 
 struct ProjectedLandmark {
-  int ibug_index = 0;         // 1..68
-  bool bound = false;         // the model has a binding for it
+  int ibug_index = 0;  // 1..68
+  bool bound = false;  // the model has a binding for it
   Eigen::Vector2d pixel = Eigen::Vector2d::Zero();
-  double depth = 0.0;         // camera-space z
-  bool visible = false;       // in front, in the image and not occluded
+  double depth = 0.0;    // camera-space z
+  bool visible = false;  // in front, in the image and not occluded
 };
 
 // All 68 iBUG landmarks of `vertices` projected into `camera`, visibility
 // from `buffers` (rendered with the same camera and mesh).
 std::vector<ProjectedLandmark> ProjectLandmarks(const LandmarkMap& landmarks,
-                                                const Vertices& vertices, const Faces& faces,
+                                                const Vertices& vertices,
+                                                const Faces& faces,
                                                 const PinholeCamera& camera,
                                                 const RasterBuffers& buffers,
                                                 double visibility_tolerance);
@@ -73,7 +75,8 @@ std::vector<ProjectedLandmark> ProjectLandmarks(const LandmarkMap& landmarks,
 // Renders every view of the rig into `out_dir` (created) and writes the
 // truth files. `model_reference` is the MODEL string recorded in truth.json.
 // Stale view_*.png files from an earlier, larger run are removed.
-void SynthesizePhotos(const HeadModel& model, const std::string& model_reference,
+void SynthesizePhotos(const HeadModel& model,
+                      const std::string& model_reference,
                       const Eigen::VectorXd& alpha, const SynthOptions& options,
                       const std::filesystem::path& out_dir);
 
