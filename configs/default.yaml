@@ -184,10 +184,13 @@ fit:
   phi_threshold: 1.0e-4
   # nu_i from the model's importance data (false: uniform nu = 1).
   use_importance: true
-  # Estimate rotation + translation of C jointly with alpha.
-  estimate_pose: false
+  # Estimate rotation + translation of C jointly with alpha. On by default:
+  # C comes from photos and is only placed in O's frame by a similarity.
+  estimate_pose: true
   # With estimate_pose: also estimate a uniform scale (flags scale-like params).
-  estimate_scale: false
+  # On by default because a free-scale reconstruction cannot fix the size
+  # (on the sample e2e case: param_mae 0.156 -> 0.122).
+  estimate_scale: true
   # Outer iterations of ceres/irls (one linearisation + bounded inner solve each).
   max_iterations: 200
   # ceres/irls stop when the relative loss decrease falls below this ...

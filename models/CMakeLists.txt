@@ -23,6 +23,9 @@ target_link_libraries(headfit_make_sample_model PRIVATE headfit_models)
 # The non-linear black-box example generator used by sample_data/blackbox/.
 add_executable(headfit_blackbox_example tools/blackbox_example.cc)
 target_link_libraries(headfit_blackbox_example PRIVATE headfit_core)
+# Beside `headfit`, where the black-box loader looks for bare program names.
+set_target_properties(headfit_blackbox_example PROPERTIES
+  RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
 
 # Shaded front/side preview with the landmark overlay (a visual check).
 add_executable(headfit_model_preview tools/model_preview.cc)

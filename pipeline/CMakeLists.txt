@@ -28,4 +28,4 @@ set_target_properties(headfit PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINA
 
 headfit_add_test(NAME pipeline_test
   SOURCES workspace_test.cc
-  LIBS headfit_pipeline)
+  LIBS headfit_pipeline ${OpenCV_LIBS})

@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <iostream>
 
+#include "calibration/landmarks.h"
 #include "core/error.h"
 #include "core/log.h"
 #include "pipeline/cli_util.h"
@@ -24,6 +25,36 @@ void ParseSize(const std::string& text, int* width, int* height) {
   }
   *width = w;
   *height = h;
+}
+
+}  // namespace
+
+namespace {
+
+// iBUG .pts beside each photo from truth.json: every bound landmark at its
+// exact projection, occluded ones included (as 300-W annotates them).
+void WriteAnnotations(const std::filesystem::path& out_dir) {
+  const Json truth = ReadJsonFile(out_dir / "truth.json");
+  for (auto it = truth.at("views").begin(); it != truth.at("views").end(); ++it) {
+    ImageLandmarks landmarks;
+    landmarks.backend = "truth";
+    bool complete = true;
+    const Json& points = it.value().at("landmarks");
+    for (int i = 0; i < kNumLandmarks && i < static_cast<int>(points.size()); ++i) {
+      if (!points[i][0].is_number() || !points[i][1].is_number()) {
+        complete = false;
+        break;
+      }
+      landmarks.points[i] =
+          Landmark2d{Eigen::Vector2d(points[i][0].get<double>(), points[i][1].get<double>()), 1.0};
+    }
+    if (!complete) {
+      LogWarning(it.key() + ": the model does not bind every landmark; no .pts written");
+      continue;
+    }
+    WritePtsFile(out_dir / (std::filesystem::path(it.key()).stem().string() + ".pts"),
+                 landmarks);
+  }
 }
 
 }  // namespace
@@ -96,6 +127,10 @@ int RunSynthCommand(const Args& args) {
                  "Freckle density in [0, 1]")
       ->capture_default_str();
   app.add_flag("--no-hair", no_hair, "Do not paint hair on the scalp");
+  bool annotations = false;
+  app.add_flag("--annotations", annotations,
+               "Also write iBUG .pts landmark annotations beside each photo "
+               "(read by the landmarks stage's `file`/`auto` backends)");
   app.add_option("--threads", options.render.threads, "Rendering threads")
       ->capture_default_str();
   AddCommonOptions(app, &common);
@@ -115,6 +150,7 @@ int RunSynthCommand(const Args& args) {
         RandomAlpha(*model, random_seed, options.random_lo, options.random_hi);
   }
   SynthesizePhotos(*model, model_path, alpha, options, out_dir);
+  if (annotations) WriteAnnotations(out_dir);
   std::cout << (std::filesystem::path(out_dir) / "truth.json").string() << "\n";
   return 0;
 }

@@ -15,4 +15,4 @@ if [ ! -x "$HEADFIT" ]; then
 fi
 "$HEADFIT" synth --model sample_data/model -o "$OUT" \
   --random 1 --views 12 --rig ring --size 1024x768 --focal-mm 50 \
-  --noise 1 --seed 0 --texture-seed 7
+  --noise 1 --seed 0 --texture-seed 7 --annotations
