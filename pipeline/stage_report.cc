@@ -97,14 +97,6 @@ Json StageJson(const fs::path& work_dir, const std::string& stage, const std::st
   }
 }
 
-Eigen::Matrix4d Matrix4FromRows(const Json& rows) {
-  Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
-  for (int r = 0; r < 4; ++r) {
-    for (int c = 0; c < 4; ++c) m(r, c) = rows.at(r).at(c).get<double>();
-  }
-  return m;
-}
-
 // world_from_model of alignment.json: a 4x4 "matrix", or scale/rotation/
 // translation.
 std::optional<Eigen::Matrix4d> WorldFromModel(const Json& alignment) {
@@ -112,8 +104,8 @@ std::optional<Eigen::Matrix4d> WorldFromModel(const Json& alignment) {
   try {
     const Json& s = alignment.contains("world_from_model") ? alignment["world_from_model"]
                                                           : alignment;
-    if (s.contains("matrix")) return Matrix4FromRows(s["matrix"]);
-    if (s.is_array() && s.size() == 4) return Matrix4FromRows(s);
+    if (s.contains("matrix")) return MatrixFromJson(s["matrix"], "alignment.json");
+    if (s.is_array() && s.size() == 4) return MatrixFromJson(s, "alignment.json");
     Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
     const double scale = s.value("scale", 1.0);
     for (int r = 0; r < 3; ++r) {
@@ -161,18 +153,6 @@ void DrawShadedMesh(const PinholeCamera& camera, const Vertices& world, const Fa
       }
     }
   }
-}
-
-PinholeCamera CameraFromJson(const Json& view, int width, int height) {
-  PinholeCamera camera;
-  camera.width = width;
-  camera.height = height;
-  camera.fx = view.at("fx").get<double>();
-  camera.fy = view.at("fy").get<double>();
-  camera.cx = view.at("cx").get<double>();
-  camera.cy = view.at("cy").get<double>();
-  camera.camera_from_world = Matrix4FromRows(view.at("camera_from_world"));
-  return camera;
 }
 
 PinholeCamera Scaled(const PinholeCamera& camera, double s) {
@@ -368,7 +348,10 @@ void RunReportStage(StageContext& context) {
       std::optional<PinholeCamera> camera;
       if (!cameras.is_null() && cameras["images"].contains(name) &&
           cameras["images"][name].value("registered", false)) {
-        camera = Scaled(CameraFromJson(cameras["images"][name], photo.cols, photo.rows), scale);
+        PinholeCamera full = PinholeCamera::FromJson(cameras["images"][name], "cameras.json");
+        full.width = photo.cols;
+        full.height = photo.rows;
+        camera = Scaled(full, scale);
       }
       if (camera && !landmarks3d.is_null() && landmarks3d.contains("landmarks")) {
         for (const Json& l : landmarks3d["landmarks"]) {
