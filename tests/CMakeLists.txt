@@ -20,3 +20,11 @@ if(HEADFIT_BUILD_TESTS)
                        PROPERTIES LABELS slow TIMEOUT 1800
                        WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60)
 endif()
+
+# The report in headless Chromium (Debian's chromium package).
+headfit_add_test(NAME report_test
+  SOURCES report_test.cc test_util.cc
+  LIBS headfit_core ${OpenCV_LIBS}
+  LABELS e2e)
+target_compile_definitions(report_test PRIVATE HEADFIT_EXECUTABLE="$<TARGET_FILE:headfit>")
+add_dependencies(report_test headfit)
