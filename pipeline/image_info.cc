@@ -90,6 +90,13 @@ class TiffReader {
   bool valid_ = false;
 };
 
+// A pixel count from a file field, clamped so that a hostile value cannot
+// overflow int (found by fuzz_image_header).
+int ToDimension(double value) {
+  if (!(value > 0)) return 0;
+  return value >= double(1 << 30) ? (1 << 30) : static_cast<int>(value);
+}
+
 ExifInfo ParseTiffExif(std::string_view tiff) {
   ExifInfo info;
   TiffReader reader(tiff);
@@ -110,7 +117,7 @@ ExifInfo ParseTiffExif(std::string_view tiff) {
     if (e.tag == 0xA20E) plane_resolution = reader.Number(e);
     if (e.tag == 0xA210) plane_unit = reader.U16(e.value_at);
     if (e.tag == 0xA002) {
-      if (auto v = reader.Number(e)) info.pixel_x_dimension = int(*v);
+      if (auto v = reader.Number(e)) info.pixel_x_dimension = ToDimension(*v);
     }
   }
   if (plane_resolution && *plane_resolution > 0) {
@@ -129,7 +136,7 @@ ImageHeader ParseImageHeader(std::string_view b, const std::string& source) {
   if (b.empty()) throw InputError(source + ": empty file (0 bytes)");
   if (b.size() >= 24 && b.substr(0, 8) == std::string_view("\x89PNG\r\n\x1a\n", 8)) {
     if (b.substr(12, 4) != "IHDR") throw InputError(source + ": corrupt PNG (no IHDR)");
-    header = {"png", int(BigEndian32(b, 16)), int(BigEndian32(b, 20))};
+    header = {"png", ToDimension(BigEndian32(b, 16)), ToDimension(BigEndian32(b, 20))};
   } else if (b.size() >= 4 && uint8_t(b[0]) == 0xFF && uint8_t(b[1]) == 0xD8) {
     header.format = "jpeg";
     size_t at = 2;
@@ -182,8 +189,8 @@ ImageHeader ParseImageHeader(std::string_view b, const std::string& source) {
     TiffReader reader(b);
     for (const auto& e : reader.ReadIfd(reader.FirstIfd())) {
       const auto v = reader.Number(e);
-      if (e.tag == 256 && v) header.width = int(*v);
-      if (e.tag == 257 && v) header.height = int(*v);
+      if (e.tag == 256 && v) header.width = ToDimension(*v);
+      if (e.tag == 257 && v) header.height = ToDimension(*v);
     }
     if (header.width == 0) throw InputError(source + ": corrupt TIFF (no image size)");
   } else {

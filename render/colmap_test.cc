@@ -77,7 +77,7 @@ TEST(SamplePhotosTest, RegenerateBitIdentically) {
         << name;
     ++compared;
   }
-  EXPECT_EQ(compared, 12 + 2);  // views, truth.obj, intrinsics.json
+  EXPECT_EQ(compared, 12 + 12 + 2);  // views, .pts annotations, truth.obj, intrinsics.json
   // truth.json differs only in where the model is relative to the photos.
   Json committed = ReadJsonFile(photos / "truth.json");
   Json fresh = ReadJsonFile(work / "photos" / "truth.json");
