@@ -260,6 +260,20 @@ SolverResult SolveIrls(const FitProblem& problem, const FitOptions& options, boo
     jacobian_current = true;
     return true;
   };
+  auto refresh_jacobian = [&]() {
+    res.jacobian = FreeColumns(model.Jacobian(res.alpha), free);
+    ++res.jacobian_evaluations;
+    jacobian_current = true;
+  };
+  // Before giving up on a step: a stale Jacobian is re-evaluated first, then
+  // the pieces on both sides of a kink are tried. False: really stop.
+  auto retry_before_stopping = [&]() {
+    if (!jacobian_current) {
+      refresh_jacobian();
+      return true;
+    }
+    return try_other_pieces();
+  };
   for (int iter = 0; iter < options.max_iterations; ++iter) {
     if (res.loss == 0.0) {
       res.termination = "zero_loss";
@@ -283,13 +297,7 @@ SolverResult SolveIrls(const FitProblem& problem, const FitOptions& options, boo
     const double pose_step = PoseStepLength(step.z, kf, pd, problem.diagonal);
     if (alpha_step <= options.parameter_tolerance &&
         pose_step <= options.parameter_tolerance * problem.diagonal) {
-      if (!jacobian_current) {
-        res.jacobian = FreeColumns(model.Jacobian(res.alpha), free);
-        ++res.jacobian_evaluations;
-        jacobian_current = true;
-        continue;
-      }
-      if (try_other_pieces()) continue;
+      if (retry_before_stopping()) continue;
       res.termination = "parameter_tolerance";
       break;
     }
@@ -314,13 +322,7 @@ SolverResult SolveIrls(const FitProblem& problem, const FitOptions& options, boo
       }
     }
     if (!accepted) {
-      if (!jacobian_current) {
-        res.jacobian = FreeColumns(model.Jacobian(res.alpha), free);
-        ++res.jacobian_evaluations;
-        jacobian_current = true;
-        continue;
-      }
-      if (try_other_pieces()) continue;
+      if (retry_before_stopping()) continue;
       res.termination = "no_descent";
       break;
     }
@@ -337,11 +339,7 @@ SolverResult SolveIrls(const FitProblem& problem, const FitOptions& options, boo
     tried_pieces = false;
     side_lock.setZero();
     jacobian_current = mismatch <= kink_tolerance;
-    if (!jacobian_current) {
-      res.jacobian = FreeColumns(model.Jacobian(res.alpha), free);
-      ++res.jacobian_evaluations;
-      jacobian_current = true;
-    }
+    if (!jacobian_current) refresh_jacobian();
     if (rel < options.function_tolerance &&
         dx.cwiseAbs().maxCoeff() < std::sqrt(options.parameter_tolerance)) {
       if (try_other_pieces()) continue;
