@@ -337,6 +337,8 @@ CalibrationResult Calibrate(const CalibrationInput& input, const CalibrateOption
                         {"seconds", l.seconds}});
     }
     diag_nonrigid["levels"] = levels;
+    diag_nonrigid["rounds"] = nr.rounds;
+    diag_nonrigid["factorizations"] = nr.factorizations;
     diag_nonrigid["rays"] = data.rays.size();
     diag_nonrigid["landmarks"] = data.landmarks.size();
     diag_nonrigid["points"] = data.points.cols();

@@ -1,6 +1,7 @@
 #include "calibration/nonrigid.h"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
@@ -61,28 +62,88 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 // The normal equations of the affine-per-vertex problem: 4x4 blocks on the
-// vertex graph (diagonal + both directions of every edge) and 4x3 right-hand
-// side blocks. Data rows only couple vertices of one face, i.e. edges.
+// vertex graph and 4x3 right-hand-side blocks. Data rows only couple the
+// vertices of one face, i.e. edges. The matrix is symmetric and CHOLMOD reads
+// only its lower triangle, so only blocks (i, j) with i >= j are stored, in a
+// compressed-column pattern built once: every solve then adds into the
+// values in place (no triplets, no re-sorting, no allocation), which is what
+// made the assembly cost as much as the factorisation.
 class NormalEquations {
  public:
   NormalEquations(int num_vertices, const std::vector<std::pair<int, int>>& edges)
       : n_(num_vertices) {
-    for (int i = 0; i < n_; ++i) block_of_[Key(i, i)] = i;
-    int next = n_;
-    for (const auto& [i, j] : edges) {
-      block_of_[Key(i, j)] = next++;
-      block_of_[Key(j, i)] = next++;
+    // Block b = (row_vertex, col_vertex) with row_vertex >= col_vertex.
+    std::vector<std::pair<int, int>> blocks;
+    blocks.reserve(n_ + edges.size());
+    for (int i = 0; i < n_; ++i) blocks.emplace_back(i, i);
+    for (const auto& [a, b] : edges) blocks.emplace_back(std::max(a, b), std::min(a, b));
+    std::vector<Eigen::Triplet<double>> triplets;
+    triplets.reserve(blocks.size() * 16);
+    for (const auto& [i, j] : blocks) {
+      for (int c = 0; c < 4; ++c) {
+        for (int r = 0; r < 4; ++r) {
+          if (i == j && r < c) continue;  // upper half of a diagonal block
+          triplets.emplace_back(4 * i + r, 4 * j + c, 0.0);
+        }
+      }
     }
-    blocks_.assign(next, Eigen::Matrix4d::Zero());
+    matrix_.resize(4 * n_, 4 * n_);
+    matrix_.setFromTriplets(triplets.begin(), triplets.end());
+    matrix_.makeCompressed();
+    // Offset of entry (4i, 4j + c) in the value array, per block and column;
+    // rows 4i..4i+3 of a column follow it contiguously (rows are sorted).
+    column_offset_.resize(blocks.size());
+    const int* outer = matrix_.outerIndexPtr();
+    const int* inner = matrix_.innerIndexPtr();
+    for (size_t b = 0; b < blocks.size(); ++b) {
+      const auto [i, j] = blocks[b];
+      for (int c = 0; c < 4; ++c) {
+        const int col = 4 * j + c;
+        const int first_row = i == j ? 4 * i + c : 4 * i;
+        const int* pos = std::lower_bound(inner + outer[col], inner + outer[col + 1], first_row);
+        // For a diagonal block, column c starts at row 4i + c; shift so that
+        // offset + r addresses row 4i + r.
+        column_offset_[b][c] = static_cast<int>(pos - inner) - (first_row - 4 * i);
+      }
+      if (i != j) block_of_[Key(i, j)] = static_cast<int>(b);
+    }
     rhs_ = Eigen::MatrixXd::Zero(4 * n_, 3);
+    base_values_.assign(matrix_.nonZeros(), 0.0);
   }
 
+  int num_vertices() const { return n_; }
+  // Block index of edge (i, j), either order; diagonal blocks are i.
+  int EdgeBlock(int i, int j) const { return block_of_.at(Key(std::max(i, j), std::min(i, j))); }
+
+  // Adds m to block (i, j) (i, j in either order: the stored lower block
+  // receives m or its transpose).
+  void AddBlock(int i, int j, const Eigen::Matrix4d& m) {
+    if (i == j) {
+      AddLower(i, m, true);
+    } else if (i > j) {
+      AddLower(block_of_.at(Key(i, j)), m, false);
+    } else {
+      AddLower(block_of_.at(Key(j, i)), m.transpose(), false);
+    }
+  }
+  void AddDiagonal(int i, const Eigen::Matrix4d& m) { AddLower(i, m, true); }
+  void AddEdge(int block, const Eigen::Matrix4d& m) { AddLower(block, m, false); }
+  void AddRhs(int i, const Eigen::Matrix<double, 4, 3>& m) { rhs_.block<4, 3>(4 * i, 0) += m; }
+
+  // Data-independent part (stiffness, identity prior): saved once per level,
+  // restored before every round of data terms.
+  void SaveBase() {
+    std::copy(matrix_.valuePtr(), matrix_.valuePtr() + matrix_.nonZeros(), base_values_.begin());
+    base_rhs_ = rhs_;
+  }
+  void RestoreBase() {
+    std::copy(base_values_.begin(), base_values_.end(), matrix_.valuePtr());
+    rhs_ = base_rhs_;
+  }
   void Clear() {
-    for (auto& b : blocks_) b.setZero();
+    std::fill(matrix_.valuePtr(), matrix_.valuePtr() + matrix_.nonZeros(), 0.0);
     rhs_.setZero();
   }
-  void AddBlock(int i, int j, const Eigen::Matrix4d& m) { blocks_[block_of_.at(Key(i, j))] += m; }
-  void AddRhs(int i, const Eigen::Matrix<double, 4, 3>& m) { rhs_.block<4, 3>(4 * i, 0) += m; }
 
   // One data row: sum_k w_k * [v_k 1] X_{i_k} = target (3 columns).
   void AddPointRow(const BoundPoint& p, const Vertices& tmpl, const Eigen::Vector3d& target,
@@ -96,36 +157,38 @@ class NormalEquations {
       if (p.weights[k] == 0) continue;
       for (int l = 0; l < 3; ++l) {
         if (p.weights[l] == 0) continue;
-        AddBlock(p.vertices[k], p.vertices[l], weight * h[k] * h[l].transpose());
+        const int a = p.vertices[k], b = p.vertices[l];
+        // The symmetric partner (l, k) adds the transpose into the same
+        // stored block, so off-diagonal pairs are added once, from a > b.
+        if (a < b) continue;
+        AddBlock(a, b, weight * h[k] * h[l].transpose());
       }
       AddRhs(p.vertices[k], weight * h[k] * target.transpose());
     }
   }
 
-  Eigen::SparseMatrix<double> Matrix() const {
-    std::vector<Eigen::Triplet<double>> triplets;
-    triplets.reserve(blocks_.size() * 16);
-    for (const auto& [key, index] : block_of_) {
-      const int i = static_cast<int>(key >> 32), j = static_cast<int>(key & 0xffffffffu);
-      const Eigen::Matrix4d& b = blocks_[index];
-      for (int r = 0; r < 4; ++r) {
-        for (int c = 0; c < 4; ++c) triplets.emplace_back(4 * i + r, 4 * j + c, b(r, c));
-      }
-    }
-    Eigen::SparseMatrix<double> m(4 * n_, 4 * n_);
-    m.setFromTriplets(triplets.begin(), triplets.end());
-    return m;
-  }
+  const Eigen::SparseMatrix<double>& Matrix() const { return matrix_; }
   const Eigen::MatrixXd& Rhs() const { return rhs_; }
 
  private:
   static uint64_t Key(int i, int j) {
     return (static_cast<uint64_t>(i) << 32) | static_cast<uint32_t>(j);
   }
+  // Diagonal blocks store only rows r >= c.
+  void AddLower(int block, const Eigen::Matrix4d& m, bool diagonal) {
+    double* values = matrix_.valuePtr();
+    const auto& offsets = column_offset_[block];
+    for (int c = 0; c < 4; ++c) {
+      for (int r = diagonal ? c : 0; r < 4; ++r) values[offsets[c] + r] += m(r, c);
+    }
+  }
+
   int n_;
+  Eigen::SparseMatrix<double> matrix_;
+  std::vector<std::array<int, 4>> column_offset_;
   std::unordered_map<uint64_t, int> block_of_;
-  std::vector<Eigen::Matrix4d> blocks_;
-  Eigen::MatrixXd rhs_;
+  std::vector<double> base_values_;
+  Eigen::MatrixXd rhs_, base_rhs_;
 };
 
 std::vector<std::pair<int, int>> UniqueEdges(const Faces& faces) {
@@ -196,6 +259,65 @@ void Evaluate(const NonrigidData& data, const std::vector<PointMatch>& matches,
   report->rms_rays = data.rays.empty() ? 0.0 : std::sqrt(sum / data.rays.size());
 }
 
+#ifdef HEADFIT_HAVE_CHOLMOD
+using SparseSolver = Eigen::CholmodSupernodalLLT<Eigen::SparseMatrix<double>>;
+#else
+using SparseSolver = Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>>;
+#endif
+
+// Nested dissection (METIS) gives a ~30% cheaper factor than CHOLMOD's
+// default minimum-degree choice on closed head meshes; fall back to the
+// default when this CHOLMOD has no METIS.
+void AnalyzePattern(const Eigen::SparseMatrix<double>& matrix, SparseSolver* solver) {
+#ifdef HEADFIT_HAVE_CHOLMOD
+  solver->cholmod().nmethods = 1;
+  solver->cholmod().method[0].ordering = CHOLMOD_METIS;
+  solver->analyzePattern(matrix);
+  if (solver->info() == Eigen::Success) return;
+  solver->cholmod().nmethods = 0;
+#endif
+  solver->analyzePattern(matrix);
+  if (solver->info() != Eigen::Success) {
+    throw StageError("non-rigid step: the sparse system could not be analysed");
+  }
+}
+
+// Preconditioned conjugate gradients on A x = b (A: lower triangle stored),
+// preconditioned by a factor of a nearby matrix, from the start value in *x.
+// False when it does not reach the tolerance quickly (the caller then
+// re-factorises).
+bool RefineWithFactor(const Eigen::SparseMatrix<double>& lower, const Eigen::MatrixXd& b,
+                      const SparseSolver& factor, Eigen::MatrixXd* x) {
+  constexpr int kMaxIterations = 25;
+  constexpr double kRelativeTolerance = 1e-10;
+  if (x->rows() != b.rows() || x->cols() != b.cols()) return false;
+  const auto a = lower.selfadjointView<Eigen::Lower>();
+  Eigen::MatrixXd r = b - a * (*x);
+  const Eigen::RowVectorXd b_norm = b.colwise().norm().cwiseMax(1e-300);
+  Eigen::MatrixXd z = factor.solve(r);
+  Eigen::MatrixXd p = z;
+  Eigen::RowVectorXd rz = (r.cwiseProduct(z)).colwise().sum();
+  for (int k = 0; k < kMaxIterations; ++k) {
+    if (((r.colwise().norm().array() / b_norm.array()) <= kRelativeTolerance).all()) return true;
+    const Eigen::MatrixXd ap = a * p;
+    const Eigen::RowVectorXd pap = (p.cwiseProduct(ap)).colwise().sum();
+    for (int c = 0; c < b.cols(); ++c) {
+      if (!(pap[c] > 0)) continue;  // this column has converged exactly
+      const double alpha = rz[c] / pap[c];
+      x->col(c) += alpha * p.col(c);
+      r.col(c) -= alpha * ap.col(c);
+    }
+    z = factor.solve(r);
+    const Eigen::RowVectorXd rz_next = (r.cwiseProduct(z)).colwise().sum();
+    for (int c = 0; c < b.cols(); ++c) {
+      const double beta = rz[c] > 0 ? rz_next[c] / rz[c] : 0.0;
+      p.col(c) = z.col(c) + beta * p.col(c);
+    }
+    rz = rz_next;
+  }
+  return ((r.colwise().norm().array() / b_norm.array()) <= kRelativeTolerance).all();
+}
+
 }  // namespace
 
 NonrigidResult DeformNonrigid(const Mesh& mesh, const NonrigidData& data_in,
@@ -225,12 +347,13 @@ NonrigidResult DeformNonrigid(const Mesh& mesh, const NonrigidData& data_in,
 
   const std::vector<std::pair<int, int>> edges = UniqueEdges(mesh.faces);
   NormalEquations equations(n, edges);
-#ifdef HEADFIT_HAVE_CHOLMOD
-  Eigen::CholmodSupernodalLLT<Eigen::SparseMatrix<double>> solver;
-#else
-  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver;
-#endif
+  std::vector<int> edge_blocks(edges.size());
+  for (size_t e = 0; e < edges.size(); ++e) {
+    edge_blocks[e] = equations.EdgeBlock(edges[e].first, edges[e].second);
+  }
+  SparseSolver solver;
   bool pattern_known = false;
+  Eigen::MatrixXd x;  // the affine transforms, 4 rows per vertex
 
   const Eigen::Vector4d g2(1, 1, 1, options.translation_stiffness * options.translation_stiffness);
   Eigen::Matrix<double, 4, 3> identity = Eigen::Matrix<double, 4, 3>::Zero();
@@ -247,20 +370,24 @@ NonrigidResult DeformNonrigid(const Mesh& mesh, const NonrigidData& data_in,
     report.stiffness = stiffness;
     const Vertices before_level = current;
     std::vector<PointMatch> matches;
-    for (int it = 0; it < options.iterations_per_level; ++it) {
-      matches = MatchPoints(data.points, current, mesh.faces, options);
-      equations.Clear();
-      for (const auto& [i, j] : edges) {
-        const Eigen::Matrix4d s = stiffness * g2.asDiagonal().toDenseMatrix();
-        equations.AddBlock(i, i, s);
-        equations.AddBlock(j, j, s);
-        equations.AddBlock(i, j, -s);
-        equations.AddBlock(j, i, -s);
+    // Stiffness and identity prior do not change within a level.
+    equations.Clear();
+    {
+      const Eigen::Matrix4d s = stiffness * g2.asDiagonal().toDenseMatrix();
+      for (size_t e = 0; e < edges.size(); ++e) {
+        equations.AddDiagonal(edges[e].first, s);
+        equations.AddDiagonal(edges[e].second, s);
+        equations.AddEdge(edge_blocks[e], -s);
       }
       for (int i = 0; i < n; ++i) {
-        equations.AddBlock(i, i, options.identity_weight * Eigen::Matrix4d::Identity());
+        equations.AddDiagonal(i, options.identity_weight * Eigen::Matrix4d::Identity());
         equations.AddRhs(i, options.identity_weight * identity);
       }
+      equations.SaveBase();
+    }
+    for (int it = 0; it < options.iterations_per_level; ++it) {
+      matches = MatchPoints(data.points, current, mesh.faces, options);
+      equations.RestoreBase();
       if (!matches.empty()) {
         const double each = options.point_weight * n / matches.size();
         // The kernel widens while the surface is still far from the data
@@ -285,16 +412,25 @@ NonrigidResult DeformNonrigid(const Mesh& mesh, const NonrigidData& data_in,
           equations.AddPointRow(r.point, tmpl, target, each * r.weight);
         }
       }
-      const Eigen::SparseMatrix<double> matrix = equations.Matrix();
+      const Eigen::SparseMatrix<double>& matrix = equations.Matrix();
       if (!pattern_known) {
-        solver.analyzePattern(matrix);
+        AnalyzePattern(matrix, &solver);
         pattern_known = true;
       }
-      solver.factorize(matrix);
-      if (solver.info() != Eigen::Success) {
-        throw StageError("non-rigid step: the sparse system could not be factorised");
+      // Rounds after the first of a level change only the data terms (new
+      // matches, reweighting), so the level's factor is a near-exact
+      // preconditioner: a few conjugate-gradient steps from the previous
+      // solution replace a full re-factorisation (which costs ~1 GFLOP on
+      // the 6762-vertex sample head).
+      if (it == 0 || !RefineWithFactor(matrix, equations.Rhs(), solver, &x)) {
+        solver.factorize(matrix);
+        if (solver.info() != Eigen::Success) {
+          throw StageError("non-rigid step: the sparse system could not be factorised");
+        }
+        x = solver.solve(equations.Rhs());
+        ++result.factorizations;
       }
-      const Eigen::MatrixXd x = solver.solve(equations.Rhs());
+      ++result.rounds;
       Vertices next(n, 3);
       for (int i = 0; i < n; ++i) {
         const Eigen::Vector4d h(tmpl(i, 0), tmpl(i, 1), tmpl(i, 2), 1.0);

@@ -106,6 +106,10 @@ struct NonrigidResult {
   Vertices vertices;  // deformed template, same order as the input
   std::vector<NonrigidLevelReport> levels;
   std::vector<std::string> warnings;
+  // Sparse Cholesky factorisations done (the dominant cost); the other
+  // rounds were solved by conjugate gradients preconditioned by the factor.
+  int factorizations = 0;
+  int rounds = 0;
 };
 
 // Deforms `mesh` (same frame as the data) towards the data.
