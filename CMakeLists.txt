@@ -19,6 +19,8 @@ if(HEADFIT_WERROR)
 endif()
 if(HEADFIT_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+  # A UBSan report stops the test (fails it) instead of scrolling past.
+  add_compile_options(-fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
@@ -35,6 +37,8 @@ if(HEADFIT_BUILD_TESTS)
   find_package(GTest REQUIRED)
   enable_testing()
   include(GoogleTest)
+  # All executables of label `unit` (what `scripts/setup.sh sanitize` builds).
+  add_custom_target(headfit_unit_tests)
 endif()
 
 # Absolute paths the tests use to find the repository and ../shared.
@@ -52,6 +56,9 @@ function(headfit_add_test)
   target_link_libraries(${T_NAME} PRIVATE ${T_LIBS} headfit_testing GTest::gtest GTest::gtest_main)
   if(NOT T_LABELS)
     set(T_LABELS unit)
+  endif()
+  if("unit" IN_LIST T_LABELS)
+    add_dependencies(headfit_unit_tests ${T_NAME})
   endif()
   gtest_discover_tests(${T_NAME} PROPERTIES LABELS "${T_LABELS}"
                        WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}

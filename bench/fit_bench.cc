@@ -90,6 +90,9 @@ void BM_Fit(benchmark::State& state, const std::string& model_name, const std::s
     std::fprintf(stderr, "%s/%s loss %.9g err %.3g term %s\n", model_name.c_str(),
                  solver.c_str(), result.loss, (result.alpha - c->truth).cwiseAbs().maxCoeff(),
                  result.termination.c_str());
+    // Convergence: loss excess over the final loss, per outer iteration.
+    for (double l : result.loss_history) std::fprintf(stderr, " %.2e", l / result.loss - 1.0);
+    std::fprintf(stderr, "\n");
   }
   state.counters["param_error"] = (result.alpha - c->truth).cwiseAbs().maxCoeff();
   state.counters["iterations"] = result.iterations;

@@ -16,6 +16,7 @@
 #include <sstream>
 
 #include "core/error.h"
+#include "core/interrupt.h"
 #include "core/log.h"
 
 namespace headfit {
@@ -101,25 +102,45 @@ void RunColmap(const std::filesystem::path& executable, const std::string& comma
   for (const auto& a : argv_strings) command_line += (command_line.empty() ? "" : " ") + a;
   LogVerbose("running: " + command_line);
 
+  // argv and the environment are built before fork: between fork and exec a
+  // threaded process may only make async-signal-safe calls (no setenv).
+  std::vector<char*> argv;
+  for (auto& a : argv_strings) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  std::vector<std::string> env_strings = {"QT_QPA_PLATFORM=offscreen"};
+  for (char** e = environ; *e; ++e) {
+    if (std::string(*e).rfind("QT_QPA_PLATFORM=", 0) != 0) env_strings.emplace_back(*e);
+  }
+  std::vector<char*> envp;
+  for (auto& e : env_strings) envp.push_back(e.data());
+  envp.push_back(nullptr);
+
   int pipe_fds[2];
   if (::pipe(pipe_fds) != 0) throw StageError("pipe() failed: " + std::string(strerror(errno)));
+  const pid_t parent = ::getpid();
+  InterruptBlocker blocker;  // until the child is registered
   const pid_t pid = ::fork();
   if (pid < 0) throw StageError("fork() failed: " + std::string(strerror(errno)));
   if (pid == 0) {
-    // Child: stdout and stderr into the pipe, no display needed.
+    // Child: own process group, dies with headfit, stdout and stderr into
+    // the pipe, no display needed.
+    PrepareChildProcess(parent);
     ::dup2(pipe_fds[1], STDOUT_FILENO);
     ::dup2(pipe_fds[1], STDERR_FILENO);
     ::close(pipe_fds[0]);
     ::close(pipe_fds[1]);
-    ::setenv("QT_QPA_PLATFORM", "offscreen", 1);
-    std::vector<char*> argv;
-    for (auto& a : argv_strings) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    ::execv(argv[0], argv.data());
-    const std::string message = "exec failed: " + std::string(strerror(errno)) + "\n";
-    (void)!::write(STDERR_FILENO, message.data(), message.size());
+    ::execve(argv[0], argv.data(), envp.data());
+    const char message[] = "exec failed\n";
+    (void)!::write(STDERR_FILENO, message, sizeof(message) - 1);
     ::_exit(127);
   }
+  ::setpgid(pid, pid);  // also here, so that it holds before the child runs
+  RegisterChildProcessGroup(pid);
+  struct Unregister {
+    pid_t pid;
+    ~Unregister() { UnregisterChildProcessGroup(pid); }
+  } unregister{pid};
+  blocker.Release();
   ::close(pipe_fds[1]);
 
   std::optional<Progress> progress;
@@ -155,18 +176,22 @@ void RunColmap(const std::filesystem::path& executable, const std::string& comma
   while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
   }
   progress.reset();
+  // Stopped by Ctrl-C / SIGTERM: the interrupt handler reports and exits.
+  WaitIfInterrupted();
 
-  std::string last_lines;
-  for (const auto& line : tail) last_lines += "\n  " + line;
+  // One line for the console; every output line is in the stage log.
+  std::string last_line = tail.empty() ? "(none)" : tail.back();
+  if (last_line.size() > 200) last_line = last_line.substr(0, 200) + "...";
   if (WIFSIGNALED(status)) {
     throw StageError("COLMAP `" + command + "` crashed (signal " +
                      std::to_string(WTERMSIG(status)) + ": " + strsignal(WTERMSIG(status)) +
-                     "); last output:" + last_lines + "\nfull output in the stage log");
+                     "); last output: " + last_line +
+                     "; full output in the stage's log.txt (rerun to retry)");
   }
   if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
     throw StageError("COLMAP `" + command + "` failed (exit status " +
-                     std::to_string(WEXITSTATUS(status)) + "); last output:" + last_lines +
-                     "\nfull output in the stage log");
+                     std::to_string(WEXITSTATUS(status)) + "); last output: " + last_line +
+                     "; full output in the stage's log.txt");
   }
 }
 

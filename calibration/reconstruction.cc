@@ -4,7 +4,9 @@
 #include <chrono>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <fstream>
+#include <optional>
 #include <set>
 
 #include <opencv2/imgcodecs.hpp>
@@ -26,6 +28,80 @@ using Clock = std::chrono::steady_clock;
 
 double SecondsSince(Clock::time_point start) {
   return std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+// How different two photos' 68-landmark layouts are, independent of where
+// the face is in the photo, its size and its in-plane rotation: the RMS
+// distance of the landmarks (common to both, at least 30) after 2D
+// Procrustes alignment, in units of their RMS radius. Neighbouring views of
+// the sample set (13.6 degrees apart) differ by 0.16; one view photographed
+// again, with pixel noise, by about 0.
+std::optional<double> LandmarkLayoutDifference(const ImageLandmarks& a, const ImageLandmarks& b) {
+  std::vector<Eigen::Vector2d> p, q;
+  for (int k = 0; k < kNumLandmarks; ++k) {
+    if (a.points[k] && b.points[k]) {
+      p.push_back(a.points[k]->xy);
+      q.push_back(b.points[k]->xy);
+    }
+  }
+  if (p.size() < 30) return std::nullopt;
+  const auto normalise = [](std::vector<Eigen::Vector2d>* points) {
+    Eigen::Vector2d centre = Eigen::Vector2d::Zero();
+    for (const auto& x : *points) centre += x;
+    centre /= static_cast<double>(points->size());
+    double squared = 0;
+    for (auto& x : *points) {
+      x -= centre;
+      squared += x.squaredNorm();
+    }
+    const double radius = std::sqrt(squared / static_cast<double>(points->size()));
+    for (auto& x : *points) x /= radius > 0 ? radius : 1.0;
+  };
+  normalise(&p);
+  normalise(&q);
+  // With unit RMS radii, min over rotations R of sum |R p - q|^2 is
+  // 2n - 2 |sum (p.q, p x q)|.
+  double dot = 0, cross = 0;
+  for (size_t i = 0; i < p.size(); ++i) {
+    dot += p[i].dot(q[i]);
+    cross += p[i].x() * q[i].y() - p[i].y() * q[i].x();
+  }
+  const double n = static_cast<double>(p.size());
+  return std::sqrt(std::max(0.0, 2.0 - 2.0 * std::hypot(dot, cross) / n));
+}
+
+// Below this layout difference between every pair of photos, they were all
+// taken from one viewpoint (about 2 degrees of head turn at most).
+constexpr double kOneViewpointLayoutDifference = 0.02;
+
+// Fails before COLMAP runs when every photo shows the face from the same
+// direction: SfM would register at most a degenerate pair and report "too
+// few photos registered", which does not say what is wrong.
+void CheckViewpointsDiffer(const ImageSet& images,
+                           const std::map<std::string, ImageLandmarks>& landmarks) {
+  std::vector<const ImageLandmarks*> found;
+  for (const auto& photo : images.images) {
+    const auto it = landmarks.find(photo.name);
+    if (it == landmarks.end() || it->second.NumFound() < 30) return;  // cannot tell
+    found.push_back(&it->second);
+  }
+  if (found.size() < 2) return;
+  double largest = 0;
+  for (size_t i = 0; i < found.size(); ++i) {
+    for (size_t j = i + 1; j < found.size(); ++j) {
+      const auto difference = LandmarkLayoutDifference(*found[i], *found[j]);
+      if (!difference) return;
+      largest = std::max(largest, *difference);
+    }
+  }
+  if (largest >= kOneViewpointLayoutDifference) return;
+  char percent[32];
+  std::snprintf(percent, sizeof(percent), "%.2f", 100 * largest);
+  throw InputError(images.photos_dir.string() + ": all " + std::to_string(found.size()) +
+                   " photos show the face from the same direction (their landmark layouts "
+                   "differ by at most " + percent +
+                   " %, views 15 degrees apart by about 16 %); a 3D reconstruction needs "
+                   "photos from around the head: take one every 15-30 degrees");
 }
 
 // Sets --key value, replacing an earlier value of the same key.
@@ -174,6 +250,7 @@ nlohmann::json Reconstruct(const ImageSet& images,
     throw InputError("reconstruct needs at least reconstruct.min_registered = " +
                      std::to_string(options.min_registered) + " photos, got " + std::to_string(n));
   }
+  CheckViewpointsDiffer(images, landmarks);
   const bool known_rig = options.use_known_poses && images.AllPosesKnown();
 
   // A fresh COLMAP workspace each run: a stale database would mix old images.
@@ -394,7 +471,7 @@ nlohmann::json Reconstruct(const ImageSet& images,
           ": no initial pair could be matched. Try more photos with more overlap (15-30 "
           "degrees apart), reconstruct.preset face-capture, a known focal length "
           "(intrinsics.json), or reconstruct.use_masks false" +
-          (mapper_failure.empty() ? std::string() : "\n" + mapper_failure));
+          (mapper_failure.empty() ? std::string() : " (" + mapper_failure + ")"));
     }
     if (!mapper_failure.empty()) LogWarning(mapper_failure);
   }

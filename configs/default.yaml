@@ -184,6 +184,28 @@ fit:
   phi_threshold: 1.0e-4
   # nu_i from the model's importance data (false: uniform nu = 1).
   use_importance: true
+  # Region weights: nu_i = importance_i x the weight of the region(s) vertex i
+  # lies in (they MULTIPLY the importance, so importance 0 stays 0; with
+  # use_importance: false they act alone; overlapping regions multiply; 1 =
+  # no change, 0 = leave the region out of the loss). Regions come from the
+  # model's 68 iBUG landmarks on the base mesh: jaw 1-17, brows 18-27, nose
+  # 28-36, eyes 37-48, mouth 49-68 (vertices within region_radius of a
+  # landmark of the group), back (behind the plane through landmarks 1 and
+  # 17, facing forward). Unknown names are errors. E.g. --set
+  # fit.region_weights.nose=3.0
+  region_weights:
+    jaw: 1.0
+    brows: 1.0
+    nose: 1.0
+    eyes: 1.0
+    mouth: 1.0
+    back: 1.0
+  # Full region weight within this fraction of the head height (extent along
+  # the model's up axis) of a region's landmarks ...
+  region_radius: 0.06
+  # ... then a smooth fade to weight 1 over this further fraction (back: the
+  # fade-in depth behind its plane).
+  region_falloff: 0.04
   # Estimate rotation + translation of C jointly with alpha. On by default:
   # C comes from photos and is only placed in O's frame by a similarity.
   estimate_pose: true
@@ -224,3 +246,20 @@ report:
   # Residual (model units) drawn as full red; 0 = the 95th percentile.
   heatmap_max: 0.0
 # ---- end report ----
+
+# ---- synth (owned by render/; `headfit synth`, whose other settings are flags) ----
+synth:
+  # Skin of the synthetic head: auto (the model's own texture through its UVs
+  # when it has one, i.e. LAD's head_color.tga over head_skingrain.tga; eyes,
+  # brows, lips and hair stay procedural on top) | procedural (always the
+  # procedural skin). The --texture flag overrides it.
+  texture: "auto"
+  # Textured skin: the colour under the texture layers. procedural (the
+  # procedural skin pattern: blotches, pores, freckles, which give SIFT its
+  # keypoints) | tone (one uniform skin colour, as LAD's viewer).
+  texture_base: "procedural"
+  # Textured skin: strength of the detail (grain) layer; the skin is
+  # multiplied by 1 + strength * (grain - 1) in linear light, 1 = as LAD's
+  # layer set, 0 = no grain. In [0, 4].
+  texture_detail_strength: 1.0
+# ---- end synth ----

@@ -1,6 +1,7 @@
 add_library(headfit_core
   config.cc
   file_util.cc
+  interrupt.cc
   log.cc
   mesh.cc
 )
@@ -8,6 +9,7 @@ target_include_directories(headfit_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(headfit_core
   PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json
   PRIVATE OpenMeshCore yaml-cpp OpenSSL::Crypto)
+target_link_libraries(headfit_core PRIVATE Threads::Threads)  # interrupt watcher
 
 # Test support: locating ../shared and skipping (or failing under CI).
 if(HEADFIT_BUILD_TESTS)
@@ -16,5 +18,5 @@ if(HEADFIT_BUILD_TESTS)
 endif()
 
 headfit_add_test(NAME core_test
-  SOURCES config_test.cc file_util_test.cc mesh_test.cc
+  SOURCES config_test.cc file_util_test.cc mesh_test.cc interrupt_test.cc
   LIBS headfit_core)

@@ -12,6 +12,7 @@
 #include <system_error>
 
 #include "core/error.h"
+#include "core/interrupt.h"
 
 namespace headfit {
 
@@ -62,6 +63,8 @@ void WriteFileAtomic(const fs::path& path, std::string_view content) {
 AtomicFile::AtomicFile(fs::path final_path)
     : final_path_(std::move(final_path)),
       temp_path_(TemporaryPathFor(final_path_)) {
+  // Removed by the interrupt handler if headfit is stopped before Commit().
+  RegisterTemporaryPath(temp_path_);
   if (final_path_.has_parent_path()) {
     std::error_code ec;
     fs::create_directories(final_path_.parent_path(), ec);
@@ -73,6 +76,7 @@ AtomicFile::~AtomicFile() {
     std::error_code ec;
     fs::remove(temp_path_, ec);
   }
+  UnregisterTemporaryPath(temp_path_);
 }
 
 void AtomicFile::Commit() {

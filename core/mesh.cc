@@ -2,7 +2,10 @@
 
 // GCC 12 reports a false -Wmaybe-uninitialized inside OpenMesh's property
 // containers when they are instantiated at -O2; the warning is not ours.
+// (clang, used for the fuzzers, has no such warning and would flag the name.)
+#if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
 
 #include <OpenMesh/Core/IO/MeshIO.hh>
 #include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>

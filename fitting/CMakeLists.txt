@@ -6,6 +6,8 @@ add_library(headfit_fitting
   fit_outputs.cc
   identifiability.cc
   loss.cc
+  normal_equations.cc
+  region_weights.cc
   solvers.cc
   weights.cc
 )
@@ -20,7 +22,8 @@ target_link_libraries(headfit_fitting_test_models PUBLIC headfit_models)
 
 headfit_add_test(NAME fitting_test
   SOURCES box_qp_test.cc loss_test.cc fit_test.cc identifiability_test.cc
-          fit_outputs_test.cc real_models_test.cc
+          fit_outputs_test.cc real_models_test.cc region_weights_test.cc
+          normal_equations_test.cc
   LIBS headfit_fitting headfit_fitting_test_models)
 
 headfit_add_test(NAME fitting_slow_test

@@ -157,11 +157,18 @@ BoxQpResult SolveBoxQpCeres(const Eigen::MatrixXd& h, const Eigen::VectorXd& g,
   options.jacobi_scaling = false;
   options.minimizer_progress_to_stdout = false;
   options.logging_type = ceres::SILENT;
-  // Short rounds: when bounds make Ceres stall, holding the pressed
-  // variables (below) helps more than further projected iterations.
-  options.max_num_iterations = 8;
+  // With bounds, Ceres follows every trust-region step by a projected
+  // Armijo line search. Its default cubic interpolation evaluates the
+  // Jacobian (n x n here) at every trial point; quadratic interpolation needs
+  // only the cost, which on this quadratic is as good.
+  options.line_search_interpolation_type = ceres::QUADRATIC;
+  // Ceres' gradient is J^T r = L (L^T z + L^{-1} g) = H z + g, the gradient
+  // of the QP, and its projected max-norm is exactly the KKT violation tested
+  // below: stop as soon as that test will pass, typically right after the
+  // first (Newton) step, instead of iterating to round-off.
+  const double kkt_tolerance = 1e-10 * (1.0 + g.cwiseAbs().maxCoeff());
   options.function_tolerance = 1e-15;
-  options.gradient_tolerance = 1e-15;
+  options.gradient_tolerance = 0.1 * kkt_tolerance;
   options.parameter_tolerance = 1e-14;
   options.num_threads = 1;
   // The problem is an exact quadratic: start with a huge trust region so the
@@ -176,7 +183,17 @@ BoxQpResult SolveBoxQpCeres(const Eigen::MatrixXd& h, const Eigen::VectorXd& g,
   for (int k = 0; k < nb; ++k) {
     held[k] = (lo[k] == 0.0 && g[k] > 0.0) || (hi[k] == 0.0 && g[k] < 0.0);
   }
+  // Short rounds: a variable that a (projected) step put on its bound stalls
+  // the following trust-region steps until it is held (measured on LAD: 8
+  // iterations and ~140 line-search trials per stalled round, 2 of them
+  // useful), so a round is one trust-region step - with the huge initial
+  // radius, the projected Newton step - and then the held set is updated.
+  // A round that changes nothing gets twice the budget (the trust region
+  // then has room to shrink), so progress is guaranteed. The Cholesky factor
+  // L is computed once per inner problem and shared by all rounds.
+  int budget = 1;
   for (int round = 0; round < 4 * n + 4; ++round) {
+    options.max_num_iterations = budget;
     std::vector<int> free_bounded, free_unbounded;
     for (int k = 0; k < n; ++k) {
       if (held[k]) continue;
@@ -218,17 +235,20 @@ BoxQpResult SolveBoxQpCeres(const Eigen::MatrixXd& h, const Eigen::VectorXd& g,
     grad = h * z + g;
     // New held set: on a bound with an outward gradient (a valid multiplier).
     double violation = 0.0;
+    bool changed = false;
     for (int k = 0; k < n; ++k) {
       bool hold = false;
       if (k < nb) {
         hold = (z[k] <= lo[k] && grad[k] > 0.0) || (z[k] >= hi[k] && grad[k] < 0.0);
       }
       if (!hold) violation = std::max(violation, std::abs(grad[k]));
+      changed = changed || held[k] != hold;
       held[k] = hold;
     }
+    budget = changed ? 1 : std::min(2 * budget, 64);
     // Otherwise another round: a new held set, or a restart of the trust
     // region from the current point.
-    if (violation <= 1e-10 * (1.0 + g.cwiseAbs().maxCoeff())) break;
+    if (violation <= kkt_tolerance) break;
   }
   return result;
 }

@@ -8,22 +8,6 @@
 #include "fitting/solvers.h"
 
 namespace headfit {
-namespace {
-
-// Cheap exact comparison (linear models return the same matrix everywhere).
-bool SameSparse(const Eigen::SparseMatrix<double>& a, const Eigen::SparseMatrix<double>& b) {
-  if (a.rows() != b.rows() || a.cols() != b.cols() || a.nonZeros() != b.nonZeros() ||
-      !a.isCompressed() || !b.isCompressed()) {
-    return false;
-  }
-  const Eigen::Index nnz = a.nonZeros();
-  return std::equal(a.outerIndexPtr(), a.outerIndexPtr() + a.cols() + 1, b.outerIndexPtr()) &&
-         std::equal(a.innerIndexPtr(), a.innerIndexPtr() + nnz, b.innerIndexPtr()) &&
-         std::equal(a.valuePtr(), a.valuePtr() + nnz, b.valuePtr());
-}
-
-}  // namespace
-
 FitResult FitModel(const HeadModel& model, const Vertices& calibrated,
                    const FitOptions& options) {
   options.Check();
@@ -62,12 +46,19 @@ FitResult FitModel(const HeadModel& model, const Vertices& calibrated,
       hi[k] = 1.0;
     }
     const Eigen::SparseMatrix<double> j0 = model.Jacobian(problem.start_alpha);
-    problem.start_jacobian = FreeColumns(j0, problem.free_params);
+    // (swap / emplace: Eigen 3.4 sparse matrices copy on "move".)
+    RowJacobian free_j0 = FreeColumns(j0, problem.free_params);
+    problem.start_jacobian.swap(free_j0);
     std::vector<RowJacobian> others;
+    others.reserve(2);
     for (const Eigen::VectorXd* a : {&lo, &hi}) {
       const Eigen::SparseMatrix<double> j = model.Jacobian(*a);
-      if (!SameSparse(j, j0)) others.push_back(FreeColumns(j, problem.free_params));
+      if (SameSparse(j, j0)) continue;
+      RowJacobian free_j = FreeColumns(j, problem.free_params);
+      others.emplace_back();
+      others.back().swap(free_j);
     }
+    problem.jacobian_constant = others.empty();
     std::vector<const RowJacobian*> all{&problem.start_jacobian};
     for (const auto& j : others) all.push_back(&j);
     movement = VertexMovement(all, nv);
@@ -81,7 +72,8 @@ FitResult FitModel(const HeadModel& model, const Vertices& calibrated,
     movement = VertexMovement({&j}, nv);
   }
   FitResult result;
-  result.weights = ComputeVertexWeights(model, movement, problem.diagonal, options);
+  result.weights = ComputeVertexWeights(model, movement, problem.diagonal, options,
+                                        &problem.start_vertices);
   problem.omega = result.weights.omega;
   if (!(problem.omega.sum() > 0.0)) {
     throw InputError("model " + model.Name() +
@@ -93,14 +85,12 @@ FitResult FitModel(const HeadModel& model, const Vertices& calibrated,
                                          options.estimate_scale);
   }
 
-  SolverResult solved;
-  if (options.solver == "gd") {
-    solved = SolveGradientDescent(problem, options);
-  } else if (model.HasJacobian()) {
-    solved = SolveIrls(problem, options, options.solver == "ceres");
-  } else {
-    solved = SolveBlackBox(problem, options, options.solver == "ceres");
-  }
+  // Initialised from the solver's prvalue (no copy of its Jacobian).
+  SolverResult solved = [&]() {
+    if (options.solver == "gd") return SolveGradientDescent(problem, options);
+    if (model.HasJacobian()) return SolveIrls(problem, options, options.solver == "ceres");
+    return SolveBlackBox(problem, options, options.solver == "ceres");
+  }();
   const auto solved_at = std::chrono::steady_clock::now();
 
   result.alpha = solved.alpha;
@@ -123,7 +113,7 @@ FitResult FitModel(const HeadModel& model, const Vertices& calibrated,
   result.identifiability = AnalyseIdentifiability(
       model, problem.free_params, result.alpha, jacobian, problem.omega,
       result.fitted - result.target, result.target, options.estimate_pose,
-      options.estimate_scale, options);
+      options.estimate_scale, options, solved.normal.get());
   result.identifiability_ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - solved_at)
           .count();

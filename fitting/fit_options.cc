@@ -1,5 +1,8 @@
 #include "fitting/fit_options.h"
 
+#include "core/error.h"
+#include "fitting/region_weights.h"
+
 namespace headfit {
 
 void FitOptions::Check() const {
@@ -8,6 +11,11 @@ void FitOptions::Check() const {
   CheckOption(phi == "count" || phi == "none" || phi == "jacobian", "fit.phi",
               "must be \"count\", \"none\" or \"jacobian\", got \"" + phi + "\"");
   CheckOption(phi_threshold >= 0.0 && phi_threshold < 1.0, "fit.phi_threshold",
+              "must be in [0, 1)");
+  CheckRegionWeights(region_weights);
+  CheckOption(region_radius >= 0.0 && region_radius < 1.0, "fit.region_radius",
+              "must be in [0, 1)");
+  CheckOption(region_falloff >= 0.0 && region_falloff < 1.0, "fit.region_falloff",
               "must be in [0, 1)");
   CheckOption(!estimate_scale || estimate_pose, "fit.estimate_scale",
               "needs fit.estimate_pose: true");
@@ -35,6 +43,22 @@ FitOptions FitOptions::FromConfig(const Config& config) {
   o.phi = config.GetString("fit.phi");
   o.phi_threshold = config.GetDouble("fit.phi_threshold");
   o.use_importance = config.GetBool("fit.use_importance");
+  // A section of region name -> weight; configs/default.yaml declares every
+  // known region (weight 1), so the config layer already rejects unknown
+  // names and non-numbers; Check() repeats that for options built in code.
+  const nlohmann::json regions = config.Section("fit").value("region_weights",
+                                                             nlohmann::json::object());
+  if (!regions.is_null() && !regions.is_object()) {
+    throw InputError("option 'fit.region_weights' must be a section (region: weight)");
+  }
+  for (auto it = regions.begin(); regions.is_object() && it != regions.end(); ++it) {
+    if (!it.value().is_number()) {
+      throw InputError("option 'fit.region_weights." + it.key() + "' must be a number");
+    }
+    o.region_weights[it.key()] = it.value().get<double>();
+  }
+  o.region_radius = config.GetDouble("fit.region_radius");
+  o.region_falloff = config.GetDouble("fit.region_falloff");
   o.estimate_pose = config.GetBool("fit.estimate_pose");
   o.estimate_scale = config.GetBool("fit.estimate_scale");
   o.max_iterations = config.GetInt("fit.max_iterations");

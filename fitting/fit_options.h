@@ -3,6 +3,7 @@
 #ifndef HEADFIT_FITTING_FIT_OPTIONS_H_
 #define HEADFIT_FITTING_FIT_OPTIONS_H_
 
+#include <map>
 #include <string>
 
 #include "core/config.h"
@@ -22,6 +23,14 @@ struct FitOptions {
   double phi_threshold = 1e-4;
   // nu_i from the model's importance data; false = uniform.
   bool use_importance = true;
+  // Region weights (region name -> factor >= 0) multiplying nu; regions come
+  // from the model's landmarks (see region_weights.h). Missing names and
+  // weight 1 change nothing.
+  std::map<std::string, double> region_weights;
+  // Full region weight within this fraction of the head height of a region's
+  // landmarks, then a smooth fade to 1 over region_falloff x head height.
+  double region_radius = 0.06;
+  double region_falloff = 0.04;
   // Estimate rotation and translation of C jointly with alpha.
   bool estimate_pose = false;
   // With estimate_pose: also estimate a uniform scale.

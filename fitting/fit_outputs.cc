@@ -85,6 +85,9 @@ void WriteFitOutputs(const std::filesystem::path& dir, const HeadModel& model,
   base.faces = model.GetFaces();
   VertexAttributes weight_attr;
   weight_attr.scalars.emplace_back("nu", result.weights.nu);
+  if (result.weights.region.size() == result.weights.nu.size()) {
+    weight_attr.scalars.emplace_back("region", result.weights.region);
+  }
   weight_attr.scalars.emplace_back("phi", result.weights.phi);
   weight_attr.scalars.emplace_back("omega", result.weights.omega);
   const double omega_max = result.weights.omega.size() > 0 ? result.weights.omega.maxCoeff() : 1.0;

@@ -35,7 +35,7 @@ TEST(FitOutputsTest, WritesEveryFileWithTheDocumentedKeys) {
   EXPECT_NE(residuals.find("property double residual"), std::string::npos);
   EXPECT_NE(residuals.find("red"), std::string::npos);
   const std::string weights = ReadFileToString(dir / "weights.ply");
-  for (const char* name : {"nu", "phi", "omega"}) {
+  for (const char* name : {"nu", "region", "phi", "omega"}) {
     EXPECT_NE(weights.find(std::string("property double ") + name), std::string::npos) << name;
   }
   EXPECT_TRUE(std::filesystem::exists(dir / "pose.json"));

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 
 #include <Eigen/Eigenvalues>
 
@@ -30,7 +31,7 @@ std::vector<ParamIdentifiability> AnalyseIdentifiability(
     const HeadModel& model, const std::vector<int>& free_params, const Eigen::VectorXd& alpha,
     const RowJacobian& jacobian, const Eigen::VectorXd& omega, const Vertices& residual,
     const Vertices& target, bool estimate_pose, bool estimate_scale,
-    const FitOptions& options) {
+    const FitOptions& options, const NormalEquationBuilder* normal) {
   const auto& params = model.Params();
   const int k_all = model.NumParams();
   const int kf = static_cast<int>(free_params.size());
@@ -79,8 +80,14 @@ std::vector<ParamIdentifiability> AnalyseIdentifiability(
   const Vertices zero = Vertices::Zero(residual.rows(), 3);
   Eigen::MatrixXd g1, g2;
   Eigen::VectorXd unused;
-  BuildNormalEquations(jacobian, zero, omega, lever, pd, &g1, &unused);
-  BuildNormalEquations(jacobian, zero, omega.cwiseProduct(omega), lever, pd, &g2, &unused);
+  // The solver's builder for this Jacobian, if it passed one on.
+  std::optional<NormalEquationBuilder> own;
+  if (normal == nullptr || normal->NumColumns() != jacobian.cols() ||
+      normal->NumVertices() != residual.rows()) {
+    normal = &own.emplace(jacobian);
+  }
+  normal->Build(zero, omega, lever, pd, &g1, &unused);
+  normal->Build(zero, omega.cwiseProduct(omega), lever, pd, &g2, &unused);
 
   // Residual RMS per coordinate over the supported vertices.
   int supported = 0;
@@ -111,7 +118,10 @@ std::vector<ParamIdentifiability> AnalyseIdentifiability(
   }
   const Eigen::MatrixXd pinv = eig.eigenvectors() * inv_ev.asDiagonal() *
                                eig.eigenvectors().transpose();
-  const Eigen::MatrixXd cov = pinv * g2 * pinv;
+  // Only the diagonal of the sandwich pinv g2 pinv is reported: one matrix
+  // product fewer (K = 200: ~30 M instructions).
+  const Eigen::MatrixXd pinv_g2 = pinv * g2;
+  const Eigen::VectorXd variance = pinv_g2.cwiseProduct(pinv).rowwise().sum();
 
   const double max_sens = sensitivity.maxCoeff();
   for (int k = 0; k < kf; ++k) {
@@ -145,7 +155,7 @@ std::vector<ParamIdentifiability> AnalyseIdentifiability(
       id.std_per_unit_noise = -1.0;
       id.uncertainty = -1.0;
     } else {
-      id.std_per_unit_noise = std::sqrt(std::max(0.0, cov(k, k)));
+      id.std_per_unit_noise = std::sqrt(std::max(0.0, variance[k]));
       id.uncertainty = sigma * id.std_per_unit_noise;
     }
     id.identifiable = !(no_support || id.HasFlag("near_duplicate") ||

@@ -24,6 +24,7 @@
 #include <nlohmann/json.hpp>
 
 #include "fitting/fit_options.h"
+#include "fitting/normal_equations.h"
 #include "fitting/weights.h"
 #include "models/model.h"
 
@@ -44,11 +45,13 @@ struct ParamIdentifiability {
 
 // One entry per model parameter. `jacobian` has the free columns;
 // `residual` = T(alpha) - C'; `target` = C' (for the pose columns).
+// `normal`: the solver's NormalEquationBuilder of `jacobian`, if it has one
+// (saves rebuilding the per-vertex products).
 std::vector<ParamIdentifiability> AnalyseIdentifiability(
     const HeadModel& model, const std::vector<int>& free_params, const Eigen::VectorXd& alpha,
     const RowJacobian& jacobian, const Eigen::VectorXd& omega, const Vertices& residual,
     const Vertices& target, bool estimate_pose, bool estimate_scale,
-    const FitOptions& options);
+    const FitOptions& options, const NormalEquationBuilder* normal = nullptr);
 
 }  // namespace headfit
 

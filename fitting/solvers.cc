@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
 
 #include "core/error.h"
 #include "core/log.h"
@@ -58,14 +59,20 @@ struct InnerSolve {
 };
 
 // One IRLS step: reweight, linearise, solve the bounded inner problem.
-// lo/hi bound the free alpha step.
-InnerSolve IrlsStep(const RowJacobian& jacobian, const Vertices& vertices,
+// lo/hi bound the free alpha step. newton: the inner model takes the exact
+// curvature of the norms (u_i (I - r^_i r^_i^T) instead of the majoriser's
+// u_i I) at vertices whose residual is above delta.
+InnerSolve IrlsStep(const NormalEquationBuilder& normal, const Vertices& vertices,
                     const Vertices& target_now, const Eigen::VectorXd& omega, double delta,
                     int pose_dims, const Eigen::VectorXd& lo, const Eigen::VectorXd& hi,
-                    bool use_ceres, Eigen::Vector3d* centroid) {
+                    bool use_ceres, Eigen::Vector3d* centroid, bool newton = false) {
   const Vertices r = vertices - target_now;
   const Eigen::VectorXd norms = r.rowwise().norm();
   const Eigen::VectorXd u = omega.array() / norms.array().max(delta);
+  Eigen::VectorXd radial;
+  if (newton) {
+    radial = (norms.array() > delta).select(u.array() / norms.array().square(), 0.0);
+  }
   Vertices lever;
   if (pose_dims > 0) {
     const double total = u.sum();
@@ -74,7 +81,7 @@ InnerSolve IrlsStep(const RowJacobian& jacobian, const Vertices& vertices,
   }
   Eigen::MatrixXd h;
   Eigen::VectorXd g;
-  BuildNormalEquations(jacobian, r, u, lever, pose_dims, &h, &g);
+  normal.Build(r, u, lever, pose_dims, &h, &g, newton ? &radial : nullptr);
   InnerSolve out;
   const double max_diag = h.diagonal().maxCoeff();
   if (!(max_diag > 0.0)) return out;
@@ -90,78 +97,63 @@ InnerSolve IrlsStep(const RowJacobian& jacobian, const Vertices& vertices,
 
 }  // namespace
 
-void BuildNormalEquations(const RowJacobian& jacobian, const Vertices& residual,
-                          const Eigen::VectorXd& u, const Vertices& lever, int pose_dims,
-                          Eigen::MatrixXd* h, Eigen::VectorXd* g) {
-  const int kf = static_cast<int>(jacobian.cols());
-  const int n = kf + pose_dims;
-  h->setZero(n, n);
-  g->setZero(n);
-  Eigen::MatrixXd& hm = *h;
-  Eigen::VectorXd& gv = *g;
-  std::vector<int> cols;
-  std::vector<double> vals;
-  double a[7];
-  const Eigen::Index nv = residual.rows();
-  for (Eigen::Index i = 0; i < nv; ++i) {
-    const double ui = u[i];
-    if (ui == 0.0) continue;
-    for (int c = 0; c < 3; ++c) {
-      const int row = static_cast<int>(3 * i + c);
-      const double rc = residual(i, c);
-      cols.clear();
-      vals.clear();
-      for (RowJacobian::InnerIterator it(jacobian, row); it; ++it) {
-        cols.push_back(static_cast<int>(it.col()));
-        vals.push_back(it.value());
-      }
-      const size_t m = cols.size();
-      for (size_t p = 0; p < m; ++p) {
-        const double uv = ui * vals[p];
-        gv[cols[p]] += uv * rc;
-        for (size_t q = 0; q < m; ++q) hm(cols[p], cols[q]) += uv * vals[q];
-      }
-      if (pose_dims == 0) continue;
-      // d r / d(omega, t, s): r = T - C', C' -> R_d (C' - c) + c + t + s (C' - c).
-      const double qx = lever(i, 0), qy = lever(i, 1), qz = lever(i, 2);
-      const double cross[3][3] = {{0.0, -qz, qy}, {qz, 0.0, -qx}, {-qy, qx, 0.0}};
-      for (int d = 0; d < 3; ++d) a[d] = cross[c][d];
-      for (int d = 0; d < 3; ++d) a[3 + d] = (d == c) ? -1.0 : 0.0;
-      if (pose_dims == 7) a[6] = -lever(i, c);
-      for (int p = 0; p < pose_dims; ++p) {
-        const double ua = ui * a[p];
-        gv[kf + p] += ua * rc;
-        for (int q = 0; q < pose_dims; ++q) hm(kf + p, kf + q) += ua * a[q];
-        for (size_t q = 0; q < m; ++q) {
-          hm(kf + p, cols[q]) += ua * vals[q];
-          hm(cols[q], kf + p) += ua * vals[q];
-        }
-      }
-    }
-  }
-}
-
 RowJacobian FreeColumns(const Eigen::SparseMatrix<double>& jacobian,
                         const std::vector<int>& free_params) {
-  bool identity = static_cast<Eigen::Index>(free_params.size()) == jacobian.cols();
-  for (size_t k = 0; identity && k < free_params.size(); ++k) {
-    identity = free_params[k] == static_cast<int>(k);
+  using Index = RowJacobian::StorageIndex;
+  const Eigen::Index rows = jacobian.rows();
+  const int kf = static_cast<int>(free_params.size());
+  const bool increasing = std::is_sorted(free_params.begin(), free_params.end()) &&
+                          std::adjacent_find(free_params.begin(), free_params.end()) ==
+                              free_params.end();
+  // One named result (NRVO): Eigen 3.4's sparse matrices have no move
+  // constructor, so every other return would copy it.
+  RowJacobian out(rows, kf);
+  if (!increasing) {
+    // General selection (the fit's free list is always increasing).
+    std::vector<Eigen::Triplet<double>> t;
+    for (int k = 0; k < kf; ++k) {
+      for (Eigen::SparseMatrix<double>::InnerIterator it(jacobian, free_params[k]); it; ++it) {
+        t.emplace_back(static_cast<int>(it.row()), k, it.value());
+      }
+    }
+    out.setFromTriplets(t.begin(), t.end());
+    return out;
   }
-  if (identity) return RowJacobian(jacobian);  // plain storage-order conversion
-  // Select the free columns (cheap in column-major), then convert.
-  Eigen::SparseMatrix<double> selected(jacobian.rows(),
-                                       static_cast<Eigen::Index>(free_params.size()));
-  Eigen::Index nnz = 0;
-  for (int p : free_params) nnz += jacobian.col(p).nonZeros();
-  selected.reserve(nnz);
-  for (size_t k = 0; k < free_params.size(); ++k) {
-    selected.startVec(static_cast<Eigen::Index>(k));
-    for (Eigen::SparseMatrix<double>::InnerIterator it(jacobian, free_params[k]); it; ++it) {
-      selected.insertBack(it.row(), static_cast<Eigen::Index>(k)) = it.value();
+  // Column selection and transposition of the storage order in one counting
+  // sort by row: visiting the columns in increasing order leaves every row's
+  // entries sorted, as compressed row-major storage requires. (This runs after
+  // every Jacobian evaluation; Eigen's generic conversion is several times
+  // slower.)
+  std::vector<Index> start(static_cast<size_t>(rows) + 1, 0);
+  for (int p : free_params) {
+    for (Eigen::SparseMatrix<double>::InnerIterator it(jacobian, p); it; ++it) {
+      ++start[static_cast<size_t>(it.row()) + 1];
     }
   }
-  selected.finalize();
-  return RowJacobian(selected);
+  for (Eigen::Index r = 0; r < rows; ++r) start[r + 1] += start[r];
+  out.resizeNonZeros(start[rows]);
+  std::copy(start.begin(), start.end(), out.outerIndexPtr());
+  Index* inner = out.innerIndexPtr();
+  double* values = out.valuePtr();
+  for (int k = 0; k < kf; ++k) {
+    for (Eigen::SparseMatrix<double>::InnerIterator it(jacobian, free_params[k]); it; ++it) {
+      const Index at = start[it.row()]++;
+      inner[at] = k;
+      values[at] = it.value();
+    }
+  }
+  return out;
+}
+
+bool SameSparse(const Eigen::SparseMatrix<double>& a, const Eigen::SparseMatrix<double>& b) {
+  if (a.rows() != b.rows() || a.cols() != b.cols() || a.nonZeros() != b.nonZeros() ||
+      !a.isCompressed() || !b.isCompressed()) {
+    return false;
+  }
+  const Eigen::Index nnz = a.nonZeros();
+  return std::equal(a.outerIndexPtr(), a.outerIndexPtr() + a.cols() + 1, b.outerIndexPtr()) &&
+         std::equal(a.innerIndexPtr(), a.innerIndexPtr() + nnz, b.innerIndexPtr()) &&
+         std::equal(a.valuePtr(), a.valuePtr() + nnz, b.valuePtr());
 }
 
 Eigen::MatrixXd ForwardDifferenceJacobian(const HeadModel& model, const Eigen::VectorXd& alpha,
@@ -197,7 +189,8 @@ SolverResult SolveIrls(const FitProblem& problem, const FitOptions& options, boo
   if (problem.start_jacobian.rows() > 0) {
     res.jacobian = problem.start_jacobian;
   } else {
-    res.jacobian = FreeColumns(model.Jacobian(res.alpha), free);
+    RowJacobian j = FreeColumns(model.Jacobian(res.alpha), free);
+    res.jacobian.swap(j);  // Eigen 3.4 sparse matrices copy on "move"
     ++res.jacobian_evaluations;
   }
   Vertices target_now = res.pose.Apply(problem.target);
@@ -205,6 +198,9 @@ SolverResult SolveIrls(const FitProblem& problem, const FitOptions& options, boo
   res.loss_history.push_back(res.loss);
   res.termination = "max_iterations";
   bool jacobian_current = true;  // evaluated at res.alpha
+  // Per-vertex products of res.jacobian, rebuilt whenever it changes (and
+  // handed on with the result for the identifiability analysis).
+  auto normal = std::make_shared<const NormalEquationBuilder>(res.jacobian);
   // At a kink the model reports the right-hand piece. When no step helps on
   // it, the pieces on both sides (Jacobians just below / above) are compared:
   // each kinked parameter takes the side whose one-sided slope of F
@@ -212,8 +208,10 @@ SolverResult SolveIrls(const FitProblem& problem, const FitOptions& options, boo
   // linearisation is exact.
   bool tried_pieces = false;
   Eigen::VectorXi side_lock = Eigen::VectorXi::Zero(kf);  // +1 up only, -1 down only
+  // No kinks seen (see FitProblem::jacobian_constant): nothing to compare.
+  bool looks_linear = problem.jacobian_constant;
   auto try_other_pieces = [&]() {
-    if (tried_pieces) return false;
+    if (tried_pieces || looks_linear) return false;
     tried_pieces = true;
     // Probe a little to either side: alpha may sit a rounding error away
     // from the kink on either side.
@@ -222,9 +220,14 @@ SolverResult SolveIrls(const FitProblem& problem, const FitOptions& options, boo
       below[k] = std::max(0.0, below[k] - 1e-6);
       above[k] = std::min(1.0, above[k] + 1e-6);
     }
-    const RowJacobian right = FreeColumns(model.Jacobian(above), free);
-    const RowJacobian left = FreeColumns(model.Jacobian(below), free);
+    const Eigen::SparseMatrix<double> j_above = model.Jacobian(above);
+    const Eigen::SparseMatrix<double> j_below = model.Jacobian(below);
     res.jacobian_evaluations += 2;
+    // The same piece on both sides (linear models; kinked ones away from
+    // their kinks): nothing to compare.
+    if (SameSparse(j_above, j_below)) return false;
+    const RowJacobian right = FreeColumns(j_above, free);
+    const RowJacobian left = FreeColumns(j_below, free);
     const Eigen::SparseMatrix<double> diff = Eigen::SparseMatrix<double>(left - right);
     std::vector<bool> kinked(static_cast<size_t>(kf), false);
     bool any = false;
@@ -256,15 +259,36 @@ SolverResult SolveIrls(const FitProblem& problem, const FitOptions& options, boo
     }
     RowJacobian mixed(right.rows(), kf);
     mixed.setFromTriplets(t.begin(), t.end());
-    res.jacobian = std::move(mixed);
+    res.jacobian.swap(mixed);
+    normal = std::make_shared<const NormalEquationBuilder>(res.jacobian);
     jacobian_current = true;
     return true;
   };
   auto refresh_jacobian = [&]() {
-    res.jacobian = FreeColumns(model.Jacobian(res.alpha), free);
+    looks_linear = false;  // only a step that missed its prediction gets here
+    RowJacobian j = FreeColumns(model.Jacobian(res.alpha), free);
+    res.jacobian.swap(j);
+    normal = std::make_shared<const NormalEquationBuilder>(res.jacobian);
     ++res.jacobian_evaluations;
     jacobian_current = true;
   };
+  // Newton acceleration. IRLS converges linearly (each step gains a roughly
+  // constant factor, ~0.15 on the benchmark heads: 11-14 iterations). Once a
+  // step decreases F by less than kNewtonAfter (relative) the residuals are
+  // near their optimum and the inner model switches to the exact curvature
+  // of the norms, which converges quadratically there (5-7 iterations in
+  // all). Not from the start: when the optimum has zero residuals (exact
+  // data) F is positively homogeneous around it, its curvature vanishes
+  // along the way there and Newton steps overshoot, while the majoriser's
+  // step is exact (there a step decreases F by ~100%, so the switch never
+  // happens). A Newton step that does not decrease F at full length is
+  // discarded and IRLS takes over again (for good after kMaxNewtonFailures).
+  // Both models have the same gradient, so the fixed point - the optimum -
+  // is the same.
+  constexpr double kNewtonAfter = 0.6;
+  constexpr int kMaxNewtonFailures = 2;
+  bool newton = false;
+  int newton_failures = 0;
   // Before giving up on a step: a stale Jacobian is re-evaluated first, then
   // the pieces on both sides of a kink are tried. False: really stop.
   auto retry_before_stopping = [&]() {
@@ -287,9 +311,14 @@ SolverResult SolveIrls(const FitProblem& problem, const FitOptions& options, boo
       if (side_lock[k] < 0) hi[k] = 0.0;
     }
     Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
-    const InnerSolve step = IrlsStep(res.jacobian, res.vertices, target_now, problem.omega,
-                                     delta, pd, lo, hi, use_ceres, &centroid);
+    const InnerSolve step = IrlsStep(*normal, res.vertices, target_now, problem.omega,
+                                     delta, pd, lo, hi, use_ceres, &centroid, newton);
     if (!step.ok) {
+      if (newton) {
+        newton = false;
+        ++newton_failures;
+        continue;
+      }
       res.termination = "no_support";
       break;
     }
@@ -301,16 +330,17 @@ SolverResult SolveIrls(const FitProblem& problem, const FitOptions& options, boo
       res.termination = "parameter_tolerance";
       break;
     }
-    ++res.iterations;
     // Backtracking on the true loss (the majoriser guarantees descent for
     // linear models at tau = 1; kinks and the linearised rotation may not).
+    // A Newton step gets the full length only (see above).
     double tau = 1.0;
     bool accepted = false;
     Eigen::VectorXd alpha_new;
     FitPose pose_new;
     Vertices vertices_new, target_new;
     double loss_new = 0.0;
-    for (int ls = 0; ls < 12; ++ls, tau *= 0.5) {
+    const int max_trials = newton ? 1 : 12;
+    for (int ls = 0; ls < max_trials; ++ls, tau *= 0.5) {
       alpha_new = WithFree(res.alpha, free, x + tau * step.z.head(kf));
       pose_new = PoseIncrement(step.z, kf, pd, tau, centroid).After(res.pose);
       vertices_new = model.Evaluate(alpha_new);
@@ -321,6 +351,12 @@ SolverResult SolveIrls(const FitProblem& problem, const FitOptions& options, boo
         break;
       }
     }
+    if (!accepted && newton) {
+      newton = false;
+      ++newton_failures;
+      continue;
+    }
+    ++res.iterations;
     if (!accepted) {
       if (retry_before_stopping()) continue;
       res.termination = "no_descent";
@@ -340,6 +376,7 @@ SolverResult SolveIrls(const FitProblem& problem, const FitOptions& options, boo
     side_lock.setZero();
     jacobian_current = mismatch <= kink_tolerance;
     if (!jacobian_current) refresh_jacobian();
+    if (!newton && rel < kNewtonAfter && newton_failures < kMaxNewtonFailures) newton = true;
     if (rel < options.function_tolerance &&
         dx.cwiseAbs().maxCoeff() < std::sqrt(options.parameter_tolerance)) {
       if (try_other_pieces()) continue;
@@ -347,6 +384,7 @@ SolverResult SolveIrls(const FitProblem& problem, const FitOptions& options, boo
       break;
     }
   }
+  res.normal = normal;
   return res;
 }
 
@@ -384,7 +422,7 @@ SolverResult SolveBlackBox(const FitProblem& problem, const FitOptions& options,
       break;
     }
     ++res.iterations;
-    const RowJacobian jacobian = jd.sparseView(1.0, 0.0);
+    const NormalEquationBuilder normal(RowJacobian(jd.sparseView(1.0, 0.0)));
     const Eigen::VectorXd x = FreeValues(res.alpha, free);
     const Eigen::VectorXd base = Flatten(res.vertices);
     auto surrogate = [&](const Eigen::VectorXd& xs) {
@@ -403,7 +441,7 @@ SolverResult SolveBlackBox(const FitProblem& problem, const FitOptions& options,
         hi[k] = std::max(0.0, std::min(1.0, x[k] + radius) - xs[k]);
       }
       Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
-      const InnerSolve step = IrlsStep(jacobian, ts, target_s, problem.omega, delta, pd, lo,
+      const InnerSolve step = IrlsStep(normal, ts, target_s, problem.omega, delta, pd, lo,
                                        hi, use_ceres, &centroid);
       if (!step.ok) break;
       const double alpha_step = kf > 0 ? step.z.head(kf).cwiseAbs().maxCoeff() : 0.0;

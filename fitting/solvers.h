@@ -19,6 +19,11 @@
 // fixed point of IRLS satisfies the KKT conditions of the true loss (for
 // residuals above delta, which is 1e-9 of the head size by default).
 //
+// Newton acceleration: once an IRLS step decreases F by less than 60 %, the
+// inner model takes the exact curvature of the norms instead of the
+// majoriser's (quadratic instead of linear convergence near the optimum;
+// same gradient, so the same fixed point); see SolveIrls and README.md.
+//
 // The inner bounded solve: `ceres` hands 1/2 |L^T z + L^{-1} g|^2 (H = L L^T,
 // the same objective as the weighted linearised least-squares problem) to
 // Ceres with parameter bounds; `irls` uses a dedicated primal active-set
@@ -38,6 +43,7 @@
 #ifndef HEADFIT_FITTING_SOLVERS_H_
 #define HEADFIT_FITTING_SOLVERS_H_
 
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -45,6 +51,7 @@
 
 #include "fitting/fit_options.h"
 #include "fitting/loss.h"
+#include "fitting/normal_equations.h"
 #include "fitting/weights.h"
 #include "models/model.h"
 
@@ -63,6 +70,12 @@ struct FitProblem {
   // T(start_alpha) and the Jacobian there (free columns), if already known.
   Vertices start_vertices;
   RowJacobian start_jacobian;
+  // The model's Jacobian was the same at start_alpha and at the corners
+  // alpha = 0 and alpha = 1 of the free box: the fit treats the model as
+  // linear until a step's outcome differs from its linear prediction (then
+  // it is re-linearised as for any kinked model). Saves the two one-sided
+  // Jacobians at the end, which look for a kink under the optimum.
+  bool jacobian_constant = false;
   // Black box: the forward-difference Jacobian at start_alpha (3V x K_free).
   Eigen::MatrixXd start_dense_jacobian;
 };
@@ -77,6 +90,8 @@ struct SolverResult {
   std::string termination;
   std::vector<double> loss_history;
   RowJacobian jacobian;   // free columns, at alpha (for identifiability)
+  // The normal-equation builder of `jacobian`, when the solver made one.
+  std::shared_ptr<const NormalEquationBuilder> normal;
 };
 
 // ceres (use_ceres = true) or irls, for models with a Jacobian.
@@ -97,18 +112,13 @@ SolverResult SolveBlackBox(const FitProblem& problem, const FitOptions& options,
 // Projected gradient descent (any model; numeric gradient for black boxes).
 SolverResult SolveGradientDescent(const FitProblem& problem, const FitOptions& options);
 
-// Normal equations of the weighted linearised problem
-// min_z 1/2 sum_i u_i |r_i + A_i z|^2, z = (d_alpha, d_pose): h = A^T U A,
-// g = A^T U r, with A_i = [J_i | [q_i]x, -I, -q_i] (rotation, translation,
-// scale of the target about its centroid; q_i = C'_i - centroid). pose_dims
-// is 0, 6 or 7; `lever` (q) is only read when pose_dims > 0.
-void BuildNormalEquations(const RowJacobian& jacobian, const Vertices& residual,
-                          const Eigen::VectorXd& u, const Vertices& lever, int pose_dims,
-                          Eigen::MatrixXd* h, Eigen::VectorXd* g);
-
 // The model's Jacobian restricted to the free columns, row-major.
 RowJacobian FreeColumns(const Eigen::SparseMatrix<double>& jacobian,
                         const std::vector<int>& free_params);
+
+// Exact equality of two compressed sparse matrices (cheap: linear models
+// return the same matrix everywhere).
+bool SameSparse(const Eigen::SparseMatrix<double>& a, const Eigen::SparseMatrix<double>& b);
 
 // Forward differences at alpha (T(alpha) given): one model call per free
 // parameter; the step flips sign at the upper bound.

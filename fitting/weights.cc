@@ -2,9 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
-#include <unordered_map>
+#include <vector>
 
 #include "core/error.h"
+#include "fitting/region_weights.h"
 
 namespace headfit {
 
@@ -45,7 +46,8 @@ Eigen::SparseMatrix<double> VertexMovement(const std::vector<const RowJacobian*>
 
 VertexWeights ComputeVertexWeights(const HeadModel& model,
                                    const Eigen::SparseMatrix<double>& movement,
-                                   double diagonal, const FitOptions& options) {
+                                   double diagonal, const FitOptions& options,
+                                   const Vertices* base_vertices) {
   const int n = model.NumVertices();
   VertexWeights w;
   const Eigen::VectorXd& importance = model.Importance();
@@ -62,19 +64,40 @@ VertexWeights ComputeVertexWeights(const HeadModel& model,
   } else {
     w.nu = Eigen::VectorXd::Ones(n);
   }
+  // Region weights multiply the importance (see region_weights.h for why).
+  if (RegionWeightsActive(options.region_weights)) {
+    const Vertices neutral = base_vertices == nullptr ? model.Evaluate(model.NeutralAlpha())
+                                                      : Vertices();
+    const Vertices& base = base_vertices == nullptr ? neutral : *base_vertices;
+    if (base.rows() != n) {
+      throw InputError("model " + model.Name() + ": base mesh has " +
+                       std::to_string(base.rows()) + " vertices for " + std::to_string(n));
+    }
+    w.region = RegionWeightFactors(model, base, options.region_weights, options.region_radius,
+                                   options.region_falloff);
+    w.nu = w.nu.cwiseProduct(w.region);
+  } else {
+    w.region = Eigen::VectorXd::Ones(n);
+  }
   // Seam copies: every member of a weld group gets the group's mean
   // importance divided by the group size, so the group counts once.
   const std::vector<int> weld = model.WeldMap();
   if (static_cast<int>(weld.size()) == n) {
-    std::unordered_map<int, std::pair<double, int>> groups;
-    for (int i = 0; i < n; ++i) {
-      auto& g = groups[weld[static_cast<size_t>(i)]];
-      g.first += w.nu[i];
-      g.second += 1;
+    // Representatives are vertex indices: per-representative sums in arrays.
+    std::vector<double> sum(static_cast<size_t>(n), 0.0);
+    std::vector<int> count(static_cast<size_t>(n), 0);
+    const bool valid =
+        std::all_of(weld.begin(), weld.end(), [n](int r) { return r >= 0 && r < n; });
+    if (!valid) {
+      throw InputError("model " + model.Name() + ": weld map names a vertex out of range");
     }
     for (int i = 0; i < n; ++i) {
-      const auto& g = groups[weld[static_cast<size_t>(i)]];
-      if (g.second > 1) w.nu[i] = g.first / g.second / g.second;
+      sum[weld[i]] += w.nu[i];
+      count[weld[i]] += 1;
+    }
+    for (int i = 0; i < n; ++i) {
+      const int c = count[weld[i]];
+      if (c > 1) w.nu[i] = sum[weld[i]] / c / c;
     }
   }
 

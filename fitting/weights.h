@@ -15,6 +15,7 @@
 #include <Eigen/Core>
 #include <Eigen/SparseCore>
 
+#include "core/mesh.h"
 #include "fitting/fit_options.h"
 #include "models/model.h"
 
@@ -24,7 +25,8 @@ namespace headfit {
 using RowJacobian = Eigen::SparseMatrix<double, Eigen::RowMajor>;
 
 struct VertexWeights {
-  Eigen::VectorXd nu;     // importance after the seam split
+  Eigen::VectorXd region; // region-weight factor (fit.region_weights; 1 = none)
+  Eigen::VectorXd nu;     // importance x region factor, after the seam split
   Eigen::VectorXd phi;    // information weight
   Eigen::VectorXd omega;  // nu .* phi, the loss weight
   Eigen::VectorXi moving_params;  // m_i
@@ -32,10 +34,14 @@ struct VertexWeights {
 
 // `movement(i, k)` = displacement of vertex i over the full range of fitted
 // parameter k (#V x K_fit). `diagonal` = the base mesh's bounding-box
-// diagonal (the threshold is relative to it).
+// diagonal (the threshold is relative to it). `base_vertices` = T(start
+// alpha), where the region weights' landmarks are placed; only read when
+// some region weight differs from 1 (nullptr: the model is evaluated at its
+// neutral alpha then).
 VertexWeights ComputeVertexWeights(const HeadModel& model,
                                    const Eigen::SparseMatrix<double>& movement,
-                                   double diagonal, const FitOptions& options);
+                                   double diagonal, const FitOptions& options,
+                                   const Vertices* base_vertices = nullptr);
 
 // Per-vertex, per-parameter displacement norms |J_{i,k}| of a Jacobian
 // (#V x K, sparse); the entry-wise maximum over several Jacobians is taken.

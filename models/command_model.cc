@@ -27,12 +27,14 @@
 
 #include <atomic>
 #include <chrono>
+#include <cstdio>
 #include <cstdlib>
 #include <set>
 #include <sstream>
 #include <thread>
 
 #include "core/error.h"
+#include "core/interrupt.h"
 #include "models/landmarks_io.h"
 #include "models/morph_model.h"
 
@@ -84,7 +86,11 @@ std::string Tail(const std::filesystem::path& path, size_t max_chars) {
   if (!std::filesystem::exists(path, ec)) return "";
   std::string text = ReadFileToString(path);
   if (text.size() > max_chars) text = "..." + text.substr(text.size() - max_chars);
-  while (!text.empty() && (text.back() == '\n' || text.back() == '\r')) text.pop_back();
+  // One line: the message ends up in a one-line error on the console.
+  for (char& c : text) {
+    if (c == '\n' || c == '\r') c = ' ';
+  }
+  while (!text.empty() && text.back() == ' ') text.pop_back();
   return text;
 }
 
@@ -139,6 +145,11 @@ std::unique_ptr<CommandModel> CommandModel::Load(const std::filesystem::path& mo
     ParamInfo info;
     info.name = p["name"].get<std::string>();
     if (!names.insert(info.name).second) throw InputError(at + ": duplicate name " + info.name);
+    for (const char* key : {"id", "label"}) {
+      if (p.contains(key) && !p[key].is_string()) {
+        throw InputError(at + ": \"" + key + "\" must be a string");
+      }
+    }
     info.id = p.value("id", info.name);
     info.label = p.value("label", info.name);
     for (const char* key : {"min", "max"}) {
@@ -150,7 +161,8 @@ std::unique_ptr<CommandModel> CommandModel::Load(const std::filesystem::path& mo
     info.max = p["max"].get<double>();
     info.neutral = p.contains("neutral") && p["neutral"].is_number() ? p["neutral"].get<double>()
                                                                       : info.min;
-    if (!(info.max > info.min) || !std::isfinite(info.min) || !std::isfinite(info.max)) {
+    // The span too must be finite, or alpha = (v - min) / (max - min) is NaN.
+    if (!(info.max > info.min) || !std::isfinite(info.max - info.min)) {
       throw InputError(at + ": needs finite min < max");
     }
     if (info.neutral < info.min || info.neutral > info.max) {
@@ -187,12 +199,14 @@ Mesh CommandModel::Run(const Eigen::VectorXd& alpha) const {
       std::filesystem::temp_directory_path() /
       ("headfit-cmd-" + std::to_string(getpid()) + "-" + std::to_string(run_counter++));
   std::filesystem::remove_all(dir);
+  RegisterTemporaryPath(dir);  // removed by the interrupt handler too
   std::filesystem::create_directories(dir);
   struct Cleanup {
     std::filesystem::path dir;
     ~Cleanup() {
       std::error_code ec;
       std::filesystem::remove_all(dir, ec);
+      UnregisterTemporaryPath(dir);
     }
   } cleanup{dir};
 
@@ -233,12 +247,15 @@ Mesh CommandModel::Run(const Eigen::VectorXd& alpha) const {
   for (std::string& e : env_strings) envp.push_back(e.data());
   envp.push_back(nullptr);
 
+  const pid_t parent = getpid();
+  InterruptBlocker blocker;  // until the child is registered
   const pid_t pid = fork();
   if (pid < 0) throw StageError("model " + name_ + ": fork failed");
   if (pid == 0) {
-    // Child: own process group (so a timeout kills its children too), the
-    // temporary folder as working directory, output to a log.
-    setpgid(0, 0);
+    // Child: own process group (so a timeout or an interrupt kills its
+    // children too), killed if headfit dies, the temporary folder as working
+    // directory, output to a log.
+    PrepareChildProcess(parent);
     if (chdir(dir.c_str()) != 0) _exit(126);
     const int log = open(log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
     if (log >= 0) {
@@ -250,6 +267,12 @@ Mesh CommandModel::Run(const Eigen::VectorXd& alpha) const {
     _exit(127);
   }
   setpgid(pid, pid);
+  RegisterChildProcessGroup(pid);
+  struct Unregister {
+    pid_t pid;
+    ~Unregister() { UnregisterChildProcessGroup(pid); }
+  } unregister{pid};
+  blocker.Release();
   const auto start = std::chrono::steady_clock::now();
   int status = 0;
   while (true) {
@@ -262,24 +285,37 @@ Mesh CommandModel::Run(const Eigen::VectorXd& alpha) const {
       kill(-pid, SIGKILL);
       kill(pid, SIGKILL);
       waitpid(pid, &status, 0);
+      char seconds[32];
+      std::snprintf(seconds, sizeof(seconds), "%g", timeout_s_);
       throw StageError("model " + name_ + ": " + command_[0] + " did not finish within " +
-                       std::to_string(timeout_s_) + " s (option model.command_timeout_s)");
+                       seconds + " s and was killed (does it hang?); if it needs longer, " +
+                       "raise \"timeout_s\" in " + source_.string() +
+                       " or the option model.command_timeout_s");
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
+  WaitIfInterrupted();  // stopped by Ctrl-C / SIGTERM: not the program's fault
   if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
     std::string why = WIFEXITED(status) ? "exit status " + std::to_string(WEXITSTATUS(status))
                                         : "signal " + std::to_string(WTERMSIG(status));
-    if (WIFEXITED(status) && WEXITSTATUS(status) == 127) why += " (program not found?)";
-    throw StageError("model " + name_ + ": " + command_[0] + " failed with " + why + ": " +
-                     Tail(log_path, 400));
+    if (WIFEXITED(status) && WEXITSTATUS(status) == 127) {
+      why += " (program not found? check \"command\" in " + source_.string() + ")";
+    }
+    const std::string output = Tail(log_path, 400);
+    throw StageError("model " + name_ + ": " + command_[0] + " failed with " + why +
+                     (output.empty() ? std::string() : ": " + output));
   }
   if (!std::filesystem::exists(output_path)) {
     throw StageError("model " + name_ + ": " + command_[0] + " wrote no " + output_name_);
   }
-  Mesh mesh = ReadMesh(output_path);
-  ValidateMesh(mesh, output_path.string());
-  return mesh;
+  try {
+    Mesh mesh = ReadMesh(output_path);
+    ValidateMesh(mesh, output_path.string());
+    return mesh;
+  } catch (const InputError& e) {
+    // The file is in a scratch folder that is about to go: name the program.
+    throw StageError("model " + name_ + ": " + command_[0] + " wrote a bad mesh: " + e.what());
+  }
 }
 
 Vertices CommandModel::DoEvaluate(const Eigen::VectorXd& alpha) const {
@@ -287,10 +323,14 @@ Vertices CommandModel::DoEvaluate(const Eigen::VectorXd& alpha) const {
   if (mesh.num_vertices() != num_vertices_) {
     throw StageError("model " + name_ + ": the program wrote " +
                      std::to_string(mesh.num_vertices()) + " vertices, the first run " +
-                     std::to_string(num_vertices_));
+                     std::to_string(num_vertices_) +
+                     "; a black-box program must write the same vertices and faces for "
+                     "every parameter set");
   }
   if (mesh.faces.rows() != faces_.rows() || mesh.faces != faces_) {
-    throw StageError("model " + name_ + ": the program's faces differ from the first run's");
+    throw StageError("model " + name_ + ": the program's faces differ from the first run's; "
+                     "a black-box program must write the same vertices and faces for every "
+                     "parameter set");
   }
   return std::move(mesh.vertices);
 }

@@ -306,6 +306,23 @@ std::unique_ptr<LadModel> LadModel::Load(const std::filesystem::path& xml_path,
   model->weld_.resize(static_cast<size_t>(n));
   for (int i = 0; i < n; ++i) model->weld_[static_cast<size_t>(i)] = Find(parent, i);
 
+  // The head layer set's two image layers (avatar_lad.xml, <layer_set
+  // body_region="head">: "base" = head_skingrain.tga under the skin colour,
+  // "headcolor" = head_color.tga over it), when they sit beside the XML.
+  // The base UVs are used: the texture stays glued to the base surface (the
+  // morphs' uv deltas, which the reader skips, would slide it slightly).
+  const std::filesystem::path folder = xml_path.parent_path();
+  const std::filesystem::path color = folder / kLadHeadColorTexture;
+  const std::filesystem::path detail = folder / kLadHeadDetailTexture;
+  const bool has_color = std::filesystem::is_regular_file(color);
+  const bool has_detail = std::filesystem::is_regular_file(detail);
+  if (has_color || has_detail) {
+    model->texture_.uvs = mesh.uvs;
+    if (has_color) model->texture_.color = color;
+    if (has_detail) model->texture_.detail = detail;
+    model->has_texture_ = true;
+  }
+
   const std::filesystem::path landmarks = LadLandmarksPath();
   if (std::filesystem::exists(landmarks)) {
     model->landmarks_ = ReadLandmarkMap(landmarks, n, static_cast<int>(mesh.faces.rows()));

@@ -40,6 +40,11 @@ class LadModel : public HeadModel {
   const Eigen::VectorXd& Importance() const override { return importance_; }
   const ModelFrame& Frame() const override { return frame_; }
   std::vector<int> WeldMap() const override { return weld_; }
+  // head_color.tga / head_skingrain.tga beside the XML with the .llm UVs;
+  // nullptr when neither file is there.
+  const TextureInfo* Texture() const override {
+    return has_texture_ ? &texture_ : nullptr;
+  }
 
   // The raw .llm mesh (base positions B, morph data, remaps).
   const LlmMesh& llm() const { return mesh_; }
@@ -85,6 +90,8 @@ class LadModel : public HeadModel {
   Eigen::VectorXd importance_;
   ModelFrame frame_;
   std::vector<int> weld_;
+  TextureInfo texture_;
+  bool has_texture_ = false;
 };
 
 std::unique_ptr<HeadModel> LoadLadModel(const std::filesystem::path& xml_path,
@@ -92,6 +99,10 @@ std::unique_ptr<HeadModel> LoadLadModel(const std::filesystem::path& xml_path,
 
 // The shipped landmark map of the LAD head (configs/lad_landmarks.json).
 std::filesystem::path LadLandmarksPath();
+
+// The head layer set's texture files (looked for beside avatar_lad.xml).
+inline constexpr char kLadHeadColorTexture[] = "head_color.tga";
+inline constexpr char kLadHeadDetailTexture[] = "head_skingrain.tga";
 
 // Bind pivots of the mHead and mNeck joints (metres, spec 2.6).
 inline const Eigen::Vector3d kLadHeadPivot(-0.024875, 0.0, 1.682703);

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <functional>
+#include <limits>
 #include <sstream>
 
 #include <pugixml.hpp>
@@ -44,8 +45,11 @@ class XmlContext {
   int Integer(const pugi::xml_node& node, const char* name, int fallback) const {
     const std::optional<double> value = Number(node, name);
     if (!value) return fallback;
-    if (*value != std::floor(*value)) {
-      throw InputError(Where(node) + ": attribute " + std::string(name) + " must be an integer");
+    // Range first: converting a double outside int's range is undefined.
+    if (*value != std::floor(*value) || *value < std::numeric_limits<int>::min() ||
+        *value > std::numeric_limits<int>::max()) {
+      throw InputError(Where(node) + ": attribute " + std::string(name) + "=\"" +
+                       node.attribute(name).value() + "\" must be an integer in int range");
     }
     return static_cast<int>(*value);
   }
@@ -90,7 +94,10 @@ const LadParam* LadDefinition::Find(int id, const std::string& mesh_type) const 
 }
 
 LadDefinition ReadLadXml(const std::filesystem::path& path) {
-  const std::string text = ReadFileToString(path);
+  return ParseLadXml(ReadFileToString(path), path);
+}
+
+LadDefinition ParseLadXml(const std::string& text, const std::filesystem::path& path) {
   const XmlContext ctx(text, path.string());
   pugi::xml_document doc;
   const pugi::xml_parse_result parsed = doc.load_buffer(text.data(), text.size());
@@ -115,6 +122,9 @@ LadDefinition ReadLadXml(const std::filesystem::path& path) {
     p.label = node.attribute("label") ? node.attribute("label").value() : p.name;
     p.value_min = ctx.Number(node, "value_min").value_or(0.0);
     p.value_max = ctx.Number(node, "value_max").value_or(1.0);
+    if (!std::isfinite(p.value_max - p.value_min)) {
+      throw InputError(ctx.Where(node) + ": the range value_max - value_min overflows");
+    }
     if (const auto d = ctx.Number(node, "value_default")) {
       p.value_default = std::clamp(*d, std::min(p.value_min, p.value_max),
                                    std::max(p.value_min, p.value_max));

@@ -70,6 +70,8 @@ struct LadDefinition {
 // Throws InputError naming the file and line for malformed XML, numbers or
 // missing required attributes.
 LadDefinition ReadLadXml(const std::filesystem::path& path);
+// Same, from text already in memory (`source` names it in errors).
+LadDefinition ParseLadXml(const std::string& text, const std::filesystem::path& source);
 
 // The driver map of spec section 6: driver weight x -> driven weight
 // (clamped to the driven range). `lo`/`hi` is the driver's range.

@@ -98,12 +98,17 @@ LlmMesh ParseLlm(const std::string& bytes, const std::string& source) {
   in.Read<uint8_t>("rotation order");
   mesh.header_scale = in.ReadVec3("header scale");
   const int n = in.Read<uint16_t>("numVertices");
+  if (n == 0) in.Fail("numVertices is 0 (a full mesh needs vertices; LOD files are not read)");
+  // Each array is allocated only once the file is known to hold it.
+  in.Need(static_cast<size_t>(12) * n, "vertex coords");
   mesh.positions.resize(n, 3);
-  mesh.normals.resize(n, 3);
-  mesh.uvs.resize(n, 2);
   for (int i = 0; i < n; ++i) mesh.positions.row(i) = in.ReadVec3("vertex coords").transpose();
+  in.Need(static_cast<size_t>(12) * n, "vertex normals");
+  mesh.normals.resize(n, 3);
   for (int i = 0; i < n; ++i) mesh.normals.row(i) = in.ReadVec3("vertex normals").transpose();
   in.Skip(static_cast<size_t>(12) * n, "binormals");
+  in.Need(static_cast<size_t>(8) * n, "texCoords");
+  mesh.uvs.resize(n, 2);
   for (int i = 0; i < n; ++i) {
     mesh.uvs(i, 0) = in.ReadFloat("texCoords");
     mesh.uvs(i, 1) = in.ReadFloat("texCoords");
@@ -111,10 +116,12 @@ LlmMesh ParseLlm(const std::string& bytes, const std::string& source) {
   // The viewer ignores the flag; skipping the block is the format's intent.
   if (has_detail) in.Skip(static_cast<size_t>(8) * n, "detailTexCoords");
   if (mesh.has_weights) {
+    in.Need(static_cast<size_t>(4) * n, "skin weights");
     mesh.weights.resize(n);
     for (int i = 0; i < n; ++i) mesh.weights[i] = in.ReadFloat("skin weights");
   }
   const int num_faces = in.Read<uint16_t>("numFaces");
+  in.Need(static_cast<size_t>(6) * num_faces, "the face indices");
   mesh.faces.resize(num_faces, 3);
   for (int f = 0; f < num_faces; ++f) {
     for (int c = 0; c < 3; ++c) {
@@ -128,6 +135,7 @@ LlmMesh ParseLlm(const std::string& bytes, const std::string& source) {
   }
   if (mesh.has_weights) {
     const int joints = in.Read<uint16_t>("numSkinJoints");
+    in.Need(static_cast<size_t>(kNameBytes) * joints, "the joint names");
     for (int j = 0; j < joints; ++j) mesh.joint_names.push_back(in.ReadName("joint name"));
   }
   // Morphs until "End Morphs"; end of file also ends the loop (spec 2.1).

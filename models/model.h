@@ -64,6 +64,21 @@ struct ModelFrame {
   Eigen::Vector3d forward{0.0, 0.0, 1.0};
 };
 
+// A surface texture the model ships with (optional; only LAD has one).
+// The renderer maps it through the UVs instead of painting the procedural
+// skin base; features (eyes, brows, lips, hair) are still layered on top.
+struct TextureInfo {
+  // Per vertex (NumVertices() x 2). (0, 0) is the bottom-left corner of the
+  // images, (1, 1) the top-right (OpenGL convention, as LAD's .llm).
+  Eigen::Matrix<double, Eigen::Dynamic, 2> uvs;
+  // Colour layer (TGA), composited over the skin by its alpha (opaque when
+  // it has none). Empty: no colour layer.
+  std::filesystem::path color;
+  // Greyscale detail layer (TGA) that multiplies the skin colour, e.g. skin
+  // grain. Empty: no detail layer.
+  std::filesystem::path detail;
+};
+
 class HeadModel {
  public:
   virtual ~HeadModel() = default;
@@ -107,6 +122,10 @@ class HeadModel {
   // copies (LAD remaps); identity when the model has no seams. Used so that a
   // seam point is not counted several times in losses.
   virtual std::vector<int> WeldMap() const;
+
+  // The model's own surface texture, or nullptr (the default) when it has
+  // none, as for morph models and black boxes.
+  virtual const TextureInfo* Texture() const { return nullptr; }
 
   // How many times Evaluate() ran (black-box cost accounting).
   int64_t EvaluationCount() const { return evaluation_count_.load(); }

@@ -48,7 +48,11 @@ std::string OptionalString(const Json& object, const char* key, const std::strin
 }  // namespace
 
 SparseDelta ReadTargetFile(const std::filesystem::path& path, int num_vertices) {
-  const std::string text = ReadFileToString(path);
+  return ParseTarget(ReadFileToString(path), path, num_vertices);
+}
+
+SparseDelta ParseTarget(const std::string& text, const std::filesystem::path& path,
+                        int num_vertices) {
   SparseDelta delta;
   delta.name = path.stem().string();
   std::istringstream lines(text);
@@ -212,6 +216,10 @@ std::unique_ptr<MorphModel> MorphModel::Load(const std::filesystem::path& model_
     info.max = RequireNumber(p, "max", named);
     info.neutral = p.contains("neutral") ? RequireNumber(p, "neutral", named) : 0.0;
     if (!(info.max > info.min)) throw InputError(named + ": needs min < max");
+    // alpha = (v - min) / (max - min) must stay finite.
+    if (!std::isfinite(info.max - info.min)) {
+      throw InputError(named + ": the range max - min overflows; use a smaller range");
+    }
     if (info.neutral < info.min || info.neutral > info.max) {
       throw InputError(named + ": neutral is outside [min, max]");
     }

@@ -18,6 +18,10 @@ namespace headfit {
 // comments, blank lines. Throws InputError naming file and line for a
 // malformed line, a non-finite number or an index >= num_vertices.
 SparseDelta ReadTargetFile(const std::filesystem::path& path, int num_vertices);
+// Same, from text already in memory (`source` names it in errors; the
+// delta is named after its stem).
+SparseDelta ParseTarget(const std::string& text, const std::filesystem::path& source,
+                        int num_vertices);
 
 // Writes a .target file with `digits` significant digits (only the listed
 // vertices; a morph's untouched vertices are simply absent).

@@ -1,6 +1,8 @@
 // The shipped sample model: loads, is a closed manifold head of the right
 // size with a usable landmark map, and regenerates byte-identically.
+#if defined(__GNUC__) && !defined(__clang__)  // clang lacks the warning
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"  // OpenMesh at -O2
+#endif
 
 #include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
 

@@ -33,11 +33,7 @@ int RunStandaloneFitCommand(const Args& args) {
   const FitOptions options = FitOptions::FromConfig(config);
   const auto model = LoadModel(model_path, ModelOptionsFromConfig(config));
   const Mesh calibrated = ReadMesh(calibrated_path);
-  if (calibrated.num_vertices() != model->NumVertices()) {
-    throw InputError(calibrated_path + ": " + std::to_string(calibrated.num_vertices()) +
-                     " vertices, but model " + model->Name() + " has " +
-                     std::to_string(model->NumVertices()));
-  }
+  CheckCalibratedTopology(calibrated, *model, calibrated_path);
   const FitResult result = FitModel(*model, calibrated.vertices, options);
   WriteFitOutputs(out_dir, *model, result);
   LogInfo("fit: loss " + std::to_string(result.loss) + ", " +

@@ -71,6 +71,9 @@ int RunRunCommand(const Args& args) {
     }
   }
   const Config config = LoadConfig(common);
+  // Out-of-range options fail here, before any stage runs or any file of the
+  // workspace changes, rather than minutes later in the stage that reads them.
+  CheckAllStageOptions(config);
 
   if (!fs::is_directory(photos_dir)) {
     throw InputError(photos_dir + ": photo folder does not exist");
@@ -87,8 +90,6 @@ int RunRunCommand(const Args& args) {
   if (!fs::exists(info.model_path)) {
     throw InputError(info.model_path.string() + ": model not found");
   }
-  WriteWorkspaceInfo(work_dir, info);
-  SaveEffectiveConfig(work_dir, config);
 
   const auto& names = StageNames();
   const auto index_of = [&](const std::string& stage) {
@@ -99,6 +100,14 @@ int RunRunCommand(const Args& args) {
   if (!from.empty()) first = index_of(from);
   if (!to.empty()) last = std::min(last, index_of(to));
   if (first > last) throw InputError("--to " + to + " comes before the first stage to run");
+  if (last >= index_of("calibrate")) {
+    // A broken model fails now, not after the photos were reconstructed.
+    LoadModel(info.model_path, ModelOptionsFromConfig(config));
+  }
+
+  RemoveLeftoverTemporaries(work_dir, /*recursive=*/false);  // of a killed run
+  WriteWorkspaceInfo(work_dir, info);
+  SaveEffectiveConfig(work_dir, config);
 
   std::vector<StageOutcome> outcomes;
   for (int i = first; i <= last; ++i) {
@@ -129,6 +138,8 @@ int RunStageCommand(const std::string& stage, const Args& args) {
   ApplyVerbosity(common);
   ReadWorkspaceInfo(work_dir);  // a clear error when this is no workspace
   Config config = LoadConfig(common);
+  CheckAllStageOptions(config);  // before the stage's manifest is touched
+  RemoveLeftoverTemporaries(work_dir, /*recursive=*/false);
   SaveEffectiveConfig(work_dir, config);
   const StageOutcome outcome = RunStage(work_dir, stage, config, force);
   PrintResults(work_dir, {outcome});

@@ -127,6 +127,11 @@ int RunSynthCommand(const Args& args) {
                  "Freckle density in [0, 1]")
       ->capture_default_str();
   app.add_flag("--no-hair", no_hair, "Do not paint hair on the scalp");
+  std::string texture;
+  app.add_option("--texture", texture,
+                 "auto (the model's own texture when it has one, i.e. LAD) or "
+                 "procedural\n(default: config synth.texture)")
+      ->check(CLI::IsMember({"auto", "procedural"}));
   bool annotations = false;
   app.add_flag("--annotations", annotations,
                "Also write iBUG .pts landmark annotations beside each photo "
@@ -138,9 +143,14 @@ int RunSynthCommand(const Args& args) {
   ApplyVerbosity(common);
   if (!size.empty()) ParseSize(size, &options.rig.width, &options.rig.height);
   options.appearance.hair = !no_hair;
-  options.Check();
 
   const Config config = LoadConfig(common);
+  options.appearance.texture =
+      texture.empty() ? config.GetString("synth.texture") : texture;
+  options.appearance.texture_base = config.GetString("synth.texture_base");
+  options.appearance.texture_detail_strength =
+      config.GetDouble("synth.texture_detail_strength");
+  options.Check();
   const auto model = LoadModel(model_path, ModelOptionsFromConfig(config));
   Eigen::VectorXd alpha = model->NeutralAlpha();
   if (!params_file.empty()) {

@@ -2,13 +2,15 @@
 //
 // The command line is a table of subcommands, as in COLMAP. Every error
 // becomes one line on stderr and a non-zero exit code:
-//   1 invalid input or failed stage, 2 bad usage, 3 not implemented yet.
+//   1 invalid input or failed stage, 2 bad usage, 3 not implemented yet,
+//   128 + signal when interrupted by SIGINT/SIGTERM (core/interrupt.h).
 #include <cstring>
 #include <iostream>
 #include <string>
 #include <vector>
 
 #include "core/error.h"
+#include "core/interrupt.h"
 #include "pipeline/commands.h"
 
 namespace {
@@ -46,6 +48,54 @@ const Command kCommands[] = {
      &headfit::RunEvalCommand},
 };
 
+// Error messages are one line on stderr, even when a tool's output or a
+// nested error brought line breaks into them.
+std::string OneLine(const std::string& message) {
+  std::string line, piece;
+  const auto flush = [&]() {
+    const size_t begin = piece.find_first_not_of(" \t");
+    if (begin != std::string::npos) {
+      if (!line.empty()) line += line.back() == ':' ? " " : "; ";
+      line += piece.substr(begin);
+    }
+    piece.clear();
+  };
+  for (char c : message) {
+    if (c == '\n' || c == '\r') {
+      flush();
+    } else {
+      piece += c;
+    }
+  }
+  flush();
+  return line;
+}
+
+int RunCommand(const Command& command, const Args& args) {
+  const std::string name = command.name;
+  try {
+    const int code = command.run(args);
+    headfit::WaitIfInterrupted();
+    return code;
+  } catch (const headfit::NotImplementedError& e) {
+    headfit::WaitIfInterrupted();
+    std::cerr << "headfit " << name << ": not implemented yet: " << OneLine(e.what()) << "\n";
+    return 3;
+  } catch (const headfit::InputError& e) {
+    headfit::WaitIfInterrupted();
+    std::cerr << "headfit " << name << ": error: " << OneLine(e.what()) << "\n";
+    return 1;
+  } catch (const headfit::StageError& e) {
+    headfit::WaitIfInterrupted();
+    std::cerr << "headfit " << name << ": failed: " << OneLine(e.what()) << "\n";
+    return 1;
+  } catch (const std::exception& e) {
+    headfit::WaitIfInterrupted();
+    std::cerr << "headfit " << name << ": internal error: " << OneLine(e.what()) << "\n";
+    return 1;
+  }
+}
+
 void PrintUsage(std::ostream& out) {
   out << "headfit " << HEADFIT_VERSION
       << " - fit a parametric head model to photos of a head\n\n"
@@ -76,21 +126,9 @@ int main(int argc, char** argv) {
   const Args args(argv + 2, argv + argc);
   for (const Command& command : kCommands) {
     if (name != command.name) continue;
-    try {
-      return command.run(args);
-    } catch (const headfit::NotImplementedError& e) {
-      std::cerr << "headfit " << name << ": not implemented yet: " << e.what() << "\n";
-      return 3;
-    } catch (const headfit::InputError& e) {
-      std::cerr << "headfit " << name << ": error: " << e.what() << "\n";
-      return 1;
-    } catch (const headfit::StageError& e) {
-      std::cerr << "headfit " << name << ": failed: " << e.what() << "\n";
-      return 1;
-    } catch (const std::exception& e) {
-      std::cerr << "headfit " << name << ": internal error: " << e.what() << "\n";
-      return 1;
-    }
+    // Ctrl-C / SIGTERM: stop children, remove temporary files, one line.
+    headfit::InstallInterruptHandlers("headfit " + name);
+    return RunCommand(command, args);
   }
   std::cerr << "headfit: unknown command '" << name << "'\n\n";
   PrintUsage(std::cerr);

@@ -18,6 +18,7 @@
 
 #include "core/config.h"
 #include "core/file_util.h"
+#include "core/mesh.h"
 #include "models/model.h"
 
 namespace headfit {
@@ -55,6 +56,18 @@ ModelOptions ModelOptionsFromConfig(const Config& config);
 // Every file a model is made of (for hashing): a folder's files, or a LAD
 // XML with its .llm files.
 std::vector<std::filesystem::path> ModelInputFiles(const std::filesystem::path& model);
+
+// Range checks of every stage's options (each stage's XxxOptions), so that
+// `headfit run` fails before any stage runs rather than in the stage that
+// reads a bad value minutes later. Throws InputError naming the option.
+void CheckAllStageOptions(const Config& config);
+void CheckIngestOptions(const Config& config);  // in stage_ingest.cc
+void CheckReportOptions(const Config& config);  // in stage_report.cc
+
+// Throws InputError (naming `source`) unless C has O's vertex count and, if
+// it has faces, O's faces: C must keep the model's vertex order.
+void CheckCalibratedTopology(const Mesh& calibrated, const HeadModel& model,
+                             const std::string& source);
 
 // The stages, in pipeline order; each is defined in pipeline/stage_<name>.cc.
 void RunIngestStage(StageContext& context);

@@ -1,7 +1,11 @@
 #include <algorithm>
 
+#include "calibration/calibrate.h"
+#include "calibration/landmarks.h"
+#include "calibration/reconstruction.h"
 #include "core/error.h"
 #include "core/log.h"
+#include "fitting/fit_options.h"
 #include "pipeline/stage.h"
 
 namespace headfit {
@@ -57,6 +61,40 @@ ModelOptions ModelOptionsFromConfig(const Config& config) {
   options.command_timeout_s = config.GetDouble("model.command_timeout_s");
   options.Check();
   return options;
+}
+
+void CheckAllStageOptions(const Config& config) {
+  ModelOptionsFromConfig(config);
+  CheckIngestOptions(config);
+  LandmarksOptions::FromConfig(config);
+  ReconstructOptions::FromConfig(config);
+  CalibrateOptions::FromConfig(config);
+  FitOptions::FromConfig(config);
+  CheckReportOptions(config);
+}
+
+void CheckCalibratedTopology(const Mesh& calibrated, const HeadModel& model,
+                             const std::string& source) {
+  const std::string fix = "; C must keep the model's vertex order and faces (as the calibrate "
+                          "stage's calibrated.obj does)";
+  if (calibrated.num_vertices() != model.NumVertices()) {
+    throw InputError(source + ": " + std::to_string(calibrated.num_vertices()) +
+                     " vertices, but model " + model.Name() + " has " +
+                     std::to_string(model.NumVertices()) + fix);
+  }
+  if (calibrated.num_faces() == 0) return;  // a point set in the model's order
+  const Faces& faces = model.GetFaces();
+  if (calibrated.faces.rows() != faces.rows()) {
+    throw InputError(source + ": " + std::to_string(calibrated.num_faces()) +
+                     " faces, but model " + model.Name() + " has " +
+                     std::to_string(faces.rows()) + fix);
+  }
+  for (int f = 0; f < faces.rows(); ++f) {
+    if (calibrated.faces.row(f) != faces.row(f)) {
+      throw InputError(source + ": face " + std::to_string(f + 1) + " differs from model " +
+                       model.Name() + "'s (another topology or vertex order)" + fix);
+    }
+  }
 }
 
 std::vector<std::filesystem::path> ModelInputFiles(const std::filesystem::path& model) {

@@ -14,12 +14,7 @@ void RunFitStage(StageContext& context) {
   const auto calibrated_path = context.UpstreamOutput("calibrate", "calibrated.obj");
   const Mesh calibrated = ReadMesh(calibrated_path);
   const HeadModel& model = context.Model();
-  if (calibrated.num_vertices() != model.NumVertices()) {
-    throw InputError(calibrated_path.string() + ": " +
-                     std::to_string(calibrated.num_vertices()) + " vertices, but model " +
-                     model.Name() + " has " + std::to_string(model.NumVertices()) +
-                     " (the calibrated model must keep the model's vertex order)");
-  }
+  CheckCalibratedTopology(calibrated, model, calibrated_path.string());
   LogInfo("fit: " + std::to_string(model.NumParams()) + " parameters, solver " +
           options.solver);
   const FitResult result = FitModel(model, calibrated.vertices, options);

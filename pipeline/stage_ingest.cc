@@ -11,9 +11,12 @@
 // ["camera_from_world": 4x4 row-major]}}}, which `headfit synth` writes
 // because PNG has no EXIF.
 #include <opencv2/imgcodecs.hpp>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cctype>
+#include <cstdio>
+#include <iostream>
 #include <map>
 
 #include "core/error.h"
@@ -72,6 +75,55 @@ void CheckComplete(const std::string& bytes, const ImageHeader& header,
   }
 }
 
+// Decodes a photo. libjpeg decodes damaged data anyway (filling in grey) and
+// says so only on stderr ("Corrupt JPEG data: ..."), libpng prints its errors
+// there too: what the codecs print is captured, damage makes the photo
+// unusable (InputError), anything else becomes a warning naming the photo.
+cv::Mat DecodePhoto(const std::string& bytes, const std::string& source) {
+  const std::vector<uchar> buffer(bytes.begin(), bytes.end());
+  std::FILE* capture = std::tmpfile();
+  int saved_stderr = -1;
+  if (capture != nullptr) {
+    std::cerr.flush();
+    std::fflush(stderr);
+    saved_stderr = ::dup(STDERR_FILENO);
+    if (saved_stderr >= 0) ::dup2(::fileno(capture), STDERR_FILENO);
+  }
+  cv::Mat image;
+  std::string codec_error;
+  try {
+    image = cv::imdecode(buffer, cv::IMREAD_COLOR);
+  } catch (const cv::Exception& e) {
+    codec_error = e.what();
+  }
+  std::string printed;
+  if (saved_stderr >= 0) {
+    std::fflush(stderr);
+    ::dup2(saved_stderr, STDERR_FILENO);
+    ::close(saved_stderr);
+    std::rewind(capture);
+    char chunk[512];
+    size_t n = 0;
+    while ((n = std::fread(chunk, 1, sizeof(chunk), capture)) > 0) printed.append(chunk, n);
+  }
+  if (capture != nullptr) std::fclose(capture);
+  std::string first_line = printed.substr(0, printed.find('\n'));
+  if (first_line.size() > 200) first_line = first_line.substr(0, 200) + "...";
+  const bool damaged = printed.find("Corrupt JPEG data") != std::string::npos ||
+                       printed.find("Premature end of JPEG") != std::string::npos ||
+                       printed.find("libpng error") != std::string::npos;
+  if (damaged) throw InputError(source + ": corrupt image data (" + first_line + ")");
+  if (image.empty()) {
+    throw InputError(source + ": cannot decode image (corrupt?" +
+                     (codec_error.empty() && first_line.empty()
+                          ? std::string()
+                          : ": " + (first_line.empty() ? codec_error : first_line)) +
+                     ")");
+  }
+  if (!first_line.empty()) LogWarning(source + ": the image decoder says: " + first_line);
+  return image;
+}
+
 Json ReadSidecar(const fs::path& photos_dir) {
   const fs::path path = photos_dir / "intrinsics.json";
   if (!fs::exists(path)) return Json::object();
@@ -104,6 +156,8 @@ Json ReadSidecar(const fs::path& photos_dir) {
 }
 
 }  // namespace
+
+void CheckIngestOptions(const Config& config) { IngestOptions::FromConfig(config); }
 
 std::vector<fs::path> ListPhotoFiles(const fs::path& photos_dir) {
   std::vector<fs::path> files;
@@ -139,7 +193,8 @@ void RunIngestStage(StageContext& context) {
   const std::vector<fs::path> files = ListPhotoFiles(context.photos_dir);
   if (files.empty()) {
     throw InputError(context.photos_dir.string() +
-                     ": no photos found (expected .jpg, .jpeg, .png, .tif, .tiff or .ppm files)");
+                     ": no photos found (expected .jpg, .jpeg, .png, .tif, .tiff or .ppm files); "
+                     "put 10-30 photos of the head in this folder");
   }
   const Json sidecar = ReadSidecar(context.photos_dir);
   if (fs::exists(context.photos_dir / "intrinsics.json")) {
@@ -161,9 +216,7 @@ void RunIngestStage(StageContext& context) {
                          " pixels, more than ingest.max_pixels");
       }
       CheckComplete(bytes, header, file.string());
-      const std::vector<uchar> buffer(bytes.begin(), bytes.end());
-      const cv::Mat image = cv::imdecode(buffer, cv::IMREAD_COLOR);
-      if (image.empty()) throw InputError(file.string() + ": cannot decode image (corrupt?)");
+      const cv::Mat image = DecodePhoto(bytes, file.string());
       if (image.cols != header.width || image.rows != header.height) {
         throw InputError(file.string() + ": decoded size differs from its header");
       }
@@ -207,16 +260,32 @@ void RunIngestStage(StageContext& context) {
       images.push_back(record);
       context.AddInput(file);
     } catch (const InputError& e) {
-      LogWarning(std::string(e.what()) + " (skipped)");
       skipped.push_back({{"name", name}, {"reason", e.what()}});
     }
     progress.Step();
   }
   if (static_cast<int>(images.size()) < options.min_images) {
+    // One error naming the skipped files, not a warning per file before it.
+    std::string reasons;
+    constexpr size_t kMaxNamed = 4;
+    for (size_t i = 0; i < skipped.size(); ++i) {
+      const std::string reason = skipped[i]["reason"].get<std::string>();
+      LogVerbose("skipped " + reason);  // the stage log has them all
+      if (i < kMaxNamed) reasons += (reasons.empty() ? "" : "; ") + reason;
+    }
+    if (skipped.size() > kMaxNamed) {
+      reasons += "; and " + std::to_string(skipped.size() - kMaxNamed) + " more in " +
+                 (context.stage_dir / "log.txt").string();
+    }
     throw InputError(context.photos_dir.string() + ": only " +
                      std::to_string(images.size()) + " usable photo(s) of " +
                      std::to_string(files.size()) + ", ingest.min_images is " +
-                     std::to_string(options.min_images));
+                     std::to_string(options.min_images) +
+                     "; add photos or replace the unusable ones" +
+                     (reasons.empty() ? std::string() : " (" + reasons + ")"));
+  }
+  for (const Json& skip : skipped) {
+    LogWarning(skip["reason"].get<std::string>() + " (skipped)");
   }
   const Json out = {{"format", "headfit-images/1"},
                     {"photos_dir", fs::absolute(context.photos_dir).lexically_normal().string()},

@@ -104,8 +104,17 @@ std::optional<Eigen::Matrix4d> WorldFromModel(const Json& alignment) {
   try {
     const Json& s = alignment.contains("world_from_model") ? alignment["world_from_model"]
                                                           : alignment;
-    if (s.contains("matrix")) return MatrixFromJson(s["matrix"], "alignment.json");
-    if (s.is_array() && s.size() == 4) return MatrixFromJson(s, "alignment.json");
+    // A similarity, not a rigid transform: MatrixFromJson (which insists on
+    // a rotation block) would refuse any reconstruction whose scale is not 1.
+    const Json& rows = s.contains("matrix") ? s["matrix"] : s;
+    if (rows.is_array() && rows.size() == 4) {
+      Eigen::Matrix4d m;
+      for (int r = 0; r < 4; ++r) {
+        for (int c = 0; c < 4; ++c) m(r, c) = rows.at(r).at(c).get<double>();
+      }
+      if (!m.allFinite()) return std::nullopt;
+      return m;
+    }
     Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
     const double scale = s.value("scale", 1.0);
     for (int r = 0; r < 3; ++r) {
@@ -205,6 +214,8 @@ std::string SvgBarChart(const Json& params) {
 }
 
 }  // namespace
+
+void CheckReportOptions(const Config& config) { ReportOptions::FromConfig(config); }
 
 void RunReportStage(StageContext& context) {
   const ReportOptions options = ReportOptions::FromConfig(*context.config);

@@ -6,6 +6,7 @@
 #include <map>
 
 #include "core/error.h"
+#include "core/interrupt.h"
 #include "core/log.h"
 
 namespace headfit {
@@ -42,17 +43,23 @@ fs::path ManifestPath(const fs::path& work_dir, const std::string& stage) {
   return work_dir / stage / "manifest.json";
 }
 
-void RemoveLeftoverTemporaries(const fs::path& dir) {
+}  // namespace
+
+void RemoveLeftoverTemporaries(const fs::path& dir, bool recursive) {
   std::error_code ec;
   if (!fs::is_directory(dir, ec)) return;
   std::vector<fs::path> leftovers;
-  for (const auto& entry : fs::recursive_directory_iterator(dir, ec)) {
-    if (IsTemporaryPath(entry.path())) leftovers.push_back(entry.path());
+  if (recursive) {
+    for (const auto& entry : fs::recursive_directory_iterator(dir, ec)) {
+      if (IsTemporaryPath(entry.path())) leftovers.push_back(entry.path());
+    }
+  } else {
+    for (const auto& entry : fs::directory_iterator(dir, ec)) {
+      if (IsTemporaryPath(entry.path())) leftovers.push_back(entry.path());
+    }
   }
   for (const auto& path : leftovers) fs::remove_all(path, ec);
 }
-
-}  // namespace
 
 const std::vector<std::string>& StageNames() {
   static const std::vector<std::string> kNames = {"ingest",    "landmarks", "reconstruct",
@@ -166,7 +173,7 @@ StageOutcome RunStage(const fs::path& work_dir, const std::string& stage,
   context.config = &config;
 
   fs::create_directories(context.stage_dir);
-  RemoveLeftoverTemporaries(context.stage_dir);
+  RemoveLeftoverTemporaries(context.stage_dir, /*recursive=*/true);
   Json manifest = {{"format", kManifestFormat},
                    {"headfit_version", HEADFIT_VERSION},
                    {"stage", stage},
@@ -207,6 +214,7 @@ StageOutcome RunStage(const fs::path& work_dir, const std::string& stage,
     try {
       StageFunctionFor(stage)(context);
     } catch (const std::exception& e) {
+      WaitIfInterrupted();  // an interrupt is not a failure: the manifest stays "running"
       finish_manifest("failed");
       manifest["error"] = e.what();
       WriteJsonFile(ManifestPath(work_dir, stage), manifest);

@@ -65,6 +65,11 @@ std::string PhotoListingHash(const std::filesystem::path& photos_dir);
 // The image files of PHOTOS_DIR that ingest reads, sorted by name.
 std::vector<std::filesystem::path> ListPhotoFiles(const std::filesystem::path& photos_dir);
 
+// Deletes the temporary files of atomic writes (core/file_util.h) that a
+// killed headfit left in `dir` (and below it, if `recursive`). A stage's
+// folder is cleaned before the stage reruns, WORK_DIR before each command.
+void RemoveLeftoverTemporaries(const std::filesystem::path& dir, bool recursive);
+
 // The saved effective configuration, WORK_DIR/config.yaml.
 std::filesystem::path EffectiveConfigPath(const std::filesystem::path& work_dir);
 

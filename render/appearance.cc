@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
+#include <utility>
 
 #include "core/error.h"
 #include "render/noise.h"
@@ -96,19 +98,55 @@ void AppearanceOptions::Check() const {
   if (!(freckles >= 0.0 && freckles <= 1.0)) {
     throw InputError("option 'synth.freckles': must be in [0, 1]");
   }
+  if (texture != "auto" && texture != "procedural") {
+    throw InputError(
+        "option 'synth.texture': must be auto or procedural, got '" + texture +
+        "'");
+  }
+  if (!(texture_detail_strength >= 0.0 && texture_detail_strength <= 4.0)) {
+    throw InputError(
+        "option 'synth.texture_detail_strength': must be in [0, 4]");
+  }
+  if (texture_base != "tone" && texture_base != "procedural") {
+    throw InputError(
+        "option 'synth.texture_base': must be tone or procedural, got '" +
+        texture_base + "'");
+  }
 }
+
+namespace {
+
+std::shared_ptr<const SurfaceTexture> ModelTexture(
+    const HeadModel& model, const AppearanceOptions& options) {
+  options.Check();
+  if (options.texture != "auto" || model.Texture() == nullptr) return nullptr;
+  return std::make_shared<const SurfaceTexture>(
+      SurfaceTexture::Load(*model.Texture(), model.NumVertices()));
+}
+
+}  // namespace
 
 HeadAppearance::HeadAppearance(const HeadModel& model,
                                const AppearanceOptions& options)
     : HeadAppearance(model.Evaluate(model.NeutralAlpha()), model.GetFaces(),
-                     model.Landmarks(), model.Frame(), options) {}
+                     model.Landmarks(), model.Frame(), options,
+                     ModelTexture(model, options)) {}
 
 HeadAppearance::HeadAppearance(const Vertices& base_vertices,
                                const Faces& faces, const LandmarkMap& landmarks,
                                const ModelFrame& frame,
-                               const AppearanceOptions& options)
-    : options_(options), base_vertices_(base_vertices) {
+                               const AppearanceOptions& options,
+                               std::shared_ptr<const SurfaceTexture> texture)
+    : options_(options),
+      base_vertices_(base_vertices),
+      texture_(std::move(texture)) {
   options_.Check();
+  tone_base_ = options_.texture_base == "tone";
+  if (texture_ != nullptr && texture_->uvs.rows() != base_vertices.rows()) {
+    throw InputError("texture: " + std::to_string(texture_->uvs.rows()) +
+                     " UVs for " + std::to_string(base_vertices.rows()) +
+                     " vertices");
+  }
   up_ = frame.up.normalized();
   forward_ = (frame.forward - frame.forward.dot(up_) * up_).normalized();
   left_ = up_.cross(forward_);
@@ -218,12 +256,45 @@ Vector3d HeadAppearance::Skin(const Vector3d& q) const {
   return colour;
 }
 
-Vector3d HeadAppearance::Albedo(const Vector3d& base_position) const {
+Vector3d HeadAppearance::TexturedSkin(const Vector3d& q,
+                                      const Vector2d& uv) const {
+  static const Vector3d kTone = SrgbToLinear(0.87, 0.66, 0.54);
+  Vector3d colour = tone_base_ ? kTone : Skin(q);
+  if (!texture_->detail.empty()) {
+    // Grain: multiply, as the layer set's "base" layer multiplies the skin
+    // colour; the strength scales its deviation from white.
+    const Eigen::Vector4d grain = texture_->detail.Sample(uv);
+    const double strength = options_.texture_detail_strength;
+    for (int c = 0; c < 3; ++c)
+      colour[c] *= std::max(0.0, 1.0 + strength * (grain[c] - 1.0));
+  }
+  if (!texture_->color.empty()) {
+    // The "headcolor" layer: over the skin by its alpha (LAD: inner lids,
+    // mouth cavity, teeth; elsewhere transparent).
+    const Eigen::Vector4d paint = texture_->color.Sample(uv);  // premult.
+    colour = (1.0 - paint[3]) * colour + paint.head<3>();
+  }
+  return colour;
+}
+
+Vector3d HeadAppearance::Frontal(const Vector3d& base_position) const {
   const Vector3d p = base_position - centre_;
-  const Vector3d q =
-      mm_per_unit_ * Vector3d(p.dot(left_), p.dot(up_), p.dot(forward_));
+  return mm_per_unit_ * Vector3d(p.dot(left_), p.dot(up_), p.dot(forward_));
+}
+
+Vector3d HeadAppearance::Albedo(const Vector3d& base_position) const {
+  const Vector3d q = Frontal(base_position);
+  return Features(q, Skin(q));
+}
+
+Vector3d HeadAppearance::Albedo(const Vector3d& base_position,
+                                const Vector2d& uv) const {
+  const Vector3d q = Frontal(base_position);
+  return Features(q, texture_ != nullptr ? TexturedSkin(q, uv) : Skin(q));
+}
+
+Vector3d HeadAppearance::Features(const Vector3d& q, Vector3d colour) const {
   const uint32_t seed = options_.seed;
-  Vector3d colour = Skin(q);
   const Vector2d xy(q.x(), q.y());
 
   if (options_.hair && has_face_levels_) {

@@ -117,6 +117,7 @@ RenderResult RenderHead(const PinholeCamera& camera, const Vertices& vertices,
   std::vector<float> linear(
       static_cast<size_t>(camera.width) * camera.height * 3, 0.0f);
   const double inv_samples = 1.0 / (s * s);
+  const SurfaceTexture* texture = appearance.texture();
 
   auto shade_rows = [&](int row_begin, int row_end) {
     for (int y = row_begin; y < row_end; ++y) {
@@ -153,7 +154,16 @@ RenderResult RenderHead(const PinholeCamera& camera, const Vertices& vertices,
                 options.key_light * std::max(0.0, n.dot(key)) +
                 options.fill_light * std::max(0.0, n.dot(fill)) +
                 options.back_light * std::max(0.0, n.dot(rim));
-            sum += light * appearance.Albedo(base_p);
+            if (texture != nullptr) {
+              // Perspective-correct like every attribute: the weights are.
+              const Eigen::Vector2d uv =
+                  w[0] * texture->uvs.row(i0).transpose() +
+                  w[1] * texture->uvs.row(i1).transpose() +
+                  w[2] * texture->uvs.row(i2).transpose();
+              sum += light * appearance.Albedo(base_p, uv);
+            } else {
+              sum += light * appearance.Albedo(base_p);
+            }
           }
         }
         if (empty > 0) {

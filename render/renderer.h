@@ -1,7 +1,8 @@
 // Photographs of a head: rasterise with supersampling, shade each sample
 // (Lambert + ambient, lights fixed in the model frame, albedo from
 // HeadAppearance at the interpolated base position), average, add sensor
-// noise, and composite over a smooth backdrop that changes per view.
+// noise, and composite over a smooth backdrop that changes per view. A
+// textured appearance also gets the perspective-correct UV of each sample.
 #ifndef HEADFIT_RENDER_RENDERER_H_
 #define HEADFIT_RENDER_RENDERER_H_
 

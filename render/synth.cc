@@ -95,6 +95,11 @@ void SynthesizePhotos(const HeadModel& model,
   const auto start = std::chrono::steady_clock::now();
   const Mesh mesh = model.EvaluateMesh(alpha);
   const HeadAppearance appearance(model, options.appearance);
+  LogInfo(appearance.textured()
+              ? "synth: skin from the model's texture (" +
+                    appearance.texture()->description + ", base " +
+                    options.appearance.texture_base + ")"
+              : std::string("synth: procedural skin"));
   const std::vector<RigView> views =
       MakeRig(options.rig, mesh.vertices, model.Frame());
   std::filesystem::create_directories(out_dir);

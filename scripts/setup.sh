@@ -4,11 +4,15 @@
 # are reused.
 #
 #   bash scripts/setup.sh sample   # install + build + run on sample_data/photos
-#   bash scripts/setup.sh test     # install + build + run the default tests
+#   bash scripts/setup.sh test     # install + build + run the default tests,
+#                                  # then the sanitizer job below
+#   bash scripts/setup.sh sanitize # install + build the unit tests with ASan +
+#                                  # UBSan in build-asan/ and run them (label unit)
 #   bash scripts/setup.sh test-all # ... including the slow tests
 #   bash scripts/setup.sh build    # install + build only
 #
-# Environment: BUILD_DIR (default build), JOBS (default nproc),
+# Environment: BUILD_DIR (default build), ASAN_BUILD_DIR (default build-asan),
+# JOBS (default nproc),
 # WORK_DIR for `sample` (default work/sample), CMAKE_ARGS (extra flags).
 set -euo pipefail
 
@@ -41,6 +45,25 @@ build() {
   cmake --build "$build_dir" -j "$jobs"
 }
 
+# The unit tests (only their targets, not the CLI, bench or e2e) built with
+# AddressSanitizer + UndefinedBehaviorSanitizer at -O1 -g, run once; any
+# report (memory error, leak, undefined behaviour) fails the job. A separate
+# build dir, so the normal build stays optimised. clang, because it compiles
+# this about 2.5x faster than GCC (GCC's -O1 -g with both sanitizers costs 3x
+# its -O3 build) and its UBSan also checks float-to-int overflow.
+sanitize() {
+  local dir="${ASAN_BUILD_DIR:-build-asan}"
+  # Also for the build: gtest discovery runs the instrumented test binaries.
+  export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1:check_initialization_order=1"
+  export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1"
+  export LSAN_OPTIONS="suppressions=$PWD/scripts/lsan.supp:print_suppressions=0"
+  # shellcheck disable=SC2086
+  CC=clang CXX=clang++ cmake -S . -B "$dir" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+    -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" -DHEADFIT_SANITIZE=ON ${CMAKE_ARGS:-}
+  cmake --build "$dir" -j "$jobs" --target headfit_unit_tests
+  ctest --test-dir "$dir" --output-on-failure -j "$jobs" -L unit
+}
+
 case "$job" in
   build)
     install_packages
@@ -57,6 +80,11 @@ case "$job" in
     install_packages
     build
     ctest --test-dir "$build_dir" --output-on-failure -j "$jobs" -LE slow
+    sanitize
+    ;;
+  sanitize)
+    install_packages
+    sanitize
     ;;
   test-all)
     install_packages
@@ -64,7 +92,7 @@ case "$job" in
     ctest --test-dir "$build_dir" --output-on-failure -j "$jobs"
     ;;
   *)
-    echo "usage: bash scripts/setup.sh [build|sample|test|test-all]" >&2
+    echo "usage: bash scripts/setup.sh [build|sample|test|test-all|sanitize]" >&2
     exit 2
     ;;
 esac

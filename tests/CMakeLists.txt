@@ -6,6 +6,31 @@ headfit_add_test(NAME cli_test
 target_compile_definitions(cli_test PRIVATE HEADFIT_EXECUTABLE="$<TARGET_FILE:headfit>")
 add_dependencies(cli_test headfit)
 
+# The bad-input catalogue of issue 9 (tests/robustness_test.cc).
+headfit_add_test(NAME robustness_test
+  SOURCES robustness_test.cc test_util.cc
+  LIBS headfit_core ${OpenCV_LIBS}
+  LABELS e2e)
+target_compile_definitions(robustness_test PRIVATE HEADFIT_EXECUTABLE="$<TARGET_FILE:headfit>")
+add_dependencies(robustness_test headfit)
+
+# Interrupt safety (tests/interrupt_test.cc): one case in the default run
+# (label e2e), every stage x every signal labelled slow.
+if(HEADFIT_BUILD_TESTS)
+  add_executable(interrupt_test interrupt_test.cc test_util.cc)
+  target_link_libraries(interrupt_test PRIVATE headfit_core headfit_testing GTest::gtest
+                        GTest::gtest_main)
+  target_compile_definitions(interrupt_test PRIVATE HEADFIT_EXECUTABLE="$<TARGET_FILE:headfit>")
+  add_dependencies(interrupt_test headfit)
+  gtest_discover_tests(interrupt_test TEST_FILTER "InterruptTest.*" TEST_LIST interrupt_fast_tests
+                       PROPERTIES LABELS e2e TIMEOUT 600
+                       WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60)
+  gtest_discover_tests(interrupt_test TEST_FILTER "InterruptSlowTest.*"
+                       TEST_LIST interrupt_slow_tests
+                       PROPERTIES LABELS slow TIMEOUT 3600
+                       WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60)
+endif()
+
 # The synthetic-photo regression suite: one case in the default run (label
 # e2e), the others labelled slow.
 if(HEADFIT_BUILD_TESTS)

@@ -26,6 +26,8 @@ struct E2eCase {
   std::string synth_flags;
   double max_param_mae = 0.03;
   double max_fitted_rmse_rel = 0.005;
+  // Issue 7: C against truth.obj, relative to the head height.
+  double max_calibrated_rmse_rel = 0.005;
 };
 
 std::string ModelPath(const std::string& model) {
@@ -58,7 +60,20 @@ void RunCase(const E2eCase& c) {
               result["calibrated_rmse_rel"].dump().c_str());
   EXPECT_LE(mae, c.max_param_mae) << result.dump(2);
   EXPECT_LE(rmse_rel, c.max_fitted_rmse_rel) << result.dump(2);
+  ASSERT_TRUE(result["calibrated_rmse_rel"].is_number()) << result.dump(2);
+  EXPECT_LE(result["calibrated_rmse_rel"].get<double>(), c.max_calibrated_rmse_rel)
+      << result.dump(2);
+  // The report shows the fitted model over every registered photo.
   EXPECT_TRUE(fs::exists(work / "report" / "index.html"));
+  const Json cameras = ReadJsonFile(work / "reconstruct" / "cameras.json");
+  int registered = 0;
+  for (const auto& [name, camera] : cameras["images"].items()) {
+    if (!camera.value("registered", false)) continue;
+    ++registered;
+    const fs::path overlay = work / "report" / (fs::path(name).stem().string() + "_fitted.png");
+    EXPECT_TRUE(fs::exists(overlay)) << overlay;
+  }
+  EXPECT_GT(registered, 0);
 }
 
 // The default run's end-to-end case: the sample model, a 12-view ring.
@@ -84,9 +99,9 @@ INSTANTIATE_TEST_SUITE_P(
         E2eCase{"sample_dome", "sample_data/model", 3, "--views 15 --rig dome"},
         E2eCase{"sample_few_views", "sample_data/model", 4, "--views 6 --rig ring"},
         E2eCase{"sample_noise", "sample_data/model", 5, "--views 12 --rig ring --noise 4",
-                0.05, 0.01},
+                0.05, 0.01, 0.01},
         E2eCase{"lad_ring", "lad", 6, "--views 12 --rig ring"},
-        E2eCase{"lad_noise", "lad", 7, "--views 12 --rig ring --noise 4", 0.05, 0.01}),
+        E2eCase{"lad_noise", "lad", 7, "--views 12 --rig ring --noise 4", 0.05, 0.01, 0.01}),
     [](const ::testing::TestParamInfo<E2eCase>& info) { return info.param.name; });
 
 }  // namespace
