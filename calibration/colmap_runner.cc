@@ -134,13 +134,7 @@ void RunColmap(const std::filesystem::path& executable, const std::string& comma
     (void)!::write(STDERR_FILENO, message, sizeof(message) - 1);
     ::_exit(127);
   }
-  ::setpgid(pid, pid);  // also here, so that it holds before the child runs
-  RegisterChildProcessGroup(pid);
-  struct Unregister {
-    pid_t pid;
-    ~Unregister() { UnregisterChildProcessGroup(pid); }
-  } unregister{pid};
-  blocker.Release();
+  const ScopedChildProcessGroup child_group(pid, &blocker);
   ::close(pipe_fds[1]);
 
   std::optional<Progress> progress;

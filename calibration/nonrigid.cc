@@ -111,19 +111,15 @@ class NormalEquations {
     base_values_.assign(matrix_.nonZeros(), 0.0);
   }
 
-  int num_vertices() const { return n_; }
   // Block index of edge (i, j), either order; diagonal blocks are i.
   int EdgeBlock(int i, int j) const { return block_of_.at(Key(std::max(i, j), std::min(i, j))); }
 
-  // Adds m to block (i, j) (i, j in either order: the stored lower block
-  // receives m or its transpose).
-  void AddBlock(int i, int j, const Eigen::Matrix4d& m) {
+  // Adds m to the stored lower block (i, j), i >= j.
+  void AddLowerBlock(int i, int j, const Eigen::Matrix4d& m) {
     if (i == j) {
       AddLower(i, m, true);
-    } else if (i > j) {
-      AddLower(block_of_.at(Key(i, j)), m, false);
     } else {
-      AddLower(block_of_.at(Key(j, i)), m.transpose(), false);
+      AddLower(block_of_.at(Key(i, j)), m, false);
     }
   }
   void AddDiagonal(int i, const Eigen::Matrix4d& m) { AddLower(i, m, true); }
@@ -161,7 +157,7 @@ class NormalEquations {
         // The symmetric partner (l, k) adds the transpose into the same
         // stored block, so off-diagonal pairs are added once, from a > b.
         if (a < b) continue;
-        AddBlock(a, b, weight * h[k] * h[l].transpose());
+        AddLowerBlock(a, b, weight * h[k] * h[l].transpose());
       }
       AddRhs(p.vertices[k], weight * h[k] * target.transpose());
     }
@@ -297,8 +293,11 @@ bool RefineWithFactor(const Eigen::SparseMatrix<double>& lower, const Eigen::Mat
   Eigen::MatrixXd z = factor.solve(r);
   Eigen::MatrixXd p = z;
   Eigen::RowVectorXd rz = (r.cwiseProduct(z)).colwise().sum();
+  const auto converged = [&] {
+    return ((r.colwise().norm().array() / b_norm.array()) <= kRelativeTolerance).all();
+  };
   for (int k = 0; k < kMaxIterations; ++k) {
-    if (((r.colwise().norm().array() / b_norm.array()) <= kRelativeTolerance).all()) return true;
+    if (converged()) return true;
     const Eigen::MatrixXd ap = a * p;
     const Eigen::RowVectorXd pap = (p.cwiseProduct(ap)).colwise().sum();
     for (int c = 0; c < b.cols(); ++c) {
@@ -315,7 +314,7 @@ bool RefineWithFactor(const Eigen::SparseMatrix<double>& lower, const Eigen::Mat
     }
     rz = rz_next;
   }
-  return ((r.colwise().norm().array() / b_norm.array()) <= kRelativeTolerance).all();
+  return converged();
 }
 
 }  // namespace

@@ -162,6 +162,13 @@ void InterruptBlocker::Release() {
   blocked_ = false;
 }
 
+ScopedChildProcessGroup::ScopedChildProcessGroup(pid_t child, InterruptBlocker* blocker)
+    : child_(child) {
+  setpgid(child, child);
+  RegisterChildProcessGroup(child);
+  blocker->Release();
+}
+
 void PrepareChildProcess(pid_t parent) {
   setpgid(0, 0);
   struct sigaction action {};

@@ -34,7 +34,8 @@ void WaitIfInterrupted();
 
 // Process groups of running children, stopped on an interrupt. Register
 // right after fork() (the child makes itself a group leader with
-// PrepareChildProcess), unregister after waitpid().
+// PrepareChildProcess), unregister after waitpid(); ScopedChildProcessGroup
+// below does both.
 void RegisterChildProcessGroup(pid_t process_group);
 void UnregisterChildProcessGroup(pid_t process_group);
 
@@ -58,6 +59,22 @@ class InterruptBlocker {
  private:
   sigset_t previous_;
   bool blocked_ = false;
+};
+
+// The parent's side of starting a child, right after fork(): makes the child
+// a group leader (the child does so too, in PrepareChildProcess; doing it on
+// both sides means it holds whichever runs first), registers its group to be
+// stopped on an interrupt and releases `*blocker`. The group is unregistered
+// when this object goes out of scope, which must be after waitpid().
+class ScopedChildProcessGroup {
+ public:
+  ScopedChildProcessGroup(pid_t child, InterruptBlocker* blocker);
+  ~ScopedChildProcessGroup() { UnregisterChildProcessGroup(child_); }
+  ScopedChildProcessGroup(const ScopedChildProcessGroup&) = delete;
+  ScopedChildProcessGroup& operator=(const ScopedChildProcessGroup&) = delete;
+
+ private:
+  pid_t child_;
 };
 
 // To be called in a forked child before exec; async-signal-safe. Puts the

@@ -1,8 +1,10 @@
 #include "core/testing.h"
 
+#include <signal.h>
 #include <unistd.h>
 
 #include <cstdlib>
+#include <fstream>
 
 namespace headfit::testing {
 
@@ -26,6 +28,17 @@ std::filesystem::path MakeTempDir(const std::string& name) {
 bool RunningUnderCi() {
   const char* ci = std::getenv("CI");
   return ci != nullptr && std::string(ci) == "true";
+}
+
+bool ProcessAlive(pid_t pid) {
+  if (::kill(pid, 0) != 0) return false;
+  // The state is the first field after the command name, which is in
+  // parentheses and may itself contain ") ".
+  std::ifstream stat("/proc/" + std::to_string(pid) + "/stat");
+  std::string line;
+  std::getline(stat, line);
+  const size_t paren = line.rfind(')');
+  return paren == std::string::npos || line.size() < paren + 3 || line[paren + 2] != 'Z';
 }
 
 }  // namespace headfit::testing

@@ -2,6 +2,8 @@
 #ifndef HEADFIT_CORE_TESTING_H_
 #define HEADFIT_CORE_TESTING_H_
 
+#include <sys/types.h>
+
 #include <filesystem>
 #include <string>
 
@@ -16,6 +18,9 @@ std::filesystem::path SharedDataDir();
 std::filesystem::path MakeTempDir(const std::string& name);
 // True under CI (CI=true), where missing shared data must fail, not skip.
 bool RunningUnderCi();
+// True while process `pid` runs; a zombie (exited, not yet reaped by its
+// parent) counts as gone, as it does for a test waiting for a process to end.
+bool ProcessAlive(pid_t pid);
 
 }  // namespace headfit::testing
 

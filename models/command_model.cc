@@ -266,13 +266,7 @@ Mesh CommandModel::Run(const Eigen::VectorXd& alpha) const {
     execvpe(argv[0], argv.data(), envp.data());
     _exit(127);
   }
-  setpgid(pid, pid);
-  RegisterChildProcessGroup(pid);
-  struct Unregister {
-    pid_t pid;
-    ~Unregister() { UnregisterChildProcessGroup(pid); }
-  } unregister{pid};
-  blocker.Release();
+  const ScopedChildProcessGroup child_group(pid, &blocker);
   const auto start = std::chrono::steady_clock::now();
   int status = 0;
   while (true) {

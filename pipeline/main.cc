@@ -5,6 +5,7 @@
 //   1 invalid input or failed stage, 2 bad usage, 3 not implemented yet,
 //   128 + signal when interrupted by SIGINT/SIGTERM (core/interrupt.h).
 #include <cstring>
+#include <exception>
 #include <iostream>
 #include <string>
 #include <vector>
@@ -71,28 +72,44 @@ std::string OneLine(const std::string& message) {
   return line;
 }
 
+// How an error is reported: "headfit COMMAND: <label>: <message>" and the
+// exit code. The first kind the exception is of wins; anything else is an
+// internal error.
+struct ErrorKind {
+  bool (*matches)(const std::exception&);
+  const char* label;
+  int exit_code;
+};
+
+template <typename Error>
+bool IsA(const std::exception& e) {
+  return dynamic_cast<const Error*>(&e) != nullptr;
+}
+
+const ErrorKind kErrorKinds[] = {
+    {&IsA<headfit::NotImplementedError>, "not implemented yet", 3},
+    {&IsA<headfit::InputError>, "error", 1},
+    {&IsA<headfit::StageError>, "failed", 1},
+};
+const ErrorKind kInternalError = {nullptr, "internal error", 1};
+
 int RunCommand(const Command& command, const Args& args) {
-  const std::string name = command.name;
   try {
     const int code = command.run(args);
     headfit::WaitIfInterrupted();
     return code;
-  } catch (const headfit::NotImplementedError& e) {
-    headfit::WaitIfInterrupted();
-    std::cerr << "headfit " << name << ": not implemented yet: " << OneLine(e.what()) << "\n";
-    return 3;
-  } catch (const headfit::InputError& e) {
-    headfit::WaitIfInterrupted();
-    std::cerr << "headfit " << name << ": error: " << OneLine(e.what()) << "\n";
-    return 1;
-  } catch (const headfit::StageError& e) {
-    headfit::WaitIfInterrupted();
-    std::cerr << "headfit " << name << ": failed: " << OneLine(e.what()) << "\n";
-    return 1;
   } catch (const std::exception& e) {
     headfit::WaitIfInterrupted();
-    std::cerr << "headfit " << name << ": internal error: " << OneLine(e.what()) << "\n";
-    return 1;
+    const ErrorKind* kind = &kInternalError;
+    for (const ErrorKind& candidate : kErrorKinds) {
+      if (candidate.matches(e)) {
+        kind = &candidate;
+        break;
+      }
+    }
+    std::cerr << "headfit " << command.name << ": " << kind->label << ": " << OneLine(e.what())
+              << "\n";
+    return kind->exit_code;
   }
 }
 

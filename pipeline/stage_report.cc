@@ -97,23 +97,23 @@ Json StageJson(const fs::path& work_dir, const std::string& stage, const std::st
   }
 }
 
-// world_from_model of alignment.json: a 4x4 "matrix", or scale/rotation/
-// translation.
-std::optional<Eigen::Matrix4d> WorldFromModel(const Json& alignment) {
+// world_from_model of alignment.json (at `path`): a 4x4 "matrix", or
+// scale/rotation/translation. Null, with a warning for a matrix that is not a
+// similarity, when the fitted model cannot be placed in the photos.
+std::optional<Eigen::Matrix4d> WorldFromModel(const Json& alignment, const fs::path& path) {
   if (alignment.is_null()) return std::nullopt;
   try {
-    const Json& s = alignment.contains("world_from_model") ? alignment["world_from_model"]
-                                                          : alignment;
+    const bool nested = alignment.contains("world_from_model");
+    const Json& s = nested ? alignment["world_from_model"] : alignment;
     // A similarity, not a rigid transform: MatrixFromJson (which insists on
     // a rotation block) would refuse any reconstruction whose scale is not 1.
-    const Json& rows = s.contains("matrix") ? s["matrix"] : s;
+    const bool has_matrix = s.contains("matrix");
+    const Json& rows = has_matrix ? s["matrix"] : s;
     if (rows.is_array() && rows.size() == 4) {
-      Eigen::Matrix4d m;
-      for (int r = 0; r < 4; ++r) {
-        for (int c = 0; c < 4; ++c) m(r, c) = rows.at(r).at(c).get<double>();
-      }
-      if (!m.allFinite()) return std::nullopt;
-      return m;
+      const std::string key = !has_matrix ? "world_from_model"
+                              : nested    ? "world_from_model.matrix"
+                                          : "matrix";
+      return SimilarityFromJson(rows, path.string(), key);
     }
     Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
     const double scale = s.value("scale", 1.0);
@@ -122,6 +122,9 @@ std::optional<Eigen::Matrix4d> WorldFromModel(const Json& alignment) {
       m(r, 3) = s.at("translation").at(r).get<double>();
     }
     return m;
+  } catch (const InputError& e) {
+    LogWarning(std::string(e.what()) + "; the fitted model is left out of the photos");
+    return std::nullopt;
   } catch (const std::exception&) {
     return std::nullopt;
   }
@@ -236,7 +239,8 @@ void RunReportStage(StageContext& context) {
     calibrated = ReadMesh(context.work_dir / "calibrate" / "calibrated.obj");
     context.AddInput(context.work_dir / "calibrate" / "calibrated.obj");
   }
-  const std::optional<Eigen::Matrix4d> world_from_model = WorldFromModel(alignment);
+  const std::optional<Eigen::Matrix4d> world_from_model =
+      WorldFromModel(alignment, context.work_dir / "calibrate" / "alignment.json");
 
   std::ostringstream html;
   html << "<!DOCTYPE html>\n<html><head><meta charset='utf-8'><title>headfit report</title>"

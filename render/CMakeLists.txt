@@ -27,7 +27,7 @@ target_link_libraries(headfit_render_testing PUBLIC headfit_models)
 
 headfit_add_test(NAME render_test
   SOURCES rasterizer_test.cc renderer_test.cc synth_test.cc evaluation_test.cc
-    tga_test.cc texture_test.cc
+    tga_test.cc texture_test.cc camera_test.cc
   LIBS headfit_render headfit_render_testing)
 
 # The sample photos regenerate bit-identically, and COLMAP registers all

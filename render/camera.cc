@@ -32,32 +32,70 @@ nlohmann::json MatrixToJson(const Eigen::Matrix4d& matrix) {
   return rows;
 }
 
-Eigen::Matrix4d MatrixFromJson(const nlohmann::json& json,
-                               const std::string& source) {
+namespace {
+
+// 4 rows of 4 finite numbers; the messages name `source` and `key`.
+Eigen::Matrix4d ReadMatrixRows(const nlohmann::json& json,
+                               const std::string& source,
+                               const std::string& key) {
   Eigen::Matrix4d matrix;
   if (!json.is_array() || json.size() != 4) {
-    throw InputError(source + ": camera_from_world must be a list of 4 rows");
+    throw InputError(source + ": " + key + " must be a list of 4 rows");
   }
   for (int r = 0; r < 4; ++r) {
     const auto& row = json[r];
     if (!row.is_array() || row.size() != 4) {
-      throw InputError(source + ": camera_from_world row " + std::to_string(r) +
+      throw InputError(source + ": " + key + " row " + std::to_string(r) +
                        " must have 4 numbers");
     }
     for (int c = 0; c < 4; ++c) {
       if (!row[c].is_number()) {
-        throw InputError(source + ": camera_from_world has a non-number");
+        throw InputError(source + ": " + key + " has a non-number");
       }
       matrix(r, c) = row[c].get<double>();
     }
   }
   if (!matrix.allFinite())
-    throw InputError(source + ": camera_from_world is not finite");
+    throw InputError(source + ": " + key + " is not finite");
+  return matrix;
+}
+
+}  // namespace
+
+Eigen::Matrix4d MatrixFromJson(const nlohmann::json& json,
+                               const std::string& source) {
+  const Eigen::Matrix4d matrix =
+      ReadMatrixRows(json, source, "camera_from_world");
   const Eigen::Matrix3d rotation = matrix.topLeftCorner<3, 3>();
   if ((rotation * rotation.transpose() - Eigen::Matrix3d::Identity()).norm() >
           1e-6 ||
       rotation.determinant() < 0.0) {
     throw InputError(source + ": camera_from_world is not a rigid transform");
+  }
+  return matrix;
+}
+
+Eigen::Matrix4d SimilarityFromJson(const nlohmann::json& json,
+                                   const std::string& source,
+                                   const std::string& key) {
+  const Eigen::Matrix4d matrix = ReadMatrixRows(json, source, key);
+  if ((matrix.row(3) - Eigen::RowVector4d(0.0, 0.0, 0.0, 1.0))
+          .cwiseAbs()
+          .maxCoeff() > 1e-9) {
+    throw InputError(source + ": " + key + " must have the last row 0 0 0 1");
+  }
+  // s*R has (s*R)(s*R)^T = s^2 I: s^2 is a third of the trace, and what is
+  // left after dividing it out must be a rotation (the same tolerance as
+  // MatrixFromJson's rigid check, relative to the scale).
+  const Eigen::Matrix3d linear = matrix.topLeftCorner<3, 3>();
+  const Eigen::Matrix3d gram = linear * linear.transpose();
+  const double scale_squared = gram.trace() / 3.0;
+  if (!(scale_squared > 0.0) ||
+      (gram / scale_squared - Eigen::Matrix3d::Identity()).norm() > 1e-6 ||
+      !(linear.determinant() > 0.0)) {
+    throw InputError(source + ": " + key +
+                     " is not a similarity transform (a positive scale "
+                     "times a rotation, then a translation)");
   }
   return matrix;
 }

@@ -67,11 +67,7 @@ std::vector<std::string> ProcessesMentioning(const std::string& text) {
     std::ifstream in(entry.path() / "cmdline", std::ios::binary);
     std::string cmdline((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
     if (cmdline.find(text) == std::string::npos) continue;
-    std::ifstream stat(entry.path() / "stat");
-    std::string line;
-    std::getline(stat, line);
-    const size_t paren = line.rfind(')');
-    if (paren != std::string::npos && line.size() > paren + 2 && line[paren + 2] == 'Z') continue;
+    if (!testing::ProcessAlive(static_cast<pid_t>(std::stol(pid)))) continue;
     for (char& c : cmdline) c = c == '\0' ? ' ' : c;
     found.push_back(pid + ": " + cmdline.substr(0, 200));
   }

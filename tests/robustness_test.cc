@@ -10,7 +10,6 @@
 // Inputs are small: subsets of sample_data/photos copied into a temporary
 // folder, tiny models written by the test, fake `colmap` shell scripts.
 #include <gtest/gtest.h>
-#include <signal.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -32,6 +31,7 @@ namespace {
 
 using testing::HashTree;
 using testing::NonEmptyLines;
+using testing::ProcessAlive;
 using testing::ProcessOptions;
 using testing::ProcessResult;
 using Hashes = std::map<std::string, std::string>;
@@ -774,16 +774,6 @@ grep '^f' "$dir/base.obj" >> "$HEADFIT_OUTPUT"
 ProcessResult FitBlackBox(const fs::path& model, const fs::path& out) {
   return Headfit({"fit", "--model", (model / "model.json").string(), "--calibrated",
                   (model / "base.obj").string(), "-o", out.string(), "-q"});
-}
-
-bool ProcessAlive(pid_t pid) {
-  if (::kill(pid, 0) != 0) return false;
-  // A zombie is gone for our purposes.
-  std::ifstream stat("/proc/" + std::to_string(pid) + "/stat");
-  std::string line;
-  std::getline(stat, line);
-  const size_t paren = line.rfind(')');
-  return paren == std::string::npos || line.size() < paren + 3 || line[paren + 2] != 'Z';
 }
 
 class BlackBoxFaultTest : public ::testing::Test {
