@@ -6,6 +6,8 @@
 #include <numeric>
 #include <set>
 
+#include <Eigen/Geometry>
+
 #include "core/error.h"
 #include "core/log.h"
 #include "models/landmarks_io.h"
@@ -323,6 +325,8 @@ std::unique_ptr<LadModel> LadModel::Load(const std::filesystem::path& xml_path,
     model->has_texture_ = true;
   }
 
+  model->LoadEyes(xml_path, male_default);
+
   const std::filesystem::path landmarks = LadLandmarksPath();
   if (std::filesystem::exists(landmarks)) {
     model->landmarks_ = ReadLandmarkMap(landmarks, n, static_cast<int>(mesh.faces.rows()));
@@ -330,6 +334,198 @@ std::unique_ptr<LadModel> LadModel::Load(const std::filesystem::path& xml_path,
     LogWarning("LAD landmark map " + landmarks.string() + " not found; no landmarks");
   }
   return model;
+}
+
+double LadModel::WeightSource::At(const Eigen::VectorXd& alpha) const {
+  if (param < 0) return constant;
+  const double raw = lo + alpha[param] * (hi - lo);
+  return driven ? LadDriverMap(raw, lo, hi, link, dlo, dhi) : raw;
+}
+
+LadModel::WeightSource LadModel::MakeWeightSource(const LadParam& param, bool male) const {
+  WeightSource source;
+  source.constant = param.value_default;
+  if (!param.SexMatches(male)) return source;  // spec 7: the default
+  auto slider = [&](int id) {
+    for (int k = 0; k < NumParams(); ++k) {
+      if (LadId(k) == id) return k;
+    }
+    return -1;
+  };
+  const int own = slider(param.id);
+  if (own >= 0) {
+    source.param = own;
+    source.lo = param.value_min;
+    source.hi = param.value_max;
+    return source;
+  }
+  for (const LadParam& driver : definition_.params) {
+    if (driver.kind != LadParam::Kind::kDriver) continue;
+    for (const LadDriven& driven : driver.driven) {
+      if (driven.id != param.id) continue;
+      const int k = slider(driver.id);
+      if (k >= 0) {
+        source.param = k;
+        source.driven = true;
+        source.link = driven;
+        source.lo = driver.value_min;
+        source.hi = driver.value_max;
+        source.dlo = param.value_min;
+        source.dhi = param.value_max;
+      } else {
+        const double x = driver.id == kSexParamId ? (male ? 1.0 : 0.0) : driver.value_default;
+        source.constant = LadDriverMap(x, driver.value_min, driver.value_max, driven,
+                                       param.value_min, param.value_max);
+      }
+      return source;  // at most one driver per param (spec 6)
+    }
+  }
+  return source;
+}
+
+void LadModel::LoadEyes(const std::filesystem::path& xml_path, bool male) {
+  struct Side {
+    const char* mesh_type;
+    const char* joint;
+    const char* name;
+    Eigen::Vector3d pivot;
+  };
+  const Side sides[2] = {
+      {"eyeBallLeftMesh", "mEyeLeft", "eyeball_left", kLadEyeLeftPivot},
+      {"eyeBallRightMesh", "mEyeRight", "eyeball_right", kLadEyeRightPivot}};
+  const std::string where = xml_path.string();
+  std::map<std::filesystem::path, LlmMesh> files;  // both sides share one
+  std::vector<EyeRig> eyes;
+  for (const Side& side : sides) {
+    const LadMeshEntry* entry = nullptr;
+    for (const LadMeshEntry& m : definition_.meshes) {
+      if (m.type == side.mesh_type && m.lod == 0 && m.reference.empty()) entry = &m;
+    }
+    if (!entry) {
+      LogInfo("LAD: " + where + " has no <mesh type=\"" + side.mesh_type +
+              "\" lod=\"0\">; synthetic photos show no eyeballs");
+      return;
+    }
+    const std::filesystem::path file = xml_path.parent_path() / entry->file_name;
+    auto loaded = files.find(file);
+    if (loaded == files.end()) {
+      if (!std::filesystem::exists(file)) {
+        LogInfo("LAD: eye mesh " + file.string() +
+                " not found beside the XML; synthetic photos show no eyeballs");
+        return;
+      }
+      LlmMesh mesh = ReadLlm(file);
+      if (mesh.positions.rows() == 0 || mesh.faces.rows() == 0) {
+        throw InputError(file.string() + ": the eye mesh has no triangles");
+      }
+      // Spec 2.5: an unskinned mesh's header is its node's transform under
+      // the joint (identity in the shipped file); bake it into the local
+      // coordinates: v -> position + R (scale . v), R = Rz Ry Rx.
+      const Eigen::Vector3d deg = mesh.header_rotation_deg * (M_PI / 180.0);
+      const Eigen::Matrix3d r = (Eigen::AngleAxisd(deg.z(), Eigen::Vector3d::UnitZ()) *
+                                 Eigen::AngleAxisd(deg.y(), Eigen::Vector3d::UnitY()) *
+                                 Eigen::AngleAxisd(deg.x(), Eigen::Vector3d::UnitX()))
+                                    .toRotationMatrix();
+      const Eigen::Matrix3d linear = r * mesh.header_scale.asDiagonal();
+      mesh.positions = (mesh.positions * linear.transpose()).rowwise() +
+                       mesh.header_position.transpose();
+      for (LlmMorph& morph : mesh.morphs) {
+        for (Eigen::Vector3d& d : morph.delta_position) d = linear * d;
+      }
+      loaded = files.emplace(file, std::move(mesh)).first;
+    }
+    EyeRig eye;
+    eye.name = side.name;
+    eye.pivot = side.pivot;
+    eye.mesh = loaded->second;
+    for (const LadParam& p : definition_.params) {
+      if (p.kind == LadParam::Kind::kMorph && p.mesh_type == side.mesh_type &&
+          p.mesh_lod == 0) {
+        const int morph = FindMorph(eye.mesh, p.name);
+        if (morph < 0) {
+          throw InputError(where + ": eye param " + std::to_string(p.id) + " \"" + p.name +
+                           "\" has no morph of that name in " + file.string());
+        }
+        eye.morphs.emplace_back(MakeWeightSource(p, male), morph);
+      }
+      if (p.kind != LadParam::Kind::kSkeleton) continue;
+      for (const LadBone& bone : p.bones) {
+        if (bone.name == side.joint) {
+          eye.bone.push_back({MakeWeightSource(p, male), bone.scale, bone.offset});
+        }
+      }
+    }
+    eyes.push_back(std::move(eye));
+  }
+  for (const LadParam& p : definition_.params) {
+    if (p.kind != LadParam::Kind::kSkeleton) continue;
+    for (const LadBone& bone : p.bones) {
+      if (bone.name == "mHead" && bone.scale.norm() > 0) {
+        head_bone_.push_back({MakeWeightSource(p, male), bone.scale, Eigen::Vector3d::Zero()});
+      }
+    }
+  }
+  eyes_ = std::move(eyes);
+}
+
+// The viewer places an eyeball at its joint: world = c + S_eye . v, with v
+// the eye mesh after its morphs (Eyeball_Size), S_eye the eye joint's own
+// scale (1 + sum e_p scale_p: Head Size 655, Eye Size 30689) and
+// c = P_head + S_head . (P_eye - P_head + sum e_p offset_p): the eye-bone
+// offsets (Eye Spacing, Face Shear, Head Length, Eye Depth, Eye Size) in
+// mHead's frame, stretched by mHead's scale (spec 8). With the Head Size
+// bone scale off, Evaluate() is the viewer's head with the mHead scale
+// about P_head divided out, so the eyes get the same similarity removed:
+// c = P_head + offset, S = S_eye / S_head. Not modelled: the neck's shift
+// of the whole head (ignored for the head mesh too), the small pos/pivot
+// difference of the skeleton file (spec 2.6), eye rotation (gaze is +X),
+// the unreferenced eyeball_meshParallel morph and the LOD file.
+std::vector<RenderPart> LadModel::RenderParts(const Eigen::VectorXd& alpha) const {
+  if (alpha.size() != NumParams()) {
+    throw InputError("model " + Name() + ": expected " + std::to_string(NumParams()) +
+                     " parameters, got " + std::to_string(alpha.size()));
+  }
+  for (Eigen::Index k = 0; k < alpha.size(); ++k) {
+    if (!std::isfinite(alpha[k]) || alpha[k] < 0.0 || alpha[k] > 1.0) {
+      throw InputError("model " + Name() + ": parameter '" + params_[k].name + "' = " +
+                       std::to_string(alpha[k]) + " is outside [0, 1]");
+    }
+  }
+  Eigen::Vector3d head_scale = Eigen::Vector3d::Ones();
+  for (const BoneTerm& term : head_bone_) head_scale += term.weight.At(alpha) * term.scale;
+  std::vector<RenderPart> parts;
+  for (const EyeRig& eye : eyes_) {
+    Vertices shaped = eye.mesh.positions;
+    for (const auto& [weight, m] : eye.morphs) {
+      const double e = weight.At(alpha);
+      if (e == 0.0) continue;
+      const LlmMorph& morph = eye.mesh.morphs[static_cast<size_t>(m)];
+      for (size_t j = 0; j < morph.indices.size(); ++j) {
+        shaped.row(morph.indices[j]) += e * morph.delta_position[j].transpose();
+      }
+    }
+    Eigen::Vector3d offset = eye.pivot - kLadHeadPivot;
+    Eigen::Vector3d scale = Eigen::Vector3d::Ones();
+    for (const BoneTerm& term : eye.bone) {
+      const double e = term.weight.At(alpha);
+      offset += e * term.offset;
+      scale += e * term.scale;
+    }
+    Eigen::Vector3d centre = kLadHeadPivot + offset;
+    if (bone_scale_) {
+      centre = kLadHeadPivot + head_scale.cwiseProduct(offset);
+    } else {
+      scale = scale.cwiseQuotient(head_scale);
+    }
+    RenderPart part;
+    part.kind = "eyeball";
+    part.name = eye.name;
+    part.vertices = (shaped * scale.asDiagonal()).rowwise() + centre.transpose();
+    part.faces = eye.mesh.faces;
+    part.local = eye.mesh.positions;
+    parts.push_back(std::move(part));
+  }
+  return parts;
 }
 
 double LadModel::HeadScale(const Eigen::VectorXd& alpha, double* slope) const {

@@ -46,6 +46,12 @@ class LadModel : public HeadModel {
     return has_texture_ ? &texture_ : nullptr;
   }
 
+  // The two eyeballs (avatar_eye.llm beside the XML, when it is there),
+  // placed at the eye joints for alpha in the frame of Evaluate(alpha); see
+  // the .cc for what of the eye bones is modelled.
+  std::vector<RenderPart> RenderParts(const Eigen::VectorXd& alpha) const override;
+  bool has_eyes() const { return !eyes_.empty(); }
+
   // The raw .llm mesh (base positions B, morph data, remaps).
   const LlmMesh& llm() const { return mesh_; }
   const LadDefinition& definition() const { return definition_; }
@@ -64,6 +70,34 @@ class LadModel : public HeadModel {
   Vertices DoEvaluate(const Eigen::VectorXd& alpha) const override;
 
  private:
+  // The effective weight e_p of one LAD param at alpha (spec section 7):
+  // its own slider, the driver map of its driver's slider, or a constant
+  // (default, or its driver's default) when neither is a parameter.
+  struct WeightSource {
+    int param = -1;       // slider k that sets it (own or driver); -1: constant
+    bool driven = false;  // through the driver map below
+    LadDriven link;
+    double lo = 0, hi = 1;    // the slider's raw range
+    double dlo = 0, dhi = 1;  // the driven param's range
+    double constant = 0;
+    double At(const Eigen::VectorXd& alpha) const;
+  };
+  WeightSource MakeWeightSource(const LadParam& param, bool male) const;
+  // A bone's scale / offset contribution: e_p * (scale, offset).
+  struct BoneTerm {
+    WeightSource weight;
+    Eigen::Vector3d scale = Eigen::Vector3d::Zero();
+    Eigen::Vector3d offset = Eigen::Vector3d::Zero();
+  };
+  struct EyeRig {
+    std::string name;  // "eyeball_left" / "eyeball_right"
+    Eigen::Vector3d pivot = Eigen::Vector3d::Zero();
+    LlmMesh mesh;
+    std::vector<std::pair<WeightSource, int>> morphs;  // (weight, morph index)
+    std::vector<BoneTerm> bone;                         // mEyeLeft / mEyeRight
+  };
+  void LoadEyes(const std::filesystem::path& xml_path, bool male);
+
   // Step 5: Head Size as a bone scale (only when the option is on).
   double HeadScale(const Eigen::VectorXd& alpha, double* slope) const;
 
@@ -92,6 +126,8 @@ class LadModel : public HeadModel {
   std::vector<int> weld_;
   TextureInfo texture_;
   bool has_texture_ = false;
+  std::vector<EyeRig> eyes_;          // empty: no eye file
+  std::vector<BoneTerm> head_bone_;   // skeleton params scaling mHead
 };
 
 std::unique_ptr<HeadModel> LoadLadModel(const std::filesystem::path& xml_path,
@@ -107,6 +143,9 @@ inline constexpr char kLadHeadDetailTexture[] = "head_skingrain.tga";
 // Bind pivots of the mHead and mNeck joints (metres, spec 2.6).
 inline const Eigen::Vector3d kLadHeadPivot(-0.024875, 0.0, 1.682703);
 inline const Eigen::Vector3d kLadNeckPivot(-0.024875, 0.0, 1.607073);
+// Bind pivots of the eye joints (children of mHead; spec 2.6).
+inline const Eigen::Vector3d kLadEyeLeftPivot(0.073586, 0.036, 1.761703);
+inline const Eigen::Vector3d kLadEyeRightPivot(0.073591, -0.036, 1.761703);
 
 }  // namespace headfit
 

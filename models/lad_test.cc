@@ -376,3 +376,149 @@ TEST(LadTest, RejectsCorruptLlmFilesNamingTheOffset) {
 
 }  // namespace
 }  // namespace headfit
+
+namespace headfit {
+namespace {
+
+// The eyeballs' centre and (mean) radius: the eye mesh is a front cap whose
+// rim (x = 0 in the eye frame) lies on a circle about the joint, so the
+// centre is where the local origin lands: vertices = c + S . local'.
+struct PlacedEye {
+  Eigen::Vector3d centre;
+  double radius;
+};
+PlacedEye Place(const RenderPart& part) {
+  // Least squares for c and a uniform s in vertices = c + s * local.
+  const Eigen::Index n = part.vertices.rows();
+  Eigen::MatrixXd a = Eigen::MatrixXd::Zero(3 * n, 4);
+  Eigen::VectorXd b(3 * n);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    for (int c = 0; c < 3; ++c) {
+      a(3 * i + c, c) = 1.0;
+      a(3 * i + c, 3) = part.local(i, c);
+      b[3 * i + c] = part.vertices(i, c);
+    }
+  }
+  const Eigen::Vector4d x = a.colPivHouseholderQr().solve(b);
+  return {x.head<3>(), x[3] * part.local.rowwise().norm().maxCoeff()};
+}
+
+TEST(LadEyesTest, EyeMeshMatchesTheSpec) {
+  HEADFIT_REQUIRE_SHARED("lad/avatar_eye.llm");
+  const LlmMesh eye = ReadLlm(testing::SharedDataDir() / "lad" / "avatar_eye.llm");
+  EXPECT_EQ(eye.positions.rows(), 145);
+  EXPECT_EQ(eye.faces.rows(), 272);
+  EXPECT_FALSE(eye.has_weights);
+  ASSERT_EQ(eye.morphs.size(), 2u);
+  EXPECT_EQ(eye.morphs[0].name, "Eyeball_Size");
+  // Spec 3: cornea along +X, x in [0, 0.0199], radius about 0.0212.
+  EXPECT_NEAR(eye.positions.col(0).maxCoeff(), 0.0199, 1e-4);
+  EXPECT_GT(eye.positions.col(0).minCoeff(), -1e-3);
+  EXPECT_NEAR(eye.positions.rowwise().norm().maxCoeff(), 0.0212, 2e-4);
+  // Eyeball_Size is a uniform scale: delta ~ 1.075 x position.
+  const LlmMorph& size = eye.morphs[0];
+  for (size_t j = 0; j < size.indices.size(); ++j) {
+    const Eigen::Vector3d p = eye.positions.row(size.indices[j]).transpose();
+    EXPECT_LT((size.delta_position[j] - 1.075 * p).norm(), 0.03 * p.norm() + 1e-5) << j;
+  }
+}
+
+TEST(LadEyesTest, EyeballsSitAtTheEyeJointsInTheFrameOfEvaluate) {
+  HEADFIT_REQUIRE_SHARED("lad/avatar_eye.llm");
+  const auto model = Load();
+  ASSERT_TRUE(model->has_eyes());
+  EXPECT_EQ(model->NumVertices(), 1132) << "the eyes are not part of T(alpha)";
+  EXPECT_EQ(model->GetFaces().rows(), 1844);
+  const Eigen::VectorXd neutral = model->NeutralAlpha();
+  const int64_t evaluations = model->EvaluationCount();
+  const std::vector<RenderPart> parts = model->RenderParts(neutral);
+  EXPECT_EQ(model->EvaluationCount(), evaluations);
+  ASSERT_EQ(parts.size(), 2u);
+  EXPECT_EQ(parts[0].name, "eyeball_left");
+  EXPECT_EQ(parts[1].name, "eyeball_right");
+  // Neutral: Eye Spacing 0 -> EyeBone_Spread 1/3 -> +-3 mm along y; the
+  // other eye-bone params are 0; Head Size 0.5 -> Eyeball_Size -0.075
+  // (x ~0.919). Without the bone scale the mHead scale 0.925 is divided out
+  // of the eye joint's own scale too, so only the morph shrinks the eye.
+  const Eigen::Vector3d spread(0.0, 0.009 / 3.0, 0.0);
+  const Eigen::Vector3d expected[2] = {kLadEyeLeftPivot + spread, kLadEyeRightPivot - spread};
+  const double morph_scale = 1.0 + 1.076 * -0.075;
+  for (int side = 0; side < 2; ++side) {
+    SCOPED_TRACE(parts[side].name);
+    EXPECT_EQ(parts[side].kind, "eyeball");
+    EXPECT_EQ(parts[side].vertices.rows(), 145);
+    EXPECT_EQ(parts[side].faces.rows(), 272);
+    const PlacedEye eye = Place(parts[side]);
+    EXPECT_LT((eye.centre - expected[side]).norm(), 2e-5) << eye.centre.transpose();
+    EXPECT_NEAR(eye.radius, 0.0212 * morph_scale, 3e-4);
+    // Cornea forward (+X), in front of the centre.
+    EXPECT_NEAR(parts[side].vertices.col(0).maxCoeff() - eye.centre.x(),
+                0.0199 * morph_scale, 3e-4);
+  }
+  // Inside the head: every eyeball lies within the head's bounding box.
+  const Vertices head = model->Evaluate(neutral);
+  const Eigen::RowVector3d lo = head.colwise().minCoeff(), hi = head.colwise().maxCoeff();
+  for (const RenderPart& part : parts) {
+    EXPECT_TRUE((part.vertices.colwise().minCoeff().array() > lo.array()).all());
+    EXPECT_TRUE((part.vertices.colwise().maxCoeff().array() < hi.array()).all());
+  }
+
+  // Eye Spacing moves the eyes apart (EyeBone_Spread 1 at alpha 1: +-9 mm).
+  Eigen::VectorXd wide = neutral;
+  wide[Param(*model, 196)] = 1.0;
+  const std::vector<RenderPart> apart = model->RenderParts(wide);
+  EXPECT_NEAR(Place(apart[0]).centre.y(), kLadEyeLeftPivot.y() + 0.009, 2e-5);
+  EXPECT_NEAR(Place(apart[1]).centre.y(), kLadEyeRightPivot.y() - 0.009, 2e-5);
+  // Eye Size scales the eyeballs (bone scale 30689 and Big Eyeball 687).
+  Eigen::VectorXd big = neutral;
+  big[Param(*model, 690)] = 1.0;
+  EXPECT_GT(Place(model->RenderParts(big)[0]).radius, 1.2 * Place(parts[0]).radius);
+
+  // With the Head Size bone scale, the eyes move and shrink with the head:
+  // centre P_head + 0.925 (centre - P_head), radius x 0.925.
+  ModelOptions scaled;
+  scaled.lad_head_size_bone_scale = true;
+  const auto bone = Load(scaled);
+  const std::vector<RenderPart> scaled_parts = bone->RenderParts(bone->NeutralAlpha());
+  for (int side = 0; side < 2; ++side) {
+    const PlacedEye eye = Place(scaled_parts[side]);
+    const Eigen::Vector3d want = kLadHeadPivot + 0.925 * (expected[side] - kLadHeadPivot);
+    EXPECT_LT((eye.centre - want).norm(), 2e-5);
+    EXPECT_NEAR(eye.radius, 0.925 * 0.0212 * morph_scale, 3e-4);
+  }
+  EXPECT_THROW(model->RenderParts(Eigen::VectorXd::Zero(3)), InputError);
+}
+
+// A LAD folder in a temp dir: links to the shared files, and `eye` written
+// as the eye file (nullopt: no eye file).
+std::filesystem::path LadFolderWithEye(const std::string& name,
+                                       const std::optional<std::string>& eye) {
+  const std::filesystem::path dir = testing::MakeTempDir(name);
+  const std::filesystem::path shared = testing::SharedDataDir() / "lad";
+  for (const char* file : {"avatar_lad.xml", "avatar_head.llm"}) {
+    std::filesystem::create_symlink(shared / file, dir / file);
+  }
+  if (eye) WriteFileAtomic(dir / "avatar_eye.llm", *eye);
+  return dir / "avatar_lad.xml";
+}
+
+TEST(LadEyesTest, MissingEyeFileMeansNoEyesAndADamagedOneIsAnInputError) {
+  HEADFIT_REQUIRE_SHARED("lad/avatar_eye.llm");
+  const auto without = LadModel::Load(LadFolderWithEye("lad_no_eye", std::nullopt), {});
+  EXPECT_FALSE(without->has_eyes());
+  EXPECT_TRUE(without->RenderParts(without->NeutralAlpha()).empty());
+  EXPECT_EQ(without->NumVertices(), 1132);
+
+  const std::string bytes = ReadFileToString(testing::SharedDataDir() / "lad" / "avatar_eye.llm");
+  const std::filesystem::path damaged =
+      LadFolderWithEye("lad_bad_eye", bytes.substr(0, bytes.size() / 3));
+  try {
+    LadModel::Load(damaged, {});
+    FAIL() << "a truncated eye file must not load";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("avatar_eye.llm"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace headfit

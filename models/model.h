@@ -79,6 +79,21 @@ struct TextureInfo {
   std::filesystem::path detail;
 };
 
+// A render-only part of a model (LAD's eyeballs): drawn by `synth` with its
+// own appearance in the same frame as Evaluate(alpha), but not part of
+// T(alpha): no vertices of the fitted mesh, no landmarks, never fitted.
+struct RenderPart {
+  // What it is, so the renderer can pick an appearance: "eyeball".
+  std::string kind;
+  // Which one, for logs and tests: "eyeball_left", "eyeball_right".
+  std::string name;
+  Vertices vertices;  // placed, in the model frame
+  Faces faces;
+  // Per vertex, the part's own coordinates that its appearance is defined
+  // in (eyeball: the eye-joint frame, centre at 0, cornea along +X).
+  Vertices local;
+};
+
 class HeadModel {
  public:
   virtual ~HeadModel() = default;
@@ -126,6 +141,12 @@ class HeadModel {
   // The model's own surface texture, or nullptr (the default) when it has
   // none, as for morph models and black boxes.
   virtual const TextureInfo* Texture() const { return nullptr; }
+
+  // Render-only parts placed for alpha (as Evaluate(alpha); InputError for a
+  // bad alpha); none by default. Not counted as evaluations.
+  virtual std::vector<RenderPart> RenderParts(const Eigen::VectorXd& /*alpha*/) const {
+    return {};
+  }
 
   // How many times Evaluate() ran (black-box cost accounting).
   int64_t EvaluationCount() const { return evaluation_count_.load(); }

@@ -127,6 +127,9 @@ int RunSynthCommand(const Args& args) {
                  "Freckle density in [0, 1]")
       ->capture_default_str();
   app.add_flag("--no-hair", no_hair, "Do not paint hair on the scalp");
+  bool no_eyeballs = false;
+  app.add_flag("--no-eyeballs", no_eyeballs,
+               "Do not draw the model's separate eyeball meshes (LAD)");
   std::string texture;
   app.add_option("--texture", texture,
                  "auto (the model's own texture when it has one, i.e. LAD) or "
@@ -143,6 +146,7 @@ int RunSynthCommand(const Args& args) {
   ApplyVerbosity(common);
   if (!size.empty()) ParseSize(size, &options.rig.width, &options.rig.height);
   options.appearance.hair = !no_hair;
+  options.render_parts = !no_eyeballs;
 
   const Config config = LoadConfig(common);
   options.appearance.texture =

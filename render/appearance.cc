@@ -293,6 +293,60 @@ Vector3d HeadAppearance::Albedo(const Vector3d& base_position,
   return Features(q, texture_ != nullptr ? TexturedSkin(q, uv) : Skin(q));
 }
 
+Vector3d HeadAppearance::EyeballAlbedo(const Vector3d& local_position) const {
+  // Same iris colours as the eyes painted on a head without eyeballs.
+  static const Vector3d kSclera = SrgbToLinear(0.90, 0.86, 0.82);
+  static const Vector3d kScleraEdge = SrgbToLinear(0.76, 0.64, 0.60);
+  static const Vector3d kVein = SrgbToLinear(0.74, 0.44, 0.42);
+  static const Vector3d kIris = SrgbToLinear(0.38, 0.24, 0.12);
+  static const Vector3d kIrisLight = SrgbToLinear(0.55, 0.42, 0.22);
+  static const Vector3d kPupil(0.012, 0.010, 0.010);
+  // Radii as the sine of the angle from the +X axis (no libm
+  // transcendentals per sample, see noise.h): iris about 17 degrees (11-12
+  // mm across on LAD's eyeball), pupil about 6.5 degrees.
+  constexpr double kIrisRadius = 0.29;
+  constexpr double kPupilRadius = 0.115;
+  constexpr double kRim = 0.012;  // half-width of the soft boundaries
+  const uint32_t seed = options_.seed;
+  const double length = local_position.norm();
+  if (!(length > 0.0)) return kSclera;
+  const Vector3d d = local_position / length;
+  const double across = std::sqrt(d.y() * d.y() + d.z() * d.z());
+  // 0 at the cornea's centre, 1 at the equator, 2 at the back.
+  const double rho = d.x() >= 0.0 ? across : 2.0 - across;
+  const double veins =
+      FractalNoise(9.0 * d.x(), 9.0 * d.y(), 9.0 * d.z(), 3, 0.55, seed + 60);
+  Vector3d sclera = Mix(kSclera, kScleraEdge, SmoothStep(0.45, 1.0, rho));
+  sclera = Mix(sclera, kVein,
+               0.3 * SmoothStep(0.3, 0.65, veins) * SmoothStep(0.45, 0.9, rho));
+  if (rho >= kIrisRadius + kRim) return sclera;
+  // Fibres run radially: fast along the azimuth, slow along the radius.
+  const double t = rho / kIrisRadius;  // 0 at the centre, 1 at the limbus
+  const Vector2d azimuth = across > 0.0 ? Vector2d(d.y() / across, d.z() / across)
+                                        : Vector2d(1.0, 0.0);
+  const double fibres = FractalNoise(8.0 * azimuth.x(), 8.0 * azimuth.y(),
+                                     2.0 * t, 3, 0.6, seed + 50);
+  const double crypts = GradientNoise(3.0 * azimuth.x(), 3.0 * azimuth.y(),
+                                      5.0 * t, seed + 51);
+  Vector3d iris = Mix(kIris, kIrisLight, SmoothStep(-0.35, 0.45, fibres));
+  iris *= 1.0 - 0.3 * SmoothStep(0.15, 0.55, crypts);
+  // A lighter collarette half way out, a dark limbal ring at the rim.
+  iris = Mix(iris, 1.15 * kIrisLight,
+             0.35 * (1.0 - SmoothStep(0.0, 0.12, std::abs(t - 0.45))));
+  iris *= 1.0 - 0.55 * SmoothStep(0.75, 1.0, t);
+  Vector3d colour = Mix(iris, sclera,
+                        SmoothStep(kIrisRadius - kRim, kIrisRadius + kRim, rho));
+  colour = Mix(kPupil, colour,
+               SmoothStep(kPupilRadius - kRim, kPupilRadius + kRim, rho));
+  return colour.cwiseMax(0.0).cwiseMin(1.0);
+}
+
+Vector3d HeadAppearance::PartAlbedo(const std::string& kind,
+                                    const Vector3d& local_position) const {
+  if (kind == "eyeball") return EyeballAlbedo(local_position);
+  return Vector3d(0.5, 0.5, 0.5);
+}
+
 Vector3d HeadAppearance::Features(const Vector3d& q, Vector3d colour) const {
   const uint32_t seed = options_.seed;
   const Vector2d xy(q.x(), q.y());

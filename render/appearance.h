@@ -75,6 +75,18 @@ class HeadAppearance {
   // appearance is not textured).
   Eigen::Vector3d Albedo(const Eigen::Vector3d& base_position,
                          const Eigen::Vector2d& uv) const;
+  // Linear-RGB albedo of an eyeball (RenderPart kind "eyeball") at a point
+  // in the eye's own frame (RenderPart::local: centre at 0, cornea along
+  // +X), from the direction only: off-white sclera, slightly darker and
+  // pinker away from the cornea, an iris with radial fibres, limbal ring and
+  // collarette, a near-black pupil; the rims are smooth so that the
+  // supersampling anti-aliases them.
+  Eigen::Vector3d EyeballAlbedo(const Eigen::Vector3d& local_position) const;
+  // Albedo of a render part of `kind` at its local position: the eyeball
+  // for "eyeball", a neutral grey for kinds it does not know.
+  Eigen::Vector3d PartAlbedo(const std::string& kind,
+                             const Eigen::Vector3d& local_position) const;
+
   // Which features were found (false when their landmarks are missing).
   bool has_eyes() const { return eyes_[0].valid && eyes_[1].valid; }
   bool has_lips() const { return outer_lip_.valid; }

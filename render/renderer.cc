@@ -76,13 +76,66 @@ void RenderOptions::Check() const {
 RenderResult RenderHead(const PinholeCamera& camera, const Vertices& vertices,
                         const Faces& faces, const HeadAppearance& appearance,
                         const ModelFrame& frame, const RenderOptions& options,
-                        int view_index) {
+                        int view_index, const std::vector<RenderPart>& parts) {
   options.Check();
   const Vertices& base = appearance.base_vertices();
   if (base.rows() != vertices.rows()) {
     throw InputError(
         "render: the base mesh and T(alpha) have different vertex counts");
   }
+  // The scene: the head, then each part's faces (ties in the z-buffer keep
+  // the earlier face, the head). Without parts it is the head itself.
+  const int head_faces = static_cast<int>(faces.rows());
+  Vertices scene_vertices_storage;
+  Faces scene_faces_storage;
+  Vertices part_local;  // local position of each part vertex, in order
+  Vertices part_normals;
+  std::vector<int> part_face_end;  // scene face id past each part's faces
+  if (!parts.empty()) {
+    Eigen::Index num_v = vertices.rows(), num_f = faces.rows(), part_v = 0;
+    for (const RenderPart& part : parts) {
+      if (part.local.rows() != part.vertices.rows()) {
+        throw InputError("render: part " + part.name + " has " +
+                         std::to_string(part.local.rows()) +
+                         " local positions for " +
+                         std::to_string(part.vertices.rows()) + " vertices");
+      }
+      num_v += part.vertices.rows();
+      num_f += part.faces.rows();
+      part_v += part.vertices.rows();
+    }
+    scene_vertices_storage.resize(num_v, 3);
+    scene_faces_storage.resize(num_f, 3);
+    part_local.resize(part_v, 3);
+    part_normals.resize(part_v, 3);
+    scene_vertices_storage.topRows(vertices.rows()) = vertices;
+    scene_faces_storage.topRows(faces.rows()) = faces;
+    Eigen::Index v = vertices.rows(), f = faces.rows(), local = 0;
+    for (const RenderPart& part : parts) {
+      if (part.faces.size() > 0 &&
+          (part.faces.minCoeff() < 0 ||
+           part.faces.maxCoeff() >= part.vertices.rows())) {
+        throw InputError("render: part " + part.name +
+                         " has a face with a vertex index out of range");
+      }
+      scene_vertices_storage.middleRows(v, part.vertices.rows()) =
+          part.vertices;
+      scene_faces_storage.middleRows(f, part.faces.rows()) =
+          part.faces.array() + static_cast<int>(v);
+      part_local.middleRows(local, part.vertices.rows()) = part.local;
+      part_normals.middleRows(local, part.vertices.rows()) =
+          VertexNormals(part.vertices, part.faces);
+      v += part.vertices.rows();
+      f += part.faces.rows();
+      local += part.vertices.rows();
+      part_face_end.push_back(static_cast<int>(f));
+    }
+  }
+  const Vertices& scene_vertices =
+      parts.empty() ? vertices : scene_vertices_storage;
+  const Faces& scene_faces = parts.empty() ? faces : scene_faces_storage;
+  const int head_vertices = static_cast<int>(vertices.rows());
+
   const int s = options.supersample;
   const PinholeCamera fine_camera = camera.Supersampled(s);
   RasterOptions raster;
@@ -91,7 +144,8 @@ RenderResult RenderHead(const PinholeCamera& camera, const Vertices& vertices,
   // away from the head yet avoids a degenerate projection.
   const Vector3d centroid = vertices.colwise().mean().transpose();
   raster.near_z = std::max(1e-9, 0.01 * camera.ToCamera(centroid).z());
-  const RasterBuffers fine = Rasterize(fine_camera, vertices, faces, raster);
+  const RasterBuffers fine =
+      Rasterize(fine_camera, scene_vertices, scene_faces, raster);
   const Vertices normals = VertexNormals(vertices, faces);
 
   const Vector3d up = frame.up.normalized();
@@ -119,6 +173,37 @@ RenderResult RenderHead(const PinholeCamera& camera, const Vertices& vertices,
   const double inv_samples = 1.0 / (s * s);
   const SurfaceTexture* texture = appearance.texture();
 
+  // One sample on a render part: its albedo at the interpolated local
+  // position, lit like the skin (two-sided Lambert + ambient).
+  auto ShadePart = [&](int f, const Eigen::Vector3d& w) -> Vector3d {
+    size_t part = 0;
+    while (static_cast<int>(part) + 1 < static_cast<int>(part_face_end.size()) &&
+           f >= part_face_end[part])
+      ++part;
+    const int i0 = scene_faces(f, 0), i1 = scene_faces(f, 1),
+              i2 = scene_faces(f, 2);
+    const int j0 = i0 - head_vertices, j1 = i1 - head_vertices,
+              j2 = i2 - head_vertices;
+    const Vector3d world_p = w[0] * scene_vertices.row(i0).transpose() +
+                             w[1] * scene_vertices.row(i1).transpose() +
+                             w[2] * scene_vertices.row(i2).transpose();
+    const Vector3d local_p = w[0] * part_local.row(j0).transpose() +
+                             w[1] * part_local.row(j1).transpose() +
+                             w[2] * part_local.row(j2).transpose();
+    Vector3d n = w[0] * part_normals.row(j0).transpose() +
+                 w[1] * part_normals.row(j1).transpose() +
+                 w[2] * part_normals.row(j2).transpose();
+    const double length = n.norm();
+    n = length > 0.0 ? Vector3d(n / length)
+                     : Vector3d((eye - world_p).normalized());
+    if (n.dot(eye - world_p) < 0.0) n = -n;
+    const double light = options.ambient +
+                         options.key_light * std::max(0.0, n.dot(key)) +
+                         options.fill_light * std::max(0.0, n.dot(fill)) +
+                         options.back_light * std::max(0.0, n.dot(rim));
+    return light * appearance.PartAlbedo(parts[part].kind, local_p);
+  };
+
   auto shade_rows = [&](int row_begin, int row_end) {
     for (int y = row_begin; y < row_end; ++y) {
       for (int x = 0; x < camera.width; ++x) {
@@ -133,6 +218,10 @@ RenderResult RenderHead(const PinholeCamera& camera, const Vertices& vertices,
               continue;
             }
             const Eigen::Vector3d w = fine.BarycentricAt(fx, fy);
+            if (f >= head_faces) {
+              sum += ShadePart(f, w);
+              continue;
+            }
             const int i0 = faces(f, 0), i1 = faces(f, 1), i2 = faces(f, 2);
             const Vector3d base_p = w[0] * base.row(i0).transpose() +
                                     w[1] * base.row(i1).transpose() +
@@ -218,8 +307,9 @@ RenderResult RenderHead(const PinholeCamera& camera, const Vertices& vertices,
       }
     }
   } else {
-    result.buffers = Rasterize(camera, vertices, faces, raster);
+    result.buffers = Rasterize(camera, scene_vertices, scene_faces, raster);
   }
+  result.head_face_count = head_faces;
   return result;
 }
 

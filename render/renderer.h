@@ -7,6 +7,7 @@
 #define HEADFIT_RENDER_RENDERER_H_
 
 #include <cstdint>
+#include <vector>
 
 #include "core/config.h"
 #include "core/mesh.h"
@@ -41,16 +42,24 @@ struct RenderOptions {
 
 struct RenderResult {
   Image image;
-  // Depth / face id / barycentrics at the pixel centres of `image`.
+  // Depth / face id / barycentrics at the pixel centres of `image`, of the
+  // head and the render parts together: ids below head_face_count are head
+  // faces, the parts' faces follow in order (see RenderHead).
   RasterBuffers buffers;
+  int head_face_count = 0;
 };
 
 // Renders `vertices` (T(alpha), world = model frame) seen by `camera`.
 // `view_index` varies the backdrop and the noise between views.
+// `parts` (HeadModel::RenderParts, e.g. LAD's eyeballs; same frame) are
+// drawn into the same z-buffer after the head, so they hide and are hidden
+// by it, shaded with HeadAppearance::PartAlbedo at their local positions
+// and the same lights. Without parts the result is exactly the head alone.
 RenderResult RenderHead(const PinholeCamera& camera, const Vertices& vertices,
                         const Faces& faces, const HeadAppearance& appearance,
                         const ModelFrame& frame, const RenderOptions& options,
-                        int view_index);
+                        int view_index,
+                        const std::vector<RenderPart>& parts = {});
 
 }  // namespace headfit
 

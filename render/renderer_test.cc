@@ -163,5 +163,90 @@ TEST(RendererTest, TextureMovesWithTheSurface) {
   EXPECT_GT(compared, 20);
 }
 
+// The pixel nearest to a world point.
+Eigen::Vector2i PixelOf(const PinholeCamera& camera, const Eigen::Vector3d& p) {
+  const Eigen::Vector2d uv = camera.ProjectCamera(camera.ToCamera(p));
+  return {static_cast<int>(std::lround(uv.x())),
+          static_cast<int>(std::lround(uv.y()))};
+}
+
+int Luma(const Image& image, const Eigen::Vector2i& p) {
+  const uint8_t* c = image.At(p.x(), p.y());
+  return (c[0] + c[1] + c[2]) / 3;
+}
+
+TEST(RendererTest, PartsShareTheZBufferAndShowTheEyeball) {
+  Scene scene;
+  const auto views = MakeRig(scene.rig, scene.vertices, scene.model->Frame());
+  const PinholeCamera& camera = views[1].camera;  // frontal
+  const Faces& faces = scene.model->GetFaces();
+  const ModelFrame& frame = scene.model->Frame();
+  RenderOptions options;
+  const RenderResult head =
+      RenderHead(camera, scene.vertices, faces, scene.appearance, frame, options, 1);
+  EXPECT_EQ(head.head_face_count, faces.rows());
+  // An eyeball well in front of the head, looking at the camera.
+  const Eigen::Vector3d centroid = scene.vertices.colwise().mean().transpose();
+  const Eigen::Vector3d toward = (camera.Center() - centroid).normalized();
+  const double front = (scene.vertices.rowwise() - centroid.transpose())
+                           .rowwise().norm().maxCoeff();
+  const Eigen::Vector3d centre = centroid + (front + 50.0) * toward;
+  const double radius = 40.0;  // the pupil (6.5 degrees) spans ~5 pixels
+  const RenderPart eye = MakeSpherePart(centre, radius, toward, frame.up);
+  const RenderResult both = RenderHead(camera, scene.vertices, faces, scene.appearance,
+                                       frame, options, 1, {eye});
+  EXPECT_EQ(both.head_face_count, faces.rows());
+  const Eigen::Vector2i pupil = PixelOf(camera, centre + radius * toward);
+  ASSERT_TRUE(head.buffers.Covered(pupil.x(), pupil.y()));
+  EXPECT_GE(both.buffers.FaceAt(pupil.x(), pupil.y()), faces.rows());
+  EXPECT_LT(both.buffers.DepthAt(pupil.x(), pupil.y()),
+            head.buffers.DepthAt(pupil.x(), pupil.y()) - 20.0);
+  EXPECT_LT(Luma(both.image, pupil), 40) << "the pupil is near black";
+  EXPECT_GT(Luma(head.image, pupil), 80) << "the head behind it is not";
+  // 50 degrees off the cornea: sclera, bright; 12 degrees: iris, between.
+  const Eigen::Vector3d up =
+      (frame.up - frame.up.dot(toward) * toward).normalized();
+  auto on_eye = [&](double degrees) {
+    const double a = degrees * M_PI / 180.0;
+    return PixelOf(camera, centre + radius * (std::cos(a) * toward + std::sin(a) * up));
+  };
+  const int sclera = Luma(both.image, on_eye(50.0));
+  const int iris = Luma(both.image, on_eye(12.0));
+  EXPECT_GT(sclera, 150);
+  EXPECT_GT(iris, Luma(both.image, pupil) + 20);
+  EXPECT_LT(iris, sclera - 60);
+  // The iris is not flat: its ring at 12 degrees varies around the pupil.
+  int lo = 255, hi = 0;
+  const Eigen::Vector3d side = toward.cross(up);
+  for (int k = 0; k < 24; ++k) {
+    const double phi = 2.0 * M_PI * k / 24.0, a = 12.0 * M_PI / 180.0;
+    const Eigen::Vector3d d = std::cos(a) * toward +
+                              std::sin(a) * (std::cos(phi) * up + std::sin(phi) * side);
+    const int l = Luma(both.image, PixelOf(camera, centre + radius * d));
+    lo = std::min(lo, l);
+    hi = std::max(hi, l);
+  }
+  EXPECT_GT(hi - lo, 10);
+
+  // With an even supersampling factor the buffers come from a second pass,
+  // which must see the part too.
+  RenderOptions even = options;
+  even.supersample = 2;
+  const RenderResult two = RenderHead(camera, scene.vertices, faces, scene.appearance,
+                                      frame, even, 1, {eye});
+  EXPECT_GE(two.buffers.FaceAt(pupil.x(), pupil.y()), faces.rows());
+
+  // A part inside the head is hidden by it: nothing changes.
+  const RenderPart hidden = MakeSpherePart(centroid, 10.0, toward, frame.up);
+  const RenderResult inside = RenderHead(camera, scene.vertices, faces, scene.appearance,
+                                         frame, options, 1, {hidden});
+  EXPECT_EQ(inside.image.rgb, head.image.rgb);
+  EXPECT_EQ(inside.buffers.depth, head.buffers.depth);
+  // An empty part list is the head alone, bit for bit.
+  const RenderResult none = RenderHead(camera, scene.vertices, faces, scene.appearance,
+                                       frame, options, 1, {});
+  EXPECT_EQ(none.image.rgb, head.image.rgb);
+}
+
 }  // namespace
 }  // namespace headfit

@@ -100,6 +100,15 @@ void SynthesizePhotos(const HeadModel& model,
                     appearance.texture()->description + ", base " +
                     options.appearance.texture_base + ")"
               : std::string("synth: procedural skin"));
+  // Render-only parts (LAD's eyeballs): drawn and occluding, not in the
+  // truth mesh. The rig frames the head alone, as before.
+  const std::vector<RenderPart> parts =
+      options.render_parts ? model.RenderParts(alpha) : std::vector<RenderPart>{};
+  for (const RenderPart& part : parts) {
+    LogInfo("synth: drawing " + part.name + " (" +
+            std::to_string(part.vertices.rows()) + " vertices, " +
+            std::to_string(part.faces.rows()) + " faces)");
+  }
   const std::vector<RigView> views =
       MakeRig(options.rig, mesh.vertices, model.Frame());
   std::filesystem::create_directories(out_dir);
@@ -128,7 +137,7 @@ void SynthesizePhotos(const HeadModel& model,
   for (const RigView& view : views) {
     const RenderResult render =
         RenderHead(view.camera, mesh.vertices, mesh.faces, appearance,
-                   model.Frame(), options.render, index++);
+                   model.Frame(), options.render, index++, parts);
     WritePng(out_dir / view.name, render.image);
     const auto landmarks = ProjectLandmarks(
         model.Landmarks(), mesh.vertices, mesh.faces, view.camera,

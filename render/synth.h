@@ -42,6 +42,9 @@ struct SynthOptions {
   // A landmark is visible when the depth buffer at its pixel is no nearer
   // than its own depth minus this fraction of that depth.
   double visibility_tolerance = 0.01;
+  // Draw the model's render-only parts (HeadModel::RenderParts: LAD's
+  // eyeballs). They are occluders for the landmark visibility too.
+  bool render_parts = true;
 
   void Check() const;
 };
@@ -64,7 +67,8 @@ struct ProjectedLandmark {
 };
 
 // All 68 iBUG landmarks of `vertices` projected into `camera`, visibility
-// from `buffers` (rendered with the same camera and mesh).
+// from `buffers` (rendered with the same camera and mesh, and the render
+// parts if any: whatever is drawn in front of a landmark hides it).
 std::vector<ProjectedLandmark> ProjectLandmarks(const LandmarkMap& landmarks,
                                                 const Vertices& vertices,
                                                 const Faces& faces,

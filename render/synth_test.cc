@@ -160,5 +160,103 @@ TEST(SynthTest, RigFileCamerasAreUsedAsGiven) {
   std::filesystem::remove_all(dir);
 }
 
+TEST(SynthTest, RenderPartsInFrontOfALandmarkHideIt) {
+  const auto model = MakeTestHeadModel(32);
+  const Mesh mesh = model->EvaluateMesh(model->NeutralAlpha());
+  const HeadAppearance appearance(*model, {});
+  SynthOptions options = SmallOptions();
+  options.rig.views = 3;
+  const PinholeCamera camera =
+      MakeRig(options.rig, mesh.vertices, model->Frame())[1].camera;
+  const RenderResult plain = RenderHead(camera, mesh.vertices, mesh.faces, appearance,
+                                        model->Frame(), options.render, 1);
+  const auto before = ProjectLandmarks(model->Landmarks(), mesh.vertices, mesh.faces,
+                                       camera, plain.buffers,
+                                       options.visibility_tolerance);
+  // A small eyeball 25 mm in front of the nose tip (landmark 31), on its
+  // line of sight, hides it and nothing far from it (landmark 9, the chin).
+  const LandmarkBinding* nose = nullptr;
+  for (const LandmarkBinding& b : model->Landmarks().bindings) {
+    if (b.ibug_index == 31) nose = &b;
+  }
+  ASSERT_NE(nose, nullptr);
+  const Eigen::Vector3d tip =
+      model->Landmarks().Position(*nose, mesh.vertices, mesh.faces);
+  const Eigen::Vector3d toward = (camera.Center() - tip).normalized();
+  const RenderPart blocker =
+      MakeSpherePart(tip + 25.0 * toward, 5.0, toward, model->Frame().up);
+  const RenderResult covered = RenderHead(camera, mesh.vertices, mesh.faces, appearance,
+                                          model->Frame(), options.render, 1, {blocker});
+  const auto after = ProjectLandmarks(model->Landmarks(), mesh.vertices, mesh.faces,
+                                      camera, covered.buffers,
+                                      options.visibility_tolerance);
+  EXPECT_TRUE(before[30].visible);
+  EXPECT_FALSE(after[30].visible) << "the part in front occludes the nose tip";
+  EXPECT_TRUE(before[8].visible);
+  EXPECT_TRUE(after[8].visible);
+  // Same projections: only the visibility changed.
+  EXPECT_EQ(before[30].pixel, after[30].pixel);
+}
+
+// The LAD head with its eyeballs, frontal: the pupils show through the eye
+// openings, the eyeballs do not hide the lid landmarks, and without parts
+// the same pixels show the inside of the head instead.
+TEST(SynthTest, LadEyeballsFillTheEyeOpenings) {
+  HEADFIT_REQUIRE_SHARED("lad/avatar_eye.llm");
+  const auto model =
+      LoadModel(testing::SharedDataDir() / "lad" / "avatar_lad.xml");
+  const Eigen::VectorXd alpha = model->NeutralAlpha();
+  const Mesh mesh = model->EvaluateMesh(alpha);
+  const std::vector<RenderPart> parts = model->RenderParts(alpha);
+  ASSERT_EQ(parts.size(), 2u);
+  const HeadAppearance appearance(*model, {});
+  SynthOptions options = SmallOptions();
+  options.rig.views = 3;
+  const PinholeCamera camera =
+      MakeRig(options.rig, mesh.vertices, model->Frame())[1].camera;
+  const RenderResult with = RenderHead(camera, mesh.vertices, mesh.faces, appearance,
+                                       model->Frame(), options.render, 1, parts);
+  const RenderResult without = RenderHead(camera, mesh.vertices, mesh.faces, appearance,
+                                          model->Frame(), options.render, 1);
+  EXPECT_EQ(with.head_face_count, mesh.faces.rows());
+  for (const RenderPart& part : parts) {
+    SCOPED_TRACE(part.name);
+    Eigen::Index apex = 0;  // the cornea's centre: the pupil
+    part.local.col(0).maxCoeff(&apex);
+    const Eigen::Vector2d uv =
+        camera.ProjectCamera(camera.ToCamera(part.vertices.row(apex).transpose()));
+    const int x = static_cast<int>(std::lround(uv.x()));
+    const int y = static_cast<int>(std::lround(uv.y()));
+    EXPECT_GE(with.buffers.FaceAt(x, y), with.head_face_count) << "eyeball visible";
+    const uint8_t* a = with.image.At(x, y);
+    const uint8_t* b = without.image.At(x, y);
+    EXPECT_LT(a[0] + a[1] + a[2], 3 * 45) << "the pupil is dark";
+    EXPECT_GT(std::abs(a[0] - b[0]) + std::abs(a[1] - b[1]) + std::abs(a[2] - b[2]), 60);
+    // The eyeball covers a good part of the opening: count its pixels.
+    int eyeball_pixels = 0;
+    for (int dy = -12; dy <= 12; ++dy) {
+      for (int dx = -12; dx <= 12; ++dx) {
+        if (with.buffers.FaceAt(x + dx, y + dy) >= with.head_face_count) ++eyeball_pixels;
+      }
+    }
+    EXPECT_GT(eyeball_pixels, 40);
+  }
+  const auto landmarks = ProjectLandmarks(model->Landmarks(), mesh.vertices, mesh.faces,
+                                          camera, with.buffers,
+                                          options.visibility_tolerance);
+  // The eyeballs sit inside the lids: they hide no lid landmark that the
+  // head alone shows (the few that the head itself hides from this camera
+  // stay hidden).
+  const auto plain = ProjectLandmarks(model->Landmarks(), mesh.vertices, mesh.faces,
+                                      camera, without.buffers,
+                                      options.visibility_tolerance);
+  int visible = 0;
+  for (int i = 37; i <= 48; ++i) {
+    EXPECT_EQ(landmarks[i - 1].visible, plain[i - 1].visible) << "eye landmark " << i;
+    visible += landmarks[i - 1].visible ? 1 : 0;
+  }
+  EXPECT_GE(visible, 8);
+}
+
 }  // namespace
 }  // namespace headfit

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <limits>
+#include <vector>
 
 namespace headfit {
 namespace {
@@ -160,6 +161,53 @@ class TestHeadModel : public HeadModel {
 
 std::unique_ptr<HeadModel> MakeTestHeadModel(int rings) {
   return std::make_unique<TestHeadModel>(rings);
+}
+
+}  // namespace headfit
+
+namespace headfit {
+
+RenderPart MakeSpherePart(const Eigen::Vector3d& centre, double radius,
+                          const Eigen::Vector3d& forward,
+                          const Eigen::Vector3d& up, const std::string& kind,
+                          int rings) {
+  const Eigen::Vector3d x = forward.normalized();
+  const Eigen::Vector3d z = (up - up.dot(x) * x).normalized();
+  const Eigen::Vector3d y = z.cross(x);
+  const int segments = 2 * rings;
+  RenderPart part;
+  part.kind = kind;
+  part.name = kind + "_test";
+  // Poles on the local X axis so the cornea (+X) is a vertex.
+  part.local.resize((rings - 1) * segments + 2, 3);
+  part.local.row(0) = Eigen::RowVector3d(1, 0, 0);
+  part.local.row(1) = Eigen::RowVector3d(-1, 0, 0);
+  for (int r = 1; r < rings; ++r) {
+    const double theta = kPi * r / rings;
+    for (int s = 0; s < segments; ++s) {
+      const double phi = 2.0 * kPi * s / segments;
+      part.local.row(2 + (r - 1) * segments + s) = Eigen::RowVector3d(
+          std::cos(theta), std::sin(theta) * std::cos(phi),
+          std::sin(theta) * std::sin(phi));
+    }
+  }
+  auto ring = [&](int r, int s) { return 2 + (r - 1) * segments + s % segments; };
+  std::vector<Eigen::Vector3i> faces;
+  for (int s = 0; s < segments; ++s) {
+    faces.emplace_back(0, ring(1, s), ring(1, s + 1));
+    faces.emplace_back(1, ring(rings - 1, s + 1), ring(rings - 1, s));
+    for (int r = 1; r + 1 < rings; ++r) {
+      faces.emplace_back(ring(r, s), ring(r + 1, s), ring(r + 1, s + 1));
+      faces.emplace_back(ring(r, s), ring(r + 1, s + 1), ring(r, s + 1));
+    }
+  }
+  part.faces.resize(static_cast<Eigen::Index>(faces.size()), 3);
+  for (size_t f = 0; f < faces.size(); ++f) part.faces.row(f) = faces[f].transpose();
+  Eigen::Matrix3d axes;
+  axes << x, y, z;  // columns: local axes in the world
+  part.vertices = (radius * part.local * axes.transpose()).rowwise() +
+                  centre.transpose();
+  return part;
 }
 
 }  // namespace headfit
