@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include <gtest/gtest.h>
+#include <opencv2/imgproc.hpp>
 
 namespace headfit {
 namespace {
@@ -59,6 +60,39 @@ TEST(FaceMaskTest, ClipsAtTheImageBorder) {
   EXPECT_EQ(mask.at<uchar>(2, 150), 255);
   EXPECT_EQ(mask.at<uchar>(219, 219), 255);
   EXPECT_EQ(mask.at<uchar>(0, 0), 0);
+}
+
+// The grown hull is the hull dilated by a disc: it matches OpenCV's
+// morphological dilation with an elliptical kernel up to the rasterisation of
+// the outline, for an irregular hull and a large radius.
+TEST(FaceMaskTest, GrownHullMatchesMorphologicalDilation) {
+  ImageLandmarks face;
+  const double xs[] = {300, 420, 470, 440, 330, 260, 250};
+  const double ys[] = {200, 190, 300, 420, 450, 380, 260};
+  for (int i = 0; i < 7; ++i) face.points[i] = Landmark2d{{xs[i], ys[i]}, 1.0};
+  const double dilation = 0.6;
+  const cv::Mat mask = FaceMask(face, 1024, 768, dilation);
+
+  std::vector<cv::Point> hull;
+  std::vector<cv::Point> corners;
+  for (int i = 0; i < 7; ++i) corners.emplace_back(static_cast<int>(xs[i]), static_cast<int>(ys[i]));
+  cv::convexHull(corners, hull);
+  cv::Mat reference = cv::Mat::zeros(768, 1024, CV_8UC1);
+  cv::fillConvexPoly(reference, hull, cv::Scalar(255));
+  const int radius = static_cast<int>(std::lround(dilation * std::sqrt(cv::contourArea(hull))));
+  cv::dilate(reference, reference,
+             cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * radius + 1, 2 * radius + 1)));
+
+  cv::Mat differ;
+  cv::compare(mask, reference, differ, cv::CMP_NE);
+  const int inside = cv::countNonZero(reference);
+  ASSERT_GT(inside, 150000);  // radius ~ 140 px
+  std::vector<std::vector<cv::Point>> outline;
+  cv::findContours(reference.clone(), outline, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE);
+  ASSERT_EQ(outline.size(), 1u);
+  // At most about one pixel wide band along the outline.
+  EXPECT_LE(cv::countNonZero(differ), static_cast<int>(outline[0].size()));
+  EXPECT_LE(std::abs(cv::countNonZero(mask) - inside), static_cast<int>(outline[0].size()) / 2);
 }
 
 }  // namespace

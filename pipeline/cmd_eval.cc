@@ -63,6 +63,8 @@ int RunEvalCommand(const Args& args) {
             << "calibrated_rmse      "
             << Figure(result["calibrated_rmse"], units) << "\n"
             << "calibrated_rmse_rel  " << Figure(result["calibrated_rmse_rel"])
+            << "\n"
+            << "calibrated_rmse_rel_face " << Figure(result["calibrated_rmse_rel_face"])
             << "\n";
   for (const char* mesh : {"fitted", "calibrated"}) {
     if (!result["regions"].contains(mesh)) continue;

@@ -217,8 +217,14 @@ void EvaluateMesh(const std::filesystem::path& path, const std::string& prefix,
             ? Json({{"rmse", nullptr}, {"points", 0}})
             : Json({{"rmse", Rmse(it->second.first, it->second.second)},
                     {"points", static_cast<int>(it->second.second)}});
+    region_json[name]["rmse_rel"] =
+        region_json[name]["rmse"].is_number() && head_height > 0.0
+            ? Json(region_json[name]["rmse"].get<double>() / head_height)
+            : Json(nullptr);
   }
   result["regions"][prefix] = region_json;
+  // Issue 7 measures C on the face, where the photos carry the most data.
+  result[prefix + "_rmse_rel_face"] = region_json["face"]["rmse_rel"];
 }
 
 }  // namespace

@@ -6,7 +6,8 @@
 // (model units, T(a_hat) = fit/fitted.obj and C = calibrate/calibrated.obj
 // against truth.obj in the model frame), *_rmse_rel (divided by the head
 // height = extent of truth.obj along Frame().up), per-region errors
-// (face / side / back), and "missing": messages for absent stage outputs,
+// (face / side / back: rmse, rmse_rel, points; fitted_rmse_rel_face and
+// calibrated_rmse_rel_face repeat the face's rmse_rel), and "missing": messages for absent stage outputs,
 // whose figures are null rather than guessed.
 #ifndef HEADFIT_RENDER_EVALUATION_H_
 #define HEADFIT_RENDER_EVALUATION_H_

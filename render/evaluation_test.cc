@@ -47,6 +47,10 @@ TEST(EvaluationTest, ReportsErrorsAndMissingOutputs) {
   // (The nose's Gaussian tail is negligible, not zero, behind the centre.)
   EXPECT_LT(result["regions"]["fitted"]["back"]["rmse"].get<double>(),
             1e-3 * rmse);
+  EXPECT_NEAR(result["fitted_rmse_rel_face"].get<double>(),
+              result["regions"]["fitted"]["face"]["rmse"].get<double>() / 200.0, 1e-12);
+  EXPECT_NEAR(result["regions"]["fitted"]["side"]["rmse_rel"].get<double>(),
+              result["regions"]["fitted"]["side"]["rmse"].get<double>() / 200.0, 1e-12);
   EXPECT_TRUE(result["calibrated_rmse"].is_null());
   EXPECT_EQ(result["missing"].size(), 1u);
   std::filesystem::remove_all(dir);
