@@ -1,6 +1,7 @@
 // Fuzzes model.json of a headfit-model/1 folder (MorphModel::Load): any input
 // either loads a model that evaluates, or throws InputError. The folder holds
-// a fixed tiny base mesh, targets, landmarks and importance written at start.
+// a fixed tiny base mesh, targets, landmarks and importance written at start
+// (in $TMPDIR/headfit-fuzz-model-<uid>/).
 #include <unistd.h>
 
 #include <cstddef>
@@ -22,25 +23,22 @@ void Write(const fs::path& path, const std::string& text) {
   std::ofstream(path, std::ios::binary) << text;
 }
 
-// A fresh folder with the files the seeds name (removed at exit).
+// The folder with the files the seeds name. One fixed folder per user,
+// rewritten at start: libFuzzer ends with _Exit, so a per-run folder would
+// never be removed.
 const fs::path& ModelFolder() {
   static const fs::path folder = [] {
-    std::string pattern = (fs::temp_directory_path() / "headfit-fuzz-model-XXXXXX").string();
-    if (!mkdtemp(pattern.data())) std::abort();
-    const fs::path dir = pattern;
+    const fs::path dir =
+        fs::temp_directory_path() / ("headfit-fuzz-model-" + std::to_string(getuid()));
+    fs::create_directories(dir / "targets");
     Write(dir / "base.obj",
           "v 0 0 0\nv 10 0 0\nv 0 10 0\nv 0 0 10\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n");
-    fs::create_directories(dir / "targets");
     Write(dir / "targets" / "a.target", "# moves two vertices\n0 1 0 0\n3 0 0.5 -0.5\n");
     Write(dir / "targets" / "b.target", "1 0 2 0\n");
     Write(dir / "landmarks.json",
           R"({"landmarks": [{"ibug": 1, "vertex": 0},)"
           R"( {"ibug": 9, "face": 2, "barycentric": [0.2, 0.3, 0.5]}]})");
     Write(dir / "importance.txt", "1\n0.5\n0\n2\n");
-    std::atexit([] {
-      std::error_code ec;
-      fs::remove_all(ModelFolder(), ec);
-    });
     return dir;
   }();
   return folder;

@@ -33,7 +33,7 @@ target_link_libraries(headfit_model_preview PRIVATE headfit_models ${OpenCV_LIBS
 
 headfit_add_test(NAME models_test
   SOURCES linear_morphs_test.cc morph_model_test.cc sample_model_test.cc lad_test.cc
-          command_model_test.cc
+          command_model_test.cc reader_seeds_test.cc
   LIBS headfit_models OpenMeshCore)
 # The test runs the generators; make sure they are built first.
 if(TARGET models_test)

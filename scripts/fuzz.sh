@@ -29,7 +29,7 @@ cmake --build "$build" -j "$jobs" --target "${targets[@]}"
 
 # Extra seeds from the real LAD files, by target (name -> glob).
 shared_lad=../shared/data/lad
-declare -A shared_globs=([llm]="*.llm" [lad_xml]="*.xml")
+declare -A shared_globs=([llm]="*.llm" [lad_xml]="*.xml" [tga]="*.tga")
 
 failed=()
 for t in "${targets[@]}"; do

@@ -46,20 +46,23 @@ build() {
 }
 
 # The unit tests (only their targets, not the CLI, bench or e2e) built with
-# AddressSanitizer + UndefinedBehaviorSanitizer at -O1 -g, run once; any
+# AddressSanitizer + UndefinedBehaviorSanitizer at -O1, run once; any
 # report (memory error, leak, undefined behaviour) fails the job. A separate
 # build dir, so the normal build stays optimised. clang, because it compiles
-# this about 2.5x faster than GCC (GCC's -O1 -g with both sanitizers costs 3x
-# its -O3 build) and its UBSan also checks float-to-int overflow.
+# this over 2x faster than GCC (fitting/fit.cc: 7 s vs 17 s of CPU) and its
+# UBSan also checks float-to-int overflow. Line tables only (-g1) are enough
+# for the reports' file:line stacks and save about a fifth of the build.
 sanitize() {
   local dir="${ASAN_BUILD_DIR:-build-asan}"
   # Also for the build: gtest discovery runs the instrumented test binaries.
+  # (Reports are symbolised by llvm-symbolizer, package llvm.)
   export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1:check_initialization_order=1"
   export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1"
   export LSAN_OPTIONS="suppressions=$PWD/scripts/lsan.supp:print_suppressions=0"
   # shellcheck disable=SC2086
   CC=clang CXX=clang++ cmake -S . -B "$dir" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-    -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" -DHEADFIT_SANITIZE=ON ${CMAKE_ARGS:-}
+    -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -gline-tables-only" -DHEADFIT_SANITIZE=ON \
+    ${CMAKE_ARGS:-}
   cmake --build "$dir" -j "$jobs" --target headfit_unit_tests
   ctest --test-dir "$dir" --output-on-failure -j "$jobs" -L unit
 }
