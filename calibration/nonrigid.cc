@@ -285,7 +285,7 @@ void AnalyzePattern(const Eigen::SparseMatrix<double>& matrix, SparseSolver* sol
 bool RefineWithFactor(const Eigen::SparseMatrix<double>& lower, const Eigen::MatrixXd& b,
                       const SparseSolver& factor, Eigen::MatrixXd* x) {
   constexpr int kMaxIterations = 25;
-  constexpr double kRelativeTolerance = 1e-10;
+  constexpr double kRelativeTolerance = 1e-6;
   if (x->rows() != b.rows() || x->cols() != b.cols()) return false;
   const auto a = lower.selfadjointView<Eigen::Lower>();
   Eigen::MatrixXd r = b - a * (*x);
