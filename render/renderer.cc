@@ -173,8 +173,24 @@ RenderResult RenderHead(const PinholeCamera& camera, const Vertices& vertices,
   const double inv_samples = 1.0 / (s * s);
   const SurfaceTexture* texture = appearance.texture();
 
+  // A per-vertex attribute at barycentric weights w of a face's corners.
+  auto Blend = [](const auto& rows, int i0, int i1, int i2, const Eigen::Vector3d& w) {
+    return Vector3d(w[0] * rows.row(i0).transpose() + w[1] * rows.row(i1).transpose() +
+                    w[2] * rows.row(i2).transpose());
+  };
+  // Lambert + ambient for an interpolated normal at world_p. Two-sided: a
+  // surface seen from behind (inside of the neck opening) is lit as if
+  // facing the camera.
+  auto Light = [&](Vector3d n, const Vector3d& world_p) {
+    const double length = n.norm();
+    n = length > 0.0 ? Vector3d(n / length) : Vector3d((eye - world_p).normalized());
+    if (n.dot(eye - world_p) < 0.0) n = -n;
+    return options.ambient + options.key_light * std::max(0.0, n.dot(key)) +
+           options.fill_light * std::max(0.0, n.dot(fill)) +
+           options.back_light * std::max(0.0, n.dot(rim));
+  };
   // One sample on a render part: its albedo at the interpolated local
-  // position, lit like the skin (two-sided Lambert + ambient).
+  // position, lit like the skin.
   auto ShadePart = [&](int f, const Eigen::Vector3d& w) -> Vector3d {
     size_t part = 0;
     while (static_cast<int>(part) + 1 < static_cast<int>(part_face_end.size()) &&
@@ -184,23 +200,9 @@ RenderResult RenderHead(const PinholeCamera& camera, const Vertices& vertices,
               i2 = scene_faces(f, 2);
     const int j0 = i0 - head_vertices, j1 = i1 - head_vertices,
               j2 = i2 - head_vertices;
-    const Vector3d world_p = w[0] * scene_vertices.row(i0).transpose() +
-                             w[1] * scene_vertices.row(i1).transpose() +
-                             w[2] * scene_vertices.row(i2).transpose();
-    const Vector3d local_p = w[0] * part_local.row(j0).transpose() +
-                             w[1] * part_local.row(j1).transpose() +
-                             w[2] * part_local.row(j2).transpose();
-    Vector3d n = w[0] * part_normals.row(j0).transpose() +
-                 w[1] * part_normals.row(j1).transpose() +
-                 w[2] * part_normals.row(j2).transpose();
-    const double length = n.norm();
-    n = length > 0.0 ? Vector3d(n / length)
-                     : Vector3d((eye - world_p).normalized());
-    if (n.dot(eye - world_p) < 0.0) n = -n;
-    const double light = options.ambient +
-                         options.key_light * std::max(0.0, n.dot(key)) +
-                         options.fill_light * std::max(0.0, n.dot(fill)) +
-                         options.back_light * std::max(0.0, n.dot(rim));
+    const Vector3d world_p = Blend(scene_vertices, i0, i1, i2, w);
+    const Vector3d local_p = Blend(part_local, j0, j1, j2, w);
+    const double light = Light(Blend(part_normals, j0, j1, j2, w), world_p);
     return light * appearance.PartAlbedo(parts[part].kind, local_p);
   };
 
@@ -223,26 +225,9 @@ RenderResult RenderHead(const PinholeCamera& camera, const Vertices& vertices,
               continue;
             }
             const int i0 = faces(f, 0), i1 = faces(f, 1), i2 = faces(f, 2);
-            const Vector3d base_p = w[0] * base.row(i0).transpose() +
-                                    w[1] * base.row(i1).transpose() +
-                                    w[2] * base.row(i2).transpose();
-            const Vector3d world_p = w[0] * vertices.row(i0).transpose() +
-                                     w[1] * vertices.row(i1).transpose() +
-                                     w[2] * vertices.row(i2).transpose();
-            Vector3d n = w[0] * normals.row(i0).transpose() +
-                         w[1] * normals.row(i1).transpose() +
-                         w[2] * normals.row(i2).transpose();
-            const double length = n.norm();
-            n = length > 0.0 ? Vector3d(n / length)
-                             : Vector3d((eye - world_p).normalized());
-            // Two-sided: a surface seen from behind (inside of the neck
-            // opening) is lit as if facing the camera.
-            if (n.dot(eye - world_p) < 0.0) n = -n;
-            const double light =
-                options.ambient +
-                options.key_light * std::max(0.0, n.dot(key)) +
-                options.fill_light * std::max(0.0, n.dot(fill)) +
-                options.back_light * std::max(0.0, n.dot(rim));
+            const Vector3d base_p = Blend(base, i0, i1, i2, w);
+            const Vector3d world_p = Blend(vertices, i0, i1, i2, w);
+            const double light = Light(Blend(normals, i0, i1, i2, w), world_p);
             if (texture != nullptr) {
               // Perspective-correct like every attribute: the weights are.
               const Eigen::Vector2d uv =
