@@ -20,6 +20,14 @@ SynthOptions SmallOptions() {
   return options;
 }
 
+// SmallOptions with a 3-view ring, and that ring's middle (frontal) camera.
+SynthOptions FrontalOptions(const Mesh& mesh, const ModelFrame& frame, PinholeCamera* camera) {
+  SynthOptions options = SmallOptions();
+  options.rig.views = 3;
+  *camera = MakeRig(options.rig, mesh.vertices, frame)[1].camera;
+  return options;
+}
+
 TEST(SynthTest, VisibleLandmarksLieOnTheRenderedSurface) {
   const auto model = MakeTestHeadModel(48);
   const Eigen::VectorXd alpha = RandomAlpha(*model, 3, 0.2, 0.8);
@@ -164,10 +172,8 @@ TEST(SynthTest, RenderPartsInFrontOfALandmarkHideIt) {
   const auto model = MakeTestHeadModel(32);
   const Mesh mesh = model->EvaluateMesh(model->NeutralAlpha());
   const HeadAppearance appearance(*model, {});
-  SynthOptions options = SmallOptions();
-  options.rig.views = 3;
-  const PinholeCamera camera =
-      MakeRig(options.rig, mesh.vertices, model->Frame())[1].camera;
+  PinholeCamera camera;
+  const SynthOptions options = FrontalOptions(mesh, model->Frame(), &camera);
   const RenderResult plain = RenderHead(camera, mesh.vertices, mesh.faces, appearance,
                                         model->Frame(), options.render, 1);
   const auto before = ProjectLandmarks(model->Landmarks(), mesh.vertices, mesh.faces,
@@ -210,10 +216,8 @@ TEST(SynthTest, LadEyeballsFillTheEyeOpenings) {
   const std::vector<RenderPart> parts = model->RenderParts(alpha);
   ASSERT_EQ(parts.size(), 2u);
   const HeadAppearance appearance(*model, {});
-  SynthOptions options = SmallOptions();
-  options.rig.views = 3;
-  const PinholeCamera camera =
-      MakeRig(options.rig, mesh.vertices, model->Frame())[1].camera;
+  PinholeCamera camera;
+  const SynthOptions options = FrontalOptions(mesh, model->Frame(), &camera);
   const RenderResult with = RenderHead(camera, mesh.vertices, mesh.faces, appearance,
                                        model->Frame(), options.render, 1, parts);
   const RenderResult without = RenderHead(camera, mesh.vertices, mesh.faces, appearance,
