@@ -10,6 +10,7 @@
 #include "core/error.h"
 #include "core/file_util.h"
 #include "core/log.h"
+#include "core/parallel.h"
 
 namespace headfit {
 
@@ -50,10 +51,12 @@ nlohmann::json FindLandmarks(const ImageSet& images, const LandmarksOptions& opt
   const int n = static_cast<int>(images.images.size());
   std::vector<ImageLandmarks> found(n);
   std::vector<cv::Mat> photos(n);
+  // Decoding is independent per photo (and most of the time with
+  // annotations); the detector below is one shared object, so it runs in order.
+  ParallelFor(n, 0, [&](int i) { photos[i] = ReadPhoto(images.images[i]); });
   Progress progress("landmarks", n);
   for (int i = 0; i < n; ++i) {
     const PhotoInfo& photo = images.images[i];
-    photos[i] = ReadPhoto(photo);
     const auto annotation = FindAnnotationFile(photo.path);
     if (options.backend == "truth") {
       const auto it = truth.find(photo.name);
@@ -118,14 +121,16 @@ nlohmann::json FindLandmarks(const ImageSet& images, const LandmarksOptions& opt
     entry["width"] = photo.width;
     entry["height"] = photo.height;
     json_images[photo.name] = entry;
-    cv::Mat overlay = photos[i];
+  }
+  ParallelFor(n, 0, [&](int i) {
+    cv::Mat& overlay = photos[i];
     DrawLandmarksOverlay(overlay, found[i], options.overlay_point_radius);
-    AtomicFile file(out_dir / "overlays" / (photo.path.stem().string() + ".png"));
+    AtomicFile file(out_dir / "overlays" / (images.images[i].path.stem().string() + ".png"));
     if (!cv::imwrite(file.temp_path().string(), overlay)) {
       throw StageError("cannot write " + file.final_path().string());
     }
     file.Commit();
-  }
+  });
   std::string missing_list;
   for (const auto& name : without_face) missing_list += (missing_list.empty() ? "" : ", ") + name;
   if (with_face < options.min_images_with_face) {

@@ -4,6 +4,7 @@ add_library(headfit_core
   interrupt.cc
   log.cc
   mesh.cc
+  parallel.cc
 )
 target_include_directories(headfit_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(headfit_core
@@ -18,5 +19,5 @@ if(HEADFIT_BUILD_TESTS)
 endif()
 
 headfit_add_test(NAME core_test
-  SOURCES config_test.cc file_util_test.cc mesh_test.cc interrupt_test.cc
+  SOURCES config_test.cc file_util_test.cc mesh_test.cc interrupt_test.cc parallel_test.cc
   LIBS headfit_core)

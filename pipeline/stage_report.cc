@@ -12,6 +12,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <mutex>
 #include <optional>
 #include <sstream>
 
@@ -20,6 +21,7 @@
 #include "core/error.h"
 #include "core/log.h"
 #include "core/mesh.h"
+#include "core/parallel.h"
 #include "pipeline/stage.h"
 #include "pipeline/workspace.h"
 #include "render/camera.h"
@@ -337,14 +339,26 @@ void RunReportStage(StageContext& context) {
   } else {
     html << "<p>Green: detected landmarks. Red: 3D landmarks reprojected. Right: the "
             "fitted model drawn over the photo.</p>\n";
-    Progress progress("report", static_cast<int>(images["images"].size()));
-    for (const Json& record : images["images"]) {
+    // Each photo's pictures are independent (reading, drawing, PNG encoding
+    // are most of this stage's time): made in parallel, the page in order.
+    const Json& records = images["images"];
+    const int num_photos = static_cast<int>(records.size());
+    std::vector<std::string> figures(num_photos);
+    std::vector<char> was_read(num_photos, 0);
+    Progress progress("report", num_photos);
+    std::mutex progress_mutex;
+    ParallelFor(num_photos, 0, [&](int i) {
+      const Json& record = records[i];
       const std::string name = record.value("name", "");
       const fs::path path = record.value("path", "");
       cv::Mat photo = cv::imread(path.string(), cv::IMREAD_COLOR);
-      progress.Step();
-      if (photo.empty()) continue;
-      context.AddInput(path);
+      {
+        std::lock_guard<std::mutex> lock(progress_mutex);
+        progress.Step();
+      }
+      if (photo.empty()) return;
+      was_read[i] = 1;
+      std::ostringstream figure;
       const double scale = std::min(1.0, double(options.image_width) / photo.cols / 2.0 * 2.0);
       cv::Mat small;
       cv::resize(photo, small, cv::Size(), scale, scale, cv::INTER_AREA);
@@ -383,16 +397,22 @@ void RunReportStage(StageContext& context) {
       }
       const std::string stem = fs::path(name).stem().string();
       WriteImageAtomic(out / (stem + "_landmarks.png"), marked);
-      html << "<figure><img src='" << Escape(stem) << "_landmarks.png' width='"
-           << small.cols << "'><figcaption>" << Escape(name) << "</figcaption></figure>\n";
+      figure << "<figure><img src='" << Escape(stem) << "_landmarks.png' width='" << small.cols
+             << "'><figcaption>" << Escape(name) << "</figcaption></figure>\n";
       if (camera && fitted && world_from_model) {
         cv::Mat overlay = small.clone();
         DrawShadedMesh(*camera, Transform(*world_from_model, fitted->vertices), fitted->faces,
                        {}, 0.55, &overlay);
         WriteImageAtomic(out / (stem + "_fitted.png"), overlay);
-        html << "<figure><img src='" << Escape(stem) << "_fitted.png' width='" << small.cols
-             << "'><figcaption>" << Escape(name) << ": fitted model</figcaption></figure>\n";
+        figure << "<figure><img src='" << Escape(stem) << "_fitted.png' width='" << small.cols
+               << "'><figcaption>" << Escape(name) << ": fitted model</figcaption></figure>\n";
       }
+      figures[i] = figure.str();
+    });
+    for (int i = 0; i < num_photos; ++i) {
+      if (!was_read[i]) continue;
+      context.AddInput(records[i].value("path", ""));
+      html << figures[i];
     }
   }
   html << "<p><small>headfit " << HEADFIT_VERSION << "</small></p>\n</body></html>\n";
