@@ -97,7 +97,11 @@ CalibrateOptions CalibrateOptions::FromConfig(const Config& config) {
   o.icp.gate_fraction_of_height = config.GetDouble("calibrate.icp_gate_fraction");
   o.icp.trim_fraction = config.GetDouble("calibrate.icp_trim_fraction");
   o.icp.landmark_weight = config.GetDouble("calibrate.icp_landmark_weight");
+  o.nonrigid.deformation = config.GetString("calibrate.deformation");
   o.nonrigid.stiffness_schedule = config.GetDoubleList("calibrate.stiffness_schedule");
+  o.nonrigid.displacement_stiffness_schedule =
+      config.GetDoubleList("calibrate.displacement_stiffness_schedule");
+  o.nonrigid.bending_weight = config.GetDouble("calibrate.bending_weight");
   o.nonrigid.iterations_per_level = config.GetInt("calibrate.iterations_per_level");
   o.nonrigid.gate_fraction_of_height = config.GetDouble("calibrate.nonrigid_gate_fraction");
   o.nonrigid.trim_fraction = config.GetDouble("calibrate.trim_fraction");
@@ -320,7 +324,10 @@ CalibrationResult Calibrate(const CalibrationInput& input, const CalibrateOption
     diag_nonrigid["skipped"] = "calibrate.rigid_only";
   } else {
     NonrigidOptions nonrigid = options.nonrigid;
-    if (few_points) nonrigid.stiffness_schedule.resize(1);
+    if (few_points) {
+      nonrigid.stiffness_schedule.resize(1);
+      nonrigid.displacement_stiffness_schedule.resize(1);
+    }
     Mesh rigid_mesh{rigid_world, base.faces};
     const NonrigidResult nr = DeformNonrigid(rigid_mesh, data, nonrigid);
     for (const auto& w : nr.warnings) result.warnings.push_back(w);
@@ -337,6 +344,7 @@ CalibrationResult Calibrate(const CalibrationInput& input, const CalibrateOption
                         {"seconds", l.seconds}});
     }
     diag_nonrigid["levels"] = levels;
+    diag_nonrigid["deformation"] = nonrigid.deformation;
     diag_nonrigid["rounds"] = nr.rounds;
     diag_nonrigid["factorizations"] = nr.factorizations;
     diag_nonrigid["rays"] = data.rays.size();

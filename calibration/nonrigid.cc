@@ -23,12 +23,17 @@
 namespace headfit {
 
 void NonrigidOptions::Check() const {
-  CheckOption(!stiffness_schedule.empty(), "calibrate.stiffness_schedule",
-              "needs at least one level");
-  for (size_t i = 0; i < stiffness_schedule.size(); ++i) {
-    CheckOption(stiffness_schedule[i] > 0, "calibrate.stiffness_schedule",
-                "every stiffness must be > 0");
+  CheckOption(deformation == "affine" || deformation == "displacement", "calibrate.deformation",
+              "must be 'affine' or 'displacement', not '" + deformation + "'");
+  const char* schedule_key = deformation == "displacement"
+                                 ? "calibrate.displacement_stiffness_schedule"
+                                 : "calibrate.stiffness_schedule";
+  const std::vector<double>& schedule = Schedule();
+  CheckOption(!schedule.empty(), schedule_key, "needs at least one level");
+  for (double stiffness : schedule) {
+    CheckOption(stiffness > 0, schedule_key, "every stiffness must be > 0");
   }
+  CheckOption(bending_weight >= 0, "calibrate.bending_weight", "must be >= 0");
   CheckOption(iterations_per_level >= 1, "calibrate.iterations_per_level", "must be >= 1");
   CheckOption(gate_fraction_of_height > 0, "calibrate.nonrigid_gate_fraction", "must be > 0");
   CheckOption(trim_fraction > 0 && trim_fraction <= 1, "calibrate.trim_fraction",
@@ -61,70 +66,80 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-// The normal equations of the affine-per-vertex problem: 4x4 blocks on the
-// vertex graph and 4x3 right-hand-side blocks. Data rows only couple the
-// vertices of one face, i.e. edges. The matrix is symmetric and CHOLMOD reads
-// only its lower triangle, so only blocks (i, j) with i >= j are stored, in a
-// compressed-column pattern built once: every solve then adds into the
-// values in place (no triplets, no re-sorting, no allocation), which is what
-// made the assembly cost as much as the factorisation.
+// The normal equations of the per-vertex problem with B unknowns per vertex
+// and coordinate (B = 4: affine map, B = 1: displacement): BxB blocks on the
+// vertex graph and Bx3 right-hand-side blocks. Data rows only couple the
+// vertices of one face, i.e. edges (the bending term also 2-ring pairs). The
+// matrix is symmetric and CHOLMOD reads only its lower triangle, so only
+// blocks (i, j) with i >= j are stored, in a compressed-column pattern built
+// once: every solve then adds into the values in place (no triplets, no
+// re-sorting, no allocation), which is what made the assembly cost as much
+// as the factorisation.
+template <int B>
 class NormalEquations {
  public:
-  NormalEquations(int num_vertices, const std::vector<std::pair<int, int>>& edges)
+  using Block = Eigen::Matrix<double, B, B>;
+  using RhsBlock = Eigen::Matrix<double, B, 3>;
+  using Lifted = Eigen::Matrix<double, B, 1>;
+
+  // `pairs`: the coupled vertex pairs (i != j, each pair once, any order).
+  NormalEquations(int num_vertices, const std::vector<std::pair<int, int>>& pairs)
       : n_(num_vertices) {
     // Block b = (row_vertex, col_vertex) with row_vertex >= col_vertex.
     std::vector<std::pair<int, int>> blocks;
-    blocks.reserve(n_ + edges.size());
+    blocks.reserve(n_ + pairs.size());
     for (int i = 0; i < n_; ++i) blocks.emplace_back(i, i);
-    for (const auto& [a, b] : edges) blocks.emplace_back(std::max(a, b), std::min(a, b));
+    for (const auto& [a, b] : pairs) blocks.emplace_back(std::max(a, b), std::min(a, b));
     std::vector<Eigen::Triplet<double>> triplets;
-    triplets.reserve(blocks.size() * 16);
+    triplets.reserve(blocks.size() * B * B);
     for (const auto& [i, j] : blocks) {
-      for (int c = 0; c < 4; ++c) {
-        for (int r = 0; r < 4; ++r) {
+      for (int c = 0; c < B; ++c) {
+        for (int r = 0; r < B; ++r) {
           if (i == j && r < c) continue;  // upper half of a diagonal block
-          triplets.emplace_back(4 * i + r, 4 * j + c, 0.0);
+          triplets.emplace_back(B * i + r, B * j + c, 0.0);
         }
       }
     }
-    matrix_.resize(4 * n_, 4 * n_);
+    matrix_.resize(B * n_, B * n_);
     matrix_.setFromTriplets(triplets.begin(), triplets.end());
     matrix_.makeCompressed();
-    // Offset of entry (4i, 4j + c) in the value array, per block and column;
-    // rows 4i..4i+3 of a column follow it contiguously (rows are sorted).
+    // Offset of entry (Bi, Bj + c) in the value array, per block and column;
+    // rows Bi..Bi+B-1 of a column follow it contiguously (rows are sorted).
     column_offset_.resize(blocks.size());
     const int* outer = matrix_.outerIndexPtr();
     const int* inner = matrix_.innerIndexPtr();
     for (size_t b = 0; b < blocks.size(); ++b) {
       const auto [i, j] = blocks[b];
-      for (int c = 0; c < 4; ++c) {
-        const int col = 4 * j + c;
-        const int first_row = i == j ? 4 * i + c : 4 * i;
+      for (int c = 0; c < B; ++c) {
+        const int col = B * j + c;
+        const int first_row = i == j ? B * i + c : B * i;
         const int* pos = std::lower_bound(inner + outer[col], inner + outer[col + 1], first_row);
-        // For a diagonal block, column c starts at row 4i + c; shift so that
-        // offset + r addresses row 4i + r.
-        column_offset_[b][c] = static_cast<int>(pos - inner) - (first_row - 4 * i);
+        // For a diagonal block, column c starts at row Bi + c; shift so that
+        // offset + r addresses row Bi + r.
+        column_offset_[b][c] = static_cast<int>(pos - inner) - (first_row - B * i);
       }
       if (i != j) block_of_[Key(i, j)] = static_cast<int>(b);
     }
-    rhs_ = Eigen::MatrixXd::Zero(4 * n_, 3);
+    rhs_ = Eigen::MatrixXd::Zero(B * n_, 3);
     base_values_.assign(matrix_.nonZeros(), 0.0);
   }
 
-  // Block index of edge (i, j), either order; diagonal blocks are i.
-  int EdgeBlock(int i, int j) const { return block_of_.at(Key(std::max(i, j), std::min(i, j))); }
+  // Block index of pair (i, j), either order; diagonal blocks are i.
+  int PairBlock(int i, int j) const {
+    return i == j ? i : block_of_.at(Key(std::max(i, j), std::min(i, j)));
+  }
 
   // Adds m to the stored lower block (i, j), i >= j.
-  void AddLowerBlock(int i, int j, const Eigen::Matrix4d& m) {
+  void AddLowerBlock(int i, int j, const Block& m) {
     if (i == j) {
       AddLower(i, m, true);
     } else {
       AddLower(block_of_.at(Key(i, j)), m, false);
     }
   }
-  void AddDiagonal(int i, const Eigen::Matrix4d& m) { AddLower(i, m, true); }
-  void AddEdge(int block, const Eigen::Matrix4d& m) { AddLower(block, m, false); }
-  void AddRhs(int i, const Eigen::Matrix<double, 4, 3>& m) { rhs_.block<4, 3>(4 * i, 0) += m; }
+  void AddDiagonal(int i, const Block& m) { AddLower(i, m, true); }
+  void AddPair(int block, const Block& m) { AddLower(block, m, false); }
+  void AddRhs(int i, const RhsBlock& m) { rhs_.template block<B, 3>(B * i, 0) += m; }
 
   // Data-independent part (stiffness, identity prior): saved once per level,
   // restored before every round of data terms.
@@ -141,14 +156,13 @@ class NormalEquations {
     rhs_.setZero();
   }
 
-  // One data row: sum_k w_k * [v_k 1] X_{i_k} = target (3 columns).
-  void AddPointRow(const BoundPoint& p, const Vertices& tmpl, const Eigen::Vector3d& target,
-                   double weight) {
-    Eigen::Vector4d h[3];
-    for (int k = 0; k < 3; ++k) {
-      const Eigen::Vector3d v = tmpl.row(p.vertices[k]);
-      h[k] = p.weights[k] * Eigen::Vector4d(v.x(), v.y(), v.z(), 1.0);
-    }
+  // One data row: sum_k w_k * h_k^T X_{i_k} = target (3 columns), with h_k
+  // the lifted template vertex (the caller moves any part of the vertex that
+  // is not carried by the unknowns into the target).
+  void AddPointRow(const BoundPoint& p, const std::vector<Lifted>& lifted,
+                   const Eigen::Vector3d& target, double weight) {
+    Lifted h[3];
+    for (int k = 0; k < 3; ++k) h[k] = p.weights[k] * lifted[p.vertices[k]];
     for (int k = 0; k < 3; ++k) {
       if (p.weights[k] == 0) continue;
       for (int l = 0; l < 3; ++l) {
@@ -171,20 +185,57 @@ class NormalEquations {
     return (static_cast<uint64_t>(i) << 32) | static_cast<uint32_t>(j);
   }
   // Diagonal blocks store only rows r >= c.
-  void AddLower(int block, const Eigen::Matrix4d& m, bool diagonal) {
+  void AddLower(int block, const Block& m, bool diagonal) {
     double* values = matrix_.valuePtr();
     const auto& offsets = column_offset_[block];
-    for (int c = 0; c < 4; ++c) {
-      for (int r = diagonal ? c : 0; r < 4; ++r) values[offsets[c] + r] += m(r, c);
+    for (int c = 0; c < B; ++c) {
+      for (int r = diagonal ? c : 0; r < B; ++r) values[offsets[c] + r] += m(r, c);
     }
   }
 
   int n_;
   Eigen::SparseMatrix<double> matrix_;
-  std::vector<std::array<int, 4>> column_offset_;
+  std::vector<std::array<int, B>> column_offset_;
   std::unordered_map<uint64_t, int> block_of_;
   std::vector<double> base_values_;
   Eigen::MatrixXd rhs_, base_rhs_;
+};
+
+// How the unknowns X_i (B x 3 per vertex) make the deformed vertex:
+// C_i = Rest(V_i) + X_i^T Lift(V_i).
+//
+// Affine (Amberg): X_i is a 4x3 map, Lift = [V 1], Rest = 0; the stiffness
+// block of an edge is diag(1, 1, 1, gamma^2), the prior pulls X_i to the
+// identity map.
+struct AffineDeformation {
+  static constexpr int kBlock = 4;
+  static constexpr bool kGlobalAffineFirst = false;  // the stiff levels do it
+  static Eigen::Vector4d Lift(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z(), 1.0}; }
+  static Eigen::Vector3d Rest(const Eigen::Vector3d&) { return Eigen::Vector3d::Zero(); }
+  static Eigen::Matrix4d EdgeStiffness(const NonrigidOptions& options) {
+    const double g = options.translation_stiffness;
+    return Eigen::Vector4d(1, 1, 1, g * g).asDiagonal();
+  }
+  static Eigen::Matrix<double, 4, 3> Prior() {
+    Eigen::Matrix<double, 4, 3> identity = Eigen::Matrix<double, 4, 3>::Zero();
+    identity.topRows<3>().setIdentity();
+    return identity;
+  }
+};
+
+// Displacement: X_i = d_i^T (1x3), Lift = 1, Rest = V; the stiffness block
+// of an edge is 1 (membrane), the prior pulls d_i to zero.
+struct DisplacementDeformation {
+  static constexpr int kBlock = 1;
+  static constexpr bool kGlobalAffineFirst = true;
+  static Eigen::Matrix<double, 1, 1> Lift(const Eigen::Vector3d&) {
+    return Eigen::Matrix<double, 1, 1>::Ones();
+  }
+  static Eigen::Vector3d Rest(const Eigen::Vector3d& v) { return v; }
+  static Eigen::Matrix<double, 1, 1> EdgeStiffness(const NonrigidOptions&) {
+    return Eigen::Matrix<double, 1, 1>::Ones();
+  }
+  static Eigen::Matrix<double, 1, 3> Prior() { return Eigen::Matrix<double, 1, 3>::Zero(); }
 };
 
 std::vector<std::pair<int, int>> UniqueEdges(const Faces& faces) {
@@ -317,15 +368,256 @@ bool RefineWithFactor(const Eigen::SparseMatrix<double>& lower, const Eigen::Mat
   return converged();
 }
 
+// The uniform Laplacian rows (e_i - mean of the neighbours' e_j) of every
+// vertex with neighbours, as (vertex, coefficient) lists.
+std::vector<std::vector<std::pair<int, double>>> LaplacianRows(
+    int num_vertices, const std::vector<std::pair<int, int>>& edges) {
+  std::vector<std::vector<int>> neighbours(num_vertices);
+  for (const auto& [a, b] : edges) {
+    neighbours[a].push_back(b);
+    neighbours[b].push_back(a);
+  }
+  std::vector<std::vector<std::pair<int, double>>> rows;
+  for (int i = 0; i < num_vertices; ++i) {
+    if (neighbours[i].empty()) continue;
+    std::vector<std::pair<int, double>> row = {{i, 1.0}};
+    for (int j : neighbours[i]) row.emplace_back(j, -1.0 / neighbours[i].size());
+    rows.push_back(std::move(row));
+  }
+  return rows;
+}
+
+// The vertex pairs coupled by the edges and, with bending, by every
+// Laplacian row (2-ring neighbours).
+std::vector<std::pair<int, int>> CoupledPairs(
+    const std::vector<std::pair<int, int>>& edges,
+    const std::vector<std::vector<std::pair<int, double>>>& laplacian_rows) {
+  std::vector<std::pair<int, int>> pairs = edges;
+  for (const auto& row : laplacian_rows) {
+    for (const auto& [a, unused_a] : row) {
+      for (const auto& [b, unused_b] : row) {
+        if (a < b) pairs.emplace_back(a, b);
+      }
+    }
+  }
+  std::sort(pairs.begin(), pairs.end());
+  pairs.erase(std::unique(pairs.begin(), pairs.end()), pairs.end());
+  return pairs;
+}
+
+// The stiff-to-soft levels on the unit-height template `tmpl`, for one
+// parametrisation; residuals in the unit frame (`height` only scales the
+// per-level log line to the caller's units).
+template <class Deformation>
+NonrigidResult RunLevels(const Vertices& tmpl, const Faces& faces, const NonrigidData& data,
+                         const NonrigidOptions& options, double height) {
+  constexpr int B = Deformation::kBlock;
+  using Equations = NormalEquations<B>;
+  using Block = typename Equations::Block;
+  const int n = static_cast<int>(tmpl.rows());
+  NonrigidResult result;
+
+  const std::vector<std::pair<int, int>> edges = UniqueEdges(faces);
+  const auto laplacian_rows = options.bending_weight > 0
+                                  ? LaplacianRows(n, edges)
+                                  : std::vector<std::vector<std::pair<int, double>>>();
+  Equations equations(n, CoupledPairs(edges, laplacian_rows));
+  std::vector<int> edge_blocks(edges.size());
+  for (size_t e = 0; e < edges.size(); ++e) {
+    edge_blocks[e] = equations.PairBlock(edges[e].first, edges[e].second);
+  }
+  // Lifted template vertices and the part of each vertex not carried by the
+  // unknowns (C_i = rest_i + X_i^T lifted_i).
+  std::vector<typename Equations::Lifted> lifted(n);
+  Vertices rest(n, 3);
+  for (int i = 0; i < n; ++i) {
+    lifted[i] = Deformation::Lift(tmpl.row(i).transpose());
+    rest.row(i) = Deformation::Rest(tmpl.row(i).transpose()).transpose();
+  }
+  // The displacement membrane sum ||d_i - d_j||^2 grows with the squared
+  // edge length, the data terms (normalised to one point per vertex) do not:
+  // dividing by the mean squared edge length makes the stiffness independent
+  // of the mesh resolution. The affine term compares maps, not positions.
+  double edge_scale = 1.0, mean_squared_edge = 0.0;
+  for (const auto& [a, b] : edges) mean_squared_edge += (tmpl.row(a) - tmpl.row(b)).squaredNorm();
+  if (!edges.empty()) mean_squared_edge /= edges.size();
+  if (B == 1 && mean_squared_edge > 0) edge_scale = 1.0 / mean_squared_edge;
+  // A Laplacian row is ~ an edge length times a membrane difference.
+  const double bending_scale =
+      mean_squared_edge > 0 ? options.bending_weight * edge_scale / mean_squared_edge : 0.0;
+  const Block edge_stiffness = Deformation::EdgeStiffness(options);
+  const Eigen::Matrix<double, B, 3> prior = Deformation::Prior();
+
+  SparseSolver solver;
+  bool pattern_known = false;
+  Eigen::MatrixXd x;  // the unknowns, B rows per vertex
+
+  double landmark_total = 0, ray_total = 0;
+  for (const auto& l : data.landmarks) landmark_total += l.weight;
+  for (const auto& r : data.rays) ray_total += r.weight;
+  // Calls sink(bound point, target, weight) for every data row at the
+  // current surface: gated, trimmed, Cauchy-weighted point matches, the 3D
+  // landmarks and the closest points on the 2D landmarks' viewing rays.
+  const auto for_each_data_row = [&](const Vertices& current, const auto& sink) {
+    const std::vector<PointMatch> matches = MatchPoints(data.points, current, faces, options);
+    if (!matches.empty()) {
+      const double each = options.point_weight * n / matches.size();
+      // The kernel widens while the surface is still far from the data
+      // (early, stiff levels), so that distant inliers are not ignored.
+      const double c = std::max(options.robust_scale_fraction,
+                                matches[matches.size() / 2].distance);
+      for (const auto& m : matches) {
+        const double robust = 1.0 / (1.0 + (m.distance / c) * (m.distance / c));
+        sink(m.point, m.target, each * robust);
+      }
+    }
+    if (landmark_total > 0) {
+      const double each = options.landmark_weight * n / landmark_total;
+      for (const auto& l : data.landmarks) sink(l.point, l.target, each * l.weight);
+    }
+    if (ray_total > 0) {
+      const double each = options.ray_weight * n / ray_total;
+      for (const auto& r : data.rays) {
+        sink(r.point, RayTargetFor(r, r.point.On(current)), each * r.weight);
+      }
+    }
+  };
+
+  // A membrane pays for every global stretch (a wider or taller head is a
+  // large displacement far from the centre) where the affine variant's
+  // stiff levels get it for free; so the displacement variant first fits
+  // one affine map of the whole template to the data and measures the
+  // displacements from that.
+  Vertices current = tmpl;
+  if (Deformation::kGlobalAffineFirst) {
+    const Eigen::Matrix<double, 4, 3> identity = AffineDeformation::Prior();
+    for (int it = 0; it < options.iterations_per_level; ++it) {
+      Eigen::Matrix4d m = options.identity_weight * n * Eigen::Matrix4d::Identity();
+      Eigen::Matrix<double, 4, 3> rhs = options.identity_weight * n * identity;
+      for_each_data_row(current, [&](const BoundPoint& p, const Eigen::Vector3d& target,
+                                     double weight) {
+        Eigen::Vector4d h = Eigen::Vector4d::Zero();
+        for (int k = 0; k < 3; ++k) {
+          h += p.weights[k] * AffineDeformation::Lift(tmpl.row(p.vertices[k]).transpose());
+        }
+        m += weight * h * h.transpose();
+        rhs += weight * h * target.transpose();
+      });
+      const Eigen::Matrix<double, 4, 3> map = m.ldlt().solve(rhs);
+      if (!map.allFinite()) break;
+      for (int i = 0; i < n; ++i) {
+        current.row(i) = AffineDeformation::Lift(tmpl.row(i).transpose()).transpose() * map;
+      }
+    }
+    for (int i = 0; i < n; ++i) {
+      rest.row(i) = Deformation::Rest(current.row(i).transpose()).transpose();
+    }
+  }
+  // One data row: the bound point of the deformed mesh to `target`.
+  const auto add_point = [&](const BoundPoint& p, const Eigen::Vector3d& target, double weight) {
+    equations.AddPointRow(p, lifted, target - p.On(rest), weight);
+  };
+
+  for (double stiffness : options.Schedule()) {
+    const auto start = Clock::now();
+    NonrigidLevelReport report;
+    report.stiffness = stiffness;
+    const Vertices before_level = current;
+    // Stiffness, bending and identity prior do not change within a level.
+    equations.Clear();
+    {
+      const Block s = stiffness * edge_scale * edge_stiffness;
+      for (size_t e = 0; e < edges.size(); ++e) {
+        equations.AddDiagonal(edges[e].first, s);
+        equations.AddDiagonal(edges[e].second, s);
+        equations.AddPair(edge_blocks[e], -s);
+      }
+      const Block bend = stiffness * bending_scale * edge_stiffness;
+      for (const auto& row : laplacian_rows) {
+        for (const auto& [a, ca] : row) {
+          for (const auto& [b, cb] : row) {
+            if (a < b) continue;  // the lower block (a, b) holds both halves
+            equations.AddLowerBlock(a, b, ca * cb * bend);
+          }
+        }
+      }
+      for (int i = 0; i < n; ++i) {
+        equations.AddDiagonal(i, options.identity_weight * Block::Identity());
+        equations.AddRhs(i, options.identity_weight * prior);
+      }
+      equations.SaveBase();
+    }
+    for (int it = 0; it < options.iterations_per_level; ++it) {
+      equations.RestoreBase();
+      for_each_data_row(current, add_point);
+      const Eigen::SparseMatrix<double>& matrix = equations.Matrix();
+      if (!pattern_known) {
+        AnalyzePattern(matrix, &solver);
+        pattern_known = true;
+      }
+      // Rounds after the first of a level change only the data terms (new
+      // matches, reweighting), so the level's factor is a near-exact
+      // preconditioner: a few conjugate-gradient steps from the previous
+      // solution replace a full re-factorisation (which costs ~1 GFLOP on
+      // the 6762-vertex sample head with the affine parametrisation).
+      if (it == 0 || !RefineWithFactor(matrix, equations.Rhs(), solver, &x)) {
+        solver.factorize(matrix);
+        if (solver.info() != Eigen::Success) {
+          throw StageError("non-rigid step: the sparse system could not be factorised");
+        }
+        x = solver.solve(equations.Rhs());
+        ++result.factorizations;
+      }
+      ++result.rounds;
+      Vertices next(n, 3);
+      for (int i = 0; i < n; ++i) {
+        next.row(i) = rest.row(i) + lifted[i].transpose() * x.template block<B, 3>(B * i, 0);
+      }
+      if (!next.allFinite()) throw StageError("non-rigid step: the solve diverged");
+      const double change = (next - current).rowwise().norm().maxCoeff();
+      current = next;
+      // Converged within the level: nothing moved 0.01% of the height.
+      if (change < 1e-4) break;
+    }
+    Evaluate(data, MatchPoints(data.points, current, faces, options), current, &report);
+    report.flipped_fraction = FlippedFaceFraction(tmpl, current, faces);
+    report.seconds = std::chrono::duration<double>(Clock::now() - start).count();
+    if (report.flipped_fraction > options.max_flipped_fraction) {
+      report.accepted = false;
+      current = before_level;
+      std::ostringstream msg;
+      msg << "non-rigid step: stiffness " << stiffness << " folds "
+          << 100.0 * report.flipped_fraction
+          << "% of the faces; keeping the previous, stiffer level";
+      result.warnings.push_back(msg.str());
+      LogWarning(msg.str());
+      result.levels.push_back(report);
+      break;
+    }
+    // As each level ends: a long registration shows its progress.
+    std::ostringstream msg;
+    msg << "non-rigid " << options.deformation << " level stiffness=" << stiffness
+        << ": points " << report.num_points << " rms " << report.rms_points * height
+        << ", landmarks rms " << report.rms_landmarks * height << ", rays rms "
+        << report.rms_rays * height << " (" << report.seconds << " s)";
+    LogVerbose(msg.str());
+    result.levels.push_back(report);
+  }
+  result.vertices = current;
+  return result;
+}
+
 }  // namespace
 
 NonrigidResult DeformNonrigid(const Mesh& mesh, const NonrigidData& data_in,
                               const NonrigidOptions& options) {
   options.Check();
   const int n = mesh.num_vertices();
-  NonrigidResult result;
-  result.vertices = mesh.vertices;
-  if (n == 0) return result;
+  if (n == 0) {
+    NonrigidResult result;
+    result.vertices = mesh.vertices;
+    return result;
+  }
 
   // Work at unit height around the template's centroid, so that every
   // fraction and weight means the same for mm and for arbitrary SfM units.
@@ -344,133 +636,17 @@ NonrigidResult DeformNonrigid(const Mesh& mesh, const NonrigidData& data_in,
     r.direction.normalize();
   }
 
-  const std::vector<std::pair<int, int>> edges = UniqueEdges(mesh.faces);
-  NormalEquations equations(n, edges);
-  std::vector<int> edge_blocks(edges.size());
-  for (size_t e = 0; e < edges.size(); ++e) {
-    edge_blocks[e] = equations.EdgeBlock(edges[e].first, edges[e].second);
-  }
-  SparseSolver solver;
-  bool pattern_known = false;
-  Eigen::MatrixXd x;  // the affine transforms, 4 rows per vertex
-
-  const Eigen::Vector4d g2(1, 1, 1, options.translation_stiffness * options.translation_stiffness);
-  Eigen::Matrix<double, 4, 3> identity = Eigen::Matrix<double, 4, 3>::Zero();
-  identity.topRows<3>().setIdentity();
-
-  double landmark_total = 0, ray_total = 0;
-  for (const auto& l : data.landmarks) landmark_total += l.weight;
-  for (const auto& r : data.rays) ray_total += r.weight;
-
-  Vertices current = tmpl;
-  for (double stiffness : options.stiffness_schedule) {
-    const auto start = Clock::now();
-    NonrigidLevelReport report;
-    report.stiffness = stiffness;
-    const Vertices before_level = current;
-    std::vector<PointMatch> matches;
-    // Stiffness and identity prior do not change within a level.
-    equations.Clear();
-    {
-      const Eigen::Matrix4d s = stiffness * g2.asDiagonal().toDenseMatrix();
-      for (size_t e = 0; e < edges.size(); ++e) {
-        equations.AddDiagonal(edges[e].first, s);
-        equations.AddDiagonal(edges[e].second, s);
-        equations.AddEdge(edge_blocks[e], -s);
-      }
-      for (int i = 0; i < n; ++i) {
-        equations.AddDiagonal(i, options.identity_weight * Eigen::Matrix4d::Identity());
-        equations.AddRhs(i, options.identity_weight * identity);
-      }
-      equations.SaveBase();
-    }
-    for (int it = 0; it < options.iterations_per_level; ++it) {
-      matches = MatchPoints(data.points, current, mesh.faces, options);
-      equations.RestoreBase();
-      if (!matches.empty()) {
-        const double each = options.point_weight * n / matches.size();
-        // The kernel widens while the surface is still far from the data
-        // (early, stiff levels), so that distant inliers are not ignored.
-        const double c = std::max(options.robust_scale_fraction,
-                                  matches[matches.size() / 2].distance);
-        for (const auto& m : matches) {
-          const double robust = 1.0 / (1.0 + (m.distance / c) * (m.distance / c));
-          equations.AddPointRow(m.point, tmpl, m.target, each * robust);
-        }
-      }
-      if (landmark_total > 0) {
-        const double each = options.landmark_weight * n / landmark_total;
-        for (const auto& l : data.landmarks) {
-          equations.AddPointRow(l.point, tmpl, l.target, each * l.weight);
-        }
-      }
-      if (ray_total > 0) {
-        const double each = options.ray_weight * n / ray_total;
-        for (const auto& r : data.rays) {
-          const Eigen::Vector3d target = RayTargetFor(r, r.point.On(current));
-          equations.AddPointRow(r.point, tmpl, target, each * r.weight);
-        }
-      }
-      const Eigen::SparseMatrix<double>& matrix = equations.Matrix();
-      if (!pattern_known) {
-        AnalyzePattern(matrix, &solver);
-        pattern_known = true;
-      }
-      // Rounds after the first of a level change only the data terms (new
-      // matches, reweighting), so the level's factor is a near-exact
-      // preconditioner: a few conjugate-gradient steps from the previous
-      // solution replace a full re-factorisation (which costs ~1 GFLOP on
-      // the 6762-vertex sample head).
-      if (it == 0 || !RefineWithFactor(matrix, equations.Rhs(), solver, &x)) {
-        solver.factorize(matrix);
-        if (solver.info() != Eigen::Success) {
-          throw StageError("non-rigid step: the sparse system could not be factorised");
-        }
-        x = solver.solve(equations.Rhs());
-        ++result.factorizations;
-      }
-      ++result.rounds;
-      Vertices next(n, 3);
-      for (int i = 0; i < n; ++i) {
-        const Eigen::Vector4d h(tmpl(i, 0), tmpl(i, 1), tmpl(i, 2), 1.0);
-        next.row(i) = h.transpose() * x.block<4, 3>(4 * i, 0);
-      }
-      if (!next.allFinite()) throw StageError("non-rigid step: the solve diverged");
-      const double change = (next - current).rowwise().norm().maxCoeff();
-      current = next;
-      // Converged within the level: nothing moved 0.01% of the height.
-      if (change < 1e-4) break;
-    }
-    Evaluate(data, MatchPoints(data.points, current, mesh.faces, options), current, &report);
-    report.flipped_fraction = FlippedFaceFraction(tmpl, current, mesh.faces);
-    report.seconds = std::chrono::duration<double>(Clock::now() - start).count();
-    if (report.flipped_fraction > options.max_flipped_fraction) {
-      report.accepted = false;
-      current = before_level;
-      std::ostringstream msg;
-      msg << "non-rigid step: stiffness " << stiffness << " folds "
-          << 100.0 * report.flipped_fraction
-          << "% of the faces; keeping the previous, stiffer level";
-      result.warnings.push_back(msg.str());
-      LogWarning(msg.str());
-      result.levels.push_back(report);
-      break;
-    }
-    std::ostringstream msg;
-    msg << "non-rigid level stiffness=" << stiffness << ": points " << report.num_points
-        << " rms " << report.rms_points * height << ", landmarks rms "
-        << report.rms_landmarks * height << ", rays rms " << report.rms_rays * height << " ("
-        << report.seconds << " s)";
-    LogVerbose(msg.str());
-    result.levels.push_back(report);
-  }
+  NonrigidResult result =
+      options.deformation == "displacement"
+          ? RunLevels<DisplacementDeformation>(tmpl, mesh.faces, data, options, height)
+          : RunLevels<AffineDeformation>(tmpl, mesh.faces, data, options, height);
   // Back to the caller's frame; residuals reported in the caller's units.
   for (auto& r : result.levels) {
     r.rms_points *= height;
     r.rms_landmarks *= height;
     r.rms_rays *= height;
   }
-  result.vertices = (current * height).rowwise() + center;
+  result.vertices = (result.vertices * height).rowwise() + center;
   return result;
 }
 

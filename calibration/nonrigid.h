@@ -1,11 +1,22 @@
 // Non-rigid registration of a template mesh to multi-view data: the
-// optimal-step non-rigid ICP of Amberg et al. (CVPR 2007). Every vertex gets
-// an affine map X_i (4x3); a stiffness term penalises the difference of the
-// maps of neighbouring vertices, so regions without data follow their
-// neighbours smoothly. The stiffness is lowered level by level (stiff to
-// soft); within a level correspondences are re-found and the linear system
-// (one sparse matrix, three right-hand sides) is solved by sparse Cholesky
-// (CHOLMOD supernodal when available, else Eigen's SimplicialLDLT).
+// optimal-step non-rigid ICP of Amberg et al. (CVPR 2007). Two
+// parametrisations of the deformation share everything else:
+//  - "affine" (Amberg): every vertex gets an affine map X_i (4x3); the
+//    stiffness term penalises the difference of the maps of neighbouring
+//    vertices. The system has 4x4 blocks (4N unknowns per coordinate).
+//  - "displacement": one affine map A of the whole template is fitted to the
+//    same data first (a membrane would pay for every global stretch), then
+//    every vertex gets a displacement d_i (C_i = A(V_i) + d_i); the stiffness
+//    term is the membrane energy sum over edges of ||d_i - d_j||^2
+//    (optionally plus a uniform-Laplacian bending term). As all data terms
+//    are point-to-point with scalar weights, the system is N x N and the
+//    same for x, y and z: a ~30-60x cheaper factorisation.
+// Regions without data follow their neighbours smoothly. The stiffness is
+// lowered level by level (stiff to soft); within a level correspondences are
+// re-found and the linear system (one sparse matrix, three right-hand sides)
+// is solved by sparse Cholesky (CHOLMOD supernodal when available, else
+// Eigen's SimplicialLDLT), later rounds of a level by conjugate gradients
+// preconditioned with the level's factor.
 //
 // Data terms, all point-to-point in the registration frame:
 //  - SfM points to their closest surface point (face + barycentric), gated by
@@ -61,9 +72,25 @@ struct NonrigidData {
 };
 
 struct NonrigidOptions {
-  // Stiffness per level, stiff to soft (dimensionless: the mesh is scaled to
-  // unit height and the data terms to one point per vertex).
+  // "displacement" (a 3-vector per vertex, after one global affine map) or
+  // "affine" (a 4x3 map per vertex). Displacement is ~5x faster and was as
+  // accurate or better on the synthetic sample photo sets.
+  std::string deformation = "displacement";
+  // Stiffness per level of the affine variant, stiff to soft (dimensionless:
+  // the mesh is scaled to unit height and the data terms to one point per
+  // vertex).
   std::vector<double> stiffness_schedule = {100, 40, 15, 6, 3, 1.5, 0.7, 0.3};
+  // Stiffness per level of the displacement variant. The membrane term of an
+  // edge is divided by the mean squared edge length (unit-height frame), so
+  // the values do not depend on the mesh resolution; they are not comparable
+  // with the affine ones (which penalise differences of maps, not of
+  // displacements).
+  std::vector<double> displacement_stiffness_schedule = {0.3,   0.12,   0.045,  0.018,
+                                                         0.009, 0.0045, 0.0021, 0.0009};
+  // Weight of a uniform-Laplacian bending term relative to the level's
+  // stiffness (0 = membrane only). Couples 2-ring neighbours, so the factor
+  // gets denser.
+  double bending_weight = 0.0;
   // Correspondence/solve rounds per stiffness level.
   int iterations_per_level = 4;
   // Points further than this fraction of the height from the current surface
@@ -80,14 +107,20 @@ struct NonrigidOptions {
   double landmark_weight = 1.0;
   // Weight of all 2D landmark rays together, same normalisation.
   double ray_weight = 1.0;
-  // Weight of the translation column in the stiffness term (Amberg's gamma).
+  // Weight of the translation column in the stiffness term (Amberg's gamma;
+  // affine only).
   double translation_stiffness = 1.0;
-  // Pull of every affine map towards the identity, keeps the system definite.
+  // Pull of every affine map towards the identity (of every displacement
+  // towards zero), keeps the system definite.
   double identity_weight = 1e-4;
   // A level that flips more than this fraction of faces (against the
   // template's normals) is rejected and the previous level is kept.
   double max_flipped_fraction = 0.002;
 
+  // The stiffness schedule of the chosen deformation.
+  const std::vector<double>& Schedule() const {
+    return deformation == "displacement" ? displacement_stiffness_schedule : stiffness_schedule;
+  }
   void Check() const;  // InputError naming "calibrate.*" keys
 };
 

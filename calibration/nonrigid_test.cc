@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <random>
+#include <string>
 
 #include <gtest/gtest.h>
 
@@ -48,7 +49,17 @@ TEST(FlippedFaceFractionTest, CountsMirroredFaces) {
   EXPECT_EQ(FlippedFaceFraction(mesh.vertices, mirrored, mesh.faces), 1.0);
 }
 
-TEST(NonrigidTest, FollowsDenseNoisyPointsAndStaysSmoothInAHole) {
+// Both parametrisations must pass the same behavioural tests.
+class NonrigidTest : public ::testing::TestWithParam<std::string> {
+ protected:
+  NonrigidOptions Options() const {
+    NonrigidOptions options;
+    options.deformation = GetParam();
+    return options;
+  }
+};
+
+TEST_P(NonrigidTest, FollowsDenseNoisyPointsAndStaysSmoothInAHole) {
   const double size = 100.0;
   const Mesh mesh = Grid(31, size);
   Vertices truth(mesh.num_vertices(), 3);
@@ -74,12 +85,12 @@ TEST(NonrigidTest, FollowsDenseNoisyPointsAndStaysSmoothInAHole) {
   data.points.resize(3, samples.size());
   for (size_t j = 0; j < samples.size(); ++j) data.points.col(j) = samples[j];
 
-  NonrigidOptions options;
+  NonrigidOptions options = Options();
   options.gate_fraction_of_height = 0.08;  // the bump starts 4% away
   const NonrigidResult r = DeformNonrigid(mesh, data, options);
   ASSERT_EQ(r.vertices.rows(), mesh.num_vertices());
   EXPECT_TRUE(r.warnings.empty());
-  EXPECT_EQ(r.levels.size(), options.stiffness_schedule.size());
+  EXPECT_EQ(r.levels.size(), options.Schedule().size());
 
   double covered = 0, in_hole = 0, max_hole = 0;
   int num_covered = 0, num_hole = 0;
@@ -110,7 +121,7 @@ TEST(NonrigidTest, FollowsDenseNoisyPointsAndStaysSmoothInAHole) {
   EXPECT_EQ(FlippedFaceFraction(mesh.vertices, r.vertices, mesh.faces), 0.0);
 }
 
-TEST(NonrigidTest, LandmarksAndRaysPullBoundPoints) {
+TEST_P(NonrigidTest, LandmarksAndRaysPullBoundPoints) {
   const double size = 100.0;
   const Mesh mesh = Grid(21, size);
   NonrigidData data;
@@ -126,7 +137,7 @@ TEST(NonrigidTest, LandmarksAndRaysPullBoundPoints) {
   ray.origin = goal + Eigen::Vector3d(0, 0, 300);
   ray.direction = Eigen::Vector3d(0, 0, -1);
   data.rays.push_back(ray);
-  NonrigidOptions options;
+  NonrigidOptions options = Options();
   // The corners are held (without them a plane may tilt freely).
   for (int corner : {0, 20, 20 * 21, 20 * 21 + 20}) {
     LandmarkTarget anchor;
@@ -143,12 +154,75 @@ TEST(NonrigidTest, LandmarksAndRaysPullBoundPoints) {
   EXPECT_EQ(FlippedFaceFraction(mesh.vertices, r.vertices, mesh.faces), 0.0);
 }
 
-TEST(NonrigidTest, RejectsBadOptions) {
+INSTANTIATE_TEST_SUITE_P(Deformations, NonrigidTest,
+                         ::testing::Values(std::string("affine"), std::string("displacement")),
+                         [](const ::testing::TestParamInfo<std::string>& info) {
+                           return info.param;
+                         });
+
+// Exact 3D landmarks on every other vertex of a grid, displaced by a known
+// smooth field with tangential and normal parts (landmarks, unlike points,
+// see sliding): the displacement variant recovers the field everywhere,
+// including the vertices between the landmarks.
+TEST(NonrigidDisplacementTest, RecoversAKnownSmoothDeformation) {
+  const double size = 100.0;
+  const int n = 21;
+  const Mesh mesh = Grid(n, size);
+  const auto field = [&](const Eigen::Vector3d& p) {
+    const double u = p.x() / size, v = p.y() / size;
+    return Eigen::Vector3d(0.02 * size * std::sin(2 * v), -0.015 * size * u * u,
+                           0.03 * size * std::exp(-6 * ((u - 0.4) * (u - 0.4) + (v - 0.6) * (v - 0.6))));
+  };
+  NonrigidData data;
+  for (int i = 0; i < n; i += 2) {
+    for (int j = 0; j < n; j += 2) {
+      LandmarkTarget l;
+      l.point.vertices.setConstant(i * n + j);
+      const Eigen::Vector3d p = mesh.vertices.row(i * n + j);
+      l.target = p + field(p);
+      data.landmarks.push_back(l);
+    }
+  }
   NonrigidOptions options;
+  options.deformation = "displacement";
+  const NonrigidResult r = DeformNonrigid(mesh, data, options);
+  ASSERT_EQ(r.vertices.rows(), mesh.num_vertices());
+  EXPECT_TRUE(r.warnings.empty());
+  double sum = 0, max_error = 0, sum_field = 0;
+  for (int v = 0; v < mesh.num_vertices(); ++v) {
+    const Eigen::Vector3d p = mesh.vertices.row(v);
+    const double e = (r.vertices.row(v).transpose() - (p + field(p))).norm();
+    sum += e * e;
+    sum_field += field(p).squaredNorm();
+    max_error = std::max(max_error, e);
+  }
+  const double rmse = std::sqrt(sum / mesh.num_vertices());
+  const double rms_field = std::sqrt(sum_field / mesh.num_vertices());
+  // The field is ~2-3% of the size; it is recovered to a small fraction.
+  EXPECT_LT(rmse, 0.05 * rms_field) << "rmse " << rmse << " of a field of rms " << rms_field;
+  EXPECT_LT(max_error / size, 0.003);
+  EXPECT_EQ(FlippedFaceFraction(mesh.vertices, r.vertices, mesh.faces), 0.0);
+}
+
+TEST(NonrigidOptionsTest, RejectsBadOptions) {
+  NonrigidOptions options;
+  options.deformation = "affine";
   options.stiffness_schedule.clear();
   EXPECT_THROW(options.Check(), InputError);
   options = NonrigidOptions();
   options.trim_fraction = 0;
+  EXPECT_THROW(options.Check(), InputError);
+  options = NonrigidOptions();
+  options.deformation = "rigid";
+  EXPECT_THROW(options.Check(), InputError);
+  options = NonrigidOptions();
+  options.deformation = "displacement";
+  options.stiffness_schedule.clear();  // the affine schedule is not used
+  EXPECT_NO_THROW(options.Check());
+  options.displacement_stiffness_schedule = {1.0, -1.0};
+  EXPECT_THROW(options.Check(), InputError);
+  options = NonrigidOptions();
+  options.bending_weight = -1;
   EXPECT_THROW(options.Check(), InputError);
 }
 

@@ -149,9 +149,22 @@ calibrate:
   icp_trim_fraction: 0.8
   # ICP weight of all landmark pairs together relative to all point pairs.
   icp_landmark_weight: 0.5
+  # Non-rigid parametrisation: "displacement" (one global affine map, then a
+  # 3-vector per vertex with a membrane stiffness: an N x N system shared by
+  # x, y, z; ~5x faster and as accurate or better on the synthetic sets) or
+  # "affine" (Amberg's 4x3 map per vertex, a 4N x 4N system).
+  deformation: "displacement"
   # Non-rigid stiffness per level, stiff to soft (unit-height mesh, data
-  # terms normalised to one point per vertex).
+  # terms normalised to one point per vertex); affine deformation.
   stiffness_schedule: [100.0, 40.0, 15.0, 6.0, 3.0, 1.5, 0.7, 0.3]
+  # The same for the displacement deformation (membrane term per edge divided
+  # by the mean squared edge length; not comparable with the affine values).
+  # Tuned on the synthetic sample photo sets (3x stiffer or softer: within
+  # noise; a bending term did not help).
+  displacement_stiffness_schedule: [0.3, 0.12, 0.045, 0.018, 0.009, 0.0045, 0.0021, 0.0009]
+  # Displacement/affine: weight of a uniform-Laplacian bending term relative
+  # to the stiffness (0 = off; couples 2-ring neighbours, denser factor).
+  bending_weight: 0.0
   # Correspondence + solve rounds per stiffness level.
   iterations_per_level: 4
   # Non-rigid step ignores points further than this fraction of the height.
