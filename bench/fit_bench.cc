@@ -8,6 +8,8 @@
 //
 // Counters: loss (final F), param_error (max |alpha - alpha*|), iterations,
 // evals (model evaluations per fit).
+#include <benchmark/benchmark.h>
+
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -15,8 +17,6 @@
 #include <memory>
 #include <random>
 #include <string>
-
-#include <benchmark/benchmark.h>
 
 #include "core/mesh.h"
 #include "fitting/fit.h"
@@ -87,8 +87,8 @@ void BM_Fit(benchmark::State& state, const std::string& model_name, const std::s
   }
   state.counters["loss"] = benchmark::Counter(result.loss);
   if (std::getenv("FIT_BENCH_VERBOSE") != nullptr) {
-    std::fprintf(stderr, "%s/%s loss %.9g err %.3g term %s\n", model_name.c_str(),
-                 solver.c_str(), result.loss, (result.alpha - c->truth).cwiseAbs().maxCoeff(),
+    std::fprintf(stderr, "%s/%s loss %.9g err %.3g term %s\n", model_name.c_str(), solver.c_str(),
+                 result.loss, (result.alpha - c->truth).cwiseAbs().maxCoeff(),
                  result.termination.c_str());
     // Convergence: loss excess over the final loss, per outer iteration.
     for (double l : result.loss_history) std::fprintf(stderr, " %.2e", l / result.loss - 1.0);
@@ -103,8 +103,8 @@ void BM_Fit(benchmark::State& state, const std::string& model_name, const std::s
 void Register() {
   for (const std::string model : {"lad", "sample", "large"}) {
     for (const std::string solver : {"ceres", "irls", "gd"}) {
-      auto* b = benchmark::RegisterBenchmark(("fit/" + model + "/" + solver).c_str(), BM_Fit,
-                                             model, solver);
+      auto* b = benchmark::RegisterBenchmark(("fit/" + model + "/" + solver).c_str(), BM_Fit, model,
+                                             solver);
       b->Unit(benchmark::kMillisecond);
       if (solver == "gd" && model == "large") b->Iterations(1);
     }

@@ -70,8 +70,7 @@ void CalibrateOptions::Check() const {
   CheckOption(min_landmarks >= 3, "calibrate.min_landmarks", "must be >= 3");
   CheckOption(min_points >= 0, "calibrate.min_points", "must be >= 0");
   CheckOption(head_gate_fraction > 0, "calibrate.head_gate_fraction", "must be > 0");
-  CheckOption(contour_landmark_weight >= 0, "calibrate.contour_landmark_weight",
-              "must be >= 0");
+  CheckOption(contour_landmark_weight >= 0, "calibrate.contour_landmark_weight", "must be >= 0");
   CheckOption(frame == "procrustes" || frame == "data", "calibrate.frame",
               "must be 'procrustes' or 'data', not '" + frame + "'");
   CheckOption(max_landmark_error_px > 0, "calibrate.max_landmark_error_px", "must be > 0");
@@ -188,9 +187,8 @@ CalibrationResult Calibrate(const CalibrationInput& input, const CalibrateOption
   }
 
   // 1. Robust similarity from the landmark pairs.
-  const double fixed_scale = (input.metric && options.keep_metric_scale)
-                                 ? input.model_meters_per_unit / 0.001
-                                 : 0.0;
+  const double fixed_scale =
+      (input.metric && options.keep_metric_scale) ? input.model_meters_per_unit / 0.001 : 0.0;
   Eigen::Matrix3Xd src(3, pairs.size()), dst(3, pairs.size());
   for (size_t k = 0; k < pairs.size(); ++k) {
     src.col(k) = pairs[k].model;
@@ -244,8 +242,7 @@ CalibrationResult Calibrate(const CalibrationInput& input, const CalibrateOption
     lm_world.col(k) = inlier_pairs[k].world;
   }
   Similarity world_from_model = robust.transform;
-  Json diag_icp = {{"points_total", input.points.cols()},
-                   {"points_near_head", head_points.cols()}};
+  Json diag_icp = {{"points_total", input.points.cols()}, {"points_near_head", head_points.cols()}};
   if (head_points.cols() >= 3) {
     const IcpResult icp = TrimmedIcp(base, head_points, lm_model, lm_world, robust.transform,
                                      fixed_scale, options.icp);
@@ -286,8 +283,7 @@ CalibrationResult Calibrate(const CalibrationInput& input, const CalibrateOption
     const CalibrationView& view = input.views[v];
     if (!view.registered) continue;
     for (int i = 1; i <= kNumIbugLandmarks; ++i) {
-      if (!binding_of[i] || static_cast<int>(view.landmarks.size()) < i ||
-          !view.landmarks[i - 1]) {
+      if (!binding_of[i] || static_cast<int>(view.landmarks.size()) < i || !view.landmarks[i - 1]) {
         continue;
       }
       const Eigen::Vector3d& obs = *view.landmarks[i - 1];
@@ -357,8 +353,8 @@ CalibrationResult Calibrate(const CalibrationInput& input, const CalibrateOption
   result.data_world_from_model = world_from_model;
   if (options.frame == "procrustes" && !options.rigid_only) {
     Similarity procrustes;
-    if (EstimateSimilarity(base.vertices.transpose(), calibrated_world.transpose(), {},
-                           fixed_scale, &procrustes)) {
+    if (EstimateSimilarity(base.vertices.transpose(), calibrated_world.transpose(), {}, fixed_scale,
+                           &procrustes)) {
       world_from_model = procrustes;
     }
   }
@@ -390,7 +386,8 @@ CalibrationResult Calibrate(const CalibrationInput& input, const CalibrateOption
     if (head_points.cols() == 0) return 0.0;
     const SurfaceQuery query(world_vertices, base.faces);
     std::vector<double> d;
-    for (int j = 0; j < head_points.cols(); ++j) d.push_back(query.Closest(head_points.col(j)).distance);
+    for (int j = 0; j < head_points.cols(); ++j)
+      d.push_back(query.Closest(head_points.col(j)).distance);
     std::sort(d.begin(), d.end());
     d.resize(std::max<size_t>(1, static_cast<size_t>(0.9 * d.size())));
     double s = 0;
@@ -408,8 +405,7 @@ CalibrationResult Calibrate(const CalibrationInput& input, const CalibrateOption
     rep.name = view.name;
     double sum = 0, sum_rigid = 0;
     for (int i = 1; i <= kNumIbugLandmarks; ++i) {
-      if (!binding_of[i] || static_cast<int>(view.landmarks.size()) < i ||
-          !view.landmarks[i - 1]) {
+      if (!binding_of[i] || static_cast<int>(view.landmarks.size()) < i || !view.landmarks[i - 1]) {
         continue;
       }
       const BoundPoint bp = bound_point(*binding_of[i]);
@@ -437,24 +433,24 @@ CalibrationResult Calibrate(const CalibrationInput& input, const CalibrateOption
   int multi_view = 0;
   for (int i = 1; i <= kNumIbugLandmarks; ++i) multi_view += views_per_landmark[i] >= 2 ? 1 : 0;
   if (multi_view == 0 && !data.rays.empty()) {
-    warn("every 2D landmark was seen in one view only; depth comes from the 3D landmarks and "
-         "the point cloud alone");
+    warn(
+        "every 2D landmark was seen in one view only; depth comes from the 3D landmarks and "
+        "the point cloud alone");
   }
 
-  result.diagnostics = {
-      {"model_height", height},
-      {"metric", input.metric},
-      {"frame", options.frame},
-      {"data_world_from_model", result.data_world_from_model.ToJson()},
-      {"landmark_alignment", diag_landmarks},
-      {"icp", diag_icp},
-      {"nonrigid", diag_nonrigid},
-      {"surface_rms_rigid", rigid_rms},
-      {"surface_rms_calibrated", final_rms},
-      {"surface_rms_rigid_rel_height", rigid_rms / height},
-      {"surface_rms_calibrated_rel_height", final_rms / height},
-      {"views", diag_views},
-      {"seconds", SecondsSince(start)}};
+  result.diagnostics = {{"model_height", height},
+                        {"metric", input.metric},
+                        {"frame", options.frame},
+                        {"data_world_from_model", result.data_world_from_model.ToJson()},
+                        {"landmark_alignment", diag_landmarks},
+                        {"icp", diag_icp},
+                        {"nonrigid", diag_nonrigid},
+                        {"surface_rms_rigid", rigid_rms},
+                        {"surface_rms_calibrated", final_rms},
+                        {"surface_rms_rigid_rel_height", rigid_rms / height},
+                        {"surface_rms_calibrated_rel_height", final_rms / height},
+                        {"views", diag_views},
+                        {"seconds", SecondsSince(start)}};
   LogInfo("calibrate: scale " + Fmt(world_from_model.scale) + ", " +
           std::to_string(head_points.cols()) + " points, point-to-surface rms " +
           Fmt(100 * rigid_rms / height) + "% -> " + Fmt(100 * final_rms / height) +
@@ -480,8 +476,8 @@ struct PlyElement {
 int PlyTypeSize(const std::string& type, const std::string& source) {
   if (type == "char" || type == "uchar" || type == "int8" || type == "uint8") return 1;
   if (type == "short" || type == "ushort" || type == "int16" || type == "uint16") return 2;
-  if (type == "int" || type == "uint" || type == "int32" || type == "uint32" ||
-      type == "float" || type == "float32") {
+  if (type == "int" || type == "uint" || type == "int32" || type == "uint32" || type == "float" ||
+      type == "float32") {
     return 4;
   }
   if (type == "double" || type == "float64") return 8;
@@ -628,8 +624,7 @@ Eigen::Matrix3Xd ReadPlyPoints(const std::filesystem::path& path) {
 }
 
 std::vector<CalibrationView> ReadViews(const std::filesystem::path& cameras_json,
-                                       const std::filesystem::path& landmarks_json,
-                                       bool* metric) {
+                                       const std::filesystem::path& landmarks_json, bool* metric) {
   const std::string source = cameras_json.string();
   const Json cameras = ReadJsonFile(cameras_json);
   if (!cameras.contains("images") || !cameras["images"].is_object()) {

@@ -9,13 +9,12 @@
 #ifndef HEADFIT_CALIBRATION_CALIBRATE_H_
 #define HEADFIT_CALIBRATION_CALIBRATE_H_
 
+#include <Eigen/Core>
 #include <filesystem>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
-#include <nlohmann/json.hpp>
 
 #include "calibration/nonrigid.h"
 #include "calibration/rigid_alignment.h"
@@ -54,14 +53,14 @@ struct CalibrationView {
 };
 
 struct CalibrationInput {
-  Mesh base;                    // O, model frame
-  LandmarkMap landmark_map;     // iBUG 1..68 -> O
-  double model_height = 0;      // 0: from O's bounding box
+  Mesh base;                 // O, model frame
+  LandmarkMap landmark_map;  // iBUG 1..68 -> O
+  double model_height = 0;   // 0: from O's bounding box
   // Triangulated landmarks (index = iBUG - 1), world frame.
   std::vector<std::optional<Eigen::Vector3d>> landmarks3d;
-  Eigen::Matrix3Xd points;      // SfM points, world frame
+  Eigen::Matrix3Xd points;  // SfM points, world frame
   std::vector<CalibrationView> views;
-  bool metric = false;          // world units are millimetres
+  bool metric = false;  // world units are millimetres
   double model_meters_per_unit = 0.001;
 };
 
@@ -103,13 +102,13 @@ struct CalibrateOptions {
 struct ViewReprojection {
   std::string name;
   int num_landmarks = 0;
-  double rms_px = 0;       // C's landmarks against the 2D observations
+  double rms_px = 0;  // C's landmarks against the 2D observations
   double max_px = 0;
   double rigid_rms_px = 0;  // the rigidly aligned O, for comparison
 };
 
 struct CalibrationResult {
-  Mesh calibrated;  // C in the model frame, O's vertex order and faces
+  Mesh calibrated;                   // C in the model frame, O's vertex order and faces
   Similarity world_from_model;       // C's placement (see options.frame)
   Similarity data_world_from_model;  // the rigid step's alignment of O
   // Per vertex of C: distance to the nearest used SfM point (model units).
@@ -131,8 +130,7 @@ Eigen::Matrix3Xd ReadPlyPoints(const std::filesystem::path& path);
 // cameras.json (+ landmarks.json, optional: empty path) -> views, in the
 // order of cameras.json. `metric` is set from cameras.json's "scale".
 std::vector<CalibrationView> ReadViews(const std::filesystem::path& cameras_json,
-                                       const std::filesystem::path& landmarks_json,
-                                       bool* metric);
+                                       const std::filesystem::path& landmarks_json, bool* metric);
 
 // landmarks3d.json: 68 entries (index = iBUG - 1), nullopt where missing.
 std::vector<std::optional<Eigen::Vector3d>> ReadLandmarks3d(const std::filesystem::path& path);

@@ -1,8 +1,8 @@
 // The non-rigid accuracy test on the synthetic head (about 5-20 s: a few
 // thousand vertices, eight stiffness levels), hence LABELS slow.
-#include <iostream>
-
 #include <gtest/gtest.h>
+
+#include <iostream>
 
 #include "calibration/calibrate.h"
 #include "calibration/calibrate_test_scene.h"

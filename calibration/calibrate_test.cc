@@ -1,11 +1,11 @@
 #include "calibration/calibrate.h"
 
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <fstream>
 #include <map>
 #include <random>
-
-#include <gtest/gtest.h>
 
 #include "calibration/calibrate_test_scene.h"
 #include "core/error.h"
@@ -16,7 +16,6 @@ namespace headfit {
 namespace {
 
 using namespace test_scene;  // NOLINT: test-only helpers
-
 
 constexpr double kRigidRotationTolDeg = 0.3;
 constexpr double kRigidScaleTol = 3e-3;
@@ -89,18 +88,18 @@ TEST(ReadPlyPointsTest, ReadsAsciiAndBinary) {
 
 TEST(ReadViewsTest, ReadsCamerasLandmarksAndScale) {
   const auto dir = testing::MakeTempDir("calibrate_views");
-  WriteJsonFile(dir / "cameras.json",
-                Json{{"images",
-                      {{"a.jpg",
-                        {{"registered", true},
-                         {"fx", 1000.0},
-                         {"fy", 1000.0},
-                         {"cx", 320.0},
-                         {"cy", 240.0},
-                         {"camera_from_world",
-                          {{1, 0, 0, 0}, {0, 1, 0, 0}, {0, 0, 1, 5}, {0, 0, 0, 1}}}}},
-                       {"b.jpg", {{"registered", false}}}}},
-                     {"scale", {{"method", "ipd"}, {"metric", true}}}});
+  WriteJsonFile(
+      dir / "cameras.json",
+      Json{{"images",
+            {{"a.jpg",
+              {{"registered", true},
+               {"fx", 1000.0},
+               {"fy", 1000.0},
+               {"cx", 320.0},
+               {"cy", 240.0},
+               {"camera_from_world", {{1, 0, 0, 0}, {0, 1, 0, 0}, {0, 0, 1, 5}, {0, 0, 0, 1}}}}},
+             {"b.jpg", {{"registered", false}}}}},
+           {"scale", {{"method", "ipd"}, {"metric", true}}}});
   Json lm = Json::array();
   for (int i = 0; i < 68; ++i) lm.push_back(i == 3 ? Json() : Json{i * 1.0, 2.0, 0.5});
   WriteJsonFile(dir / "landmarks.json", Json{{"images", {{"a.jpg", {{"landmarks", lm}}}}}});
@@ -115,11 +114,11 @@ TEST(ReadViewsTest, ReadsCamerasLandmarksAndScale) {
   EXPECT_LT((views[0].Center() - Eigen::Vector3d(0, 0, -5)).norm(), 1e-12);
   const Eigen::Vector2d px = views[0].Project(Eigen::Vector3d(0.1, 0.2, 0));
   EXPECT_LT((px - Eigen::Vector2d(340, 280)).norm(), 1e-9);
-  EXPECT_LT((views[0].RayDirection(px) - Eigen::Vector3d(0.1, 0.2, 5).normalized()).norm(),
-            1e-12);
+  EXPECT_LT((views[0].RayDirection(px) - Eigen::Vector3d(0.1, 0.2, 5).normalized()).norm(), 1e-12);
 
-  WriteJsonFile(dir / "landmarks3d.json",
-                Json{{"landmarks", {{{"ibug", 1}, {"xyz", {1, 2, 3}}}, {{"ibug", 2}, {"xyz", nullptr}}}}});
+  WriteJsonFile(
+      dir / "landmarks3d.json",
+      Json{{"landmarks", {{{"ibug", 1}, {"xyz", {1, 2, 3}}}, {{"ibug", 2}, {"xyz", nullptr}}}}});
   const auto l3 = ReadLandmarks3d(dir / "landmarks3d.json");
   ASSERT_EQ(l3.size(), 68u);
   EXPECT_EQ(*l3[0], Eigen::Vector3d(1, 2, 3));

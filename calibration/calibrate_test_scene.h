@@ -111,7 +111,8 @@ inline Scene MakeScene(bool deform, int num_points, unsigned seed) {
   LandmarkMap map;
   for (int i = 0; i < kNumIbugLandmarks; ++i) {
     const double ax = -0.9 + 1.8 * (i % 9) / 8.0, ay = -0.8 + 1.4 * (i / 9) / 7.0;
-    const Eigen::Vector3d dir = Eigen::Vector3d(std::sin(ax) * 0.8, std::sin(ay) * 0.8, 1).normalized();
+    const Eigen::Vector3d dir =
+        Eigen::Vector3d(std::sin(ax) * 0.8, std::sin(ay) * 0.8, 1).normalized();
     int best = 0;
     double best_dot = -2;
     for (int v = 0; v < s.base.num_vertices(); ++v) {
@@ -144,8 +145,7 @@ inline Scene MakeScene(bool deform, int num_points, unsigned seed) {
   const Eigen::Vector3d up = w.rotation * Eigen::Vector3d::UnitY();
   for (int k = 0; k < 5; ++k) {
     const double yaw = (-40.0 + 20.0 * k) * M_PI / 180.0;
-    const Eigen::Vector3d eye =
-        center + 3 * h * (Eigen::AngleAxisd(yaw, up) * forward);
+    const Eigen::Vector3d eye = center + 3 * h * (Eigen::AngleAxisd(yaw, up) * forward);
     const Eigen::Vector3d z = (center - eye).normalized();
     const Eigen::Vector3d x = z.cross(up).normalized() * -1.0;  // image x to the right
     const Eigen::Vector3d y = z.cross(x);
@@ -198,12 +198,12 @@ inline Scene MakeScene(bool deform, int num_points, unsigned seed) {
   }
   // 10% outliers around the head and a background wall behind it.
   for (int j = 0; j < num_points / 10; ++j) {
-    points.push_back(center + h * Eigen::Vector3d(uniform(rng) - 0.5, uniform(rng) - 0.5,
-                                                  uniform(rng) - 0.5) * 1.5);
+    points.push_back(
+        center +
+        h * Eigen::Vector3d(uniform(rng) - 0.5, uniform(rng) - 0.5, uniform(rng) - 0.5) * 1.5);
   }
   for (int j = 0; j < num_points / 5; ++j) {
-    points.push_back(center - 1.5 * h * forward +
-                     h * (uniform(rng) - 0.5) * 2 * up +
+    points.push_back(center - 1.5 * h * forward + h * (uniform(rng) - 0.5) * 2 * up +
                      h * (uniform(rng) - 0.5) * 2 * up.cross(forward));
   }
   s.input.points.resize(3, points.size());

@@ -96,8 +96,8 @@ ColmapCamera PinholeToColmap(int camera_id, const CameraIntrinsics& k) {
   camera.height = k.height;
   if (k.HasDistortion()) {
     camera.model = "OPENCV";
-    camera.params = {k.fx, k.fy, k.cx + kColmapPixelOffset, k.cy + kColmapPixelOffset,
-                     k.k1, k.k2, k.p1, k.p2};
+    camera.params = {k.fx, k.fy, k.cx + kColmapPixelOffset, k.cy + kColmapPixelOffset, k.k1, k.k2,
+                     k.p1, k.p2};
   } else {
     camera.model = "PINHOLE";
     camera.params = {k.fx, k.fy, k.cx + kColmapPixelOffset, k.cy + kColmapPixelOffset};
@@ -163,9 +163,7 @@ std::vector<std::pair<int, std::string>> DataLines(const std::filesystem::path& 
   return lines;
 }
 
-bool IsBlank(const std::string& line) {
-  return line.find_first_not_of(" \t") == std::string::npos;
-}
+bool IsBlank(const std::string& line) { return line.find_first_not_of(" \t") == std::string::npos; }
 
 [[noreturn]] void Fail(const std::filesystem::path& path, int line, const std::string& problem) {
   throw InputError(path.string() + ":" + std::to_string(line) + ": " + problem);
@@ -208,8 +206,8 @@ ColmapModel ReadColmapTextModel(const std::filesystem::path& dir) {
       Fail(images_path, number, "rotation quaternion is not unit length");
     }
     if (!model.cameras.count(image.camera_id)) {
-      Fail(images_path, number, "camera " + std::to_string(image.camera_id) +
-                                    " is not in cameras.txt");
+      Fail(images_path, number,
+           "camera " + std::to_string(image.camera_id) + " is not in cameras.txt");
     }
     // The next line holds the observations "X Y POINT3D_ID ..." (may be empty).
     if (i + 1 < image_lines.size()) {
@@ -229,8 +227,8 @@ ColmapModel ReadColmapTextModel(const std::filesystem::path& dir) {
     std::istringstream fields(line);
     ColmapPoint3D point;
     int r, g, b;
-    if (!(fields >> point.point3d_id >> point.xyz.x() >> point.xyz.y() >> point.xyz.z() >> r >>
-          g >> b >> point.error)) {
+    if (!(fields >> point.point3d_id >> point.xyz.x() >> point.xyz.y() >> point.xyz.z() >> r >> g >>
+          b >> point.error)) {
       Fail(points_path, number, "expected POINT3D_ID X Y Z R G B ERROR TRACK[]");
     }
     point.rgb = Eigen::Matrix<uint8_t, 3, 1>(r, g, b);
@@ -261,8 +259,8 @@ void WriteColmapTextModel(const std::filesystem::path& dir, const ColmapModel& m
   for (const auto& [id, image] : model.images) {
     const Eigen::Quaterniond& q = image.rotation;
     images << id << ' ' << q.w() << ' ' << q.x() << ' ' << q.y() << ' ' << q.z() << ' '
-           << image.translation.x() << ' ' << image.translation.y() << ' '
-           << image.translation.z() << ' ' << image.camera_id << ' ' << image.name << '\n';
+           << image.translation.x() << ' ' << image.translation.y() << ' ' << image.translation.z()
+           << ' ' << image.camera_id << ' ' << image.name << '\n';
     for (size_t k = 0; k < image.observations.size(); ++k) {
       const auto& o = image.observations[k];
       images << (k ? " " : "") << o.xy.x() << ' ' << o.xy.y() << ' ' << o.point3d_id;

@@ -5,14 +5,13 @@
 #ifndef HEADFIT_CALIBRATION_COLMAP_MODEL_H_
 #define HEADFIT_CALIBRATION_COLMAP_MODEL_H_
 
+#include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <cstdint>
 #include <filesystem>
 #include <map>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
-#include <Eigen/Geometry>
 
 namespace headfit {
 
@@ -69,7 +68,7 @@ struct ColmapPoint3D {
   int64_t point3d_id = 0;
   Eigen::Vector3d xyz = Eigen::Vector3d::Zero();
   Eigen::Matrix<uint8_t, 3, 1> rgb = Eigen::Matrix<uint8_t, 3, 1>::Zero();
-  double error = 0;  // mean reprojection error in pixels
+  double error = 0;                        // mean reprojection error in pixels
   std::vector<std::pair<int, int>> track;  // (image_id, point2d index)
 };
 

@@ -72,8 +72,7 @@ TEST(ColmapModelTest, WriteReadRoundTrip) {
   const ColmapModel copy = ReadColmapTextModel(dir / "copy");
   ASSERT_EQ(copy.images.size(), model.images.size());
   for (const auto& [id, image] : model.images) {
-    EXPECT_NEAR((copy.images.at(id).CameraFromWorld() - image.CameraFromWorld()).norm(), 0,
-                kTight);
+    EXPECT_NEAR((copy.images.at(id).CameraFromWorld() - image.CameraFromWorld()).norm(), 0, kTight);
     EXPECT_EQ(copy.images.at(id).observations.size(), image.observations.size());
   }
   EXPECT_EQ(copy.cameras.at(2).params, model.cameras.at(2).params);

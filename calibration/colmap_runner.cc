@@ -53,8 +53,8 @@ struct Database {
   sqlite3_stmt* Prepare(const std::string& sql) {
     sqlite3_stmt* statement = nullptr;
     if (sqlite3_prepare_v2(db_, sql.c_str(), -1, &statement, nullptr) != SQLITE_OK) {
-      throw StageError("COLMAP database " + path_.string() + ": " + sqlite3_errmsg(db_) +
-                       " in '" + sql + "'");
+      throw StageError("COLMAP database " + path_.string() + ": " + sqlite3_errmsg(db_) + " in '" +
+                       sql + "'");
     }
     return statement;
   }
@@ -76,8 +76,7 @@ std::filesystem::path FindColmapExecutable(const std::string& name_or_path) {
       " (install COLMAP, e.g. `apt-get install colmap`, or set reconstruct.colmap to its path)";
   if (name_or_path.find('/') != std::string::npos) {
     if (IsExecutable(name_or_path)) return name_or_path;
-    throw StageError("COLMAP executable '" + name_or_path + "' not found or not executable" +
-                     hint);
+    throw StageError("COLMAP executable '" + name_or_path + "' not found or not executable" + hint);
   }
   const char* path_env = std::getenv("PATH");
   std::stringstream dirs(path_env ? path_env : "");
@@ -91,8 +90,8 @@ std::filesystem::path FindColmapExecutable(const std::string& name_or_path) {
 }
 
 void RunColmap(const std::filesystem::path& executable, const std::string& command,
-               const ColmapArgs& args, const std::string& label,
-               const std::string& progress_regex, int progress_total) {
+               const ColmapArgs& args, const std::string& label, const std::string& progress_regex,
+               int progress_total) {
   std::vector<std::string> argv_strings = {executable.string(), command};
   for (const auto& [key, value] : args) {
     argv_strings.push_back("--" + key);
@@ -201,7 +200,8 @@ std::vector<ColmapDatabaseImage> ReadColmapDatabaseImages(const std::filesystem:
     image.name = reinterpret_cast<const char*>(sqlite3_column_text(statement.get(), 2));
     images.push_back(image);
   }
-  if (rc != SQLITE_DONE) throw StageError("COLMAP database " + database.string() + ": " + db.Error());
+  if (rc != SQLITE_DONE)
+    throw StageError("COLMAP database " + database.string() + ": " + db.Error());
   return images;
 }
 

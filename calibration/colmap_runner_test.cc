@@ -3,13 +3,13 @@
 // Stands in for synth's head photos (see the synthetic-head test below).
 #include "calibration/colmap_runner.h"
 
-#include <chrono>
-#include <cmath>
-#include <random>
+#include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
-#include <gtest/gtest.h>
+#include <chrono>
+#include <cmath>
 #include <opencv2/imgcodecs.hpp>
+#include <random>
 
 #include "calibration/reconstruction.h"
 #include "core/error.h"
@@ -94,9 +94,10 @@ Scene RenderScene(const std::string& name, int num_views, double arc_deg) {
   for (int i = 0; i < kNumLandmarks; ++i) {
     const double azimuth = (-50 + 100.0 * (i % 12) / 11) * kPi / 180;
     const double elevation = (-35 + 70.0 * (i / 12) / 5) * kPi / 180;
-    scene.landmarks3d.push_back(kSphereRadius * Eigen::Vector3d(std::sin(azimuth) * std::cos(elevation),
-                                                                std::sin(elevation),
-                                                                -std::cos(azimuth) * std::cos(elevation)));
+    scene.landmarks3d.push_back(kSphereRadius *
+                                Eigen::Vector3d(std::sin(azimuth) * std::cos(elevation),
+                                                std::sin(elevation),
+                                                -std::cos(azimuth) * std::cos(elevation)));
   }
   CameraIntrinsics k;
   k.width = kWidth;
@@ -114,7 +115,8 @@ Scene RenderScene(const std::string& name, int num_views, double arc_deg) {
     for (int y = 0; y < kHeight; ++y) {
       for (int x = 0; x < kWidth; ++x) {
         const Eigen::Vector3d ray =
-            (world_from_camera * Eigen::Vector3d((x - k.cx) / k.fx, (y - k.cy) / k.fy, 1)).normalized();
+            (world_from_camera * Eigen::Vector3d((x - k.cx) / k.fx, (y - k.cy) / k.fy, 1))
+                .normalized();
         // Ray-sphere: |c + t r|^2 = R^2.
         const double b = centre.dot(ray);
         const double disc = b * b - (centre.squaredNorm() - kSphereRadius * kSphereRadius);
@@ -186,8 +188,8 @@ TEST(ColmapRunnerTest, MissingExecutableIsAClearError) {
 TEST(ColmapRunnerTest, FailingCommandReportsStatus) {
   const auto colmap = FindColmapExecutable("colmap");
   try {
-    RunColmap(colmap, "feature_extractor", {{"database_path", "/nonexistent/dir/db.db"},
-                                            {"image_path", "/nonexistent"}}, "x");
+    RunColmap(colmap, "feature_extractor",
+              {{"database_path", "/nonexistent/dir/db.db"}, {"image_path", "/nonexistent"}}, "x");
     FAIL();
   } catch (const StageError& error) {
     EXPECT_NE(std::string(error.what()).find("feature_extractor"), std::string::npos);
@@ -218,8 +220,9 @@ TEST(ReconstructTest, SfmRegistersEveryViewOfARenderedScene) {
   const Eigen::Matrix4d similarity = AlignCentres(centres, scene.centres);
   double worst_centre = 0;
   for (size_t i = 0; i < centres.size(); ++i) {
-    worst_centre = std::max(
-        worst_centre, ((similarity * centres[i].homogeneous()).head<3>() - scene.centres[i]).norm());
+    worst_centre =
+        std::max(worst_centre,
+                 ((similarity * centres[i].homogeneous()).head<3>() - scene.centres[i]).norm());
   }
   std::printf("sfm: worst camera centre error %.3f (tolerance %.3f)\n", worst_centre,
               kCentreTolerance);

@@ -1,8 +1,8 @@
 #include "calibration/face_mask.h"
 
-#include <cmath>
-
 #include <gtest/gtest.h>
+
+#include <cmath>
 #include <opencv2/imgproc.hpp>
 
 namespace headfit {
@@ -75,13 +75,15 @@ TEST(FaceMaskTest, GrownHullMatchesMorphologicalDilation) {
 
   std::vector<cv::Point> hull;
   std::vector<cv::Point> corners;
-  for (int i = 0; i < 7; ++i) corners.emplace_back(static_cast<int>(xs[i]), static_cast<int>(ys[i]));
+  for (int i = 0; i < 7; ++i)
+    corners.emplace_back(static_cast<int>(xs[i]), static_cast<int>(ys[i]));
   cv::convexHull(corners, hull);
   cv::Mat reference = cv::Mat::zeros(768, 1024, CV_8UC1);
   cv::fillConvexPoly(reference, hull, cv::Scalar(255));
   const int radius = static_cast<int>(std::lround(dilation * std::sqrt(cv::contourArea(hull))));
-  cv::dilate(reference, reference,
-             cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * radius + 1, 2 * radius + 1)));
+  cv::dilate(
+      reference, reference,
+      cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * radius + 1, 2 * radius + 1)));
 
   cv::Mat differ;
   cv::compare(mask, reference, differ, cv::CMP_NE);

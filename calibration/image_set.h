@@ -3,21 +3,20 @@
 #ifndef HEADFIT_CALIBRATION_IMAGE_SET_H_
 #define HEADFIT_CALIBRATION_IMAGE_SET_H_
 
+#include <Eigen/Core>
 #include <filesystem>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
-#include <nlohmann/json.hpp>
 
 #include "calibration/colmap_model.h"
 
 namespace headfit {
 
 struct PhotoInfo {
-  std::string name;                // file name, unique within the set
-  std::filesystem::path path;      // absolute
+  std::string name;            // file name, unique within the set
+  std::filesystem::path path;  // absolute
   int width = 0;
   int height = 0;
   std::optional<double> focal_px;  // from EXIF or the sidecar
@@ -31,7 +30,7 @@ struct ImageSet {
   std::filesystem::path photos_dir;
   std::vector<PhotoInfo> images;
 
-  bool AllPosesKnown() const;       // every image has intrinsics and a pose
+  bool AllPosesKnown() const;  // every image has intrinsics and a pose
   const PhotoInfo* Find(const std::string& name) const;
 };
 

@@ -1,16 +1,16 @@
 #include "calibration/landmark_detector.h"
 
-#include <algorithm>
-#include <cmath>
-#include <filesystem>
-#include <string>
-#include <vector>
-
 #include <dlib/image_processing.h>
 #include <dlib/image_processing/frontal_face_detector.h>
 #include <dlib/opencv/cv_image.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/objdetect.hpp>
+#include <string>
+#include <vector>
 
 #include "core/error.h"
 
@@ -130,15 +130,13 @@ ImageLandmarks FaceLandmarkDetector::Detect(const cv::Mat& image) {
     std::vector<cv::Rect> boxes;
     impl_->profile.detectMultiScale(input, boxes, 1.1, 4, 0, cv::Size(min_size, min_size));
     if (boxes.empty()) continue;
-    cv::Rect box = *std::max_element(boxes.begin(), boxes.end(),
-                                     [](const cv::Rect& a, const cv::Rect& b) {
-                                       return a.area() < b.area();
-                                     });
+    cv::Rect box =
+        *std::max_element(boxes.begin(), boxes.end(),
+                          [](const cv::Rect& a, const cv::Rect& b) { return a.area() < b.area(); });
     if (flipped) box.x = grey.cols - box.x - box.width;
-    return impl_->Predict(grey, scale,
-                          dlib::rectangle(box.x, box.y, box.x + box.width - 1,
-                                          box.y + box.height - 1),
-                          kProfileConfidence, flipped ? "profile-flipped" : "profile");
+    return impl_->Predict(
+        grey, scale, dlib::rectangle(box.x, box.y, box.x + box.width - 1, box.y + box.height - 1),
+        kProfileConfidence, flipped ? "profile-flipped" : "profile");
   }
   return ImageLandmarks{};
 }
@@ -160,8 +158,9 @@ void DrawLandmarksOverlay(cv::Mat& image, const ImageLandmarks& landmarks,
   if (landmarks.face_box) {
     const auto& box = *landmarks.face_box;
     size = std::max(box[2], box[3]);
-    cv::rectangle(image, cv::Rect(cv::Point(std::lround(box[0]), std::lround(box[1])),
-                                  cv::Size(std::lround(box[2]), std::lround(box[3]))),
+    cv::rectangle(image,
+                  cv::Rect(cv::Point(std::lround(box[0]), std::lround(box[1])),
+                           cv::Size(std::lround(box[2]), std::lround(box[3]))),
                   cv::Scalar(255, 160, 0), std::max(1, static_cast<int>(size / 150)));
   }
   const int radius = std::max(1, static_cast<int>(std::lround(size * point_radius_fraction)));

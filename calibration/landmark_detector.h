@@ -7,7 +7,6 @@
 
 #include <array>
 #include <memory>
-
 #include <opencv2/core.hpp>
 
 #include "calibration/landmarks.h"

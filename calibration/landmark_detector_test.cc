@@ -1,8 +1,8 @@
 #include "calibration/landmark_detector.h"
 
-#include <chrono>
-
 #include <gtest/gtest.h>
+
+#include <chrono>
 #include <opencv2/imgcodecs.hpp>
 
 #include "calibration/image_set.h"
@@ -88,9 +88,9 @@ TEST(FindLandmarksTest, AutoUsesAnnotationDlibDetects) {
   FindLandmarks(set, options, out / "dlib", &inputs);
   result = ReadLandmarksFile(out / "dlib" / "landmarks.json");
   EXPECT_EQ(result.at("takeo.ppm").backend, "dlib");
-  EXPECT_LT(NormalizedMeanError(result.at("takeo.ppm"),
-                                ReadPtsFile(photo.parent_path() / "takeo.pts")),
-            kMaxNormalizedError);
+  EXPECT_LT(
+      NormalizedMeanError(result.at("takeo.ppm"), ReadPtsFile(photo.parent_path() / "takeo.pts")),
+      kMaxNormalizedError);
 
   options.backend = "truth";
   EXPECT_THROW(FindLandmarks(set, options, out / "truth", &inputs), InputError);

@@ -3,7 +3,6 @@
 #include <chrono>
 #include <map>
 #include <memory>
-
 #include <opencv2/imgcodecs.hpp>
 
 #include "calibration/landmark_detector.h"
@@ -141,11 +140,10 @@ nlohmann::json FindLandmarks(const ImageSet& images, const LandmarksOptions& opt
                      "landmarks.dlib_adjust_threshold");
   }
   if (!without_face.empty()) LogWarning("no face found in: " + missing_list);
-  WriteJsonFile(out_dir / "landmarks.json",
-                Json{{"format", "headfit-landmarks/1"},
-                     {"scheme", "ibug68"},
-                     {"coordinates", "0-based pixels"},
-                     {"images", json_images}});
+  WriteJsonFile(out_dir / "landmarks.json", Json{{"format", "headfit-landmarks/1"},
+                                                 {"scheme", "ibug68"},
+                                                 {"coordinates", "0-based pixels"},
+                                                 {"images", json_images}});
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   LogInfo("landmarks: " + std::to_string(with_face) + "/" + std::to_string(n) +

@@ -5,9 +5,8 @@
 #define HEADFIT_CALIBRATION_LANDMARK_FINDER_H_
 
 #include <filesystem>
-#include <vector>
-
 #include <nlohmann/json.hpp>
+#include <vector>
 
 #include "calibration/image_set.h"
 #include "calibration/landmarks.h"

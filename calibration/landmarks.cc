@@ -189,7 +189,8 @@ std::map<std::string, ImageLandmarks> ReadTruthLandmarks(const std::filesystem::
       if (!entry.is_array() || entry.size() != 3) {
         throw InputError(source + ": landmark " + std::to_string(i) + " must be [x, y, visible]");
       }
-      const bool visible = entry[2].is_boolean() ? entry[2].get<bool>() : entry[2].get<double>() > 0;
+      const bool visible =
+          entry[2].is_boolean() ? entry[2].get<bool>() : entry[2].get<double>() > 0;
       if (!visible) continue;
       landmarks.points[i] = Landmark2d{{entry[0].get<double>(), entry[1].get<double>()}, 1.0};
     }

@@ -7,15 +7,14 @@
 #ifndef HEADFIT_CALIBRATION_LANDMARKS_H_
 #define HEADFIT_CALIBRATION_LANDMARKS_H_
 
+#include <Eigen/Core>
 #include <array>
 #include <filesystem>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
-#include <nlohmann/json.hpp>
 
 namespace headfit {
 

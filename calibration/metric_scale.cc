@@ -2,7 +2,6 @@
 
 #include <cmath>
 #include <map>
-
 #include <opencv2/aruco.hpp>
 
 #include "core/config.h"

@@ -4,15 +4,13 @@
 #ifndef HEADFIT_CALIBRATION_METRIC_SCALE_H_
 #define HEADFIT_CALIBRATION_METRIC_SCALE_H_
 
+#include <Eigen/Core>
+#include <array>
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <array>
-
-#include <Eigen/Core>
-#include <nlohmann/json.hpp>
-#include <opencv2/core.hpp>
 
 #include "calibration/triangulation.h"
 
@@ -33,9 +31,9 @@ struct ScaleOptions {
 };
 
 struct ScaleResult {
-  std::string method;  // the one used ("auto" resolved)
-  double scale = 1.0;  // world_new = scale * world_sfm
-  bool metric = false; // true when the world is in mm afterwards
+  std::string method;   // the one used ("auto" resolved)
+  double scale = 1.0;   // world_new = scale * world_sfm
+  bool metric = false;  // true when the world is in mm afterwards
   nlohmann::json details = nlohmann::json::object();
 
   nlohmann::json ToJson() const;

@@ -1,8 +1,8 @@
 #include "calibration/metric_scale.h"
 
-#include <cmath>
-
 #include <gtest/gtest.h>
+
+#include <cmath>
 #include <opencv2/aruco.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -61,8 +61,10 @@ TEST(MetricScaleTest, ScalingKeepsProjectionsAndScalesCentres) {
   const Eigen::Vector3d a = (m * point.homogeneous()).head<3>();
   const Eigen::Vector3d b = (scaled * (s * point).homogeneous()).head<3>();
   EXPECT_NEAR((a.head<2>() / a.z() - b.head<2>() / b.z()).norm(), 0, 1e-12);
-  EXPECT_NEAR((RigidInverse(scaled).topRightCorner<3, 1>() -
-               s * RigidInverse(m).topRightCorner<3, 1>()).norm(), 0, 1e-12);
+  EXPECT_NEAR(
+      (RigidInverse(scaled).topRightCorner<3, 1>() - s * RigidInverse(m).topRightCorner<3, 1>())
+          .norm(),
+      0, 1e-12);
 }
 
 Eigen::Matrix4d LookAtOrigin(const Eigen::Vector3d& centre) {
@@ -75,19 +77,18 @@ Eigen::Matrix4d LookAtOrigin(const Eigen::Vector3d& centre) {
 }
 
 TEST(MetricScaleTest, MarkerScaleFromRenderedViews) {
-  constexpr double kMarkerMm = 40;       // printed side
-  constexpr double kMmPerPixel = 0.2;    // of the canvas below
+  constexpr double kMarkerMm = 40;     // printed side
+  constexpr double kMmPerPixel = 0.2;  // of the canvas below
   constexpr double kSfmUnitsPerMm = 0.01;
   // Canvas 300 px = 60 mm: a 200 px (40 mm) marker inside a white margin.
   cv::Mat canvas(300, 300, CV_8UC1, cv::Scalar(255));
   cv::Mat marker;
-  cv::aruco::drawMarker(cv::aruco::getPredefinedDictionary(cv::aruco::DICT_4X4_50), 7, 200,
-                        marker);
+  cv::aruco::drawMarker(cv::aruco::getPredefinedDictionary(cv::aruco::DICT_4X4_50), 7, 200, marker);
   marker.copyTo(canvas(cv::Rect(50, 50, 200, 200)));
   // Canvas pixel (u, v) -> world (x, y, 0) in mm, centred on the origin.
   Eigen::Matrix3d world_from_canvas;
-  world_from_canvas << kMmPerPixel, 0, -150 * kMmPerPixel, 0, kMmPerPixel, -150 * kMmPerPixel, 0,
-      0, 1;
+  world_from_canvas << kMmPerPixel, 0, -150 * kMmPerPixel, 0, kMmPerPixel, -150 * kMmPerPixel, 0, 0,
+      1;
   CameraIntrinsics k;
   k.width = 640;
   k.height = 480;

@@ -1,5 +1,7 @@
 #include "calibration/nonrigid.h"
 
+#include <Eigen/SparseCholesky>
+#include <Eigen/SparseCore>
 #include <algorithm>
 #include <array>
 #include <chrono>
@@ -8,9 +10,6 @@
 #include <sstream>
 #include <unordered_map>
 #include <utility>
-
-#include <Eigen/SparseCholesky>
-#include <Eigen/SparseCore>
 #ifdef HEADFIT_HAVE_CHOLMOD
 #include <Eigen/CholmodSupport>
 #endif
@@ -464,8 +463,8 @@ NonrigidResult RunLevels(const Vertices& tmpl, const Faces& faces, const Nonrigi
       const double each = options.point_weight * n / matches.size();
       // The kernel widens while the surface is still far from the data
       // (early, stiff levels), so that distant inliers are not ignored.
-      const double c = std::max(options.robust_scale_fraction,
-                                matches[matches.size() / 2].distance);
+      const double c =
+          std::max(options.robust_scale_fraction, matches[matches.size() / 2].distance);
       for (const auto& m : matches) {
         const double robust = 1.0 / (1.0 + (m.distance / c) * (m.distance / c));
         sink(m.point, m.target, each * robust);
@@ -494,15 +493,15 @@ NonrigidResult RunLevels(const Vertices& tmpl, const Faces& faces, const Nonrigi
     for (int it = 0; it < options.iterations_per_level; ++it) {
       Eigen::Matrix4d m = options.identity_weight * n * Eigen::Matrix4d::Identity();
       Eigen::Matrix<double, 4, 3> rhs = options.identity_weight * n * identity;
-      for_each_data_row(current, [&](const BoundPoint& p, const Eigen::Vector3d& target,
-                                     double weight) {
-        Eigen::Vector4d h = Eigen::Vector4d::Zero();
-        for (int k = 0; k < 3; ++k) {
-          h += p.weights[k] * AffineDeformation::Lift(tmpl.row(p.vertices[k]).transpose());
-        }
-        m += weight * h * h.transpose();
-        rhs += weight * h * target.transpose();
-      });
+      for_each_data_row(
+          current, [&](const BoundPoint& p, const Eigen::Vector3d& target, double weight) {
+            Eigen::Vector4d h = Eigen::Vector4d::Zero();
+            for (int k = 0; k < 3; ++k) {
+              h += p.weights[k] * AffineDeformation::Lift(tmpl.row(p.vertices[k]).transpose());
+            }
+            m += weight * h * h.transpose();
+            rhs += weight * h * target.transpose();
+          });
       const Eigen::Matrix<double, 4, 3> map = m.ldlt().solve(rhs);
       if (!map.allFinite()) break;
       for (int i = 0; i < n; ++i) {
@@ -596,10 +595,10 @@ NonrigidResult RunLevels(const Vertices& tmpl, const Faces& faces, const Nonrigi
     }
     // As each level ends: a long registration shows its progress.
     std::ostringstream msg;
-    msg << "non-rigid " << options.deformation << " level stiffness=" << stiffness
-        << ": points " << report.num_points << " rms " << report.rms_points * height
-        << ", landmarks rms " << report.rms_landmarks * height << ", rays rms "
-        << report.rms_rays * height << " (" << report.seconds << " s)";
+    msg << "non-rigid " << options.deformation << " level stiffness=" << stiffness << ": points "
+        << report.num_points << " rms " << report.rms_points * height << ", landmarks rms "
+        << report.rms_landmarks * height << ", rays rms " << report.rms_rays * height << " ("
+        << report.seconds << " s)";
     LogVerbose(msg.str());
     result.levels.push_back(report);
   }

@@ -28,10 +28,9 @@
 #ifndef HEADFIT_CALIBRATION_NONRIGID_H_
 #define HEADFIT_CALIBRATION_NONRIGID_H_
 
+#include <Eigen/Core>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "core/mesh.h"
 
@@ -60,7 +59,7 @@ struct RayTarget {
   int landmark = 0;  // iBUG index (1-based)
   int view = 0;      // caller's view index, for reports
   BoundPoint point;
-  Eigen::Vector3d origin = Eigen::Vector3d::Zero();     // camera centre
+  Eigen::Vector3d origin = Eigen::Vector3d::Zero();      // camera centre
   Eigen::Vector3d direction = Eigen::Vector3d::UnitZ();  // unit, world
   double weight = 1.0;
 };
@@ -150,8 +149,7 @@ NonrigidResult DeformNonrigid(const Mesh& mesh, const NonrigidData& data,
                               const NonrigidOptions& options);
 
 // Fraction of faces whose normal turned by more than 90 degrees.
-double FlippedFaceFraction(const Vertices& reference, const Vertices& deformed,
-                           const Faces& faces);
+double FlippedFaceFraction(const Vertices& reference, const Vertices& deformed, const Faces& faces);
 
 }  // namespace headfit
 

@@ -1,10 +1,10 @@
 #include "calibration/nonrigid.h"
 
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <random>
 #include <string>
-
-#include <gtest/gtest.h>
 
 #include "core/error.h"
 
@@ -18,7 +18,8 @@ Mesh Grid(int n, double size) {
   Mesh mesh;
   mesh.vertices.resize(n * n, 3);
   for (int i = 0; i < n; ++i) {
-    for (int j = 0; j < n; ++j) mesh.vertices.row(i * n + j) << i * size / (n - 1), j * size / (n - 1), 0;
+    for (int j = 0; j < n; ++j)
+      mesh.vertices.row(i * n + j) << i * size / (n - 1), j * size / (n - 1), 0;
   }
   mesh.faces.resize(2 * (n - 1) * (n - 1), 3);
   int f = 0;
@@ -36,9 +37,10 @@ Mesh Grid(int n, double size) {
 // (sliding within a plane is invisible to point data).
 Eigen::Vector3d Deform(const Eigen::Vector3d& p, double size) {
   const double u = p.x() / size, v = p.y() / size;
-  return p + size * Eigen::Vector3d(0, 0,
-                                    0.04 * std::exp(-8 * ((u - 0.5) * (u - 0.5) + (v - 0.5) * (v - 0.5))) +
-                                        0.01 * std::sin(3 * v + 2 * u));
+  return p + size * Eigen::Vector3d(
+                        0, 0,
+                        0.04 * std::exp(-8 * ((u - 0.5) * (u - 0.5) + (v - 0.5) * (v - 0.5))) +
+                            0.01 * std::sin(3 * v + 2 * u));
 }
 
 TEST(FlippedFaceFractionTest, CountsMirroredFaces) {
@@ -97,8 +99,8 @@ TEST_P(NonrigidTest, FollowsDenseNoisyPointsAndStaysSmoothInAHole) {
   for (int v = 0; v < mesh.num_vertices(); ++v) {
     const Eigen::Vector3d p = mesh.vertices.row(v);
     // Grid borders converge slower (one-sided data); the interior is judged.
-    const bool border = p.x() < 0.05 * size || p.x() > 0.95 * size || p.y() < 0.05 * size ||
-                        p.y() > 0.95 * size;
+    const bool border =
+        p.x() < 0.05 * size || p.x() > 0.95 * size || p.y() < 0.05 * size || p.y() > 0.95 * size;
     if (border) continue;
     const double e = (r.vertices.row(v) - truth.row(v)).norm();
     if ((p.head<2>() - hole).norm() < hole_radius) {
@@ -170,8 +172,9 @@ TEST(NonrigidDisplacementTest, RecoversAKnownSmoothDeformation) {
   const Mesh mesh = Grid(n, size);
   const auto field = [&](const Eigen::Vector3d& p) {
     const double u = p.x() / size, v = p.y() / size;
-    return Eigen::Vector3d(0.02 * size * std::sin(2 * v), -0.015 * size * u * u,
-                           0.03 * size * std::exp(-6 * ((u - 0.4) * (u - 0.4) + (v - 0.6) * (v - 0.6))));
+    return Eigen::Vector3d(
+        0.02 * size * std::sin(2 * v), -0.015 * size * u * u,
+        0.03 * size * std::exp(-6 * ((u - 0.4) * (u - 0.4) + (v - 0.6) * (v - 0.6))));
   };
   NonrigidData data;
   for (int i = 0; i < n; i += 2) {

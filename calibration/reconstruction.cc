@@ -6,10 +6,9 @@
 #include <cstdint>
 #include <cstdio>
 #include <fstream>
+#include <opencv2/imgcodecs.hpp>
 #include <optional>
 #include <set>
-
-#include <opencv2/imgcodecs.hpp>
 
 #include "calibration/colmap_model.h"
 #include "calibration/colmap_runner.h"
@@ -99,7 +98,8 @@ void CheckViewpointsDiffer(const ImageSet& images,
   std::snprintf(percent, sizeof(percent), "%.2f", 100 * largest);
   throw InputError(images.photos_dir.string() + ": all " + std::to_string(found.size()) +
                    " photos show the face from the same direction (their landmark layouts "
-                   "differ by at most " + percent +
+                   "differ by at most " +
+                   percent +
                    " %, views 15 degrees apart by about 16 %); a 3D reconstruction needs "
                    "photos from around the head: take one every 15-30 degrees");
 }
@@ -316,20 +316,21 @@ nlohmann::json Reconstruct(const ImageSet& images,
 
   const std::string seed = std::to_string(options.random_seed);
   const std::string threads = std::to_string(options.num_threads);
-  ColmapArgs extract = {{"random_seed", seed},
-                        {"database_path", database.string()},
-                        {"image_path", image_root.string()},
-                        {"image_list_path", (colmap_dir / "image_list.txt").string()},
-                        {"ImageReader.camera_model", camera_model},
-                        {"SiftExtraction.use_gpu", "0"},
-                        {"SiftExtraction.num_threads", threads},
-                        {"SiftExtraction.max_image_size", std::to_string(options.max_image_size)},
-                        {"SiftExtraction.max_num_features",
-                         std::to_string(options.max_num_features)}};
+  ColmapArgs extract = {
+      {"random_seed", seed},
+      {"database_path", database.string()},
+      {"image_path", image_root.string()},
+      {"image_list_path", (colmap_dir / "image_list.txt").string()},
+      {"ImageReader.camera_model", camera_model},
+      {"SiftExtraction.use_gpu", "0"},
+      {"SiftExtraction.num_threads", threads},
+      {"SiftExtraction.max_image_size", std::to_string(options.max_image_size)},
+      {"SiftExtraction.max_num_features", std::to_string(options.max_num_features)}};
   const bool update_database_cameras = all_focal_known && !(shared_prior && options.single_camera);
   if (shared_prior && options.single_camera) {
     SetArg(&extract, "ImageReader.single_camera", "1");
-    SetArg(&extract, "ImageReader.camera_params", JoinParams(ColmapParams(camera_model, priors[0])));
+    SetArg(&extract, "ImageReader.camera_params",
+           JoinParams(ColmapParams(camera_model, priors[0])));
   } else if (update_database_cameras) {
     SetArg(&extract, "ImageReader.single_camera_per_image", "1");
   } else {
@@ -354,10 +355,10 @@ nlohmann::json Reconstruct(const ImageSet& images,
     // Per-photo known intrinsics: COLMAP's command line takes only one set.
     for (const auto& db_image : database_images) {
       const auto name = headfit_name_of.at(db_image.name);
-      const int index = static_cast<int>(
-          std::find_if(images.images.begin(), images.images.end(),
-                       [&](const PhotoInfo& p) { return p.name == name; }) -
-          images.images.begin());
+      const int index =
+          static_cast<int>(std::find_if(images.images.begin(), images.images.end(),
+                                        [&](const PhotoInfo& p) { return p.name == name; }) -
+                           images.images.begin());
       ColmapCamera camera;
       camera.camera_id = db_image.camera_id;
       camera.model = camera_model;
@@ -505,8 +506,8 @@ nlohmann::json Reconstruct(const ImageSet& images,
   if (num_registered < options.min_registered) {
     throw StageError("only " + std::to_string(num_registered) + " of " + std::to_string(n) +
                      " photos registered (reconstruct.min_registered = " +
-                     std::to_string(options.min_registered) + "); not registered: " +
-                     JoinNames(unregistered) +
+                     std::to_string(options.min_registered) +
+                     "); not registered: " + JoinNames(unregistered) +
                      ". Try reconstruct.preset face-capture, more photos with more overlap, "
                      "a known focal length (intrinsics.json), or check the face masks in " +
                      (colmap_dir / "masks").string());
@@ -535,8 +536,9 @@ nlohmann::json Reconstruct(const ImageSet& images,
   const int num_landmarks3d = static_cast<int>(
       std::count_if(landmark_xyz.begin(), landmark_xyz.end(), [](const auto& p) { return p; }));
   if (num_landmarks3d == 0) {
-    LogWarning("no landmark could be triangulated (each needs two registered views that found "
-               "it); the calibrate stage will lack 3D landmarks");
+    LogWarning(
+        "no landmark could be triangulated (each needs two registered views that found "
+        "it); the calibrate stage will lack 3D landmarks");
   }
 
   // Metric scale, applied to everything written below.
@@ -639,12 +641,11 @@ nlohmann::json Reconstruct(const ImageSet& images,
     }
     landmarks_json.push_back(entry);
   }
-  WriteJsonFile(out_dir / "landmarks3d.json",
-                Json{{"format", "headfit-landmarks3d/1"},
-                     {"scheme", "ibug68"},
-                     {"units", scale.metric ? "mm" : "arbitrary"},
-                     {"num_triangulated", num_landmarks3d},
-                     {"landmarks", landmarks_json}});
+  WriteJsonFile(out_dir / "landmarks3d.json", Json{{"format", "headfit-landmarks3d/1"},
+                                                   {"scheme", "ibug68"},
+                                                   {"units", scale.metric ? "mm" : "arbitrary"},
+                                                   {"num_triangulated", num_landmarks3d},
+                                                   {"landmarks", landmarks_json}});
 
   timings["total_s"] = SecondsSince(start);
   return Json{{"mode", known_rig ? "known-rig" : "sfm"},

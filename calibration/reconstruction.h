@@ -7,10 +7,9 @@
 
 #include <filesystem>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "calibration/image_set.h"
 #include "calibration/landmarks.h"
@@ -63,8 +62,7 @@ struct ReconstructOptions {
 // register (naming them), InputError for unusable input.
 nlohmann::json Reconstruct(const ImageSet& images,
                            const std::map<std::string, ImageLandmarks>& landmarks,
-                           const ReconstructOptions& options,
-                           const std::filesystem::path& out_dir);
+                           const ReconstructOptions& options, const std::filesystem::path& out_dir);
 
 // A registered camera of cameras.json (headfit pixel convention).
 struct RegisteredCamera {

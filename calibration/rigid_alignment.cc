@@ -1,14 +1,13 @@
 #include "calibration/rigid_alignment.h"
 
+#include <Eigen/Cholesky>
+#include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
+#include <nanoflann.hpp>
 #include <numeric>
 #include <random>
 #include <string>
-
-#include <Eigen/Cholesky>
-#include <Eigen/SVD>
-#include <nanoflann.hpp>
 
 #include "core/config.h"
 #include "core/error.h"
@@ -48,8 +47,7 @@ nlohmann::json Similarity::ToJson() const {
 }
 
 bool EstimateSimilarity(const Eigen::Matrix3Xd& src, const Eigen::Matrix3Xd& dst,
-                        const Eigen::VectorXd& weights, double fixed_scale,
-                        Similarity* result) {
+                        const Eigen::VectorXd& weights, double fixed_scale, Similarity* result) {
   const int n = static_cast<int>(src.cols());
   if (n < 3 || dst.cols() != n) return false;
   Eigen::VectorXd w = weights.size() == n ? weights : Eigen::VectorXd::Ones(n);
@@ -70,8 +68,7 @@ bool EstimateSimilarity(const Eigen::Matrix3Xd& src, const Eigen::Matrix3Xd& dst
   Eigen::Matrix3d s = Eigen::Matrix3d::Identity();
   if ((svd.matrixU() * svd.matrixV().transpose()).determinant() < 0) s(2, 2) = -1;
   result->rotation = svd.matrixU() * s * svd.matrixV().transpose();
-  result->scale = fixed_scale > 0 ? fixed_scale
-                                  : (sv.asDiagonal() * s).trace() / var_src;
+  result->scale = fixed_scale > 0 ? fixed_scale : (sv.asDiagonal() * s).trace() / var_src;
   result->translation = mu_dst - result->scale * result->rotation * mu_src;
   return std::isfinite(result->scale) && result->scale > 0;
 }
@@ -84,8 +81,7 @@ void RobustSimilarityOptions::Check() const {
 }
 
 RobustSimilarityResult EstimateSimilarityRobust(const Eigen::Matrix3Xd& src,
-                                                const Eigen::Matrix3Xd& dst,
-                                                double fixed_scale,
+                                                const Eigen::Matrix3Xd& dst, double fixed_scale,
                                                 const RobustSimilarityOptions& options) {
   const int n = static_cast<int>(src.cols());
   if (n < 3) {
@@ -141,9 +137,10 @@ RobustSimilarityResult EstimateSimilarityRobust(const Eigen::Matrix3Xd& src,
     }
   }
   if (best_count < 3) {
-    throw StageError("rigid alignment: the model landmarks and the triangulated landmarks do "
-                     "not agree on a similarity (fewer than 3 consistent pairs of " +
-                     std::to_string(n) + "); check landmarks.json / landmarks3d.json");
+    throw StageError(
+        "rigid alignment: the model landmarks and the triangulated landmarks do "
+        "not agree on a similarity (fewer than 3 consistent pairs of " +
+        std::to_string(n) + "); check landmarks.json / landmarks3d.json");
   }
 
   // IRLS with a Cauchy kernel, starting from the RANSAC inliers.
@@ -187,8 +184,9 @@ struct Matrix3XAdaptor {
     return false;
   }
 };
-using KdTree = nanoflann::KDTreeSingleIndexAdaptor<
-    nanoflann::L2_Simple_Adaptor<double, Matrix3XAdaptor>, Matrix3XAdaptor, 3>;
+using KdTree =
+    nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, Matrix3XAdaptor>,
+                                        Matrix3XAdaptor, 3>;
 }  // namespace
 
 struct PointIndex::Impl {
@@ -199,8 +197,8 @@ struct PointIndex::Impl {
 PointIndex::PointIndex(const Eigen::Matrix3Xd& points)
     : points_(points), impl_(std::make_unique<Impl>()) {
   impl_->adaptor.m = &points_;
-  impl_->tree = std::make_unique<KdTree>(3, impl_->adaptor,
-                                         nanoflann::KDTreeSingleIndexAdaptorParams(16));
+  impl_->tree =
+      std::make_unique<KdTree>(3, impl_->adaptor, nanoflann::KDTreeSingleIndexAdaptorParams(16));
 }
 
 PointIndex::~PointIndex() = default;
@@ -272,8 +270,7 @@ Eigen::Vector3d ClosestPointOnTriangle(const Eigen::Vector3d& p, const Eigen::Ve
   return a + v * ab + w * ac;
 }
 
-SurfaceQuery::SurfaceQuery(const Vertices& vertices, const Faces& faces,
-                           int vertex_candidates)
+SurfaceQuery::SurfaceQuery(const Vertices& vertices, const Faces& faces, int vertex_candidates)
     : vertices_(vertices),
       faces_(faces),
       vertex_faces_(vertices.rows()),
@@ -404,7 +401,8 @@ IcpResult TrimmedIcp(const Mesh& mesh, const Eigen::Matrix3Xd& world_points,
     }
     if (order.size() < 7) break;
     std::sort(order.begin(), order.end());
-    const size_t keep = std::max<size_t>(7, static_cast<size_t>(options.trim_fraction * order.size()));
+    const size_t keep =
+        std::max<size_t>(7, static_cast<size_t>(options.trim_fraction * order.size()));
     order.resize(std::min(keep, order.size()));
     const int np = static_cast<int>(order.size());
     double sum = 0;
@@ -450,8 +448,9 @@ IcpResult TrimmedIcp(const Mesh& mesh, const Eigen::Matrix3Xd& world_points,
   }
   double lsum = 0;
   for (int k = 0; k < nl; ++k) {
-    lsum += (result.transform.Apply(Eigen::Vector3d(model_landmarks.col(k))) -
-             world_landmarks.col(k)).squaredNorm();
+    lsum +=
+        (result.transform.Apply(Eigen::Vector3d(model_landmarks.col(k))) - world_landmarks.col(k))
+            .squaredNorm();
   }
   result.rms_landmarks = nl > 0 ? std::sqrt(lsum / nl) : 0.0;
   return result;

@@ -1,16 +1,15 @@
 // Rigid (similarity) alignment of the base model O to the reconstruction:
 // Umeyama's closed form inside a RANSAC + IRLS loop on landmark pairs, then a
-// trimmed point-to-plane ICP (Cauchy IRLS weights) on the SfM point cloud. Also the spatial queries the non-rigid
-// step shares: nearest neighbours (k-d tree) and closest points on a mesh.
+// trimmed point-to-plane ICP (Cauchy IRLS weights) on the SfM point cloud. Also the spatial queries
+// the non-rigid step shares: nearest neighbours (k-d tree) and closest points on a mesh.
 #ifndef HEADFIT_CALIBRATION_RIGID_ALIGNMENT_H_
 #define HEADFIT_CALIBRATION_RIGID_ALIGNMENT_H_
 
-#include <memory>
-#include <vector>
-
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <memory>
 #include <nlohmann/json.hpp>
+#include <vector>
 
 #include "core/mesh.h"
 
@@ -39,8 +38,7 @@ struct Similarity {
 // is held at that value. Returns false when the points are degenerate
 // (fewer than 3, or collinear).
 bool EstimateSimilarity(const Eigen::Matrix3Xd& src, const Eigen::Matrix3Xd& dst,
-                        const Eigen::VectorXd& weights, double fixed_scale,
-                        Similarity* result);
+                        const Eigen::VectorXd& weights, double fixed_scale, Similarity* result);
 
 struct RobustSimilarityOptions {
   // A pair is an inlier when its residual is below this fraction of the
@@ -65,8 +63,7 @@ struct RobustSimilarityResult {
 
 // Throws StageError when fewer than 3 non-collinear pairs agree.
 RobustSimilarityResult EstimateSimilarityRobust(const Eigen::Matrix3Xd& src,
-                                                const Eigen::Matrix3Xd& dst,
-                                                double fixed_scale,
+                                                const Eigen::Matrix3Xd& dst, double fixed_scale,
                                                 const RobustSimilarityOptions& options);
 
 // Exact nearest neighbours in a fixed 3D point set (k-d tree).
@@ -139,9 +136,9 @@ struct IcpOptions {
 struct IcpResult {
   Similarity transform;
   int iterations = 0;
-  int num_pairs = 0;            // trimmed pairs in the last iteration
-  double rms_points = 0.0;      // world units, trimmed pairs
-  double rms_landmarks = 0.0;   // world units
+  int num_pairs = 0;           // trimmed pairs in the last iteration
+  double rms_points = 0.0;     // world units, trimmed pairs
+  double rms_landmarks = 0.0;  // world units
   std::vector<double> rms_history;
 };
 

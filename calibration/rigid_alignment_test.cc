@@ -1,10 +1,10 @@
 #include "calibration/rigid_alignment.h"
 
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <iostream>
 #include <random>
-
-#include <gtest/gtest.h>
 
 #include "core/error.h"
 
@@ -103,7 +103,8 @@ TEST(PointIndexTest, MatchesBruteForce) {
     index.Nearest(queries.col(q), 3, &idx, &d2);
     ASSERT_EQ(idx.size(), 3u);
     Eigen::Index best;
-    const double brute = (points.colwise() - queries.col(q)).colwise().squaredNorm().minCoeff(&best);
+    const double brute =
+        (points.colwise() - queries.col(q)).colwise().squaredNorm().minCoeff(&best);
     EXPECT_EQ(idx[0], best);
     EXPECT_NEAR(d2[0], brute, kTight);
     EXPECT_LE(d2[0], d2[1]);
@@ -163,13 +164,13 @@ TEST(TrimmedIcpTest, RefinesAPerturbedPoseOnAPointCloud) {
                    Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
   }
   Similarity start = truth;
-  start.rotation = Eigen::AngleAxisd(0.04, Eigen::Vector3d::UnitX()).toRotationMatrix() *
-                   truth.rotation;
+  start.rotation =
+      Eigen::AngleAxisd(0.04, Eigen::Vector3d::UnitX()).toRotationMatrix() * truth.rotation;
   start.translation += Eigen::Vector3d(1.0, -0.5, 0.5);
   start.scale *= 1.02;
   IcpOptions options;
-  const IcpResult r = TrimmedIcp(mesh, world, Eigen::Matrix3Xd(3, 0), Eigen::Matrix3Xd(3, 0),
-                                 start, 0.0, options);
+  const IcpResult r =
+      TrimmedIcp(mesh, world, Eigen::Matrix3Xd(3, 0), Eigen::Matrix3Xd(3, 0), start, 0.0, options);
   std::cout << "icp iterations " << r.iterations << " scale " << r.transform.scale / truth.scale
             << " rot " << RotationErrorDeg(r.transform.rotation, truth.rotation) << "\n";
   EXPECT_GT(r.iterations, 1);

@@ -1,11 +1,11 @@
 #include "calibration/triangulation.h"
 
+#include <ceres/ceres.h>
+
+#include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
 #include <limits>
-
-#include <ceres/ceres.h>
-#include <Eigen/SVD>
 
 #include "core/config.h"
 
@@ -26,8 +26,8 @@ struct ReprojectionCost {
     const Eigen::Matrix4d& m = view_.camera_from_world;
     T camera[3];
     for (int r = 0; r < 3; ++r) {
-      camera[r] = T(m(r, 0)) * point[0] + T(m(r, 1)) * point[1] + T(m(r, 2)) * point[2] +
-                  T(m(r, 3));
+      camera[r] =
+          T(m(r, 0)) * point[0] + T(m(r, 1)) * point[1] + T(m(r, 2)) * point[2] + T(m(r, 3));
     }
     const CameraIntrinsics& k = view_.intrinsics;
     const T x = camera[0] / camera[2];
@@ -98,8 +98,8 @@ void TriangulationOptions::Check() const {
 
 double ReprojectionError(const TriangulationView& view, const Eigen::Vector3d& point,
                          const Eigen::Vector2d& pixel) {
-  const Eigen::Vector3d camera =
-      view.camera_from_world.topLeftCorner<3, 3>() * point + view.camera_from_world.topRightCorner<3, 1>();
+  const Eigen::Vector3d camera = view.camera_from_world.topLeftCorner<3, 3>() * point +
+                                 view.camera_from_world.topRightCorner<3, 1>();
   if (!(camera.z() > 0)) return std::numeric_limits<double>::infinity();
   return (view.intrinsics.Project(camera) - pixel).norm();
 }
@@ -140,8 +140,8 @@ TriangulatedPoint TriangulateRobust(const std::vector<TriangulationView>& views,
   }
   const int n = static_cast<int>(observations.size());
   if (n < options.min_views) {
-    result.failure = "seen in " + std::to_string(n) + " view(s), need " +
-                     std::to_string(options.min_views);
+    result.failure =
+        "seen in " + std::to_string(n) + " view(s), need " + std::to_string(options.min_views);
     for (const auto& o : observations) result.outlier_views.push_back(o.view);
     return result;
   }
@@ -198,8 +198,8 @@ TriangulatedPoint TriangulateRobust(const std::vector<TriangulationView>& views,
     result.failure = "too few inliers after refinement";
     return result;
   }
-  if (inliers != best) Refine(views, Subset(observations, inliers), options.robust_loss_scale_px,
-                              &*point);
+  if (inliers != best)
+    Refine(views, Subset(observations, inliers), options.robust_loss_scale_px, &*point);
   inliers = inliers_of(*point, &error);
   if (static_cast<int>(inliers.size()) < options.min_views) {
     result.failure = "too few inliers after refinement";

@@ -5,11 +5,10 @@
 #ifndef HEADFIT_CALIBRATION_TRIANGULATION_H_
 #define HEADFIT_CALIBRATION_TRIANGULATION_H_
 
+#include <Eigen/Core>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "calibration/colmap_model.h"
 
@@ -23,9 +22,9 @@ struct TriangulationView {
 };
 
 struct PointObservation {
-  int view = 0;                                    // index into the views
+  int view = 0;                                     // index into the views
   Eigen::Vector2d pixel = Eigen::Vector2d::Zero();  // 0-based pixels
-  double weight = 1.0;                             // e.g. detector confidence
+  double weight = 1.0;                              // e.g. detector confidence
 };
 
 struct TriangulationOptions {
@@ -46,7 +45,7 @@ struct TriangulationOptions {
 };
 
 struct TriangulatedPoint {
-  std::optional<Eigen::Vector3d> xyz;  // missing: not triangulated
+  std::optional<Eigen::Vector3d> xyz;    // missing: not triangulated
   double rms_reprojection_error_px = 0;  // over the inliers
   std::vector<int> inlier_views;         // view indices
   std::vector<int> outlier_views;

@@ -1,10 +1,10 @@
 #include "calibration/triangulation.h"
 
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <cmath>
 #include <random>
-
-#include <gtest/gtest.h>
 
 namespace headfit {
 namespace {
@@ -20,7 +20,8 @@ std::vector<TriangulationView> Ring(int count, double arc_deg, bool distortion =
   std::vector<TriangulationView> views;
   for (int i = 0; i < count; ++i) {
     const double angle = (-arc_deg / 2 + arc_deg * i / std::max(count - 1, 1)) * kPi / 180;
-    const Eigen::Vector3d centre(kRigRadiusMm * std::sin(angle), 0, -kRigRadiusMm * std::cos(angle));
+    const Eigen::Vector3d centre(kRigRadiusMm * std::sin(angle), 0,
+                                 -kRigRadiusMm * std::cos(angle));
     const Eigen::Vector3d z = (-centre).normalized();
     const Eigen::Vector3d x = Eigen::Vector3d(0, 1, 0).cross(z).normalized();
     const Eigen::Vector3d y = z.cross(x);
@@ -115,7 +116,8 @@ TEST(TriangulationTest, RefusesDegenerateInput) {
 
   // Two views that disagree completely.
   const auto apart = TriangulateRobust(
-      views, {{0, Project(views[0], truth), 1}, {1, Project(views[1], truth) + Eigen::Vector2d(0, 80), 1}},
+      views,
+      {{0, Project(views[0], truth), 1}, {1, Project(views[1], truth) + Eigen::Vector2d(0, 80), 1}},
       options);
   EXPECT_FALSE(apart.xyz.has_value());
 }

@@ -98,8 +98,8 @@ void MergeInto(Json* target, const Json& source, const std::string& prefix,
       continue;
     }
     if (!Compatible(current, it.value())) {
-      throw InputError(origin + ": option '" + key + "' must be " + TypeName(current) +
-                       ", got " + TypeName(it.value()));
+      throw InputError(origin + ": option '" + key + "' must be " + TypeName(current) + ", got " +
+                       TypeName(it.value()));
     }
     if (current.is_number_float() && it.value().is_number_integer()) {
       current = it.value().get<double>();

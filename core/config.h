@@ -9,11 +9,10 @@
 #define HEADFIT_CORE_CONFIG_H_
 
 #include <filesystem>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 namespace headfit {
 

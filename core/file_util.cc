@@ -24,8 +24,7 @@ std::string ReadFileToString(const fs::path& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) {
     throw InputError(path.string() + ": cannot open for reading (" +
-                     (fs::exists(path, ec) ? "permission denied?" : "no such file") +
-                     ")");
+                     (fs::exists(path, ec) ? "permission denied?" : "no such file") + ")");
   }
   std::ostringstream buffer;
   buffer << in.rdbuf();
@@ -36,8 +35,7 @@ std::string ReadFileToString(const fs::path& path) {
 fs::path TemporaryPathFor(const fs::path& path) {
   static std::atomic<int> counter{0};
   fs::path tmp = path;
-  tmp.replace_filename(path.stem().string() + ".tmp-" +
-                       std::to_string(::getpid()) + "-" +
+  tmp.replace_filename(path.stem().string() + ".tmp-" + std::to_string(::getpid()) + "-" +
                        std::to_string(counter++) + path.extension().string());
   return tmp;
 }
@@ -61,8 +59,7 @@ void WriteFileAtomic(const fs::path& path, std::string_view content) {
 }
 
 AtomicFile::AtomicFile(fs::path final_path)
-    : final_path_(std::move(final_path)),
-      temp_path_(TemporaryPathFor(final_path_)) {
+    : final_path_(std::move(final_path)), temp_path_(TemporaryPathFor(final_path_)) {
   // Removed by the interrupt handler if headfit is stopped before Commit().
   RegisterTemporaryPath(temp_path_);
   if (final_path_.has_parent_path()) {
@@ -86,8 +83,7 @@ void AtomicFile::Commit() {
   }
   fs::rename(temp_path_, final_path_, ec);
   if (ec) {
-    throw StageError(final_path_.string() + ": cannot rename into place: " +
-                     ec.message());
+    throw StageError(final_path_.string() + ": cannot rename into place: " + ec.message());
   }
   committed_ = true;
 }

@@ -3,10 +3,9 @@
 #define HEADFIT_CORE_FILE_UTIL_H_
 
 #include <filesystem>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <string_view>
-
-#include <nlohmann/json.hpp>
 
 namespace headfit {
 

@@ -39,10 +39,8 @@ TEST(FileUtilTest, UncommittedAtomicFileLeavesTheOldFileIntact) {
 }
 
 TEST(FileUtilTest, Sha256MatchesKnownVectors) {
-  EXPECT_EQ(Sha256Hex(""),
-            "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
-  EXPECT_EQ(Sha256Hex("abc"),
-            "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+  EXPECT_EQ(Sha256Hex(""), "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
+  EXPECT_EQ(Sha256Hex("abc"), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
   const auto dir = testing::MakeTempDir("sha");
   WriteFileAtomic(dir / "abc", "abc");
   EXPECT_EQ(Sha256OfFile(dir / "abc"), Sha256Hex("abc"));
@@ -53,8 +51,7 @@ TEST(FileUtilTest, ErrorsNameTheFile) {
     ReadFileToString("/nonexistent/headfit/file.txt");
     FAIL();
   } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("/nonexistent/headfit/file.txt"),
-              std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("/nonexistent/headfit/file.txt"), std::string::npos);
   }
   const auto dir = testing::MakeTempDir("json");
   WriteFileAtomic(dir / "bad.json", "{\"a\": ");

@@ -80,8 +80,8 @@ class ScopedChildProcessGroup {
 // To be called in a forked child before exec; async-signal-safe. Puts the
 // child in its own process group (so a terminal's Ctrl-C reaches headfit,
 // which stops it, instead of racing it), restores default SIGINT/SIGTERM
-// dispositions (and unblocks them, see InterruptBlocker) and asks the kernel to SIGKILL the child when headfit dies,
-// even by SIGKILL. `parent` is getpid() of headfit taken before fork().
+// dispositions (and unblocks them, see InterruptBlocker) and asks the kernel to SIGKILL the child
+// when headfit dies, even by SIGKILL. `parent` is getpid() of headfit taken before fork().
 void PrepareChildProcess(pid_t parent);
 
 }  // namespace headfit

@@ -26,12 +26,8 @@ void Emit(const std::string& line, bool to_console) {
 void SetVerbosity(Verbosity verbosity) { g_verbosity = verbosity; }
 Verbosity GetVerbosity() { return g_verbosity; }
 
-void LogInfo(const std::string& message) {
-  Emit(message, g_verbosity >= Verbosity::kNormal);
-}
-void LogVerbose(const std::string& message) {
-  Emit(message, g_verbosity >= Verbosity::kVerbose);
-}
+void LogInfo(const std::string& message) { Emit(message, g_verbosity >= Verbosity::kNormal); }
+void LogVerbose(const std::string& message) { Emit(message, g_verbosity >= Verbosity::kVerbose); }
 void LogWarning(const std::string& message) { Emit("warning: " + message, true); }
 
 ScopedLogFile::ScopedLogFile(const std::filesystem::path& path) {
@@ -58,12 +54,11 @@ void Progress::Step(int count) {
   done_ += count;
   if (g_verbosity < Verbosity::kNormal || total_ <= 0) return;
   const int percent = static_cast<int>(100.0 * done_ / total_);
-  const double seconds = std::chrono::duration<double>(
-                             std::chrono::steady_clock::now() - start_)
-                             .count();
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
   char line[256];
-  std::snprintf(line, sizeof(line), "%s: %d/%d (%d%%, %.1f s)", label_.c_str(), done_,
-                total_, percent, seconds);
+  std::snprintf(line, sizeof(line), "%s: %d/%d (%d%%, %.1f s)", label_.c_str(), done_, total_,
+                percent, seconds);
   if (is_tty_) {
     std::cerr << '\r' << line << std::flush;
   } else if (percent / 10 != last_decile_ || done_ == total_) {

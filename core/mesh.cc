@@ -9,7 +9,6 @@
 
 #include <OpenMesh/Core/IO/MeshIO.hh>
 #include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
-
 #include <algorithm>
 #include <cctype>
 #include <charconv>
@@ -49,8 +48,7 @@ bool ParseCorner(std::string_view token, int num_vertices, int* index) {
   std::string_view head = token.substr(0, slash);
   long value = 0;
   auto result = std::from_chars(head.data(), head.data() + head.size(), value);
-  if (result.ec != std::errc() || result.ptr != head.data() + head.size() ||
-      value == 0) {
+  if (result.ec != std::errc() || result.ptr != head.data() + head.size() || value == 0) {
     return false;
   }
   long zero_based = value > 0 ? value - 1 : num_vertices + value;
@@ -81,16 +79,13 @@ Mesh ParseObj(const std::string& text, const std::string& source) {
       pos = end;
     }
     if (tokens.empty()) continue;
-    const auto where = [&]() {
-      return source + ":" + std::to_string(line_number) + ": ";
-    };
+    const auto where = [&]() { return source + ":" + std::to_string(line_number) + ": "; };
     if (tokens[0] == "v") {
       if (tokens.size() < 4) throw InputError(where() + "vertex needs 3 coordinates");
       Eigen::Vector3d v;
       for (int k = 0; k < 3; ++k) {
         if (!ParseDouble(tokens[k + 1], &v[k]) || !std::isfinite(v[k])) {
-          throw InputError(where() + "bad vertex coordinate '" +
-                           std::string(tokens[k + 1]) + "'");
+          throw InputError(where() + "bad vertex coordinate '" + std::string(tokens[k + 1]) + "'");
         }
       }
       vertices.push_back(v);
@@ -128,8 +123,8 @@ void ValidateMesh(const Mesh& mesh, const std::string& source) {
     for (int k = 0; k < 3; ++k) {
       const int v = mesh.faces(f, k);
       if (v < 0 || v >= mesh.num_vertices()) {
-        throw InputError(source + ": face " + std::to_string(f) +
-                         " uses vertex " + std::to_string(v) + " but there are " +
+        throw InputError(source + ": face " + std::to_string(f) + " uses vertex " +
+                         std::to_string(v) + " but there are " +
                          std::to_string(mesh.num_vertices()) + " vertices");
       }
     }
@@ -144,8 +139,7 @@ Mesh ReadMesh(const std::filesystem::path& path) {
   const std::string ext = LowerExtension(path);
   if (ext == ".obj") return ParseObj(ReadFileToString(path), path.string());
   if (ext != ".ply" && ext != ".off" && ext != ".stl") {
-    throw InputError(path.string() +
-                     ": unknown mesh format (expected .obj, .ply, .off or .stl)");
+    throw InputError(path.string() + ": unknown mesh format (expected .obj, .ply, .off or .stl)");
   }
   if (!std::filesystem::exists(path)) throw InputError(path.string() + ": no such file");
   OmMesh om;
@@ -214,8 +208,7 @@ void WriteMesh(const std::filesystem::path& path, const Mesh& mesh) {
         OmMesh::Point(mesh.vertices(i, 0), mesh.vertices(i, 1), mesh.vertices(i, 2))));
   }
   for (int f = 0; f < mesh.num_faces(); ++f) {
-    om.add_face(handles[mesh.faces(f, 0)], handles[mesh.faces(f, 1)],
-                handles[mesh.faces(f, 2)]);
+    om.add_face(handles[mesh.faces(f, 0)], handles[mesh.faces(f, 1)], handles[mesh.faces(f, 2)]);
   }
   AtomicFile file(path);
   OpenMesh::IO::Options options;
@@ -230,9 +223,8 @@ void WritePlyWithAttributes(const std::filesystem::path& path, const Mesh& mesh,
   const int n = mesh.num_vertices();
   for (const auto& [name, values] : attributes.scalars) {
     if (values.size() != n) {
-      throw StageError("PLY attribute '" + name + "' has " +
-                       std::to_string(values.size()) + " values for " +
-                       std::to_string(n) + " vertices");
+      throw StageError("PLY attribute '" + name + "' has " + std::to_string(values.size()) +
+                       " values for " + std::to_string(n) + " vertices");
     }
   }
   const bool has_colors = attributes.colors.rows() == n && n > 0;
@@ -262,8 +254,8 @@ void WritePlyWithAttributes(const std::filesystem::path& path, const Mesh& mesh,
     out += '\n';
   }
   for (int f = 0; f < mesh.num_faces(); ++f) {
-    std::snprintf(buffer, sizeof(buffer), "3 %d %d %d\n", mesh.faces(f, 0),
-                  mesh.faces(f, 1), mesh.faces(f, 2));
+    std::snprintf(buffer, sizeof(buffer), "3 %d %d %d\n", mesh.faces(f, 0), mesh.faces(f, 1),
+                  mesh.faces(f, 2));
     out += buffer;
   }
   WriteFileAtomic(path, out);
@@ -274,8 +266,7 @@ double MeanEdgeLength(const Mesh& mesh) {
   double total = 0.0;
   for (int f = 0; f < mesh.num_faces(); ++f) {
     for (int k = 0; k < 3; ++k) {
-      total += (mesh.vertices.row(mesh.faces(f, k)) -
-                mesh.vertices.row(mesh.faces(f, (k + 1) % 3)))
+      total += (mesh.vertices.row(mesh.faces(f, k)) - mesh.vertices.row(mesh.faces(f, (k + 1) % 3)))
                    .norm();
     }
   }

@@ -6,13 +6,12 @@
 #ifndef HEADFIT_CORE_MESH_H_
 #define HEADFIT_CORE_MESH_H_
 
+#include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <filesystem>
 #include <string>
 #include <utility>
 #include <vector>
-
-#include <Eigen/Core>
-#include <Eigen/Geometry>
 
 namespace headfit {
 
@@ -58,8 +57,7 @@ Eigen::Vector3d BoundingBoxSize(const Vertices& vertices);
 Vertices VertexNormals(const Vertices& vertices, const Faces& faces);
 
 // Maps a scalar in [lo, hi] to a blue-cyan-green-yellow-red heatmap colour.
-Eigen::Matrix<unsigned char, 1, 3> HeatmapColor(double value, double lo,
-                                                double hi);
+Eigen::Matrix<unsigned char, 1, 3> HeatmapColor(double value, double lo, double hi);
 
 }  // namespace headfit
 

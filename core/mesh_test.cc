@@ -43,8 +43,7 @@ TEST(MeshTest, OtherFormatsKeepVertexOrder) {
 
 TEST(MeshTest, ObjParsesPolygonsNegativeIndicesAndSlashes) {
   const Mesh mesh = ParseObj(
-      "# quad\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nf 1/1 2/1 3/1 -1/1\n",
-      "quad.obj");
+      "# quad\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nf 1/1 2/1 3/1 -1/1\n", "quad.obj");
   ASSERT_EQ(mesh.num_faces(), 2);
   EXPECT_EQ(mesh.faces.row(1), Eigen::RowVector3i(0, 2, 3));
 }

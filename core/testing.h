@@ -2,12 +2,11 @@
 #ifndef HEADFIT_CORE_TESTING_H_
 #define HEADFIT_CORE_TESTING_H_
 
+#include <gtest/gtest.h>
 #include <sys/types.h>
 
 #include <filesystem>
 #include <string>
-
-#include <gtest/gtest.h>
 
 namespace headfit::testing {
 
@@ -26,17 +25,16 @@ bool ProcessAlive(pid_t pid);
 
 // Skips the test when ../shared/data/<relative> is absent, except under CI
 // where the absence is a failure (no test may skip silently there).
-#define HEADFIT_REQUIRE_SHARED(relative)                                          \
-  do {                                                                            \
-    const auto headfit_shared_path =                                              \
-        ::headfit::testing::SharedDataDir() / (relative);                         \
-    if (!std::filesystem::exists(headfit_shared_path)) {                          \
-      if (::headfit::testing::RunningUnderCi()) {                                 \
-        FAIL() << "CI=true but shared data is missing: " << headfit_shared_path;  \
-      }                                                                           \
-      GTEST_SKIP() << "shared data not found at " << headfit_shared_path          \
-                   << " (tests read ../shared/data beside the repository)";       \
-    }                                                                             \
+#define HEADFIT_REQUIRE_SHARED(relative)                                               \
+  do {                                                                                 \
+    const auto headfit_shared_path = ::headfit::testing::SharedDataDir() / (relative); \
+    if (!std::filesystem::exists(headfit_shared_path)) {                               \
+      if (::headfit::testing::RunningUnderCi()) {                                      \
+        FAIL() << "CI=true but shared data is missing: " << headfit_shared_path;       \
+      }                                                                                \
+      GTEST_SKIP() << "shared data not found at " << headfit_shared_path               \
+                   << " (tests read ../shared/data beside the repository)";            \
+    }                                                                                  \
   } while (0)
 
 #endif  // HEADFIT_CORE_TESTING_H_

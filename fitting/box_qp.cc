@@ -1,10 +1,10 @@
 #include "fitting/box_qp.h"
 
-#include <cmath>
-#include <vector>
+#include <ceres/ceres.h>
 
 #include <Eigen/Cholesky>
-#include <ceres/ceres.h>
+#include <cmath>
+#include <vector>
 
 #include "core/error.h"
 
@@ -29,8 +29,8 @@ class CholeskyResidual : public ceres::CostFunction {
     const int n = static_cast<int>(lt_.rows());
     const int nf = static_cast<int>(lt_.cols()) - num_bounded_;
     Eigen::Map<Eigen::VectorXd> r(residuals, n);
-    r = y_ + lt_.leftCols(num_bounded_) *
-                 Eigen::Map<const Eigen::VectorXd>(parameters[0], num_bounded_);
+    r = y_ +
+        lt_.leftCols(num_bounded_) * Eigen::Map<const Eigen::VectorXd>(parameters[0], num_bounded_);
     if (nf > 0) {
       r += lt_.rightCols(nf) * Eigen::Map<const Eigen::VectorXd>(parameters[1], nf);
     }

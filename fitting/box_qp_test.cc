@@ -1,10 +1,9 @@
 #include "fitting/box_qp.h"
 
-#include <random>
+#include <gtest/gtest.h>
 
 #include <Eigen/Cholesky>
-
-#include <gtest/gtest.h>
+#include <random>
 
 namespace headfit {
 namespace {

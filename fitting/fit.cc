@@ -8,8 +8,7 @@
 #include "fitting/solvers.h"
 
 namespace headfit {
-FitResult FitModel(const HeadModel& model, const Vertices& calibrated,
-                   const FitOptions& options) {
+FitResult FitModel(const HeadModel& model, const Vertices& calibrated, const FitOptions& options) {
   options.Check();
   if (calibrated.rows() != model.NumVertices()) {
     throw InputError("calibrated model has " + std::to_string(calibrated.rows()) +
@@ -72,8 +71,8 @@ FitResult FitModel(const HeadModel& model, const Vertices& calibrated,
     movement = VertexMovement({&j}, nv);
   }
   FitResult result;
-  result.weights = ComputeVertexWeights(model, movement, problem.diagonal, options,
-                                        &problem.start_vertices);
+  result.weights =
+      ComputeVertexWeights(model, movement, problem.diagonal, options, &problem.start_vertices);
   problem.omega = result.weights.omega;
   if (!(problem.omega.sum() > 0.0)) {
     throw InputError("model " + model.Name() +
@@ -81,8 +80,8 @@ FitResult FitModel(const HeadModel& model, const Vertices& calibrated,
                      "moves any vertex); nothing to fit");
   }
   if (options.estimate_pose) {
-    problem.start_pose = WeightedUmeyama(calibrated, problem.start_vertices, problem.omega,
-                                         options.estimate_scale);
+    problem.start_pose =
+        WeightedUmeyama(calibrated, problem.start_vertices, problem.omega, options.estimate_scale);
   }
 
   // Initialised from the solver's prvalue (no copy of its Jacobian).
@@ -110,10 +109,10 @@ FitResult FitModel(const HeadModel& model, const Vertices& calibrated,
   // The solvers return the Jacobian at their final alpha (for kinked models
   // possibly the one-sided piece chosen there, which is the informative one).
   const RowJacobian& jacobian = solved.jacobian;
-  result.identifiability = AnalyseIdentifiability(
-      model, problem.free_params, result.alpha, jacobian, problem.omega,
-      result.fitted - result.target, result.target, options.estimate_pose,
-      options.estimate_scale, options, solved.normal.get());
+  result.identifiability =
+      AnalyseIdentifiability(model, problem.free_params, result.alpha, jacobian, problem.omega,
+                             result.fitted - result.target, result.target, options.estimate_pose,
+                             options.estimate_scale, options, solved.normal.get());
   result.identifiability_ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - solved_at)
           .count();

@@ -19,20 +19,20 @@
 namespace headfit {
 
 struct FitResult {
-  Eigen::VectorXd alpha;           // all K parameters in [0,1]
-  FitPose pose;                 // C' = pose(C); identity unless estimated
+  Eigen::VectorXd alpha;  // all K parameters in [0,1]
+  FitPose pose;           // C' = pose(C); identity unless estimated
   bool pose_estimated = false;
-  Vertices fitted;                 // T(alpha)
-  Vertices target;                 // C' (C in the model frame)
-  Eigen::VectorXd residuals;       // |C'_i - T_i(alpha)|
+  Vertices fitted;            // T(alpha)
+  Vertices target;            // C' (C in the model frame)
+  Eigen::VectorXd residuals;  // |C'_i - T_i(alpha)|
   VertexWeights weights;
   double loss = 0.0;
   std::string solver;
   std::string termination;
   int iterations = 0;
-  int64_t model_evaluations = 0;   // calls of Xi during the fit
+  int64_t model_evaluations = 0;  // calls of Xi during the fit
   int jacobian_evaluations = 0;
-  double time_ms = 0.0;            // solve time, setup and solver
+  double time_ms = 0.0;  // solve time, setup and solver
   double identifiability_ms = 0.0;
   std::vector<double> loss_history;
   std::vector<ParamIdentifiability> identifiability;  // one per parameter

@@ -25,12 +25,10 @@ void FitOptions::Check() const {
   CheckOption(irls_delta > 0.0 && irls_delta < 1.0, "fit.irls_delta", "must be in (0, 1)");
   CheckOption(gd_max_iterations >= 1, "fit.gd_max_iterations", "must be >= 1");
   CheckOption(gd_function_tolerance >= 0.0, "fit.gd_function_tolerance", "must be >= 0");
-  CheckOption(blackbox_probe_step > 0.0 && blackbox_probe_step <= 0.5,
-              "fit.blackbox_probe_step", "must be in (0, 0.5]");
-  CheckOption(blackbox_inner_iterations >= 1, "fit.blackbox_inner_iterations",
-              "must be >= 1");
-  CheckOption(blackbox_max_evaluations >= 2, "fit.blackbox_max_evaluations",
-              "must be >= 2");
+  CheckOption(blackbox_probe_step > 0.0 && blackbox_probe_step <= 0.5, "fit.blackbox_probe_step",
+              "must be in (0, 0.5]");
+  CheckOption(blackbox_inner_iterations >= 1, "fit.blackbox_inner_iterations", "must be >= 1");
+  CheckOption(blackbox_max_evaluations >= 2, "fit.blackbox_max_evaluations", "must be >= 2");
   CheckOption(duplicate_cosine > 0.0 && duplicate_cosine <= 1.0, "fit.duplicate_cosine",
               "must be in (0, 1]");
   CheckOption(bound_tolerance >= 0.0 && bound_tolerance < 0.5, "fit.bound_tolerance",
@@ -46,8 +44,8 @@ FitOptions FitOptions::FromConfig(const Config& config) {
   // A section of region name -> weight; configs/default.yaml declares every
   // known region (weight 1), so the config layer already rejects unknown
   // names and non-numbers; Check() repeats that for options built in code.
-  const nlohmann::json regions = config.Section("fit").value("region_weights",
-                                                             nlohmann::json::object());
+  const nlohmann::json regions =
+      config.Section("fit").value("region_weights", nlohmann::json::object());
   if (!regions.is_null() && !regions.is_object()) {
     throw InputError("option 'fit.region_weights' must be a section (region: weight)");
   }

@@ -19,7 +19,8 @@ nlohmann::json FitParamsJson(const HeadModel& model, const FitResult& result) {
   for (size_t k = 0; k < infos.size(); ++k) {
     params[infos[k].name] = result.alpha[static_cast<Eigen::Index>(k)];
     raw[infos[k].name] = infos[k].ToRaw(result.alpha[static_cast<Eigen::Index>(k)]);
-    if (k < result.identifiability.size()) ident[infos[k].name] = result.identifiability[k].ToJson();
+    if (k < result.identifiability.size())
+      ident[infos[k].name] = result.identifiability[k].ToJson();
   }
   j["params"] = params;
   j["raw_values"] = raw;
@@ -109,8 +110,8 @@ void WriteFitOutputs(const std::filesystem::path& dir, const HeadModel& model,
     pose["scale"] = result.pose.scale;
     nlohmann::json rot = nlohmann::json::array();
     for (int r = 0; r < 3; ++r) {
-      rot.push_back({result.pose.rotation(r, 0), result.pose.rotation(r, 1),
-                     result.pose.rotation(r, 2)});
+      rot.push_back(
+          {result.pose.rotation(r, 0), result.pose.rotation(r, 1), result.pose.rotation(r, 2)});
     }
     pose["rotation"] = rot;
     pose["translation"] = {result.pose.translation[0], result.pose.translation[1],

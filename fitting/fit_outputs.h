@@ -11,7 +11,6 @@
 #define HEADFIT_FITTING_FIT_OUTPUTS_H_
 
 #include <filesystem>
-
 #include <nlohmann/json.hpp>
 
 #include "fitting/fit.h"

@@ -1,7 +1,7 @@
 // Slow: the generated 100k-vertex, K = 200 model.
-#include <random>
-
 #include <gtest/gtest.h>
+
+#include <random>
 
 #include "fitting/fit.h"
 #include "fitting/test_models.h"

@@ -1,8 +1,8 @@
 #include "fitting/fit.h"
 
-#include <random>
-
 #include <gtest/gtest.h>
+
+#include <random>
 
 #include "core/config.h"
 #include "core/error.h"
@@ -68,7 +68,8 @@ TEST(FitTest, TargetOutsideTheBoxIsClampedToTheBounds) {
   Eigen::VectorXd beyond = truth;
   beyond[1] = 0.9;
   // Extrapolate the model linearly to alpha_1 = 1.3.
-  const Vertices c = model->Evaluate(truth) + 3.0 * (model->Evaluate(truth) - model->Evaluate(beyond));
+  const Vertices c =
+      model->Evaluate(truth) + 3.0 * (model->Evaluate(truth) - model->Evaluate(beyond));
   FitOptions options;
   const FitResult r = FitModel(*model, c, options);
   EXPECT_DOUBLE_EQ(r.alpha[1], 1.0);
@@ -86,7 +87,8 @@ TEST(FitTest, ExactRecoveryPiecewiseLinear) {
     EXPECT_LT(MaxError(r.alpha, truth), kExactTolerance)
         << "seed " << seed << " " << r.termination << " loss " << r.loss << "\n"
         << r.alpha.transpose() << "\n"
-        << truth.transpose() << "\n" << model->NeutralAlpha().transpose();
+        << truth.transpose() << "\n"
+        << model->NeutralAlpha().transpose();
     EXPECT_GT(r.jacobian_evaluations, 0);  // kinks crossed -> re-linearised
   }
 }

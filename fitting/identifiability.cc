@@ -1,10 +1,9 @@
 #include "fitting/identifiability.h"
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <optional>
-
-#include <Eigen/Eigenvalues>
 
 #include "fitting/solvers.h"
 
@@ -30,8 +29,8 @@ nlohmann::json ParamIdentifiability::ToJson() const {
 std::vector<ParamIdentifiability> AnalyseIdentifiability(
     const HeadModel& model, const std::vector<int>& free_params, const Eigen::VectorXd& alpha,
     const RowJacobian& jacobian, const Eigen::VectorXd& omega, const Vertices& residual,
-    const Vertices& target, bool estimate_pose, bool estimate_scale,
-    const FitOptions& options, const NormalEquationBuilder* normal) {
+    const Vertices& target, bool estimate_pose, bool estimate_scale, const FitOptions& options,
+    const NormalEquationBuilder* normal) {
   const auto& params = model.Params();
   const int k_all = model.NumParams();
   const int kf = static_cast<int>(free_params.size());
@@ -116,8 +115,8 @@ std::vector<ParamIdentifiability> AnalyseIdentifiability(
       null_weight += eig.eigenvectors().col(j).cwiseAbs2();
     }
   }
-  const Eigen::MatrixXd pinv = eig.eigenvectors() * inv_ev.asDiagonal() *
-                               eig.eigenvectors().transpose();
+  const Eigen::MatrixXd pinv =
+      eig.eigenvectors() * inv_ev.asDiagonal() * eig.eigenvectors().transpose();
   // Only the diagonal of the sandwich pinv g2 pinv is reported: one matrix
   // product fewer (K = 200: ~30 M instructions).
   const Eigen::MatrixXd pinv_g2 = pinv * g2;
@@ -158,9 +157,9 @@ std::vector<ParamIdentifiability> AnalyseIdentifiability(
       id.std_per_unit_noise = std::sqrt(std::max(0.0, variance[k]));
       id.uncertainty = sigma * id.std_per_unit_noise;
     }
-    id.identifiable = !(no_support || id.HasFlag("near_duplicate") ||
-                        id.HasFlag("pose_ambiguous") || id.HasFlag("scale_ambiguous") ||
-                        id.HasFlag("undetermined"));
+    id.identifiable =
+        !(no_support || id.HasFlag("near_duplicate") || id.HasFlag("pose_ambiguous") ||
+          id.HasFlag("scale_ambiguous") || id.HasFlag("undetermined"));
   }
   return out;
 }

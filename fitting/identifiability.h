@@ -18,10 +18,9 @@
 #ifndef HEADFIT_FITTING_IDENTIFIABILITY_H_
 #define HEADFIT_FITTING_IDENTIFIABILITY_H_
 
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "fitting/fit_options.h"
 #include "fitting/normal_equations.h"
@@ -50,8 +49,8 @@ struct ParamIdentifiability {
 std::vector<ParamIdentifiability> AnalyseIdentifiability(
     const HeadModel& model, const std::vector<int>& free_params, const Eigen::VectorXd& alpha,
     const RowJacobian& jacobian, const Eigen::VectorXd& omega, const Vertices& residual,
-    const Vertices& target, bool estimate_pose, bool estimate_scale,
-    const FitOptions& options, const NormalEquationBuilder* normal = nullptr);
+    const Vertices& target, bool estimate_pose, bool estimate_scale, const FitOptions& options,
+    const NormalEquationBuilder* normal = nullptr);
 
 }  // namespace headfit
 

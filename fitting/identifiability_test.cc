@@ -78,8 +78,8 @@ TEST(IdentifiabilityTest, ScaleLikeParamFlaggedWhenScaleIsFree) {
                                                  true, true, FitOptions{});
   EXPECT_TRUE(with_scale[0].HasFlag("scale_ambiguous"));
   EXPECT_FALSE(with_scale[1].HasFlag("scale_ambiguous"));
-  const auto without = AnalyseIdentifiability(*model, free, alpha, j, omega, residual, base,
-                                              false, false, FitOptions{});
+  const auto without = AnalyseIdentifiability(*model, free, alpha, j, omega, residual, base, false,
+                                              false, FitOptions{});
   EXPECT_TRUE(without[0].identifiable);
 }
 

@@ -17,8 +17,8 @@ FitPose FitPose::After(const FitPose& first) const {
   return s;
 }
 
-FitPose WeightedUmeyama(const Vertices& from, const Vertices& to,
-                           const Eigen::VectorXd& weights, bool with_scale) {
+FitPose WeightedUmeyama(const Vertices& from, const Vertices& to, const Eigen::VectorXd& weights,
+                        bool with_scale) {
   FitPose result;
   const double total = weights.sum();
   if (!(total > 0.0)) return result;
@@ -28,7 +28,8 @@ FitPose WeightedUmeyama(const Vertices& from, const Vertices& to,
   const Vertices b = to.rowwise() - mean_to;
   // Cross-covariance sum_i w_i b_i a_i^T.
   const Eigen::Matrix3d cov = (b.transpose() * weights.asDiagonal() * a) / total;
-  const double var_from = (a.array().square().rowwise().sum().matrix().transpose() * weights)(0) / total;
+  const double var_from =
+      (a.array().square().rowwise().sum().matrix().transpose() * weights)(0) / total;
   Eigen::JacobiSVD<Eigen::Matrix3d> svd(cov, Eigen::ComputeFullU | Eigen::ComputeFullV);
   Eigen::Vector3d d = Eigen::Vector3d::Ones();
   if (svd.matrixU().determinant() * svd.matrixV().determinant() < 0.0) d[2] = -1.0;
@@ -36,8 +37,7 @@ FitPose WeightedUmeyama(const Vertices& from, const Vertices& to,
   if (with_scale && var_from > 0.0) {
     result.scale = svd.singularValues().dot(d) / var_from;
   }
-  result.translation =
-      mean_to.transpose() - result.scale * result.rotation * mean_from.transpose();
+  result.translation = mean_to.transpose() - result.scale * result.rotation * mean_from.transpose();
   return result;
 }
 

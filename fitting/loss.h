@@ -26,8 +26,8 @@ struct FitPose {
 
 // The weighted least-squares similarity (Umeyama 1991) mapping `from` onto
 // `to`: argmin sum_i w_i |s R from_i + t - to_i|^2. Without scale s = 1.
-FitPose WeightedUmeyama(const Vertices& from, const Vertices& to,
-                           const Eigen::VectorXd& weights, bool with_scale);
+FitPose WeightedUmeyama(const Vertices& from, const Vertices& to, const Eigen::VectorXd& weights,
+                        bool with_scale);
 
 // F = sum_i omega_i |model_i - target_i|; per-vertex norms if requested.
 double WeightedLoss(const Vertices& model_vertices, const Vertices& target,

@@ -1,8 +1,8 @@
 #include "fitting/loss.h"
 
-#include <random>
-
 #include <gtest/gtest.h>
+
+#include <random>
 
 #include "fitting/solvers.h"
 #include "fitting/test_models.h"

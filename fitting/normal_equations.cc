@@ -30,8 +30,7 @@ struct PatternHash {
 NormalEquationBuilder::NormalEquationBuilder(const RowJacobian& jacobian)
     : num_cols_(static_cast<int>(jacobian.cols())) {
   if (jacobian.rows() % 3 != 0) {
-    throw InputError("Jacobian has " + std::to_string(jacobian.rows()) +
-                     " rows, not 3 per vertex");
+    throw InputError("Jacobian has " + std::to_string(jacobian.rows()) + " rows, not 3 per vertex");
   }
   num_vertices_ = static_cast<int>(jacobian.rows() / 3);
   const int nv = num_vertices_;

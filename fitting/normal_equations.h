@@ -19,10 +19,9 @@
 #ifndef HEADFIT_FITTING_NORMAL_EQUATIONS_H_
 #define HEADFIT_FITTING_NORMAL_EQUATIONS_H_
 
+#include <Eigen/Core>
 #include <cstdint>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "core/mesh.h"
 #include "fitting/weights.h"

@@ -1,8 +1,8 @@
 #include "fitting/normal_equations.h"
 
-#include <random>
-
 #include <gtest/gtest.h>
+
+#include <random>
 
 #include "fitting/solvers.h"
 #include "fitting/test_models.h"
@@ -60,8 +60,7 @@ void ExpectMatchesReference(const RowJacobian& jacobian, bool expect_cached) {
       Eigen::MatrixXd h, h_ref;
       Eigen::VectorXd g, g_ref;
       builder.Build(r, u, lever, pose_dims, &h, &g, newton ? &radial : nullptr);
-      DenseReference(jacobian, r, u, lever, pose_dims, newton ? &radial : nullptr, &h_ref,
-                     &g_ref);
+      DenseReference(jacobian, r, u, lever, pose_dims, newton ? &radial : nullptr, &h_ref, &g_ref);
       const double scale = h_ref.cwiseAbs().maxCoeff();
       EXPECT_LT((h - h_ref).cwiseAbs().maxCoeff(), 1e-12 * scale)
           << "pose " << pose_dims << " newton " << newton;
@@ -112,10 +111,9 @@ TEST(NormalEquationsTest, FreeColumnsSelectsAndKeepsOrder) {
   EXPECT_TRUE(selected.isCompressed());
   // Any order of the list works (the fit's list is increasing).
   const RowJacobian swapped = FreeColumns(j, {3, 0});
-  EXPECT_EQ((Eigen::MatrixXd(swapped) - dense(Eigen::all, std::vector<int>{3, 0}))
-                .cwiseAbs()
-                .maxCoeff(),
-            0.0);
+  EXPECT_EQ(
+      (Eigen::MatrixXd(swapped) - dense(Eigen::all, std::vector<int>{3, 0})).cwiseAbs().maxCoeff(),
+      0.0);
 }
 
 }  // namespace

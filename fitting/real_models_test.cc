@@ -1,8 +1,8 @@
 // The fit on the real models: the repository's sample morph model and the
 // LAD reference head from ../shared/data.
-#include <random>
-
 #include <gtest/gtest.h>
+
+#include <random>
 
 #include "core/testing.h"
 #include "fitting/fit.h"

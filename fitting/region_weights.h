@@ -26,11 +26,10 @@
 #ifndef HEADFIT_FITTING_REGION_WEIGHTS_H_
 #define HEADFIT_FITTING_REGION_WEIGHTS_H_
 
+#include <Eigen/Core>
 #include <map>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "core/mesh.h"
 #include "models/model.h"

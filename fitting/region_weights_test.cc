@@ -1,10 +1,10 @@
 #include "fitting/region_weights.h"
 
+#include <gtest/gtest.h>
+
 #include <limits>
 #include <random>
 #include <string>
-
-#include <gtest/gtest.h>
 
 #include "core/config.h"
 #include "core/error.h"
@@ -41,8 +41,8 @@ VertexWeights WeightsFor(const HeadModel& model, const FitOptions& options) {
 // [first, last].
 Eigen::VectorXd DistanceToLandmarks(const HeadModel& model, const Vertices& base, int first,
                                     int last) {
-  Eigen::VectorXd d = Eigen::VectorXd::Constant(base.rows(),
-                                                std::numeric_limits<double>::infinity());
+  Eigen::VectorXd d =
+      Eigen::VectorXd::Constant(base.rows(), std::numeric_limits<double>::infinity());
   for (const LandmarkBinding& b : model.Landmarks().bindings) {
     if (b.ibug_index < first || b.ibug_index > last) continue;
     const Eigen::Vector3d p = model.Landmarks().Position(b, base, model.GetFaces());
@@ -110,10 +110,9 @@ TEST(RegionWeightsTest, WeightsFollowTheConfigAndMultiplyImportance) {
   EXPECT_DOUBLE_EQ(b.nu[tip], 3.0 * a.nu[tip]);
   // Back: behind the plane through landmarks 1 and 17 by more than the fade
   // depth the factor is 0.5; in front of it (and away from the nose) it is 1.
-  const Eigen::Vector3d anchor =
-      0.5 * (base.row(model->Landmarks().bindings[0].vertex) +
-             base.row(model->Landmarks().bindings[16].vertex))
-                .transpose();
+  const Eigen::Vector3d anchor = 0.5 * (base.row(model->Landmarks().bindings[0].vertex) +
+                                        base.row(model->Landmarks().bindings[16].vertex))
+                                           .transpose();
   const Eigen::Vector3d forward = model->Frame().forward.normalized();
   int behind = 0;
   for (int i = 0; i < model->NumVertices(); ++i) {
@@ -181,18 +180,15 @@ TEST(RegionWeightsTest, UnknownRegionNameThrowsNamingTheKey) {
     options.Check();
     FAIL() << "expected InputError";
   } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("fit.region_weights.ears"), std::string::npos)
-        << e.what();
+    EXPECT_NE(std::string(e.what()).find("fit.region_weights.ears"), std::string::npos) << e.what();
   }
   // From a user file and from --set: the config layer rejects the name.
   Config config = Config::Load(DefaultConfigPath(), std::nullopt, {});
   try {
-    config.MergeYamlText("fit:\n  region_weights:\n    nose: 2.0\n    ears: 2.0\n",
-                         "user.yaml");
+    config.MergeYamlText("fit:\n  region_weights:\n    nose: 2.0\n    ears: 2.0\n", "user.yaml");
     FAIL() << "expected InputError";
   } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("fit.region_weights.ears"), std::string::npos)
-        << e.what();
+    EXPECT_NE(std::string(e.what()).find("fit.region_weights.ears"), std::string::npos) << e.what();
   }
   EXPECT_THROW(OptionsFromOverrides({"fit.region_weights.ears=2.0"}), InputError);
   options.region_weights.clear();

@@ -12,9 +12,7 @@
 namespace headfit {
 namespace {
 
-int PoseDims(const FitProblem& p) {
-  return p.estimate_pose ? (p.estimate_scale ? 7 : 6) : 0;
-}
+int PoseDims(const FitProblem& p) { return p.estimate_pose ? (p.estimate_scale ? 7 : 6) : 0; }
 
 Eigen::VectorXd FreeValues(const Eigen::VectorXd& alpha, const std::vector<int>& free) {
   Eigen::VectorXd x(static_cast<Eigen::Index>(free.size()));
@@ -31,7 +29,7 @@ Eigen::VectorXd WithFree(Eigen::VectorXd alpha, const std::vector<int>& free,
 // The pose increment of z (after the free alpha entries) as a similarity
 // acting on the current target C': rotation and scale about `centroid`.
 FitPose PoseIncrement(const Eigen::VectorXd& z, int num_free, int pose_dims, double tau,
-                         const Eigen::Vector3d& centroid) {
+                      const Eigen::Vector3d& centroid) {
   FitPose d;
   if (pose_dims == 0) return d;
   const Eigen::Vector3d w = tau * z.segment<3>(num_free);
@@ -102,9 +100,9 @@ RowJacobian FreeColumns(const Eigen::SparseMatrix<double>& jacobian,
   using Index = RowJacobian::StorageIndex;
   const Eigen::Index rows = jacobian.rows();
   const int kf = static_cast<int>(free_params.size());
-  const bool increasing = std::is_sorted(free_params.begin(), free_params.end()) &&
-                          std::adjacent_find(free_params.begin(), free_params.end()) ==
-                              free_params.end();
+  const bool increasing =
+      std::is_sorted(free_params.begin(), free_params.end()) &&
+      std::adjacent_find(free_params.begin(), free_params.end()) == free_params.end();
   // One named result (NRVO): Eigen 3.4's sparse matrices have no move
   // constructor, so every other return would copy it.
   RowJacobian out(rows, kf);
@@ -184,8 +182,8 @@ SolverResult SolveIrls(const FitProblem& problem, const FitOptions& options, boo
   SolverResult res;
   res.alpha = problem.start_alpha;
   res.pose = problem.start_pose;
-  res.vertices = problem.start_vertices.rows() > 0 ? problem.start_vertices
-                                                   : model.Evaluate(res.alpha);
+  res.vertices =
+      problem.start_vertices.rows() > 0 ? problem.start_vertices : model.Evaluate(res.alpha);
   if (problem.start_jacobian.rows() > 0) {
     res.jacobian = problem.start_jacobian;
   } else {
@@ -311,8 +309,8 @@ SolverResult SolveIrls(const FitProblem& problem, const FitOptions& options, boo
       if (side_lock[k] < 0) hi[k] = 0.0;
     }
     Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
-    const InnerSolve step = IrlsStep(*normal, res.vertices, target_now, problem.omega,
-                                     delta, pd, lo, hi, use_ceres, &centroid, newton);
+    const InnerSolve step = IrlsStep(*normal, res.vertices, target_now, problem.omega, delta, pd,
+                                     lo, hi, use_ceres, &centroid, newton);
     if (!step.ok) {
       if (newton) {
         newton = false;
@@ -388,8 +386,7 @@ SolverResult SolveIrls(const FitProblem& problem, const FitOptions& options, boo
   return res;
 }
 
-SolverResult SolveBlackBox(const FitProblem& problem, const FitOptions& options,
-                           bool use_ceres) {
+SolverResult SolveBlackBox(const FitProblem& problem, const FitOptions& options, bool use_ceres) {
   const HeadModel& model = *problem.model;
   const std::vector<int>& free = problem.free_params;
   const int kf = static_cast<int>(free.size());
@@ -401,8 +398,8 @@ SolverResult SolveBlackBox(const FitProblem& problem, const FitOptions& options,
   SolverResult res;
   res.alpha = problem.start_alpha;
   res.pose = problem.start_pose;
-  res.vertices = problem.start_vertices.rows() > 0 ? problem.start_vertices
-                                                   : model.Evaluate(res.alpha);
+  res.vertices =
+      problem.start_vertices.rows() > 0 ? problem.start_vertices : model.Evaluate(res.alpha);
   Eigen::MatrixXd jd = problem.start_dense_jacobian;
   if (jd.rows() == 0) {
     jd = ForwardDifferenceJacobian(model, res.alpha, res.vertices, free,
@@ -425,9 +422,7 @@ SolverResult SolveBlackBox(const FitProblem& problem, const FitOptions& options,
     const NormalEquationBuilder normal(RowJacobian(jd.sparseView(1.0, 0.0)));
     const Eigen::VectorXd x = FreeValues(res.alpha, free);
     const Eigen::VectorXd base = Flatten(res.vertices);
-    auto surrogate = [&](const Eigen::VectorXd& xs) {
-      return Unflatten(base + jd * (xs - x));
-    };
+    auto surrogate = [&](const Eigen::VectorXd& xs) { return Unflatten(base + jd * (xs - x)); };
     // Fit on the linearisation (no model calls).
     Eigen::VectorXd xs = x;
     FitPose pose_s = res.pose;
@@ -441,8 +436,8 @@ SolverResult SolveBlackBox(const FitProblem& problem, const FitOptions& options,
         hi[k] = std::max(0.0, std::min(1.0, x[k] + radius) - xs[k]);
       }
       Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
-      const InnerSolve step = IrlsStep(normal, ts, target_s, problem.omega, delta, pd, lo,
-                                       hi, use_ceres, &centroid);
+      const InnerSolve step =
+          IrlsStep(normal, ts, target_s, problem.omega, delta, pd, lo, hi, use_ceres, &centroid);
       if (!step.ok) break;
       const double alpha_step = kf > 0 ? step.z.head(kf).cwiseAbs().maxCoeff() : 0.0;
       const double pose_step = PoseStepLength(step.z, kf, pd, problem.diagonal);
@@ -545,8 +540,8 @@ SolverResult SolveGradientDescent(const FitProblem& problem, const FitOptions& o
   SolverResult res;
   res.alpha = problem.start_alpha;
   res.pose = problem.start_pose;
-  res.vertices = problem.start_vertices.rows() > 0 ? problem.start_vertices
-                                                   : model.Evaluate(res.alpha);
+  res.vertices =
+      problem.start_vertices.rows() > 0 ? problem.start_vertices : model.Evaluate(res.alpha);
   auto linearise = [&]() {
     ++res.jacobian_evaluations;
     if (analytic) return FreeColumns(model.Jacobian(res.alpha), free);
@@ -576,8 +571,7 @@ SolverResult SolveGradientDescent(const FitProblem& problem, const FitOptions& o
     ++res.iterations;
     if (problem.estimate_pose) {
       const Eigen::VectorXd u = problem.omega.array() / norms.array().max(delta);
-      const FitPose pose =
-          WeightedUmeyama(problem.target, res.vertices, u, problem.estimate_scale);
+      const FitPose pose = WeightedUmeyama(problem.target, res.vertices, u, problem.estimate_scale);
       const Vertices target = pose.Apply(problem.target);
       Eigen::VectorXd n;
       const double loss = WeightedLoss(res.vertices, target, problem.omega, &n);
@@ -626,8 +620,7 @@ SolverResult SolveGradientDescent(const FitProblem& problem, const FitOptions& o
     bool relinearise = !analytic;
     if (analytic) {
       const Eigen::VectorXd predicted = Flatten(res.vertices) + res.jacobian * dx;
-      relinearise =
-          (Flatten(vertices_new) - predicted).cwiseAbs().maxCoeff() > kink_tolerance;
+      relinearise = (Flatten(vertices_new) - predicted).cwiseAbs().maxCoeff() > kink_tolerance;
     }
     res.alpha = alpha_new;
     res.vertices = std::move(vertices_new);

@@ -43,11 +43,10 @@
 #ifndef HEADFIT_FITTING_SOLVERS_H_
 #define HEADFIT_FITTING_SOLVERS_H_
 
+#include <Eigen/Core>
 #include <memory>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "fitting/fit_options.h"
 #include "fitting/loss.h"
@@ -59,14 +58,14 @@ namespace headfit {
 
 struct FitProblem {
   const HeadModel* model = nullptr;
-  Vertices target;                 // C as given
-  Eigen::VectorXd omega;           // per-vertex loss weight
-  std::vector<int> free_params;    // indices of the fitted parameters
-  Eigen::VectorXd start_alpha;     // all K parameters, in [0,1]
+  Vertices target;               // C as given
+  Eigen::VectorXd omega;         // per-vertex loss weight
+  std::vector<int> free_params;  // indices of the fitted parameters
+  Eigen::VectorXd start_alpha;   // all K parameters, in [0,1]
   FitPose start_pose;
   bool estimate_pose = false;
   bool estimate_scale = false;
-  double diagonal = 1.0;           // bounding-box diagonal: length scale
+  double diagonal = 1.0;  // bounding-box diagonal: length scale
   // T(start_alpha) and the Jacobian there (free columns), if already known.
   Vertices start_vertices;
   RowJacobian start_jacobian;
@@ -83,13 +82,13 @@ struct FitProblem {
 struct SolverResult {
   Eigen::VectorXd alpha;  // all K
   FitPose pose;
-  Vertices vertices;      // T(alpha)
+  Vertices vertices;  // T(alpha)
   double loss = 0.0;
   int iterations = 0;
   int jacobian_evaluations = 0;
   std::string termination;
   std::vector<double> loss_history;
-  RowJacobian jacobian;   // free columns, at alpha (for identifiability)
+  RowJacobian jacobian;  // free columns, at alpha (for identifiability)
   // The normal-equation builder of `jacobian`, when the solver made one.
   std::shared_ptr<const NormalEquationBuilder> normal;
 };
@@ -106,8 +105,7 @@ SolverResult SolveIrls(const FitProblem& problem, const FitOptions& options, boo
 // re-linearised from K probes at the current point; the loop ends when even a
 // fresh linearisation gives no decrease, the relative decrease falls below
 // function_tolerance, or blackbox_max_evaluations is reached.
-SolverResult SolveBlackBox(const FitProblem& problem, const FitOptions& options,
-                           bool use_ceres);
+SolverResult SolveBlackBox(const FitProblem& problem, const FitOptions& options, bool use_ceres);
 
 // Projected gradient descent (any model; numeric gradient for black boxes).
 SolverResult SolveGradientDescent(const FitProblem& problem, const FitOptions& options);

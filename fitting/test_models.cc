@@ -1,11 +1,10 @@
 #include "fitting/test_models.h"
 
+#include <Eigen/SparseCore>
 #include <algorithm>
 #include <cmath>
 #include <random>
 #include <vector>
-
-#include <Eigen/SparseCore>
 
 namespace headfit::testing {
 namespace {
@@ -49,9 +48,8 @@ Grid MakeGrid(int rings, int segments) {
 // A smooth bump of random direction around a random centre touching about
 // `fraction` of the vertices; identical on welded copies (a function of the
 // position only).
-std::vector<Eigen::Triplet<double>> MakeTarget(const Vertices& v, double fraction,
-                                               double amplitude, int column, std::mt19937& rng,
-                                               bool back_only) {
+std::vector<Eigen::Triplet<double>> MakeTarget(const Vertices& v, double fraction, double amplitude,
+                                               int column, std::mt19937& rng, bool back_only) {
   std::uniform_int_distribution<int> pick(0, static_cast<int>(v.rows()) - 1);
   int centre = pick(rng);
   while (back_only && v(centre, 2) > -20.0) centre = pick(rng);
@@ -59,8 +57,8 @@ std::vector<Eigen::Triplet<double>> MakeTarget(const Vertices& v, double fractio
   std::vector<double> d(static_cast<size_t>(v.rows()));
   for (Eigen::Index i = 0; i < v.rows(); ++i) d[i] = (v.row(i) - p).norm();
   std::vector<double> sorted = d;
-  const size_t nth = std::min(sorted.size() - 1,
-                              static_cast<size_t>(fraction * static_cast<double>(v.rows())));
+  const size_t nth =
+      std::min(sorted.size() - 1, static_cast<size_t>(fraction * static_cast<double>(v.rows())));
   std::nth_element(sorted.begin(), sorted.begin() + static_cast<long>(nth), sorted.end());
   const double radius = std::max(sorted[nth], 1e-9);
   std::normal_distribution<double> normal(0.0, 1.0);

@@ -19,13 +19,13 @@ struct TestModelSpec {
     kBlackBox,   // non-linear, no Jacobian (counts calls like a command)
   };
   Kind kind = Kind::kLinear;
-  int rings = 30;       // vertex rows (latitude)
-  int segments = 40;    // vertex columns (longitude), plus a seam copy
+  int rings = 30;     // vertex rows (latitude)
+  int segments = 40;  // vertex columns (longitude), plus a seam copy
   int num_params = 12;
   double support_fraction = 0.1;  // share of vertices each target moves
   double amplitude = 0.05;        // peak displacement / head size
   uint32_t seed = 1;
-  bool importance = true;         // false: no importance data (uniform)
+  bool importance = true;  // false: no importance data (uniform)
   // Importance 0 on the back half, and one extra target only there.
   bool zero_weight_back_target = false;
   // Add a parameter whose target equals parameter 0's (near duplicate).

@@ -17,8 +17,8 @@ Eigen::SparseMatrix<double> VertexMovement(const std::vector<const RowJacobian*>
   int cols = 0;
   for (const RowJacobian* jacobian : jacobians) {
     if (jacobian->rows() != 3 * num_vertices) {
-      throw InputError("Jacobian has " + std::to_string(jacobian->rows()) +
-                       " rows, expected " + std::to_string(3 * num_vertices));
+      throw InputError("Jacobian has " + std::to_string(jacobian->rows()) + " rows, expected " +
+                       std::to_string(3 * num_vertices));
     }
     cols = static_cast<int>(jacobian->cols());
     std::vector<double> sq(static_cast<size_t>(cols), 0.0);
@@ -45,17 +45,16 @@ Eigen::SparseMatrix<double> VertexMovement(const std::vector<const RowJacobian*>
 }
 
 VertexWeights ComputeVertexWeights(const HeadModel& model,
-                                   const Eigen::SparseMatrix<double>& movement,
-                                   double diagonal, const FitOptions& options,
-                                   const Vertices* base_vertices) {
+                                   const Eigen::SparseMatrix<double>& movement, double diagonal,
+                                   const FitOptions& options, const Vertices* base_vertices) {
   const int n = model.NumVertices();
   VertexWeights w;
   const Eigen::VectorXd& importance = model.Importance();
   if (options.use_importance && importance.size() > 0) {
     if (importance.size() != n) {
       throw InputError("model " + model.Name() + ": importance has " +
-                       std::to_string(importance.size()) + " entries for " +
-                       std::to_string(n) + " vertices");
+                       std::to_string(importance.size()) + " entries for " + std::to_string(n) +
+                       " vertices");
     }
     if ((importance.array() < 0.0).any() || !importance.allFinite()) {
       throw InputError("model " + model.Name() + ": importance must be finite and >= 0");
@@ -66,12 +65,12 @@ VertexWeights ComputeVertexWeights(const HeadModel& model,
   }
   // Region weights multiply the importance (see region_weights.h for why).
   if (RegionWeightsActive(options.region_weights)) {
-    const Vertices neutral = base_vertices == nullptr ? model.Evaluate(model.NeutralAlpha())
-                                                      : Vertices();
+    const Vertices neutral =
+        base_vertices == nullptr ? model.Evaluate(model.NeutralAlpha()) : Vertices();
     const Vertices& base = base_vertices == nullptr ? neutral : *base_vertices;
     if (base.rows() != n) {
-      throw InputError("model " + model.Name() + ": base mesh has " +
-                       std::to_string(base.rows()) + " vertices for " + std::to_string(n));
+      throw InputError("model " + model.Name() + ": base mesh has " + std::to_string(base.rows()) +
+                       " vertices for " + std::to_string(n));
     }
     w.region = RegionWeightFactors(model, base, options.region_weights, options.region_radius,
                                    options.region_falloff);

@@ -10,10 +10,9 @@
 #ifndef HEADFIT_FITTING_WEIGHTS_H_
 #define HEADFIT_FITTING_WEIGHTS_H_
 
-#include <vector>
-
 #include <Eigen/Core>
 #include <Eigen/SparseCore>
+#include <vector>
 
 #include "core/mesh.h"
 #include "fitting/fit_options.h"
@@ -25,10 +24,10 @@ namespace headfit {
 using RowJacobian = Eigen::SparseMatrix<double, Eigen::RowMajor>;
 
 struct VertexWeights {
-  Eigen::VectorXd region; // region-weight factor (fit.region_weights; 1 = none)
-  Eigen::VectorXd nu;     // importance x region factor, after the seam split
-  Eigen::VectorXd phi;    // information weight
-  Eigen::VectorXd omega;  // nu .* phi, the loss weight
+  Eigen::VectorXd region;         // region-weight factor (fit.region_weights; 1 = none)
+  Eigen::VectorXd nu;             // importance x region factor, after the seam split
+  Eigen::VectorXd phi;            // information weight
+  Eigen::VectorXd omega;          // nu .* phi, the loss weight
   Eigen::VectorXi moving_params;  // m_i
 };
 
@@ -39,8 +38,8 @@ struct VertexWeights {
 // some region weight differs from 1 (nullptr: the model is evaluated at its
 // neutral alpha then).
 VertexWeights ComputeVertexWeights(const HeadModel& model,
-                                   const Eigen::SparseMatrix<double>& movement,
-                                   double diagonal, const FitOptions& options,
+                                   const Eigen::SparseMatrix<double>& movement, double diagonal,
+                                   const FitOptions& options,
                                    const Vertices* base_vertices = nullptr);
 
 // Per-vertex, per-parameter displacement norms |J_{i,k}| of a Jacobian

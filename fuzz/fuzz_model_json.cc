@@ -35,9 +35,8 @@ const fs::path& ModelFolder() {
           "v 0 0 0\nv 10 0 0\nv 0 10 0\nv 0 0 10\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n");
     Write(dir / "targets" / "a.target", "# moves two vertices\n0 1 0 0\n3 0 0.5 -0.5\n");
     Write(dir / "targets" / "b.target", "1 0 2 0\n");
-    Write(dir / "landmarks.json",
-          R"({"landmarks": [{"ibug": 1, "vertex": 0},)"
-          R"( {"ibug": 9, "face": 2, "barycentric": [0.2, 0.3, 0.5]}]})");
+    Write(dir / "landmarks.json", R"({"landmarks": [{"ibug": 1, "vertex": 0},)"
+                                  R"( {"ibug": 9, "face": 2, "barycentric": [0.2, 0.3, 0.5]}]})");
     Write(dir / "importance.txt", "1\n0.5\n0\n2\n");
     return dir;
   }();
@@ -46,8 +45,9 @@ const fs::path& ModelFolder() {
 
 // Keeps the fuzzer inside its folder: no absolute paths or "../x" names.
 bool NamesOnlyFilesInFolder(const headfit::Json& json) {
-  if (json.is_string()) return json.get<std::string>().find("..") == std::string::npos &&
-                               json.get<std::string>().find('/') != 0;
+  if (json.is_string())
+    return json.get<std::string>().find("..") == std::string::npos &&
+           json.get<std::string>().find('/') != 0;
   if (json.is_structured()) {
     for (const headfit::Json& item : json) {
       if (!NamesOnlyFilesInFolder(item)) return false;

@@ -159,8 +159,8 @@ std::unique_ptr<CommandModel> CommandModel::Load(const std::filesystem::path& mo
     }
     info.min = p["min"].get<double>();
     info.max = p["max"].get<double>();
-    info.neutral = p.contains("neutral") && p["neutral"].is_number() ? p["neutral"].get<double>()
-                                                                      : info.min;
+    info.neutral =
+        p.contains("neutral") && p["neutral"].is_number() ? p["neutral"].get<double>() : info.min;
     // The span too must be finite, or alpha = (v - min) / (max - min) is NaN.
     if (!(info.max > info.min) || !std::isfinite(info.max - info.min)) {
       throw InputError(at + ": needs finite min < max");
@@ -281,8 +281,8 @@ Mesh CommandModel::Run(const Eigen::VectorXd& alpha) const {
       waitpid(pid, &status, 0);
       char seconds[32];
       std::snprintf(seconds, sizeof(seconds), "%g", timeout_s_);
-      throw StageError("model " + name_ + ": " + command_[0] + " did not finish within " +
-                       seconds + " s and was killed (does it hang?); if it needs longer, " +
+      throw StageError("model " + name_ + ": " + command_[0] + " did not finish within " + seconds +
+                       " s and was killed (does it hang?); if it needs longer, " +
                        "raise \"timeout_s\" in " + source_.string() +
                        " or the option model.command_timeout_s");
     }
@@ -322,7 +322,8 @@ Vertices CommandModel::DoEvaluate(const Eigen::VectorXd& alpha) const {
                      "every parameter set");
   }
   if (mesh.faces.rows() != faces_.rows() || mesh.faces != faces_) {
-    throw StageError("model " + name_ + ": the program's faces differ from the first run's; "
+    throw StageError("model " + name_ +
+                     ": the program's faces differ from the first run's; "
                      "a black-box program must write the same vertices and faces for every "
                      "parameter set");
   }

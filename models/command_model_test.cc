@@ -2,10 +2,10 @@
 // the timeout, and the checks on what a program writes.
 #include "models/command_model.h"
 
+#include <gtest/gtest.h>
+
 #include <fstream>
 #include <random>
-
-#include <gtest/gtest.h>
 
 #include "core/error.h"
 #include "core/testing.h"
@@ -69,7 +69,8 @@ TEST_F(CommandModelTest, KillsAProgramThatOverrunsTheTimeout) {
   const auto dir = testing::MakeTempDir("command_timeout");
   Write(dir / "slow.sh",
         "#!/bin/sh\n"
-        "if [ -f \"$HEADFIT_PARAMS\" ] && grep -q '\"a\": 1.0' \"$HEADFIT_PARAMS\"; then sleep 30; fi\n"
+        "if [ -f \"$HEADFIT_PARAMS\" ] && grep -q '\"a\": 1.0' \"$HEADFIT_PARAMS\"; then sleep 30; "
+        "fi\n"
         "printf 'v 0 0 0\\nv 1 0 0\\nv 0 1 0\\nf 1 2 3\\n' > \"$HEADFIT_OUTPUT\"\n");
   std::filesystem::permissions(dir / "slow.sh", std::filesystem::perms::owner_all);
   Write(dir / "model.json", R"({"type": "command", "command": ["./slow.sh"], "timeout_s": 1.0,
@@ -90,7 +91,8 @@ TEST_F(CommandModelTest, RejectsChangingTopologyAndFailures) {
   Write(dir / "gen.sh",
         "#!/bin/sh\n"
         "printf 'v 0 0 0\\nv 1 0 0\\nv 0 1 0\\n' > \"$HEADFIT_OUTPUT\"\n"
-        "if grep -q '\"a\": 1.0' \"$HEADFIT_PARAMS\"; then printf 'v 0 0 1\\n' >> \"$HEADFIT_OUTPUT\"; fi\n"
+        "if grep -q '\"a\": 1.0' \"$HEADFIT_PARAMS\"; then printf 'v 0 0 1\\n' >> "
+        "\"$HEADFIT_OUTPUT\"; fi\n"
         "if grep -q '\"a\": 0.5' \"$HEADFIT_PARAMS\"; then echo broken >&2; exit 3; fi\n"
         "echo 'f 1 2 3' >> \"$HEADFIT_OUTPUT\"\n");
   std::filesystem::permissions(dir / "gen.sh", std::filesystem::perms::owner_all);

@@ -4,10 +4,9 @@
 #ifndef HEADFIT_MODELS_LAD_EXPORT_H_
 #define HEADFIT_MODELS_LAD_EXPORT_H_
 
+#include <Eigen/Core>
 #include <filesystem>
 #include <string>
-
-#include <Eigen/Core>
 
 #include "models/lad_model.h"
 

@@ -1,12 +1,11 @@
 #include "models/lad_model.h"
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <map>
 #include <numeric>
 #include <set>
-
-#include <Eigen/Geometry>
 
 #include "core/error.h"
 #include "core/log.h"
@@ -19,10 +18,9 @@ constexpr int kSexParamId = 80;
 
 // Editor panels in the viewer's order, so parameters list like the editor.
 int PanelRank(const std::string& edit_group) {
-  static const char* kPanels[] = {"shape_head",  "shape_eyes",  "shape_ears",
-                                  "shape_nose",  "shape_mouth", "shape_chin",
-                                  "shape_torso", "shape_body",  "hair_eyebrows",
-                                  "hair_facial"};
+  static const char* kPanels[] = {"shape_head",    "shape_eyes", "shape_ears",  "shape_nose",
+                                  "shape_mouth",   "shape_chin", "shape_torso", "shape_body",
+                                  "hair_eyebrows", "hair_facial"};
   for (int i = 0; i < 10; ++i) {
     if (edit_group == kPanels[i]) return i;
   }
@@ -390,9 +388,8 @@ void LadModel::LoadEyes(const std::filesystem::path& xml_path, bool male) {
     const char* name;
     Eigen::Vector3d pivot;
   };
-  const Side sides[2] = {
-      {"eyeBallLeftMesh", "mEyeLeft", "eyeball_left", kLadEyeLeftPivot},
-      {"eyeBallRightMesh", "mEyeRight", "eyeball_right", kLadEyeRightPivot}};
+  const Side sides[2] = {{"eyeBallLeftMesh", "mEyeLeft", "eyeball_left", kLadEyeLeftPivot},
+                         {"eyeBallRightMesh", "mEyeRight", "eyeball_right", kLadEyeRightPivot}};
   const std::string where = xml_path.string();
   std::map<std::filesystem::path, LlmMesh> files;  // both sides share one
   std::vector<EyeRig> eyes;
@@ -427,8 +424,8 @@ void LadModel::LoadEyes(const std::filesystem::path& xml_path, bool male) {
                                  Eigen::AngleAxisd(deg.x(), Eigen::Vector3d::UnitX()))
                                     .toRotationMatrix();
       const Eigen::Matrix3d linear = r * mesh.header_scale.asDiagonal();
-      mesh.positions = (mesh.positions * linear.transpose()).rowwise() +
-                       mesh.header_position.transpose();
+      mesh.positions =
+          (mesh.positions * linear.transpose()).rowwise() + mesh.header_position.transpose();
       for (LlmMorph& morph : mesh.morphs) {
         for (Eigen::Vector3d& d : morph.delta_position) d = linear * d;
       }
@@ -439,8 +436,7 @@ void LadModel::LoadEyes(const std::filesystem::path& xml_path, bool male) {
     eye.pivot = side.pivot;
     eye.mesh = loaded->second;
     for (const LadParam& p : definition_.params) {
-      if (p.kind == LadParam::Kind::kMorph && p.mesh_type == side.mesh_type &&
-          p.mesh_lod == 0) {
+      if (p.kind == LadParam::Kind::kMorph && p.mesh_type == side.mesh_type && p.mesh_lod == 0) {
         const int morph = FindMorph(eye.mesh, p.name);
         if (morph < 0) {
           throw InputError(where + ": eye param " + std::to_string(p.id) + " \"" + p.name +
@@ -487,8 +483,8 @@ std::vector<RenderPart> LadModel::RenderParts(const Eigen::VectorXd& alpha) cons
   }
   for (Eigen::Index k = 0; k < alpha.size(); ++k) {
     if (!std::isfinite(alpha[k]) || alpha[k] < 0.0 || alpha[k] > 1.0) {
-      throw InputError("model " + Name() + ": parameter '" + params_[k].name + "' = " +
-                       std::to_string(alpha[k]) + " is outside [0, 1]");
+      throw InputError("model " + Name() + ": parameter '" + params_[k].name +
+                       "' = " + std::to_string(alpha[k]) + " is outside [0, 1]");
     }
   }
   Eigen::Vector3d head_scale = Eigen::Vector3d::Ones();
@@ -554,8 +550,7 @@ Vertices LadModel::DoEvaluate(const Eigen::VectorXd& alpha) const {
     const double w = mesh_.weights[i];
     const double f_head = std::clamp(w - 1.0, 0.0, 1.0);
     const Eigen::Vector3d v = t.row(i).transpose();
-    const Eigen::Vector3d neck =
-        neck_scale_.cwiseProduct(v - kLadNeckPivot) + kLadNeckPivot;
+    const Eigen::Vector3d neck = neck_scale_.cwiseProduct(v - kLadNeckPivot) + kLadNeckPivot;
     const Eigen::Vector3d head = k * (v - kLadHeadPivot) + kLadHeadPivot;
     t.row(i) = ((1.0 - f_head) * neck + f_head * head).transpose();
   }
@@ -593,13 +588,11 @@ Eigen::SparseMatrix<double> LadModel::Jacobian(const Eigen::VectorXd& alpha) con
   return out;
 }
 
-std::vector<LadModel::MorphWeight> LadModel::HeadMorphWeights(
-    const Eigen::VectorXd& alpha) const {
+std::vector<LadModel::MorphWeight> LadModel::HeadMorphWeights(const Eigen::VectorXd& alpha) const {
   const std::vector<double> weights = morphs_.TermWeights(alpha);
   std::vector<MorphWeight> out;
   for (const HeadMorph& m : head_morphs_) {
-    out.push_back({m.id, m.name,
-                   m.term >= 0 ? weights[static_cast<size_t>(m.term)] : m.constant});
+    out.push_back({m.id, m.name, m.term >= 0 ? weights[static_cast<size_t>(m.term)] : m.constant});
   }
   return out;
 }

@@ -42,9 +42,7 @@ class LadModel : public HeadModel {
   std::vector<int> WeldMap() const override { return weld_; }
   // head_color.tga / head_skingrain.tga beside the XML with the .llm UVs;
   // nullptr when neither file is there.
-  const TextureInfo* Texture() const override {
-    return has_texture_ ? &texture_ : nullptr;
-  }
+  const TextureInfo* Texture() const override { return has_texture_ ? &texture_ : nullptr; }
 
   // The two eyeballs (avatar_eye.llm beside the XML, when it is there),
   // placed at the eye joints for alpha in the frame of Evaluate(alpha); see
@@ -94,7 +92,7 @@ class LadModel : public HeadModel {
     Eigen::Vector3d pivot = Eigen::Vector3d::Zero();
     LlmMesh mesh;
     std::vector<std::pair<WeightSource, int>> morphs;  // (weight, morph index)
-    std::vector<BoneTerm> bone;                         // mEyeLeft / mEyeRight
+    std::vector<BoneTerm> bone;                        // mEyeLeft / mEyeRight
   };
   void LoadEyes(const std::filesystem::path& xml_path, bool male);
 
@@ -126,8 +124,8 @@ class LadModel : public HeadModel {
   std::vector<int> weld_;
   TextureInfo texture_;
   bool has_texture_ = false;
-  std::vector<EyeRig> eyes_;          // empty: no eye file
-  std::vector<BoneTerm> head_bone_;   // skeleton params scaling mHead
+  std::vector<EyeRig> eyes_;         // empty: no eye file
+  std::vector<BoneTerm> head_bone_;  // skeleton params scaling mHead
 };
 
 std::unique_ptr<HeadModel> LoadLadModel(const std::filesystem::path& xml_path,

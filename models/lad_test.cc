@@ -1,15 +1,15 @@
 // The LAD loader against the spec (../shared/docs/lad_format.md): test
 // vectors of section 10.1, an independent evaluation, the Jacobian, the
 // weld map, the landmark map and the archetype export.
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <map>
 #include <optional>
 #include <random>
-#include <cstring>
 #include <set>
-
-#include <gtest/gtest.h>
 
 #include "core/error.h"
 #include "core/file_util.h"
@@ -105,8 +105,7 @@ TEST(LadTest, LoadsTheHeadSlidersAndMesh) {
   std::set<int> reps(weld.begin(), weld.end());
   EXPECT_EQ(reps.size(), 957u);
   for (size_t i = 0; i < weld.size(); ++i) {
-    EXPECT_LT((model->llm().positions.row(i) - model->llm().positions.row(weld[i])).norm(),
-              1e-9);
+    EXPECT_LT((model->llm().positions.row(i) - model->llm().positions.row(weld[i])).norm(), 1e-9);
   }
   ModelOptions with_expressions;
   with_expressions.lad_include_expressions = true;
@@ -130,8 +129,13 @@ TEST(LadTest, ReproducesTheSpecTestVectors) {
 
   const Eigen::VectorXd neutral = model->NeutralAlpha();
   CheckCase(*model, neutral,
-            {7, 300, 0.003522, {58.934097, 0, 1954.153310}, {0.125697, 0, 1.728343},
-             {0.080535, 0, 1.634588}, {0.101771, 0.007573, 1.755760}},
+            {7,
+             300,
+             0.003522,
+             {58.934097, 0, 1954.153310},
+             {0.125697, 0, 1.728343},
+             {0.080535, 0, 1.634588},
+             {0.101771, 0.007573, 1.755760}},
             "A: defaults");
   EXPECT_NEAR(model->Evaluate(neutral)(0, 0), -0.069382, kSpecTol);
 
@@ -145,16 +149,24 @@ TEST(LadTest, ReproducesTheSpecTestVectors) {
   const Eigen::VectorXd zeros = Eigen::VectorXd::Zero(model->NumParams());
   EXPECT_EQ(model->Params()[Param(*model, 664)].min, -1.3);
   CheckCase(*model, zeros,
-            {55, 1106, 0.057585, {47.513079, -5.153114, 1958.656581},
-             {0.075003, -0.021246, 1.716047}, {0.097192, 0, 1.653362},
+            {55,
+             1106,
+             0.057585,
+             {47.513079, -5.153114, 1958.656581},
+             {0.075003, -0.021246, 1.716047},
+             {0.097192, 0, 1.653362},
              {0.063807, -0.004216, 1.752091}},
             "B: all zero", -2.0);
 
   Eigen::VectorXd ones = Eigen::VectorXd::Ones(model->NumParams());
   ones[Param(*model, 80)] = 0.0;
   CheckCase(*model, ones,
-            {59, 1132, 0.111537, {70.690072, 5.152103, 1951.011030},
-             {0.205638, 0.021246, 1.738080}, {0.053428, 0, 1.608892},
+            {59,
+             1132,
+             0.111537,
+             {70.690072, 5.152103, 1951.011030},
+             {0.205638, 0.021246, 1.738080},
+             {0.053428, 0, 1.608892},
              {0.154383, 0.021542, 1.760135}},
             "C: all one, female", 2.0);
   EXPECT_NEAR(model->Evaluate(ones)(0, 0), -0.086005, kSpecTol);
@@ -162,16 +174,26 @@ TEST(LadTest, ReproducesTheSpecTestVectors) {
   Eigen::VectorXd nose = neutral;
   nose[Param(*model, 2)] = 1.0;
   CheckCase(*model, nose,
-            {8, 426, 0.032715, {61.938162, 0, 1954.177110}, {0.158412, 0, 1.728343},
-             {0.080535, 0, 1.634588}, {0.112901, 0.009793, 1.755760}},
+            {8,
+             426,
+             0.032715,
+             {61.938162, 0, 1954.177110},
+             {0.158412, 0, 1.728343},
+             {0.080535, 0, 1.634588},
+             {0.112901, 0.009793, 1.755760}},
             "D: nose size");
 
   Eigen::VectorXd male = neutral;
   male[Param(*model, 80)] = 1.0;
   male[Param(*model, 752)] = 0.0;
   CheckCase(*model, male,
-            {8, 578, 0.016799, {59.465881, 0, 1953.806486}, {0.131128, 0, 1.726959},
-             {0.081925, 0, 1.630761}, {0.110299, 0.007573, 1.755760}},
+            {8,
+             578,
+             0.016799,
+             {59.465881, 0, 1953.806486},
+             {0.131128, 0, 1.726959},
+             {0.081925, 0, 1.630761},
+             {0.110299, 0.007573, 1.755760}},
             "E: male");
   EXPECT_NEAR(model->Evaluate(male)(0, 0), -0.079207, kSpecTol);
 }
@@ -301,8 +323,7 @@ TEST(LadTest, HeadSizeBoneScaleDrawsTheDefaultHeadAt925Percent) {
   const Vertices a = plain->Evaluate(neutral);
   const Vertices b = bone->Evaluate(neutral);
   ASSERT_NEAR(plain->llm().weights[454], 2.0, 1e-6);  // the nose tip is fully mHead
-  const Eigen::Vector3d expected =
-      kLadHeadPivot + 0.925 * (a.row(454).transpose() - kLadHeadPivot);
+  const Eigen::Vector3d expected = kLadHeadPivot + 0.925 * (a.row(454).transpose() - kLadHeadPivot);
   EXPECT_LT((b.row(454).transpose() - expected).norm(), 1e-9);
 }
 
@@ -347,8 +368,7 @@ TEST(LadTest, ExportsAGenepoolArchetype) {
 
 TEST(LadTest, RejectsCorruptLlmFilesNamingTheOffset) {
   HEADFIT_REQUIRE_SHARED("lad/avatar_head.llm");
-  const std::string bytes =
-      ReadFileToString(testing::SharedDataDir() / "lad" / "avatar_head.llm");
+  const std::string bytes = ReadFileToString(testing::SharedDataDir() / "lad" / "avatar_head.llm");
   try {
     ParseLlm(bytes.substr(0, 30000), "cut.llm");
     FAIL() << "a truncated file must be rejected";
@@ -452,8 +472,8 @@ TEST(LadEyesTest, EyeballsSitAtTheEyeJointsInTheFrameOfEvaluate) {
     EXPECT_LT((eye.centre - expected[side]).norm(), 2e-5) << eye.centre.transpose();
     EXPECT_NEAR(eye.radius, 0.0212 * morph_scale, 3e-4);
     // Cornea forward (+X), in front of the centre.
-    EXPECT_NEAR(parts[side].vertices.col(0).maxCoeff() - eye.centre.x(),
-                0.0199 * morph_scale, 3e-4);
+    EXPECT_NEAR(parts[side].vertices.col(0).maxCoeff() - eye.centre.x(), 0.0199 * morph_scale,
+                3e-4);
   }
   // Inside the head: every eyeball lies within the head's bounding box.
   const Vertices head = model->Evaluate(neutral);

@@ -5,9 +5,8 @@
 #include <cstdlib>
 #include <functional>
 #include <limits>
-#include <sstream>
-
 #include <pugixml.hpp>
+#include <sstream>
 
 #include "core/error.h"
 #include "core/file_util.h"
@@ -62,8 +61,7 @@ class XmlContext {
     for (int c = 0; c < 3; ++c) {
       std::string token;
       if (!(in >> token)) {
-        throw InputError(Where(node) + ": attribute " + std::string(name) +
-                         " needs three numbers");
+        throw InputError(Where(node) + ": attribute " + std::string(name) + " needs three numbers");
       }
       char* end = nullptr;
       v[c] = std::strtod(token.c_str(), &end);
@@ -85,8 +83,8 @@ class XmlContext {
 const LadParam* LadDefinition::Find(int id, const std::string& mesh_type) const {
   for (const LadParam& p : params) {
     if (p.id != id) continue;
-    if (mesh_type.empty() || (p.kind == LadParam::Kind::kMorph && p.mesh_type == mesh_type &&
-                              p.mesh_lod == 0)) {
+    if (mesh_type.empty() ||
+        (p.kind == LadParam::Kind::kMorph && p.mesh_type == mesh_type && p.mesh_lod == 0)) {
       return &p;
     }
   }
@@ -126,8 +124,8 @@ LadDefinition ParseLadXml(const std::string& text, const std::filesystem::path& 
       throw InputError(ctx.Where(node) + ": the range value_max - value_min overflows");
     }
     if (const auto d = ctx.Number(node, "value_default")) {
-      p.value_default = std::clamp(*d, std::min(p.value_min, p.value_max),
-                                   std::max(p.value_min, p.value_max));
+      p.value_default =
+          std::clamp(*d, std::min(p.value_min, p.value_max), std::max(p.value_min, p.value_max));
     }
     p.sex = node.attribute("sex") ? node.attribute("sex").value() : "both";
     if (p.sex != "both" && p.sex != "male" && p.sex != "female") {
@@ -199,8 +197,7 @@ LadDefinition ParseLadXml(const std::string& text, const std::filesystem::path& 
   return def;
 }
 
-double LadDriverMap(double x, double lo, double hi, const LadDriven& d, double dlo,
-                    double dhi) {
+double LadDriverMap(double x, double lo, double hi, const LadDriven& d, double dlo, double dhi) {
   const double min1 = d.min1.value_or(lo);
   const double max1 = d.max1.value_or(hi);
   const double max2 = d.max2.value_or(hi);

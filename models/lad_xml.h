@@ -4,13 +4,12 @@
 #ifndef HEADFIT_MODELS_LAD_XML_H_
 #define HEADFIT_MODELS_LAD_XML_H_
 
+#include <Eigen/Core>
 #include <filesystem>
 #include <map>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 namespace headfit {
 
@@ -59,7 +58,7 @@ struct LadMeshEntry {
 
 struct LadDefinition {
   std::filesystem::path source;
-  std::vector<LadParam> params;       // file order
+  std::vector<LadParam> params;  // file order
   std::vector<LadMeshEntry> meshes;
 
   // The first param with this id on a mesh of `mesh_type` (lod 0), or any
@@ -75,8 +74,7 @@ LadDefinition ParseLadXml(const std::string& text, const std::filesystem::path& 
 
 // The driver map of spec section 6: driver weight x -> driven weight
 // (clamped to the driven range). `lo`/`hi` is the driver's range.
-double LadDriverMap(double x, double lo, double hi, const LadDriven& d, double dlo,
-                    double dhi);
+double LadDriverMap(double x, double lo, double hi, const LadDriven& d, double dlo, double dhi);
 
 }  // namespace headfit
 

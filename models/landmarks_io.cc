@@ -9,12 +9,10 @@
 
 namespace headfit {
 
-LandmarkMap ReadLandmarkMap(const std::filesystem::path& path, int num_vertices,
-                            int num_faces) {
+LandmarkMap ReadLandmarkMap(const std::filesystem::path& path, int num_vertices, int num_faces) {
   const Json json = ReadJsonFile(path);
   const std::string where = path.string();
-  if (!json.is_object() || !json.contains("landmarks") ||
-      !json["landmarks"].is_array()) {
+  if (!json.is_object() || !json.contains("landmarks") || !json["landmarks"].is_array()) {
     throw InputError(where + ": expected an object with a \"landmarks\" array");
   }
   LandmarkMap map;
@@ -22,8 +20,7 @@ LandmarkMap ReadLandmarkMap(const std::filesystem::path& path, int num_vertices,
   int entry_index = 0;
   for (const Json& entry : json["landmarks"]) {
     const std::string at = where + ": landmarks[" + std::to_string(entry_index++) + "]";
-    if (!entry.is_object() || !entry.contains("ibug") ||
-        !entry["ibug"].is_number_integer()) {
+    if (!entry.is_object() || !entry.contains("ibug") || !entry["ibug"].is_number_integer()) {
       throw InputError(at + ": needs an integer \"ibug\" index");
     }
     LandmarkBinding binding;
@@ -43,20 +40,20 @@ LandmarkMap ReadLandmarkMap(const std::filesystem::path& path, int num_vertices,
       binding.vertex = entry["vertex"].get<int>();
       if (binding.vertex < 0 || binding.vertex >= num_vertices) {
         throw InputError(at + ": vertex " + std::to_string(binding.vertex) +
-                         " is out of range (mesh has " +
-                         std::to_string(num_vertices) + " vertices)");
+                         " is out of range (mesh has " + std::to_string(num_vertices) +
+                         " vertices)");
       }
     } else if (entry.contains("face")) {
       if (!entry["face"].is_number_integer() || !entry.contains("barycentric") ||
           !entry["barycentric"].is_array() || entry["barycentric"].size() != 3) {
-        throw InputError(at + ": a face binding needs an integer \"face\" and a "
-                              "3-element \"barycentric\" array");
+        throw InputError(at +
+                         ": a face binding needs an integer \"face\" and a "
+                         "3-element \"barycentric\" array");
       }
       binding.face = entry["face"].get<int>();
       if (binding.face < 0 || binding.face >= num_faces) {
         throw InputError(at + ": face " + std::to_string(binding.face) +
-                         " is out of range (mesh has " + std::to_string(num_faces) +
-                         " faces)");
+                         " is out of range (mesh has " + std::to_string(num_faces) + " faces)");
       }
       double sum = 0.0;
       for (int c = 0; c < 3; ++c) {
@@ -68,8 +65,7 @@ LandmarkMap ReadLandmarkMap(const std::filesystem::path& path, int num_vertices,
         sum += binding.barycentric[c];
       }
       if (std::abs(sum - 1.0) > 1e-6) {
-        throw InputError(at + ": barycentric weights sum to " + std::to_string(sum) +
-                         ", not 1");
+        throw InputError(at + ": barycentric weights sum to " + std::to_string(sum) + ", not 1");
       }
     } else {
       throw InputError(at + ": needs \"vertex\" or \"face\"");
@@ -95,10 +91,10 @@ void WriteLandmarkMap(const std::filesystem::path& path, const LandmarkMap& map)
 }
 
 int IbugMirror(int i) {
-  if (i >= 1 && i <= 17) return 18 - i;            // jaw
-  if (i >= 18 && i <= 27) return 45 - i;           // brows: 18 <-> 27
-  if (i >= 28 && i <= 31) return i;                // nose bridge
-  if (i >= 32 && i <= 36) return 68 - i;           // nostrils: 32 <-> 36
+  if (i >= 1 && i <= 17) return 18 - i;   // jaw
+  if (i >= 18 && i <= 27) return 45 - i;  // brows: 18 <-> 27
+  if (i >= 28 && i <= 31) return i;       // nose bridge
+  if (i >= 32 && i <= 36) return 68 - i;  // nostrils: 32 <-> 36
   // Eyes: 37..42 (right) <-> 43..48 (left), corners 37 <-> 46, 40 <-> 43.
   static const int kEyes[12] = {46, 45, 44, 43, 48, 47, 40, 39, 38, 37, 42, 41};
   if (i >= 37 && i <= 48) return kEyes[i - 37];

@@ -14,8 +14,7 @@ namespace headfit {
 
 // Throws InputError naming the file and the entry when an index is out of
 // range, an iBUG index repeats or lies outside 1..68, or weights are bad.
-LandmarkMap ReadLandmarkMap(const std::filesystem::path& path, int num_vertices,
-                            int num_faces);
+LandmarkMap ReadLandmarkMap(const std::filesystem::path& path, int num_vertices, int num_faces);
 void WriteLandmarkMap(const std::filesystem::path& path, const LandmarkMap& map);
 
 // iBUG 68 mirror partner (1-based): 1 <-> 17, 37 <-> 46, 9 -> 9, ...

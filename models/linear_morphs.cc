@@ -34,8 +34,7 @@ LinearMorphs::LinearMorphs(Vertices base, std::vector<SparseDelta> deltas,
       terms_(std::move(terms)),
       num_params_(num_params) {}
 
-bool LinearMorphs::GateOpen(const MorphTerm& term,
-                            const Eigen::VectorXd& alpha) const {
+bool LinearMorphs::GateOpen(const MorphTerm& term, const Eigen::VectorXd& alpha) const {
   if (term.gate.param < 0) return true;
   return (alpha[term.gate.param] > term.gate.threshold) == term.gate.above;
 }
@@ -44,8 +43,7 @@ std::vector<double> LinearMorphs::TermWeights(const Eigen::VectorXd& alpha) cons
   std::vector<double> weights(terms_.size());
   for (size_t t = 0; t < terms_.size(); ++t) {
     const MorphTerm& term = terms_[t];
-    weights[t] = GateOpen(term, alpha) ? term.weight.value(alpha[term.param])
-                                       : term.gate.fallback;
+    weights[t] = GateOpen(term, alpha) ? term.weight.value(alpha[term.param]) : term.gate.fallback;
   }
   return weights;
 }
@@ -64,8 +62,7 @@ Vertices LinearMorphs::Evaluate(const Eigen::VectorXd& alpha) const {
   return result;
 }
 
-Eigen::SparseMatrix<double> LinearMorphs::Jacobian(
-    const Eigen::VectorXd& alpha) const {
+Eigen::SparseMatrix<double> LinearMorphs::Jacobian(const Eigen::VectorXd& alpha) const {
   std::vector<Eigen::Triplet<double>> triplets;
   for (const MorphTerm& term : terms_) {
     if (!GateOpen(term, alpha)) continue;  // fallback is a constant
@@ -74,8 +71,7 @@ Eigen::SparseMatrix<double> LinearMorphs::Jacobian(
     const SparseDelta& delta = deltas_[static_cast<size_t>(term.delta)];
     for (size_t j = 0; j < delta.indices.size(); ++j) {
       for (int c = 0; c < 3; ++c) {
-        triplets.emplace_back(3 * delta.indices[j] + c, term.param,
-                              slope * delta.offsets[j][c]);
+        triplets.emplace_back(3 * delta.indices[j] + c, term.param, slope * delta.offsets[j][c]);
       }
     }
   }

@@ -6,12 +6,11 @@
 #ifndef HEADFIT_MODELS_LINEAR_MORPHS_H_
 #define HEADFIT_MODELS_LINEAR_MORPHS_H_
 
+#include <Eigen/Core>
+#include <Eigen/SparseCore>
 #include <functional>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
-#include <Eigen/SparseCore>
 
 #include "core/mesh.h"
 
@@ -20,8 +19,8 @@ namespace headfit {
 // A sparse per-vertex displacement field (a morph target).
 struct SparseDelta {
   std::string name;
-  std::vector<int> indices;                 // vertex indices, any order
-  std::vector<Eigen::Vector3d> offsets;     // same length as indices
+  std::vector<int> indices;              // vertex indices, any order
+  std::vector<Eigen::Vector3d> offsets;  // same length as indices
 };
 
 // A weight as a function of alpha in [0,1] that is affine between the sorted
@@ -54,8 +53,8 @@ struct MorphTerm {
 class LinearMorphs {
  public:
   LinearMorphs() = default;
-  LinearMorphs(Vertices base, std::vector<SparseDelta> deltas,
-               std::vector<MorphTerm> terms, int num_params);
+  LinearMorphs(Vertices base, std::vector<SparseDelta> deltas, std::vector<MorphTerm> terms,
+               int num_params);
 
   const Vertices& base() const { return base_; }
   const std::vector<SparseDelta>& deltas() const { return deltas_; }

@@ -1,8 +1,8 @@
 #include "models/linear_morphs.h"
 
-#include <algorithm>
-
 #include <gtest/gtest.h>
+
+#include <algorithm>
 
 namespace headfit {
 namespace {
@@ -22,7 +22,7 @@ TEST(WeightFunctionTest, SlopeUsesTheRightHandPieceAtKinks) {
   EXPECT_NEAR(f.Slope(0.1), 0.0, kTol);
   EXPECT_NEAR(f.Slope(0.25), 4.0, kTol);  // right piece at the kink
   EXPECT_NEAR(f.Slope(0.9), 4.0, kTol);
-  EXPECT_NEAR(f.Slope(1.0), 4.0, kTol);   // left piece at alpha = 1
+  EXPECT_NEAR(f.Slope(1.0), 4.0, kTol);  // left piece at alpha = 1
   EXPECT_NEAR(f.Slope(0.0), 0.0, kTol);
 }
 

@@ -18,8 +18,7 @@ constexpr uint32_t kMaxMorphIndex = 10000;
 // A bounds-checked little-endian cursor; fields are unaligned, so memcpy.
 class Cursor {
  public:
-  Cursor(const std::string& bytes, const std::string& source)
-      : bytes_(bytes), source_(source) {}
+  Cursor(const std::string& bytes, const std::string& source) : bytes_(bytes), source_(source) {}
 
   size_t offset() const { return offset_; }
   bool AtEnd() const { return offset_ >= bytes_.size(); }
@@ -31,8 +30,8 @@ class Cursor {
 
   void Need(size_t n, const char* what) const {
     if (Remaining() < n) {
-      Fail(std::string("file ends inside ") + what + " (needs " + std::to_string(n) +
-           " bytes, " + std::to_string(Remaining()) + " left)");
+      Fail(std::string("file ends inside ") + what + " (needs " + std::to_string(n) + " bytes, " +
+           std::to_string(Remaining()) + " left)");
     }
   }
 

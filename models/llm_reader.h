@@ -3,12 +3,11 @@
 #ifndef HEADFIT_MODELS_LLM_READER_H_
 #define HEADFIT_MODELS_LLM_READER_H_
 
+#include <Eigen/Core>
 #include <array>
 #include <filesystem>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "core/mesh.h"
 
@@ -25,11 +24,11 @@ struct LlmMesh {
   Eigen::Vector3d header_position = Eigen::Vector3d::Zero();
   Eigen::Vector3d header_rotation_deg = Eigen::Vector3d::Zero();
   Eigen::Vector3d header_scale = Eigen::Vector3d::Ones();
-  Vertices positions;                 // N x 3 (float values widened)
+  Vertices positions;  // N x 3 (float values widened)
   Vertices normals;
   Eigen::Matrix<double, Eigen::Dynamic, 2> uvs;
-  Eigen::VectorXd weights;            // N (empty without weights)
-  Faces faces;                        // F x 3
+  Eigen::VectorXd weights;  // N (empty without weights)
+  Faces faces;              // F x 3
   std::vector<std::string> joint_names;
   std::vector<LlmMorph> morphs;
   std::vector<std::array<int, 2>> remaps;  // (src duplicate, dst)

@@ -7,8 +7,7 @@
 
 namespace headfit {
 
-Eigen::Vector3d LandmarkMap::Position(const LandmarkBinding& binding,
-                                      const Vertices& vertices,
+Eigen::Vector3d LandmarkMap::Position(const LandmarkBinding& binding, const Vertices& vertices,
                                       const Faces& faces) const {
   if (binding.vertex >= 0) return vertices.row(binding.vertex).transpose();
   const Eigen::Vector3i face = faces.row(binding.face).transpose();
@@ -57,8 +56,7 @@ Mesh HeadModel::EvaluateMesh(const Eigen::VectorXd& alpha) const {
 }
 
 Eigen::SparseMatrix<double> HeadModel::Jacobian(const Eigen::VectorXd&) const {
-  throw NotImplementedError("model " + Name() + " (" + Kind() +
-                            ") does not provide a Jacobian");
+  throw NotImplementedError("model " + Name() + " (" + Kind() + ") does not provide a Jacobian");
 }
 
 std::vector<int> HeadModel::WeldMap() const {
@@ -69,8 +67,8 @@ std::vector<int> HeadModel::WeldMap() const {
 
 void ModelOptions::Check() const {
   if (lad_sex != "female" && lad_sex != "male") {
-    throw InputError("option 'model.lad_sex': must be \"female\" or \"male\", got \"" +
-                     lad_sex + "\"");
+    throw InputError("option 'model.lad_sex': must be \"female\" or \"male\", got \"" + lad_sex +
+                     "\"");
   }
   if (!(command_timeout_s > 0.0)) {
     throw InputError("option 'model.command_timeout_s': must be > 0");

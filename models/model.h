@@ -7,15 +7,14 @@
 #ifndef HEADFIT_MODELS_MODEL_H_
 #define HEADFIT_MODELS_MODEL_H_
 
+#include <Eigen/Core>
+#include <Eigen/SparseCore>
 #include <atomic>
 #include <cstdint>
 #include <filesystem>
 #include <memory>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
-#include <Eigen/SparseCore>
 
 #include "core/mesh.h"
 
@@ -32,9 +31,7 @@ struct ParamInfo {
   bool fitted = true;    // false for fixed choices (e.g. LAD's sex switch)
 
   double ToRaw(double alpha) const { return min + alpha * (max - min); }
-  double ToAlpha(double raw) const {
-    return max > min ? (raw - min) / (max - min) : 0.0;
-  }
+  double ToAlpha(double raw) const { return max > min ? (raw - min) / (max - min) : 0.0; }
   double NeutralAlpha() const { return ToAlpha(neutral); }
 };
 
@@ -42,8 +39,8 @@ struct ParamInfo {
 // a point on a face given by barycentric weights.
 struct LandmarkBinding {
   int ibug_index = 0;
-  int vertex = -1;                 // >= 0 for a vertex binding
-  int face = -1;                   // >= 0 for a barycentric binding
+  int vertex = -1;  // >= 0 for a vertex binding
+  int face = -1;    // >= 0 for a barycentric binding
   Eigen::Vector3d barycentric{1.0, 0.0, 0.0};
 };
 
@@ -51,8 +48,8 @@ struct LandmarkMap {
   std::vector<LandmarkBinding> bindings;  // usually 68, some may be missing
 
   // Position of a binding on a mesh with these vertices and faces.
-  Eigen::Vector3d Position(const LandmarkBinding& binding,
-                           const Vertices& vertices, const Faces& faces) const;
+  Eigen::Vector3d Position(const LandmarkBinding& binding, const Vertices& vertices,
+                           const Faces& faces) const;
 };
 
 // Orientation and units of the model frame, so cameras and reports can be
@@ -144,9 +141,7 @@ class HeadModel {
 
   // Render-only parts placed for alpha (as Evaluate(alpha); InputError for a
   // bad alpha); none by default. Not counted as evaluations.
-  virtual std::vector<RenderPart> RenderParts(const Eigen::VectorXd& /*alpha*/) const {
-    return {};
-  }
+  virtual std::vector<RenderPart> RenderParts(const Eigen::VectorXd& /*alpha*/) const { return {}; }
 
   // How many times Evaluate() ran (black-box cost accounting).
   int64_t EvaluationCount() const { return evaluation_count_.load(); }

@@ -24,8 +24,7 @@ std::unique_ptr<HeadModel> LoadModel(const std::filesystem::path& path,
       if (std::filesystem::exists(path / "avatar_lad.xml")) {
         return LoadLadModel(path / "avatar_lad.xml", options);
       }
-      throw InputError("model folder " + path.string() +
-                       " has no model.json (nor avatar_lad.xml)");
+      throw InputError("model folder " + path.string() + " has no model.json (nor avatar_lad.xml)");
     }
   }
   std::string ext = file.extension().string();

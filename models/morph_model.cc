@@ -20,8 +20,7 @@ bool ParseNumber(const std::string& token, double* value) {
 
 std::string StripComment(const std::string& line) {
   std::string out = line.substr(0, line.find('#'));
-  while (!out.empty() && (out.back() == '\r' || out.back() == ' ' ||
-                          out.back() == '\t')) {
+  while (!out.empty() && (out.back() == '\r' || out.back() == ' ' || out.back() == '\t')) {
     out.pop_back();
   }
   return out;
@@ -72,21 +71,18 @@ SparseDelta ParseTarget(const std::string& text, const std::filesystem::path& pa
                        std::to_string(fields.size()) + " fields");
     }
     long index = -1;
-    auto parsed = std::from_chars(fields[0].data(), fields[0].data() + fields[0].size(),
-                                  index);
+    auto parsed = std::from_chars(fields[0].data(), fields[0].data() + fields[0].size(), index);
     if (parsed.ec != std::errc() || parsed.ptr != fields[0].data() + fields[0].size()) {
       throw InputError(where + ": vertex index '" + fields[0] + "' is not an integer");
     }
     if (index < 0 || index >= num_vertices) {
-      throw InputError(where + ": vertex index " + fields[0] +
-                       " is out of range (base mesh has " + std::to_string(num_vertices) +
-                       " vertices)");
+      throw InputError(where + ": vertex index " + fields[0] + " is out of range (base mesh has " +
+                       std::to_string(num_vertices) + " vertices)");
     }
     Eigen::Vector3d offset;
     for (int c = 0; c < 3; ++c) {
       double value = 0.0;
-      if (!ParseNumber(fields[static_cast<size_t>(c + 1)], &value) ||
-          !std::isfinite(value)) {
+      if (!ParseNumber(fields[static_cast<size_t>(c + 1)], &value) || !std::isfinite(value)) {
         throw InputError(where + ": '" + fields[static_cast<size_t>(c + 1)] +
                          "' is not a finite number");
       }
@@ -98,8 +94,7 @@ SparseDelta ParseTarget(const std::string& text, const std::filesystem::path& pa
   return delta;
 }
 
-std::string FormatTarget(const SparseDelta& delta, const std::string& comment,
-                         int digits) {
+std::string FormatTarget(const SparseDelta& delta, const std::string& comment, int digits) {
   std::string out;
   std::istringstream comment_lines(comment);
   std::string line;
@@ -109,8 +104,8 @@ std::string FormatTarget(const SparseDelta& delta, const std::string& comment,
     const Eigen::Vector3d& d = delta.offsets[j];
     // Print -0 as 0 so regenerated files are byte-identical across compilers.
     auto clean = [](double v) { return v == 0.0 ? 0.0 : v; };
-    std::snprintf(buffer, sizeof(buffer), "%d %.*g %.*g %.*g\n", delta.indices[j],
-                  digits, clean(d[0]), digits, clean(d[1]), digits, clean(d[2]));
+    std::snprintf(buffer, sizeof(buffer), "%d %.*g %.*g %.*g\n", delta.indices[j], digits,
+                  clean(d[0]), digits, clean(d[1]), digits, clean(d[2]));
     out += buffer;
   }
   return out;
@@ -146,16 +141,15 @@ Eigen::VectorXd ReadImportance(const std::filesystem::path& path, int num_vertic
     while (tokens >> token) {
       double value = 0.0;
       if (!ParseNumber(token, &value) || !std::isfinite(value) || value < 0.0) {
-        throw InputError(path.string() + ":" + std::to_string(line_number) + ": '" +
-                         token + "' is not a finite non-negative number");
+        throw InputError(path.string() + ":" + std::to_string(line_number) + ": '" + token +
+                         "' is not a finite non-negative number");
       }
       values.push_back(value);
     }
   }
   if (static_cast<int>(values.size()) != num_vertices) {
     throw InputError(path.string() + ": has " + std::to_string(values.size()) +
-                     " values but the base mesh has " + std::to_string(num_vertices) +
-                     " vertices");
+                     " values but the base mesh has " + std::to_string(num_vertices) + " vertices");
   }
   return Eigen::Map<Eigen::VectorXd>(values.data(), static_cast<Eigen::Index>(values.size()));
 }
@@ -276,8 +270,8 @@ std::unique_ptr<MorphModel> MorphModel::Load(const std::filesystem::path& model_
 
   const std::string landmarks = OptionalString(json, "landmarks", "", where);
   if (!landmarks.empty()) {
-    model->landmarks_ = ReadLandmarkMap(folder / landmarks, num_vertices,
-                                        static_cast<int>(model->faces_.rows()));
+    model->landmarks_ =
+        ReadLandmarkMap(folder / landmarks, num_vertices, static_cast<int>(model->faces_.rows()));
   }
   const std::string importance = OptionalString(json, "importance", "", where);
   if (!importance.empty()) {

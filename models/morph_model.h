@@ -25,8 +25,7 @@ SparseDelta ParseTarget(const std::string& text, const std::filesystem::path& so
 
 // Writes a .target file with `digits` significant digits (only the listed
 // vertices; a morph's untouched vertices are simply absent).
-std::string FormatTarget(const SparseDelta& delta, const std::string& comment,
-                         int digits = 5);
+std::string FormatTarget(const SparseDelta& delta, const std::string& comment, int digits = 5);
 
 // Parses "+x", "-y", ... into a unit vector; InputError names `key`/`where`.
 Eigen::Vector3d ParseAxis(const std::string& text, const std::string& where);
@@ -43,9 +42,7 @@ class MorphModel : public HeadModel {
   std::string Name() const override { return name_; }
   std::filesystem::path Source() const override { return source_; }
   const std::vector<ParamInfo>& Params() const override { return params_; }
-  int NumVertices() const override {
-    return static_cast<int>(morphs_.base().rows());
-  }
+  int NumVertices() const override { return static_cast<int>(morphs_.base().rows()); }
   const Faces& GetFaces() const override { return faces_; }
   bool HasJacobian() const override { return true; }
   Eigen::SparseMatrix<double> Jacobian(const Eigen::VectorXd& alpha) const override;

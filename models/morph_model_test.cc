@@ -1,8 +1,8 @@
 #include "models/morph_model.h"
 
-#include <fstream>
-
 #include <gtest/gtest.h>
+
+#include <fstream>
 
 #include "core/error.h"
 #include "core/file_util.h"
@@ -91,8 +91,8 @@ TEST(MorphModelTest, JacobianUsesTheRightHandPieceAtThePairKink) {
   const Eigen::MatrixXd j = Eigen::MatrixXd(model->Jacobian(alpha));
   ASSERT_EQ(j.rows(), 12);
   ASSERT_EQ(j.cols(), 2);
-  EXPECT_NEAR(j(3 * 1 + 0, 0), 2.0 * 2.0, kTol);   // span 2 x dx 2
-  EXPECT_NEAR(j(3 * 0 + 1, 1), 4.0 * 3.0, kTol);   // right piece: positive target
+  EXPECT_NEAR(j(3 * 1 + 0, 0), 2.0 * 2.0, kTol);  // span 2 x dx 2
+  EXPECT_NEAR(j(3 * 0 + 1, 1), 4.0 * 3.0, kTol);  // right piece: positive target
   alpha[1] = 0.1;
   const Eigen::MatrixXd left = Eigen::MatrixXd(model->Jacobian(alpha));
   EXPECT_NEAR(left(3 * 0 + 1, 1), 4.0 * 1.0, kTol);  // d|v|/dalpha = -4, delta -1

@@ -2,10 +2,10 @@
 // unit tests so that every regression input found by fuzzing stays rejected
 // cleanly even when nobody runs the fuzzers, and the hand-made valid seeds
 // stay valid (they are the fuzzers' starting points).
+#include <gtest/gtest.h>
+
 #include <fstream>
 #include <string>
-
-#include <gtest/gtest.h>
 
 #include "core/error.h"
 #include "core/file_util.h"
@@ -58,8 +58,7 @@ TEST(ReaderSeedsTest, ValidLlmSeedsParseAsWritten) {
 }
 
 TEST(ReaderSeedsTest, LlmWithoutVerticesIsRejected) {
-  EXPECT_NE(ErrorOf([] { ReadLlm(Seed("llm/regression-zero-vertices")); })
-                .find("numVertices is 0"),
+  EXPECT_NE(ErrorOf([] { ReadLlm(Seed("llm/regression-zero-vertices")); }).find("numVertices is 0"),
             std::string::npos);
 }
 
@@ -93,8 +92,7 @@ TEST(ReaderSeedsTest, TargetSeedsParse) {
   const SparseDelta basic = ReadTargetFile(Seed("target/basic.target"), 6762);
   EXPECT_EQ(basic.indices, (std::vector<int>{0, 17, 6761}));
   EXPECT_DOUBLE_EQ(basic.offsets[2].z(), 3.0);
-  EXPECT_NE(ErrorOf([] { ReadTargetFile(Seed("target/basic.target"), 6761); })
-                .find("out of range"),
+  EXPECT_NE(ErrorOf([] { ReadTargetFile(Seed("target/basic.target"), 6761); }).find("out of range"),
             std::string::npos);
 }
 

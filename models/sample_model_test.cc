@@ -1,15 +1,14 @@
 // The shipped sample model: loads, is a closed manifold head of the right
 // size with a usable landmark map, and regenerates byte-identically.
-#if defined(__GNUC__) && !defined(__clang__)  // clang lacks the warning
+#if defined(__GNUC__) && !defined(__clang__)            // clang lacks the warning
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"  // OpenMesh at -O2
 #endif
 
-#include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
+#include <gtest/gtest.h>
 
+#include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
 #include <cstdlib>
 #include <random>
-
-#include <gtest/gtest.h>
 
 #include "core/file_util.h"
 #include "core/testing.h"

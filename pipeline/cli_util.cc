@@ -7,10 +7,8 @@
 namespace headfit {
 
 void AddCommonOptions(CLI::App& app, CommonOptions* options) {
-  app.add_option("--config", options->config_file,
-                 "YAML file overriding configs/default.yaml");
-  app.add_option("--set", options->overrides, "Override one option: stage.key=value")
-      ->take_all();
+  app.add_option("--config", options->config_file, "YAML file overriding configs/default.yaml");
+  app.add_option("--set", options->overrides, "Override one option: stage.key=value")->take_all();
   app.add_flag("-v,--verbose", options->verbose, "More detail on stderr");
   app.add_flag("-q,--quiet", options->quiet, "Only warnings and errors on stderr");
 }

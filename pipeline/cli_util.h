@@ -2,12 +2,11 @@
 #ifndef HEADFIT_PIPELINE_CLI_UTIL_H_
 #define HEADFIT_PIPELINE_CLI_UTIL_H_
 
+#include <CLI/CLI.hpp>
 #include <filesystem>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <CLI/CLI.hpp>
 
 #include "core/config.h"
 

@@ -39,13 +39,11 @@ int RunEvalCommand(const Args& args) {
   std::string work_dir, truth_path;
   CommonOptions common;
   app.add_option("WORK_DIR", work_dir, "Workspace folder")->required();
-  app.add_option("--truth", truth_path, "truth.json written by headfit synth")
-      ->required();
+  app.add_option("--truth", truth_path, "truth.json written by headfit synth")->required();
   AddCommonOptions(app, &common);
   if (auto code = ParseArgs(app, args)) return *code;
   ApplyVerbosity(common);
-  if (!fs::is_directory(work_dir))
-    throw InputError(work_dir + ": workspace does not exist");
+  if (!fs::is_directory(work_dir)) throw InputError(work_dir + ": workspace does not exist");
   const Config config = LoadConfig(common);
   const fs::path model_path = ResolveTruthModel(truth_path);
   const auto model = LoadModel(model_path, ModelOptionsFromConfig(config));
@@ -54,24 +52,17 @@ int RunEvalCommand(const Args& args) {
 
   const std::string units = result.value("units", std::string());
   std::cout << "param_mae            " << Figure(result["param_mae"]) << "\n"
-            << "param_max_err        " << Figure(result["param_max_err"])
-            << "\n"
-            << "fitted_rmse          " << Figure(result["fitted_rmse"], units)
-            << "\n"
-            << "fitted_rmse_rel      " << Figure(result["fitted_rmse_rel"])
-            << "\n"
-            << "calibrated_rmse      "
-            << Figure(result["calibrated_rmse"], units) << "\n"
-            << "calibrated_rmse_rel  " << Figure(result["calibrated_rmse_rel"])
-            << "\n"
-            << "calibrated_rmse_rel_face " << Figure(result["calibrated_rmse_rel_face"])
-            << "\n";
+            << "param_max_err        " << Figure(result["param_max_err"]) << "\n"
+            << "fitted_rmse          " << Figure(result["fitted_rmse"], units) << "\n"
+            << "fitted_rmse_rel      " << Figure(result["fitted_rmse_rel"]) << "\n"
+            << "calibrated_rmse      " << Figure(result["calibrated_rmse"], units) << "\n"
+            << "calibrated_rmse_rel  " << Figure(result["calibrated_rmse_rel"]) << "\n"
+            << "calibrated_rmse_rel_face " << Figure(result["calibrated_rmse_rel_face"]) << "\n";
   for (const char* mesh : {"fitted", "calibrated"}) {
     if (!result["regions"].contains(mesh)) continue;
     std::cout << mesh << " rmse by region:";
     for (const char* region : {"face", "side", "back"}) {
-      std::cout << "  " << region << " "
-                << Figure(result["regions"][mesh][region]["rmse"], units);
+      std::cout << "  " << region << " " << Figure(result["regions"][mesh][region]["rmse"], units);
     }
     std::cout << "\n";
   }

@@ -1,13 +1,12 @@
 // `headfit model info MODEL` and `headfit model eval MODEL (--params P.json |
 // --random SEED | --neutral) -o mesh.obj`: look inside a head model Xi and
 // evaluate it. MODEL is a model folder, a model.json or a LAD avatar_lad.xml.
+#include <CLI/CLI.hpp>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <iostream>
 #include <random>
-
-#include <CLI/CLI.hpp>
 
 #include "core/error.h"
 #include "core/file_util.h"
@@ -70,8 +69,8 @@ int Info(const HeadModel& model) {
             << "source     " << model.Source().string() << "\n"
             << "vertices   " << model.NumVertices() << "\n"
             << "faces      " << model.GetFaces().rows() << "\n"
-            << "units      " << frame.units << " (" << Number(frame.meters_per_unit)
-            << " m), up " << axis(frame.up) << ", forward " << axis(frame.forward) << "\n"
+            << "units      " << frame.units << " (" << Number(frame.meters_per_unit) << " m), up "
+            << axis(frame.up) << ", forward " << axis(frame.forward) << "\n"
             << "landmarks  " << model.Landmarks().bindings.size() << "\n"
             << "importance " << (model.Importance().size() ? "per vertex" : "uniform") << "\n"
             << "jacobian   " << (model.HasJacobian() ? "analytic" : "none (black box)") << "\n"
@@ -96,10 +95,9 @@ int Info(const HeadModel& model) {
         ++movers[static_cast<size_t>(i)];
       }
     }
-    std::printf("%4d  %-28s %-16s %10s %10s %10s %8s %6s %8d\n", k, p.name.c_str(),
-                p.id.c_str(), Number(p.min).c_str(), Number(p.max).c_str(),
-                Number(p.neutral).c_str(), Number(p.NeutralAlpha()).c_str(),
-                p.fitted ? "yes" : "no", moved);
+    std::printf("%4d  %-28s %-16s %10s %10s %10s %8s %6s %8d\n", k, p.name.c_str(), p.id.c_str(),
+                Number(p.min).c_str(), Number(p.max).c_str(), Number(p.neutral).c_str(),
+                Number(p.NeutralAlpha()).c_str(), p.fitted ? "yes" : "no", moved);
     progress.Step();
   }
   // phi_i = 1 / m_i, m_i = number of parameters that move vertex i.
@@ -131,16 +129,18 @@ int Info(const HeadModel& model) {
 }  // namespace
 
 int RunModelCommand(const Args& args) {
-  CLI::App app("Inspect or evaluate a head model Xi (a model folder, a model.json or a LAD\n"
-               "avatar_lad.xml with its mesh files beside it).",
-               "model");
+  CLI::App app(
+      "Inspect or evaluate a head model Xi (a model folder, a model.json or a LAD\n"
+      "avatar_lad.xml with its mesh files beside it).",
+      "model");
   app.require_subcommand(1);
   CommonOptions common;
   AddCommonOptions(app, &common);
   std::string model_path;
   CLI::App* info = app.add_subcommand(
-      "info", "Parameters (ranges, neutral values, vertices moved), vertex and face counts and "
-              "statistics of phi = 1/m.");
+      "info",
+      "Parameters (ranges, neutral values, vertices moved), vertex and face counts and "
+      "statistics of phi = 1/m.");
   info->add_option("MODEL", model_path, "Model folder, model.json or avatar_lad.xml")->required();
   CLI::App* eval = app.add_subcommand("eval", "Evaluate T(alpha) and write the mesh.");
   eval->add_option("MODEL", model_path, "Model folder, model.json or avatar_lad.xml")->required();
@@ -150,8 +150,8 @@ int RunModelCommand(const Args& args) {
   auto* params_opt = eval->add_option("--params", params_file,
                                       "JSON {\"params\": {name: alpha01}} (LAD: name or id); "
                                       "missing params are neutral");
-  auto* random_opt = eval->add_option("--random", seed,
-                                      "Uniform random alpha for the fitted params (seed)");
+  auto* random_opt =
+      eval->add_option("--random", seed, "Uniform random alpha for the fitted params (seed)");
   auto* neutral_opt = eval->add_flag("--neutral", neutral, "The neutral head O");
   params_opt->excludes(random_opt)->excludes(neutral_opt);
   random_opt->excludes(neutral_opt);

@@ -44,10 +44,11 @@ void PrintResults(const fs::path& work_dir, const std::vector<StageOutcome>& out
 }  // namespace
 
 int RunRunCommand(const Args& args) {
-  CLI::App app("Run the pipeline from a photo folder to model parameters:\n"
-               "ingest -> landmarks -> reconstruct -> calibrate -> fit -> report.\n"
-               "A stage whose inputs and options are unchanged is skipped.",
-               "run");
+  CLI::App app(
+      "Run the pipeline from a photo folder to model parameters:\n"
+      "ingest -> landmarks -> reconstruct -> calibrate -> fit -> report.\n"
+      "A stage whose inputs and options are unchanged is skipped.",
+      "run");
   std::string photos_dir, work_dir, model, from, only, to;
   bool force = false;
   CommonOptions common;
@@ -55,8 +56,7 @@ int RunRunCommand(const Args& args) {
   app.add_option("-o,--output", work_dir, "Workspace folder (created)")->required();
   app.add_option("--model", model,
                  "Model folder, model.json or LAD avatar_lad.xml (default: the sample model)");
-  auto* from_option =
-      app.add_option("--from", from, "Rerun this stage and every stage after it");
+  auto* from_option = app.add_option("--from", from, "Rerun this stage and every stage after it");
   auto* only_option = app.add_option("--only", only, "Run only this stage");
   app.add_option("--to", to, "Stop after this stage");
   app.add_flag("--force", force, "Rerun stages even when up to date");

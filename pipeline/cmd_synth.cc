@@ -18,10 +18,8 @@ namespace {
 void ParseSize(const std::string& text, int* width, int* height) {
   int w = 0, h = 0;
   char x = 0, extra = 0;
-  if (std::sscanf(text.c_str(), "%d%c%d%c", &w, &x, &h, &extra) != 3 ||
-      (x != 'x' && x != 'X')) {
-    throw InputError("--size: expected WIDTHxHEIGHT (e.g. 1024x768), got '" +
-                     text + "'");
+  if (std::sscanf(text.c_str(), "%d%c%d%c", &w, &x, &h, &extra) != 3 || (x != 'x' && x != 'X')) {
+    throw InputError("--size: expected WIDTHxHEIGHT (e.g. 1024x768), got '" + text + "'");
   }
   *width = w;
   *height = h;
@@ -52,8 +50,7 @@ void WriteAnnotations(const std::filesystem::path& out_dir) {
       LogWarning(it.key() + ": the model does not bind every landmark; no .pts written");
       continue;
     }
-    WritePtsFile(out_dir / (std::filesystem::path(it.key()).stem().string() + ".pts"),
-                 landmarks);
+    WritePtsFile(out_dir / (std::filesystem::path(it.key()).stem().string() + ".pts"), landmarks);
   }
 }
 
@@ -73,58 +70,43 @@ int RunSynthCommand(const Args& args) {
   uint64_t random_seed = 0;
   CommonOptions common;
   bool no_hair = false;
-  app.add_option("--model", model_path,
-                 "Model folder, model.json or LAD avatar_lad.xml")
+  app.add_option("--model", model_path, "Model folder, model.json or LAD avatar_lad.xml")
       ->required();
-  app.add_option("-o,--output", out_dir,
-                 "Output folder for the photos (created)")
-      ->required();
+  app.add_option("-o,--output", out_dir, "Output folder for the photos (created)")->required();
   auto* params_option = app.add_option(
-      "--params", params_file,
-      "JSON {\"params\": {name: value in [0,1]}}; others stay neutral");
+      "--params", params_file, "JSON {\"params\": {name: value in [0,1]}}; others stay neutral");
   auto* random_option = app.add_option(
-      "--random", random_seed,
-      "Draw fitted parameters uniformly in [0.2, 0.8] with this seed");
+      "--random", random_seed, "Draw fitted parameters uniformly in [0.2, 0.8] with this seed");
   params_option->excludes(random_option);
-  app.add_option("--views", options.rig.views,
-                 "Number of views (ring and dome)")
+  app.add_option("--views", options.rig.views, "Number of views (ring and dome)")
       ->capture_default_str();
   app.add_option("--size", size, "Image size WIDTHxHEIGHT (default 1024x768)");
-  app.add_option(
-         "--rig", options.rig.rig,
-         "ring (+-75 deg around the face), dome (rings at -10, 15, 40 deg)\n"
-         "or a JSON file of camera poses")
+  app.add_option("--rig", options.rig.rig,
+                 "ring (+-75 deg around the face), dome (rings at -10, 15, 40 deg)\n"
+                 "or a JSON file of camera poses")
       ->capture_default_str();
   app.add_option("--focal-mm", options.rig.focal_mm, "Lens focal length in mm")
       ->capture_default_str();
-  app.add_option("--sensor-width-mm", options.rig.sensor_width_mm,
-                 "Sensor width in mm")
+  app.add_option("--sensor-width-mm", options.rig.sensor_width_mm, "Sensor width in mm")
       ->capture_default_str();
   app.add_option("--half-angle", options.rig.ring_half_angle_deg,
                  "Ring azimuth range +-degrees around the face direction")
       ->capture_default_str();
-  app.add_option("--elevation", options.rig.ring_elevation_deg,
-                 "Ring elevation in degrees")
+  app.add_option("--elevation", options.rig.ring_elevation_deg, "Ring elevation in degrees")
       ->capture_default_str();
-  app.add_option("--fill", options.rig.fill,
-                 "Share of the image height the head spans")
+  app.add_option("--fill", options.rig.fill, "Share of the image height the head spans")
       ->capture_default_str();
-  app.add_option("--noise", options.render.noise_sigma,
-                 "Gaussian pixel noise sigma in 8-bit units")
+  app.add_option("--noise", options.render.noise_sigma, "Gaussian pixel noise sigma in 8-bit units")
       ->capture_default_str();
-  app.add_option("--seed", options.render.seed,
-                 "Seed of the backdrop and pixel noise")
+  app.add_option("--seed", options.render.seed, "Seed of the backdrop and pixel noise")
       ->capture_default_str();
   app.add_option("--supersample", options.render.supersample,
                  "Anti-aliasing samples per pixel along each axis")
       ->capture_default_str();
-  app.add_option("--ambient", options.render.ambient, "Ambient light level")
+  app.add_option("--ambient", options.render.ambient, "Ambient light level")->capture_default_str();
+  app.add_option("--texture-seed", options.appearance.seed, "Seed of the skin and hair pattern")
       ->capture_default_str();
-  app.add_option("--texture-seed", options.appearance.seed,
-                 "Seed of the skin and hair pattern")
-      ->capture_default_str();
-  app.add_option("--freckles", options.appearance.freckles,
-                 "Freckle density in [0, 1]")
+  app.add_option("--freckles", options.appearance.freckles, "Freckle density in [0, 1]")
       ->capture_default_str();
   app.add_flag("--no-hair", no_hair, "Do not paint hair on the scalp");
   bool no_eyeballs = false;
@@ -139,8 +121,7 @@ int RunSynthCommand(const Args& args) {
   app.add_flag("--annotations", annotations,
                "Also write iBUG .pts landmark annotations beside each photo "
                "(read by the landmarks stage's `file`/`auto` backends)");
-  app.add_option("--threads", options.render.threads, "Rendering threads")
-      ->capture_default_str();
+  app.add_option("--threads", options.render.threads, "Rendering threads")->capture_default_str();
   AddCommonOptions(app, &common);
   if (auto code = ParseArgs(app, args)) return *code;
   ApplyVerbosity(common);
@@ -149,19 +130,16 @@ int RunSynthCommand(const Args& args) {
   options.render_parts = !no_eyeballs;
 
   const Config config = LoadConfig(common);
-  options.appearance.texture =
-      texture.empty() ? config.GetString("synth.texture") : texture;
+  options.appearance.texture = texture.empty() ? config.GetString("synth.texture") : texture;
   options.appearance.texture_base = config.GetString("synth.texture_base");
-  options.appearance.texture_detail_strength =
-      config.GetDouble("synth.texture_detail_strength");
+  options.appearance.texture_detail_strength = config.GetDouble("synth.texture_detail_strength");
   options.Check();
   const auto model = LoadModel(model_path, ModelOptionsFromConfig(config));
   Eigen::VectorXd alpha = model->NeutralAlpha();
   if (!params_file.empty()) {
     alpha = ReadParamsFile(params_file, *model);
   } else if (random_option->count() > 0) {
-    alpha =
-        RandomAlpha(*model, random_seed, options.random_lo, options.random_hi);
+    alpha = RandomAlpha(*model, random_seed, options.random_lo, options.random_hi);
   }
   SynthesizePhotos(*model, model_path, alpha, options, out_dir);
   if (annotations) WriteAnnotations(out_dir);

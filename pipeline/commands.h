@@ -11,11 +11,11 @@ namespace headfit {
 
 using Args = std::vector<std::string>;
 
-int RunRunCommand(const Args& args);          // headfit run PHOTOS -o WORK
+int RunRunCommand(const Args& args);                              // headfit run PHOTOS -o WORK
 int RunStageCommand(const std::string& stage, const Args& args);  // headfit STAGE WORK
-int RunModelCommand(const Args& args);        // headfit model info|eval ...
-int RunSynthCommand(const Args& args);        // headfit synth ...
-int RunEvalCommand(const Args& args);         // headfit eval WORK --truth T
+int RunModelCommand(const Args& args);                            // headfit model info|eval ...
+int RunSynthCommand(const Args& args);                            // headfit synth ...
+int RunEvalCommand(const Args& args);                             // headfit eval WORK --truth T
 // `headfit fit WORK_DIR` is a stage; `headfit fit --model M --calibrated C -o
 // OUT` is the standalone form. RunStageCommand("fit") hands the latter here.
 int RunStandaloneFitCommand(const Args& args);

@@ -62,9 +62,9 @@ class TiffReader {
   }
   std::optional<double> Number(const Entry& e) const {
     if (e.count < 1) return std::nullopt;
-    if (e.type == 3) return U16(e.value_at);          // SHORT
-    if (e.type == 4) return U32(e.value_at);          // LONG
-    if (e.type == 5 || e.type == 10) {                // (S)RATIONAL, by pointer
+    if (e.type == 3) return U16(e.value_at);  // SHORT
+    if (e.type == 4) return U32(e.value_at);  // LONG
+    if (e.type == 5 || e.type == 10) {        // (S)RATIONAL, by pointer
       const uint32_t at = U32(e.value_at);
       if (!InRange(at, 8)) return std::nullopt;
       const double num = e.type == 5 ? double(U32(at)) : double(int32_t(U32(at)));
@@ -143,11 +143,17 @@ ImageHeader ParseImageHeader(std::string_view b, const std::string& source) {
     while (at + 4 <= b.size()) {
       if (uint8_t(b[at]) != 0xFF) throw InputError(source + ": corrupt JPEG (bad marker)");
       const uint8_t marker = uint8_t(b[at + 1]);
-      if (marker == 0xFF) { ++at; continue; }  // fill byte
-      if (marker == 0xD8 || (marker >= 0xD0 && marker <= 0xD7)) { at += 2; continue; }
+      if (marker == 0xFF) {
+        ++at;
+        continue;
+      }  // fill byte
+      if (marker == 0xD8 || (marker >= 0xD0 && marker <= 0xD7)) {
+        at += 2;
+        continue;
+      }
       const uint16_t length = BigEndian16(b, at + 2);
-      const bool is_sof = marker >= 0xC0 && marker <= 0xCF && marker != 0xC4 &&
-                          marker != 0xC8 && marker != 0xCC;
+      const bool is_sof =
+          marker >= 0xC0 && marker <= 0xCF && marker != 0xC4 && marker != 0xC8 && marker != 0xCC;
       if (is_sof) {
         if (at + 9 > b.size()) break;
         header.height = BigEndian16(b, at + 5);
@@ -157,7 +163,8 @@ ImageHeader ParseImageHeader(std::string_view b, const std::string& source) {
       if (length < 2) throw InputError(source + ": corrupt JPEG (bad segment length)");
       at += 2 + length;
     }
-    if (header.width == 0) throw InputError(source + ": corrupt or truncated JPEG (no frame header)");
+    if (header.width == 0)
+      throw InputError(source + ": corrupt or truncated JPEG (no frame header)");
   } else if (b.size() >= 2 && b[0] == 'P' && (b[1] == '3' || b[1] == '5' || b[1] == '6')) {
     header.format = "ppm";
     // Magic, then width, height and maxval separated by whitespace/comments.
@@ -239,8 +246,7 @@ std::optional<FocalEstimate> FocalLengthInPixels(const ExifInfo& exif, int width
   }
   if (exif.focal_35mm) {
     // 35 mm equivalent: the long side of the image spans 36 mm.
-    return FocalEstimate{*exif.focal_35mm / 36.0 * std::max(width, height),
-                         "35 mm equivalent"};
+    return FocalEstimate{*exif.focal_35mm / 36.0 * std::max(width, height), "35 mm equivalent"};
   }
   return std::nullopt;
 }

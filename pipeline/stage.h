@@ -24,12 +24,12 @@
 namespace headfit {
 
 struct StageContext {
-  std::string stage;                // "ingest", "landmarks", ...
-  std::filesystem::path work_dir;   // WORK_DIR
-  std::filesystem::path stage_dir;  // WORK_DIR/<stage>, exists
-  std::filesystem::path photos_dir; // from WORK_DIR/workspace.json
-  std::filesystem::path model_path; // the model recorded in the workspace
-  const Config* config = nullptr;   // effective configuration
+  std::string stage;                 // "ingest", "landmarks", ...
+  std::filesystem::path work_dir;    // WORK_DIR
+  std::filesystem::path stage_dir;   // WORK_DIR/<stage>, exists
+  std::filesystem::path photos_dir;  // from WORK_DIR/workspace.json
+  std::filesystem::path model_path;  // the model recorded in the workspace
+  const Config* config = nullptr;    // effective configuration
 
   // Registers a file the stage read (hashed into the manifest).
   void AddInput(const std::filesystem::path& path);

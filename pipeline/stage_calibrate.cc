@@ -4,11 +4,10 @@
 // reprojection.json and one overlay PNG per registered view.
 #include <algorithm>
 #include <cmath>
-#include <string>
-#include <vector>
-
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <string>
+#include <vector>
 
 #include "calibration/calibrate.h"
 #include "core/error.h"
@@ -51,8 +50,8 @@ void WriteOverlay(const std::filesystem::path& photo, const std::filesystem::pat
     // Fixed-point (shift 4) keeps sub-pixel positions with anti-aliasing.
     auto line = [&](const cv::Point2d& p, const cv::Point2d& q) {
       cv::line(lines, cv::Point(cvRound(p.x * 16), cvRound(p.y * 16)),
-               cv::Point(cvRound(q.x * 16), cvRound(q.y * 16)), cv::Scalar(255, 220, 0),
-               thickness, cv::LINE_AA, 4);
+               cv::Point(cvRound(q.x * 16), cvRound(q.y * 16)), cv::Scalar(255, 220, 0), thickness,
+               cv::LINE_AA, 4);
     };
     line(pa, pb);
     line(pb, pc);
@@ -128,13 +127,12 @@ void RunCalibrateStage(StageContext& context) {
                      {"rigid_rms_px", r.rigid_rms_px}});
   }
   WriteJsonFile(dir / "reprojection.json", Json{{"views", views}});
-  WriteJsonFile(dir / "alignment.json",
-                Json{{"format", "headfit-alignment/1"},
-                     {"world_from_model", result.world_from_model.ToJson()},
-                     {"model_units", frame.units},
-                     {"world_units", input.metric ? "mm" : "arbitrary"},
-                     {"warnings", result.warnings},
-                     {"diagnostics", result.diagnostics}});
+  WriteJsonFile(dir / "alignment.json", Json{{"format", "headfit-alignment/1"},
+                                             {"world_from_model", result.world_from_model.ToJson()},
+                                             {"model_units", frame.units},
+                                             {"world_units", input.metric ? "mm" : "arbitrary"},
+                                             {"warnings", result.warnings},
+                                             {"diagnostics", result.diagnostics}});
 
   // Overlays of C on every registered photo.
   const Vertices world = result.world_from_model.Apply(result.calibrated.vertices);
@@ -161,17 +159,16 @@ void RunCalibrateStage(StageContext& context) {
     mean_rms += r.rms_px / std::max<size_t>(1, result.reprojection.size());
   }
   const Json& d = result.diagnostics;
-  context.summary = {
-      {"scale", result.world_from_model.scale},
-      {"metric", input.metric},
-      {"points_used", d["icp"]["points_used"]},
-      {"surface_rms_rigid_rel_height", d["surface_rms_rigid_rel_height"]},
-      {"surface_rms_calibrated_rel_height", d["surface_rms_calibrated_rel_height"]},
-      {"reprojection_rms_px_mean", mean_rms},
-      {"reprojection_rms_px_worst", worst_rms},
-      {"overlays", overlays},
-      {"warnings", result.warnings},
-      {"seconds", d["seconds"]}};
+  context.summary = {{"scale", result.world_from_model.scale},
+                     {"metric", input.metric},
+                     {"points_used", d["icp"]["points_used"]},
+                     {"surface_rms_rigid_rel_height", d["surface_rms_rigid_rel_height"]},
+                     {"surface_rms_calibrated_rel_height", d["surface_rms_calibrated_rel_height"]},
+                     {"reprojection_rms_px_mean", mean_rms},
+                     {"reprojection_rms_px_worst", worst_rms},
+                     {"overlays", overlays},
+                     {"warnings", result.warnings},
+                     {"seconds", d["seconds"]}};
 }
 
 }  // namespace headfit

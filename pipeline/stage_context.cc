@@ -46,8 +46,8 @@ std::filesystem::path StageContext::UpstreamOutput(const std::string& upstream_s
   const std::filesystem::path path = dir / file_name;
   if (!std::filesystem::exists(path)) {
     throw StageError(path.string() + ": missing output of stage '" + upstream_stage +
-                     "'; rerun it with `headfit " + upstream_stage + " " +
-                     work_dir.string() + " --force`");
+                     "'; rerun it with `headfit " + upstream_stage + " " + work_dir.string() +
+                     " --force`");
   }
   AddInput(path);
   return path;
@@ -75,8 +75,9 @@ void CheckAllStageOptions(const Config& config) {
 
 void CheckCalibratedTopology(const Mesh& calibrated, const HeadModel& model,
                              const std::string& source) {
-  const std::string fix = "; C must keep the model's vertex order and faces (as the calibrate "
-                          "stage's calibrated.obj does)";
+  const std::string fix =
+      "; C must keep the model's vertex order and faces (as the calibrate "
+      "stage's calibrated.obj does)";
   if (calibrated.num_vertices() != model.NumVertices()) {
     throw InputError(source + ": " + std::to_string(calibrated.num_vertices()) +
                      " vertices, but model " + model.Name() + " has " +
@@ -85,9 +86,8 @@ void CheckCalibratedTopology(const Mesh& calibrated, const HeadModel& model,
   if (calibrated.num_faces() == 0) return;  // a point set in the model's order
   const Faces& faces = model.GetFaces();
   if (calibrated.faces.rows() != faces.rows()) {
-    throw InputError(source + ": " + std::to_string(calibrated.num_faces()) +
-                     " faces, but model " + model.Name() + " has " +
-                     std::to_string(faces.rows()) + fix);
+    throw InputError(source + ": " + std::to_string(calibrated.num_faces()) + " faces, but model " +
+                     model.Name() + " has " + std::to_string(faces.rows()) + fix);
   }
   for (int f = 0; f < faces.rows(); ++f) {
     if (calibrated.faces.row(f) != faces.row(f)) {

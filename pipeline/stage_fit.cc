@@ -15,8 +15,7 @@ void RunFitStage(StageContext& context) {
   const Mesh calibrated = ReadMesh(calibrated_path);
   const HeadModel& model = context.Model();
   CheckCalibratedTopology(calibrated, model, calibrated_path.string());
-  LogInfo("fit: " + std::to_string(model.NumParams()) + " parameters, solver " +
-          options.solver);
+  LogInfo("fit: " + std::to_string(model.NumParams()) + " parameters, solver " + options.solver);
   const FitResult result = FitModel(model, calibrated.vertices, options);
   WriteFitOutputs(context.stage_dir, model, result);
   context.summary = FitSummaryJson(model, result);

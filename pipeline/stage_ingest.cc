@@ -10,7 +10,6 @@
 // PHOTOS_DIR/intrinsics.json, {"images": {name: {"fx","fy","cx","cy",
 // ["camera_from_world": 4x4 row-major]}}}, which `headfit synth` writes
 // because PNG has no EXIF.
-#include <opencv2/imgcodecs.hpp>
 #include <unistd.h>
 
 #include <algorithm>
@@ -18,6 +17,7 @@
 #include <cstdio>
 #include <iostream>
 #include <map>
+#include <opencv2/imgcodecs.hpp>
 
 #include "core/error.h"
 #include "core/log.h"
@@ -55,13 +55,12 @@ bool IsImageExtension(const fs::path& path) {
   std::string ext = path.extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(),
                  [](unsigned char c) { return std::tolower(c); });
-  return ext == ".jpg" || ext == ".jpeg" || ext == ".png" || ext == ".tif" ||
-         ext == ".tiff" || ext == ".ppm";
+  return ext == ".jpg" || ext == ".jpeg" || ext == ".png" || ext == ".tif" || ext == ".tiff" ||
+         ext == ".ppm";
 }
 
 // Truncation that decoders forgive silently (they fill the rest with grey).
-void CheckComplete(const std::string& bytes, const ImageHeader& header,
-                   const std::string& source) {
+void CheckComplete(const std::string& bytes, const ImageHeader& header, const std::string& source) {
   if (header.format == "jpeg") {
     size_t end = bytes.size();
     while (end > 0 && (bytes[end - 1] == '\0' || bytes[end - 1] == '\n')) --end;
@@ -135,8 +134,8 @@ Json ReadSidecar(const fs::path& photos_dir) {
     for (const char* key : {"fx", "fy", "cx", "cy"}) {
       if (!it.value().contains(key) || !it.value()[key].is_number() ||
           !(it.value()[key].get<double>() > 0)) {
-        throw InputError(path.string() + ": image '" + it.key() + "' needs a positive '" +
-                         key + "'");
+        throw InputError(path.string() + ": image '" + it.key() + "' needs a positive '" + key +
+                         "'");
       }
     }
     if (it.value().contains("camera_from_world")) {
@@ -182,8 +181,7 @@ std::string PhotoListingHash(const fs::path& photos_dir) {
   std::error_code ec;
   if (!fs::is_directory(photos_dir, ec)) return "";
   for (const fs::path& file : ListPhotoFiles(photos_dir)) {
-    listing += file.filename().string() + "\t" +
-               std::to_string(fs::file_size(file, ec)) + "\n";
+    listing += file.filename().string() + "\t" + std::to_string(fs::file_size(file, ec)) + "\n";
   }
   return Sha256Hex(listing);
 }
@@ -211,9 +209,8 @@ void RunIngestStage(StageContext& context) {
       const std::string bytes = ReadFileToString(file);
       const ImageHeader header = ParseImageHeader(bytes, file.string());
       if (static_cast<long long>(header.width) * header.height > options.max_pixels) {
-        throw InputError(file.string() + ": image claims " + std::to_string(header.width) +
-                         "x" + std::to_string(header.height) +
-                         " pixels, more than ingest.max_pixels");
+        throw InputError(file.string() + ": image claims " + std::to_string(header.width) + "x" +
+                         std::to_string(header.height) + " pixels, more than ingest.max_pixels");
       }
       CheckComplete(bytes, header, file.string());
       const cv::Mat image = DecodePhoto(bytes, file.string());
@@ -241,8 +238,8 @@ void RunIngestStage(StageContext& context) {
       if (!exif.make.empty()) exif_json["make"] = exif.make;
       if (!exif.model.empty()) exif_json["model"] = exif.model;
       record["exif"] = exif_json;
-      if (auto focal = FocalLengthInPixels(exif, header.width, header.height,
-                                           options.sensor_width_mm)) {
+      if (auto focal =
+              FocalLengthInPixels(exif, header.width, header.height, options.sensor_width_mm)) {
         record["focal_px"] = focal->focal_px;
         record["focal_source"] = focal->source;
       }
@@ -277,10 +274,9 @@ void RunIngestStage(StageContext& context) {
       reasons += "; and " + std::to_string(skipped.size() - kMaxNamed) + " more in " +
                  (context.stage_dir / "log.txt").string();
     }
-    throw InputError(context.photos_dir.string() + ": only " +
-                     std::to_string(images.size()) + " usable photo(s) of " +
-                     std::to_string(files.size()) + ", ingest.min_images is " +
-                     std::to_string(options.min_images) +
+    throw InputError(context.photos_dir.string() + ": only " + std::to_string(images.size()) +
+                     " usable photo(s) of " + std::to_string(files.size()) +
+                     ", ingest.min_images is " + std::to_string(options.min_images) +
                      "; add photos or replace the unusable ones" +
                      (reasons.empty() ? std::string() : " (" + reasons + ")"));
   }

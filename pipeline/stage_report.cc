@@ -6,17 +6,15 @@
 //   - the parameters as a bar chart with their identifiability flags,
 //   - the time of each stage.
 // Sections whose stage has not run say so instead of being left out.
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
-
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <mutex>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <optional>
 #include <sstream>
-
-#include <Eigen/Geometry>
 
 #include "core/error.h"
 #include "core/log.h"
@@ -59,11 +57,20 @@ std::string Escape(const std::string& text) {
   std::string out;
   for (char c : text) {
     switch (c) {
-      case '<': out += "&lt;"; break;
-      case '>': out += "&gt;"; break;
-      case '&': out += "&amp;"; break;
-      case '"': out += "&quot;"; break;
-      default: out += c;
+      case '<':
+        out += "&lt;";
+        break;
+      case '>':
+        out += "&gt;";
+        break;
+      case '&':
+        out += "&amp;";
+        break;
+      case '"':
+        out += "&quot;";
+        break;
+      default:
+        out += c;
     }
   }
   return out;
@@ -135,8 +142,8 @@ std::optional<Eigen::Matrix4d> WorldFromModel(const Json& alignment, const fs::p
 Vertices Transform(const Eigen::Matrix4d& m, const Vertices& v) {
   Vertices out(v.rows(), 3);
   for (Eigen::Index i = 0; i < v.rows(); ++i) {
-    out.row(i) = (m.topLeftCorner<3, 3>() * v.row(i).transpose() + m.topRightCorner<3, 1>())
-                     .transpose();
+    out.row(i) =
+        (m.topLeftCorner<3, 3>() * v.row(i).transpose() + m.topRightCorner<3, 1>()).transpose();
   }
   return out;
 }
@@ -206,11 +213,11 @@ std::string SvgBarChart(const Json& params) {
     const bool flagged = !flags.empty();
     svg << "<text x='" << label_w - 6 << "' y='" << y + 12 << "' text-anchor='end'>"
         << Escape(it.key()) << "</text>";
-    svg << "<rect x='" << label_w << "' y='" << y + 2 << "' width='" << bar_w
-        << "' height='" << row_h - 5 << "' fill='#eee'/>";
+    svg << "<rect x='" << label_w << "' y='" << y + 2 << "' width='" << bar_w << "' height='"
+        << row_h - 5 << "' fill='#eee'/>";
     svg << "<rect x='" << label_w << "' y='" << y + 2 << "' width='"
-        << std::lround(std::clamp(v, 0.0, 1.0) * bar_w) << "' height='" << row_h - 5
-        << "' fill='" << (flagged ? "#d08c2c" : "#3b7dd8") << "'/>";
+        << std::lround(std::clamp(v, 0.0, 1.0) * bar_w) << "' height='" << row_h - 5 << "' fill='"
+        << (flagged ? "#d08c2c" : "#3b7dd8") << "'/>";
     svg << "<text x='" << label_w + bar_w + 6 << "' y='" << y + 12 << "'>" << Format("%.3f", v)
         << (flagged ? "  [" + Escape(flags) + "]" : "") << "</text>";
   }
@@ -228,8 +235,7 @@ void RunReportStage(StageContext& context) {
   const Json images = StageJson(context.work_dir, "ingest", "images.json", &context);
   const Json landmarks = StageJson(context.work_dir, "landmarks", "landmarks.json", &context);
   const Json cameras = StageJson(context.work_dir, "reconstruct", "cameras.json", &context);
-  const Json landmarks3d =
-      StageJson(context.work_dir, "reconstruct", "landmarks3d.json", &context);
+  const Json landmarks3d = StageJson(context.work_dir, "reconstruct", "landmarks3d.json", &context);
   const Json alignment = StageJson(context.work_dir, "calibrate", "alignment.json", &context);
   const Json params = StageJson(context.work_dir, "fit", "params.json", &context);
   std::optional<Mesh> fitted, calibrated;
@@ -282,9 +288,9 @@ void RunReportStage(StageContext& context) {
     html << "<p class='missing'>The fit stage has not completed.</p>\n";
   } else {
     html << "<p>Solver " << Escape(params.value("solver", "?")) << ", loss "
-         << Format("%.6g", params.value("loss", 0.0)) << ", "
-         << params.value("iterations", 0) << " iterations, "
-         << params.value("model_evaluations", 0) << " model evaluations. Orange bars are "
+         << Format("%.6g", params.value("loss", 0.0)) << ", " << params.value("iterations", 0)
+         << " iterations, " << params.value("model_evaluations", 0)
+         << " model evaluations. Orange bars are "
          << "flagged as poorly determined by the data.</p>\n"
          << SvgBarChart(params) << "\n";
   }
@@ -297,9 +303,10 @@ void RunReportStage(StageContext& context) {
     const Eigen::VectorXd residual = (calibrated->vertices - fitted->vertices).rowwise().norm();
     std::vector<double> sorted(residual.data(), residual.data() + residual.size());
     std::sort(sorted.begin(), sorted.end());
-    const double hi = options.heatmap_max > 0
-                          ? options.heatmap_max
-                          : std::max(sorted[static_cast<size_t>(0.95 * (sorted.size() - 1))], 1e-12);
+    const double hi =
+        options.heatmap_max > 0
+            ? options.heatmap_max
+            : std::max(sorted[static_cast<size_t>(0.95 * (sorted.size() - 1))], 1e-12);
     Eigen::Matrix<double, Eigen::Dynamic, 3> colors(residual.size(), 3);
     for (Eigen::Index i = 0; i < residual.size(); ++i) {
       colors.row(i) = HeatmapColor(residual[i], 0.0, hi).cast<double>();
@@ -312,8 +319,7 @@ void RunReportStage(StageContext& context) {
     const int size = std::min(options.image_width, 480);
     for (int k = 0; k < options.heatmap_views; ++k) {
       const double angle = 2.0 * M_PI * k / options.heatmap_views;
-      const Eigen::Vector3d direction =
-          (Eigen::AngleAxisd(angle, up) * forward).normalized();
+      const Eigen::Vector3d direction = (Eigen::AngleAxisd(angle, up) * forward).normalized();
       PinholeCamera camera;
       camera.width = camera.height = size;
       camera.fx = camera.fy = size * 1.4;
@@ -323,9 +329,8 @@ void RunReportStage(StageContext& context) {
       DrawShadedMesh(camera, fitted->vertices, fitted->faces, colors, 1.0, &canvas);
       const std::string name = "residual_" + std::to_string(k) + ".png";
       WriteImageAtomic(out / name, canvas);
-      html << "<figure><img src='" << name << "' alt='residual view " << k
-           << "'><figcaption>" << Format("%.0f", angle * 180 / M_PI)
-           << "&deg; from the front</figcaption></figure>\n";
+      html << "<figure><img src='" << name << "' alt='residual view " << k << "'><figcaption>"
+           << Format("%.0f", angle * 180 / M_PI) << "&deg; from the front</figcaption></figure>\n";
     }
     html << "<p>Blue 0, red &ge; " << Format("%.4g", hi) << " " << Escape(frame.units)
          << "; median " << Format("%.4g", sorted[sorted.size() / 2]) << ", max "
@@ -401,8 +406,8 @@ void RunReportStage(StageContext& context) {
              << "'><figcaption>" << Escape(name) << "</figcaption></figure>\n";
       if (camera && fitted && world_from_model) {
         cv::Mat overlay = small.clone();
-        DrawShadedMesh(*camera, Transform(*world_from_model, fitted->vertices), fitted->faces,
-                       {}, 0.55, &overlay);
+        DrawShadedMesh(*camera, Transform(*world_from_model, fitted->vertices), fitted->faces, {},
+                       0.55, &overlay);
         WriteImageAtomic(out / (stem + "_fitted.png"), overlay);
         figure << "<figure><img src='" << Escape(stem) << "_fitted.png' width='" << small.cols
                << "'><figcaption>" << Escape(name) << ": fitted model</figcaption></figure>\n";

@@ -73,10 +73,12 @@ bool IsStageName(const std::string& name) {
 }
 
 StageFunction StageFunctionFor(const std::string& stage) {
-  static const std::map<std::string, StageFunction> kTable = {
-      {"ingest", &RunIngestStage},       {"landmarks", &RunLandmarksStage},
-      {"reconstruct", &RunReconstructStage}, {"calibrate", &RunCalibrateStage},
-      {"fit", &RunFitStage},             {"report", &RunReportStage}};
+  static const std::map<std::string, StageFunction> kTable = {{"ingest", &RunIngestStage},
+                                                              {"landmarks", &RunLandmarksStage},
+                                                              {"reconstruct", &RunReconstructStage},
+                                                              {"calibrate", &RunCalibrateStage},
+                                                              {"fit", &RunFitStage},
+                                                              {"report", &RunReportStage}};
   const auto it = kTable.find(stage);
   if (it == kTable.end()) throw InputError("unknown stage '" + stage + "'");
   return it->second;
@@ -96,12 +98,13 @@ WorkspaceInfo ReadWorkspaceInfo(const fs::path& work_dir) {
   if (!fs::exists(path)) {
     throw InputError(work_dir.string() +
                      ": not a headfit workspace (no workspace.json); create one with "
-                     "`headfit run PHOTOS_DIR -o " + work_dir.string() + "`");
+                     "`headfit run PHOTOS_DIR -o " +
+                     work_dir.string() + "`");
   }
   const Json json = ReadJsonFile(path);
   if (!json.is_object() || json.value("format", "") != kWorkspaceFormat ||
-      !json.contains("photos_dir") || !json["photos_dir"].is_string() ||
-      !json.contains("model") || !json["model"].is_string()) {
+      !json.contains("photos_dir") || !json["photos_dir"].is_string() || !json.contains("model") ||
+      !json["model"].is_string()) {
     throw InputError(path.string() + ": not a " + std::string(kWorkspaceFormat) + " file");
   }
   return {json["photos_dir"].get<std::string>(), json["model"].get<std::string>()};
@@ -111,8 +114,7 @@ Json StageOptions(const Config& config, const std::string& stage) {
   return {{stage, config.Section(stage)}, {"model", config.Section("model")}};
 }
 
-std::string WhyStale(const fs::path& work_dir, const std::string& stage,
-                     const Config& config) {
+std::string WhyStale(const fs::path& work_dir, const std::string& stage, const Config& config) {
   const fs::path manifest_path = ManifestPath(work_dir, stage);
   if (!fs::exists(manifest_path)) return "no previous result";
   Json manifest;
@@ -148,8 +150,8 @@ std::string WhyStale(const fs::path& work_dir, const std::string& stage,
   return "";
 }
 
-StageOutcome RunStage(const fs::path& work_dir, const std::string& stage,
-                      const Config& config, bool force) {
+StageOutcome RunStage(const fs::path& work_dir, const std::string& stage, const Config& config,
+                      bool force) {
   StageOutcome outcome;
   outcome.stage = stage;
   const std::string why = WhyStale(work_dir, stage, config);
@@ -197,8 +199,7 @@ StageOutcome RunStage(const fs::path& work_dir, const std::string& stage,
     for (const fs::path& input : unique_inputs) {
       std::error_code ec;
       if (!fs::is_regular_file(input, ec)) continue;
-      inputs.push_back({{"path", StoredPath(work_dir, input)},
-                        {"sha256", Sha256OfFile(input)}});
+      inputs.push_back({{"path", StoredPath(work_dir, input)}, {"sha256", Sha256OfFile(input)}});
     }
     manifest["inputs"] = inputs;
     manifest["status"] = status;
@@ -232,8 +233,6 @@ StageOutcome RunStage(const fs::path& work_dir, const std::string& stage,
 
 fs::path EffectiveConfigPath(const fs::path& work_dir) { return work_dir / "config.yaml"; }
 
-fs::path DefaultModelPath() {
-  return fs::path(HEADFIT_SOURCE_DIR) / "sample_data" / "model";
-}
+fs::path DefaultModelPath() { return fs::path(HEADFIT_SOURCE_DIR) / "sample_data" / "model"; }
 
 }  // namespace headfit

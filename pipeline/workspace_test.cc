@@ -113,8 +113,7 @@ TEST(ImageInfoTest, HeaderSizeIsReadWithoutDecoding) {
   EXPECT_EQ(header.height, 20000);
   EXPECT_THROW(ParseImageHeader("", "empty.jpg"), InputError);
   EXPECT_THROW(ParseImageHeader("hello", "text.png"), InputError);
-  EXPECT_THROW(ParseImageHeader(std::string("\xff\xd8\xff\xe0\x00\x10", 6), "cut.jpg"),
-               InputError);
+  EXPECT_THROW(ParseImageHeader(std::string("\xff\xd8\xff\xe0\x00\x10", 6), "cut.jpg"), InputError);
   EXPECT_EQ(ParseImageHeader("P6\n# c\n640 480\n255\n", "a.ppm").width, 640);
 }
 
@@ -122,23 +121,46 @@ TEST(ImageInfoTest, ExifFocalLengthIsConvertedToPixels) {
   // A minimal little-endian EXIF block: IFD0 -> ExifIFD with FocalLength
   // 50/1 mm, FocalPlaneXResolution 100/1 per cm (unit 3), and 35mm 75.
   std::string tiff = std::string("II*\0\x08\0\0\0", 8);
-  auto u16 = [&](uint16_t v) { tiff += char(v & 255); tiff += char(v >> 8); };
-  auto u32 = [&](uint32_t v) { u16(v & 0xffff); u16(v >> 16); };
+  auto u16 = [&](uint16_t v) {
+    tiff += char(v & 255);
+    tiff += char(v >> 8);
+  };
+  auto u32 = [&](uint32_t v) {
+    u16(v & 0xffff);
+    u16(v >> 16);
+  };
   u16(1);  // IFD0: one entry, ExifIFD pointer
-  u16(0x8769); u16(4); u32(1); u32(26);
+  u16(0x8769);
+  u16(4);
+  u32(1);
+  u32(26);
   u32(0);
   // ExifIFD at 26: 4 entries, then rationals at 26 + 2 + 48 + 4 = 80.
   u16(4);
-  u16(0x920A); u16(5); u32(1); u32(80);
-  u16(0xA20E); u16(5); u32(1); u32(88);
-  u16(0xA210); u16(3); u32(1); u32(3);
-  u16(0xA405); u16(3); u32(1); u32(75);
+  u16(0x920A);
+  u16(5);
+  u32(1);
+  u32(80);
+  u16(0xA20E);
+  u16(5);
+  u32(1);
+  u32(88);
+  u16(0xA210);
+  u16(3);
+  u32(1);
+  u32(3);
+  u16(0xA405);
+  u16(3);
+  u32(1);
+  u32(75);
   u32(0);
-  u32(50); u32(1);
-  u32(100); u32(1);
-  const std::string jpeg = std::string("\xff\xd8\xff\xe1", 4) +
-                           char((tiff.size() + 8) >> 8) + char((tiff.size() + 8) & 255) +
-                           std::string("Exif\0\0", 6) + tiff + std::string("\xff\xd9", 2);
+  u32(50);
+  u32(1);
+  u32(100);
+  u32(1);
+  const std::string jpeg = std::string("\xff\xd8\xff\xe1", 4) + char((tiff.size() + 8) >> 8) +
+                           char((tiff.size() + 8) & 255) + std::string("Exif\0\0", 6) + tiff +
+                           std::string("\xff\xd9", 2);
   const ExifInfo exif = ParseExif(jpeg);
   ASSERT_TRUE(exif.focal_mm.has_value());
   EXPECT_DOUBLE_EQ(*exif.focal_mm, 50.0);

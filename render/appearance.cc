@@ -16,9 +16,7 @@ using Eigen::Vector2d;
 using Eigen::Vector3d;
 
 Vector3d SrgbToLinear(double r, double g, double b) {
-  auto f = [](double c) {
-    return c <= 0.04045 ? c / 12.92 : std::pow((c + 0.055) / 1.055, 2.4);
-  };
+  auto f = [](double c) { return c <= 0.04045 ? c / 12.92 : std::pow((c + 0.055) / 1.055, 2.4); };
   return {f(r), f(g), f(b)};
 }
 
@@ -33,9 +31,9 @@ std::vector<Vector2d> SmoothClosed(const std::vector<Vector2d>& p, int steps) {
     const Vector2d& p3 = p[(i + 2) % n];
     for (int s = 0; s < steps; ++s) {
       const double t = static_cast<double>(s) / steps, t2 = t * t, t3 = t2 * t;
-      out.push_back(0.5 * ((2.0 * p1) + (-p0 + p2) * t +
-                           (2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3) * t2 +
-                           (-p0 + 3.0 * p1 - 3.0 * p2 + p3) * t3));
+      out.push_back(0.5 *
+                    ((2.0 * p1) + (-p0 + p2) * t + (2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3) * t2 +
+                     (-p0 + 3.0 * p1 - 3.0 * p2 + p3) * t3));
     }
   }
   return out;
@@ -46,8 +44,7 @@ bool InsidePolygon(const std::vector<Vector2d>& poly, const Vector2d& p) {
   const size_t n = poly.size();
   for (size_t i = 0, j = n - 1; i < n; j = i++) {
     if ((poly[i].y() > p.y()) != (poly[j].y() > p.y()) &&
-        p.x() < (poly[j].x() - poly[i].x()) * (p.y() - poly[i].y()) /
-                        (poly[j].y() - poly[i].y()) +
+        p.x() < (poly[j].x() - poly[i].x()) * (p.y() - poly[i].y()) / (poly[j].y() - poly[i].y()) +
                     poly[i].x()) {
       inside = !inside;
     }
@@ -57,8 +54,8 @@ bool InsidePolygon(const std::vector<Vector2d>& poly, const Vector2d& p) {
 
 // Distance to a polyline (closed: also the last-to-first segment); `along`
 // receives the arc-length fraction of the nearest point.
-double DistanceToPolyline(const std::vector<Vector2d>& poly, bool closed,
-                          const Vector2d& p, double* along = nullptr) {
+double DistanceToPolyline(const std::vector<Vector2d>& poly, bool closed, const Vector2d& p,
+                          double* along = nullptr) {
   double best = std::numeric_limits<double>::infinity();
   double start = 0.0, best_at = 0.0;
   const size_t segments = closed ? poly.size() : poly.size() - 1;
@@ -67,8 +64,7 @@ double DistanceToPolyline(const std::vector<Vector2d>& poly, bool closed,
     const Vector2d& b = poly[(i + 1) % poly.size()];
     const Vector2d ab = b - a;
     const double len2 = ab.squaredNorm();
-    const double t =
-        len2 > 0.0 ? std::clamp((p - a).dot(ab) / len2, 0.0, 1.0) : 0.0;
+    const double t = len2 > 0.0 ? std::clamp((p - a).dot(ab) / len2, 0.0, 1.0) : 0.0;
     const double d2 = (a + t * ab - p).squaredNorm();
     const double length = along != nullptr ? std::sqrt(len2) : 0.0;
     if (d2 < best) {
@@ -82,15 +78,12 @@ double DistanceToPolyline(const std::vector<Vector2d>& poly, bool closed,
 }
 
 // True when p is farther than `margin` from the outline's bounding box.
-bool FarFrom(const HeadAppearance::Outline& outline, const Vector2d& p,
-             double margin) {
+bool FarFrom(const HeadAppearance::Outline& outline, const Vector2d& p, double margin) {
   return p.x() < outline.lo.x() - margin || p.y() < outline.lo.y() - margin ||
          p.x() > outline.hi.x() + margin || p.y() > outline.hi.y() + margin;
 }
 
-Vector3d Mix(const Vector3d& a, const Vector3d& b, double t) {
-  return a + t * (b - a);
-}
+Vector3d Mix(const Vector3d& a, const Vector3d& b, double t) { return a + t * (b - a); }
 
 }  // namespace
 
@@ -99,25 +92,21 @@ void AppearanceOptions::Check() const {
     throw InputError("option 'synth.freckles': must be in [0, 1]");
   }
   if (texture != "auto" && texture != "procedural") {
-    throw InputError(
-        "option 'synth.texture': must be auto or procedural, got '" + texture +
-        "'");
+    throw InputError("option 'synth.texture': must be auto or procedural, got '" + texture + "'");
   }
   if (!(texture_detail_strength >= 0.0 && texture_detail_strength <= 4.0)) {
-    throw InputError(
-        "option 'synth.texture_detail_strength': must be in [0, 4]");
+    throw InputError("option 'synth.texture_detail_strength': must be in [0, 4]");
   }
   if (texture_base != "tone" && texture_base != "procedural") {
-    throw InputError(
-        "option 'synth.texture_base': must be tone or procedural, got '" +
-        texture_base + "'");
+    throw InputError("option 'synth.texture_base': must be tone or procedural, got '" +
+                     texture_base + "'");
   }
 }
 
 namespace {
 
-std::shared_ptr<const SurfaceTexture> ModelTexture(
-    const HeadModel& model, const AppearanceOptions& options) {
+std::shared_ptr<const SurfaceTexture> ModelTexture(const HeadModel& model,
+                                                   const AppearanceOptions& options) {
   options.Check();
   if (options.texture != "auto" || model.Texture() == nullptr) return nullptr;
   return std::make_shared<const SurfaceTexture>(
@@ -126,26 +115,20 @@ std::shared_ptr<const SurfaceTexture> ModelTexture(
 
 }  // namespace
 
-HeadAppearance::HeadAppearance(const HeadModel& model,
-                               const AppearanceOptions& options)
-    : HeadAppearance(model.Evaluate(model.NeutralAlpha()), model.GetFaces(),
-                     model.Landmarks(), model.Frame(), options,
-                     ModelTexture(model, options)) {}
+HeadAppearance::HeadAppearance(const HeadModel& model, const AppearanceOptions& options)
+    : HeadAppearance(model.Evaluate(model.NeutralAlpha()), model.GetFaces(), model.Landmarks(),
+                     model.Frame(), options, ModelTexture(model, options)) {}
 
-HeadAppearance::HeadAppearance(const Vertices& base_vertices,
-                               const Faces& faces, const LandmarkMap& landmarks,
-                               const ModelFrame& frame,
+HeadAppearance::HeadAppearance(const Vertices& base_vertices, const Faces& faces,
+                               const LandmarkMap& landmarks, const ModelFrame& frame,
                                const AppearanceOptions& options,
                                std::shared_ptr<const SurfaceTexture> texture)
-    : options_(options),
-      base_vertices_(base_vertices),
-      texture_(std::move(texture)) {
+    : options_(options), base_vertices_(base_vertices), texture_(std::move(texture)) {
   options_.Check();
   tone_base_ = options_.texture_base == "tone";
   if (texture_ != nullptr && texture_->uvs.rows() != base_vertices.rows()) {
-    throw InputError("texture: " + std::to_string(texture_->uvs.rows()) +
-                     " UVs for " + std::to_string(base_vertices.rows()) +
-                     " vertices");
+    throw InputError("texture: " + std::to_string(texture_->uvs.rows()) + " UVs for " +
+                     std::to_string(base_vertices.rows()) + " vertices");
   }
   up_ = frame.up.normalized();
   forward_ = (frame.forward - frame.forward.dot(up_) * up_).normalized();
@@ -168,10 +151,8 @@ void HeadAppearance::Build(const Faces& faces, const LandmarkMap& landmarks) {
   std::vector<Vector3d> point(69, Vector3d::Zero());
   for (const LandmarkBinding& binding : landmarks.bindings) {
     if (binding.ibug_index < 1 || binding.ibug_index > 68) continue;
-    const Vector3d p =
-        landmarks.Position(binding, base_vertices_, faces) - centre_;
-    point[binding.ibug_index] =
-        mm_per_unit_ * Vector3d(p.dot(left_), p.dot(up_), p.dot(forward_));
+    const Vector3d p = landmarks.Position(binding, base_vertices_, faces) - centre_;
+    point[binding.ibug_index] = mm_per_unit_ * Vector3d(p.dot(left_), p.dot(up_), p.dot(forward_));
     have[binding.ibug_index] = true;
   }
   auto make = [&](int first, int last, bool closed, int steps) {
@@ -207,8 +188,8 @@ void HeadAppearance::Build(const Faces& faces, const LandmarkMap& landmarks) {
   for (Outline& brow : brows_) {
     for (Vector2d& p : brow.points) p.y() -= 2.0;
   }
-  for (Outline* outline : {&eyes_[0], &eyes_[1], &brows_[0], &brows_[1],
-                           &outer_lip_, &inner_lip_}) {
+  for (Outline* outline :
+       {&eyes_[0], &eyes_[1], &brows_[0], &brows_[1], &outer_lip_, &inner_lip_}) {
     if (!outline->valid) continue;
     outline->lo = outline->hi = outline->points[0];
     for (const Vector2d& p : outline->points) {
@@ -218,8 +199,7 @@ void HeadAppearance::Build(const Faces& faces, const LandmarkMap& landmarks) {
   }
   if (brows_[0].valid && brows_[1].valid && has_eyes()) {
     brow_top_mm_ = -std::numeric_limits<double>::infinity();
-    for (int i = 18; i <= 27; ++i)
-      brow_top_mm_ = std::max(brow_top_mm_, point[i].y());
+    for (int i = 18; i <= 27; ++i) brow_top_mm_ = std::max(brow_top_mm_, point[i].y());
     eye_level_mm_ = 0.5 * (eyes_[0].centre.y() + eyes_[1].centre.y());
     has_face_levels_ = true;
   }
@@ -231,33 +211,25 @@ Vector3d HeadAppearance::Skin(const Vector3d& q) const {
   static const Vector3d kFlush = SrgbToLinear(0.84, 0.55, 0.48);
   static const Vector3d kFreckle = SrgbToLinear(0.62, 0.38, 0.26);
   // Large blotches of redness, then mid and fine brightness variation.
-  const double blotch =
-      FractalNoise(q.x() / 35.0, q.y() / 35.0, q.z() / 35.0, 3, 0.5, seed);
+  const double blotch = FractalNoise(q.x() / 35.0, q.y() / 35.0, q.z() / 35.0, 3, 0.5, seed);
   Vector3d colour = Mix(kSkin, kFlush, SmoothStep(-0.3, 0.5, blotch));
-  const double mid =
-      FractalNoise(q.x() / 7.0, q.y() / 7.0, q.z() / 7.0, 3, 0.5, seed + 1);
-  const double fine =
-      FractalNoise(q.x() / 1.6, q.y() / 1.6, q.z() / 1.6, 2, 0.5, seed + 2);
+  const double mid = FractalNoise(q.x() / 7.0, q.y() / 7.0, q.z() / 7.0, 3, 0.5, seed + 1);
+  const double fine = FractalNoise(q.x() / 1.6, q.y() / 1.6, q.z() / 1.6, 2, 0.5, seed + 2);
   colour *= 1.0 + 0.10 * mid + 0.07 * fine;
   // Pores: small dark dots where a high-frequency noise peaks.
-  const double pore =
-      GradientNoise(q.x() / 0.9, q.y() / 0.9, q.z() / 0.9, seed + 3);
+  const double pore = GradientNoise(q.x() / 0.9, q.y() / 0.9, q.z() / 0.9, seed + 3);
   colour *= 1.0 - 0.22 * SmoothStep(0.30, 0.55, pore);
   // Freckles: 1-3 mm spots whose density varies over the face.
   const double density = SmoothStep(
-      -0.35, 0.35,
-      FractalNoise(q.x() / 28.0, q.y() / 28.0, q.z() / 28.0, 2, 0.5, seed + 4));
-  const double spot =
-      GradientNoise(q.x() / 2.6, q.y() / 2.6, q.z() / 2.6, seed + 5);
+      -0.35, 0.35, FractalNoise(q.x() / 28.0, q.y() / 28.0, q.z() / 28.0, 2, 0.5, seed + 4));
+  const double spot = GradientNoise(q.x() / 2.6, q.y() / 2.6, q.z() / 2.6, seed + 5);
   const double threshold = 0.62 - 0.30 * options_.freckles;
-  const double freckle =
-      SmoothStep(threshold, threshold + 0.12, spot) * density;
+  const double freckle = SmoothStep(threshold, threshold + 0.12, spot) * density;
   colour = Mix(colour, kFreckle, 0.75 * freckle);
   return colour;
 }
 
-Vector3d HeadAppearance::TexturedSkin(const Vector3d& q,
-                                      const Vector2d& uv) const {
+Vector3d HeadAppearance::TexturedSkin(const Vector3d& q, const Vector2d& uv) const {
   static const Vector3d kTone = SrgbToLinear(0.87, 0.66, 0.54);
   Vector3d colour = tone_base_ ? kTone : Skin(q);
   if (!texture_->detail.empty()) {
@@ -265,8 +237,7 @@ Vector3d HeadAppearance::TexturedSkin(const Vector3d& q,
     // colour; the strength scales its deviation from white.
     const Eigen::Vector4d grain = texture_->detail.Sample(uv);
     const double strength = options_.texture_detail_strength;
-    for (int c = 0; c < 3; ++c)
-      colour[c] *= std::max(0.0, 1.0 + strength * (grain[c] - 1.0));
+    for (int c = 0; c < 3; ++c) colour[c] *= std::max(0.0, 1.0 + strength * (grain[c] - 1.0));
   }
   if (!texture_->color.empty()) {
     // The "headcolor" layer: over the skin by its alpha (LAD: inner lids,
@@ -287,8 +258,7 @@ Vector3d HeadAppearance::Albedo(const Vector3d& base_position) const {
   return Features(q, Skin(q));
 }
 
-Vector3d HeadAppearance::Albedo(const Vector3d& base_position,
-                                const Vector2d& uv) const {
+Vector3d HeadAppearance::Albedo(const Vector3d& base_position, const Vector2d& uv) const {
   const Vector3d q = Frontal(base_position);
   return Features(q, texture_ != nullptr ? TexturedSkin(q, uv) : Skin(q));
 }
@@ -314,35 +284,28 @@ Vector3d HeadAppearance::EyeballAlbedo(const Vector3d& local_position) const {
   const double across = std::sqrt(d.y() * d.y() + d.z() * d.z());
   // 0 at the cornea's centre, 1 at the equator, 2 at the back.
   const double rho = d.x() >= 0.0 ? across : 2.0 - across;
-  const double veins =
-      FractalNoise(9.0 * d.x(), 9.0 * d.y(), 9.0 * d.z(), 3, 0.55, seed + 60);
+  const double veins = FractalNoise(9.0 * d.x(), 9.0 * d.y(), 9.0 * d.z(), 3, 0.55, seed + 60);
   Vector3d sclera = Mix(kSclera, kScleraEdge, SmoothStep(0.45, 1.0, rho));
-  sclera = Mix(sclera, kVein,
-               0.3 * SmoothStep(0.3, 0.65, veins) * SmoothStep(0.45, 0.9, rho));
+  sclera = Mix(sclera, kVein, 0.3 * SmoothStep(0.3, 0.65, veins) * SmoothStep(0.45, 0.9, rho));
   if (rho >= kIrisRadius + kRim) return sclera;
   // Fibres run radially: fast along the azimuth, slow along the radius.
   const double t = rho / kIrisRadius;  // 0 at the centre, 1 at the limbus
-  const Vector2d azimuth = across > 0.0 ? Vector2d(d.y() / across, d.z() / across)
-                                        : Vector2d(1.0, 0.0);
-  const double fibres = FractalNoise(8.0 * azimuth.x(), 8.0 * azimuth.y(),
-                                     2.0 * t, 3, 0.6, seed + 50);
-  const double crypts = GradientNoise(3.0 * azimuth.x(), 3.0 * azimuth.y(),
-                                      5.0 * t, seed + 51);
+  const Vector2d azimuth =
+      across > 0.0 ? Vector2d(d.y() / across, d.z() / across) : Vector2d(1.0, 0.0);
+  const double fibres =
+      FractalNoise(8.0 * azimuth.x(), 8.0 * azimuth.y(), 2.0 * t, 3, 0.6, seed + 50);
+  const double crypts = GradientNoise(3.0 * azimuth.x(), 3.0 * azimuth.y(), 5.0 * t, seed + 51);
   Vector3d iris = Mix(kIris, kIrisLight, SmoothStep(-0.35, 0.45, fibres));
   iris *= 1.0 - 0.3 * SmoothStep(0.15, 0.55, crypts);
   // A lighter collarette half way out, a dark limbal ring at the rim.
-  iris = Mix(iris, 1.15 * kIrisLight,
-             0.35 * (1.0 - SmoothStep(0.0, 0.12, std::abs(t - 0.45))));
+  iris = Mix(iris, 1.15 * kIrisLight, 0.35 * (1.0 - SmoothStep(0.0, 0.12, std::abs(t - 0.45))));
   iris *= 1.0 - 0.55 * SmoothStep(0.75, 1.0, t);
-  Vector3d colour = Mix(iris, sclera,
-                        SmoothStep(kIrisRadius - kRim, kIrisRadius + kRim, rho));
-  colour = Mix(kPupil, colour,
-               SmoothStep(kPupilRadius - kRim, kPupilRadius + kRim, rho));
+  Vector3d colour = Mix(iris, sclera, SmoothStep(kIrisRadius - kRim, kIrisRadius + kRim, rho));
+  colour = Mix(kPupil, colour, SmoothStep(kPupilRadius - kRim, kPupilRadius + kRim, rho));
   return colour.cwiseMax(0.0).cwiseMin(1.0);
 }
 
-Vector3d HeadAppearance::PartAlbedo(const std::string& kind,
-                                    const Vector3d& local_position) const {
+Vector3d HeadAppearance::PartAlbedo(const std::string& kind, const Vector3d& local_position) const {
   if (kind == "eyeball") return EyeballAlbedo(local_position);
   return Vector3d(0.5, 0.5, 0.5);
 }
@@ -359,20 +322,16 @@ Vector3d HeadAppearance::Features(const Vector3d& q, Vector3d colour) const {
     const double front = brow_top_mm_ + 0.42 * (top_mm_ - brow_top_mm_);
     const double side = brow_top_mm_ + 0.05 * (top_mm_ - brow_top_mm_);
     const double back = eye_level_mm_ - 45.0;
-    double line = facing >= 0.0
-                      ? side + (front - side) * SmoothStep(0.0, 0.75, facing)
-                      : side + (back - side) * SmoothStep(0.0, 0.9, -facing);
-    line += 5.0 * FractalNoise(q.x() / 18.0, q.y() / 18.0, q.z() / 18.0, 2, 0.5,
-                               seed + 20);
+    double line = facing >= 0.0 ? side + (front - side) * SmoothStep(0.0, 0.75, facing)
+                                : side + (back - side) * SmoothStep(0.0, 0.9, -facing);
+    line += 5.0 * FractalNoise(q.x() / 18.0, q.y() / 18.0, q.z() / 18.0, 2, 0.5, seed + 20);
     const double cover = SmoothStep(line - 2.0, line + 4.0, q.y());
     if (cover > 0.0) {
       static const Vector3d kHair = SrgbToLinear(0.36, 0.25, 0.17);
       static const Vector3d kHairLight = SrgbToLinear(0.55, 0.41, 0.28);
       // Strands run down the head: fine across, long along the up axis.
-      const double strands = FractalNoise(q.x() / 0.9, q.y() / 9.0, q.z() / 0.9,
-                                          3, 0.6, seed + 21);
-      const double clumps = FractalNoise(q.x() / 6.0, q.y() / 14.0, q.z() / 6.0,
-                                         2, 0.5, seed + 22);
+      const double strands = FractalNoise(q.x() / 0.9, q.y() / 9.0, q.z() / 0.9, 3, 0.6, seed + 21);
+      const double clumps = FractalNoise(q.x() / 6.0, q.y() / 14.0, q.z() / 6.0, 2, 0.5, seed + 22);
       Vector3d hair = Mix(kHair, kHairLight, SmoothStep(-0.4, 0.6, clumps));
       hair *= 0.55 + 0.9 * SmoothStep(-0.45, 0.45, strands);
       colour = Mix(colour, hair, cover);
@@ -380,9 +339,7 @@ Vector3d HeadAppearance::Features(const Vector3d& q, Vector3d colour) const {
   }
 
   for (const Outline& brow : brows_) {
-    if (!brow.valid || std::abs(q.z() - brow.depth_mm) > 25.0 ||
-        FarFrom(brow, xy, 6.0))
-      continue;
+    if (!brow.valid || std::abs(q.z() - brow.depth_mm) > 25.0 || FarFrom(brow, xy, 6.0)) continue;
     double along = 0.0;
     const double d = DistanceToPolyline(brow.points, false, xy, &along);
     // Thick near the nose, thin at the tail: the inner end is the one
@@ -393,12 +350,9 @@ Vector3d HeadAppearance::Features(const Vector3d& q, Vector3d colour) const {
     const double half = 1.8 + 2.2 * inner;
     if (d < half + 1.0) {
       static const Vector3d kBrow = SrgbToLinear(0.20, 0.13, 0.09);
-      const double hairs =
-          SmoothStep(-0.25, 0.35,
-                     FractalNoise(q.x() / 2.5, q.y() / 0.45, q.z() / 0.6, 2,
-                                  0.5, seed + 30));
-      const double density =
-          (1.0 - SmoothStep(half - 1.0, half + 1.0, d)) * (0.55 + 0.45 * hairs);
+      const double hairs = SmoothStep(
+          -0.25, 0.35, FractalNoise(q.x() / 2.5, q.y() / 0.45, q.z() / 0.6, 2, 0.5, seed + 30));
+      const double density = (1.0 - SmoothStep(half - 1.0, half + 1.0, d)) * (0.55 + 0.45 * hairs);
       colour = Mix(colour, kBrow, 0.92 * density);
     }
   }
@@ -410,8 +364,7 @@ Vector3d HeadAppearance::Features(const Vector3d& q, Vector3d colour) const {
     const double signed_d = inside ? -d : d;
     if (signed_d < 1.0) {
       static const Vector3d kLip = SrgbToLinear(0.72, 0.38, 0.38);
-      const double crease = FractalNoise(q.x() / 0.7, q.y() / 3.0, q.z() / 0.7,
-                                         2, 0.5, seed + 40);
+      const double crease = FractalNoise(q.x() / 0.7, q.y() / 3.0, q.z() / 0.7, 2, 0.5, seed + 40);
       Vector3d lip = kLip * (1.0 + 0.12 * crease);
       colour = Mix(colour, lip, 1.0 - SmoothStep(-0.8, 0.8, signed_d));
     }
@@ -426,9 +379,7 @@ Vector3d HeadAppearance::Features(const Vector3d& q, Vector3d colour) const {
   }
 
   for (const Outline& eye : eyes_) {
-    if (!eye.valid || std::abs(q.z() - eye.depth_mm) > 18.0 ||
-        FarFrom(eye, xy, 4.0))
-      continue;
+    if (!eye.valid || std::abs(q.z() - eye.depth_mm) > 18.0 || FarFrom(eye, xy, 4.0)) continue;
     const double d = DistanceToPolyline(eye.points, true, xy);
     const bool inside = InsidePolygon(eye.points, xy);
     const bool upper = q.y() > eye.centre.y();
@@ -443,29 +394,24 @@ Vector3d HeadAppearance::Features(const Vector3d& q, Vector3d colour) const {
     static const Vector3d kSclera = SrgbToLinear(0.90, 0.86, 0.82);
     static const Vector3d kIris = SrgbToLinear(0.38, 0.24, 0.12);
     static const Vector3d kIrisLight = SrgbToLinear(0.55, 0.42, 0.22);
-    const double iris_r =
-        std::min(0.62 * std::max(eye.height_mm, 1.0), 0.24 * eye.width_mm);
+    const double iris_r = std::min(0.62 * std::max(eye.height_mm, 1.0), 0.24 * eye.width_mm);
     const double pupil_r = 0.42 * iris_r;
     const double r = (xy - eye.centre).norm();
     Vector3d eye_colour;
     if (r < pupil_r) {
       eye_colour = Vector3d(0.012, 0.010, 0.010);
     } else if (r < iris_r) {
-      const double fibres = FractalNoise(q.x() / 0.5, q.y() / 0.5, q.z() / 0.5,
-                                         2, 0.5, seed + 50);
+      const double fibres = FractalNoise(q.x() / 0.5, q.y() / 0.5, q.z() / 0.5, 2, 0.5, seed + 50);
       eye_colour = Mix(kIris, kIrisLight, SmoothStep(-0.3, 0.5, fibres));
-      eye_colour *=
-          1.0 - 0.6 * SmoothStep(0.75 * iris_r, iris_r, r);  // limbal ring
+      eye_colour *= 1.0 - 0.6 * SmoothStep(0.75 * iris_r, iris_r, r);  // limbal ring
     } else {
       // Whiter in the middle, pinker and darker towards the corners.
-      const double corner = SmoothStep(
-          0.3, 0.5,
-          std::abs(q.x() - eye.centre.x()) / std::max(eye.width_mm, 1.0));
+      const double corner =
+          SmoothStep(0.3, 0.5, std::abs(q.x() - eye.centre.x()) / std::max(eye.width_mm, 1.0));
       eye_colour = Mix(kSclera, Vector3d(0.55, 0.35, 0.32), 0.5 * corner);
     }
     // Lash line inside the opening, heavier on the upper lid.
-    const double lash =
-        (upper ? 1.0 : 0.6) * (1.0 - SmoothStep(0.3, upper ? 1.3 : 0.8, d));
+    const double lash = (upper ? 1.0 : 0.6) * (1.0 - SmoothStep(0.3, upper ? 1.3 : 0.8, d));
     colour = Mix(eye_colour, Vector3d(0.02, 0.015, 0.012), lash);
   }
   return colour.cwiseMax(0.0).cwiseMin(1.0);

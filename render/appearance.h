@@ -58,9 +58,8 @@ class HeadAppearance {
   // model has one (InputError naming a bad texture file).
   HeadAppearance(const HeadModel& model, const AppearanceOptions& options);
   // `texture` (may be null): a loaded texture with one UV per base vertex.
-  HeadAppearance(const Vertices& base_vertices, const Faces& faces,
-                 const LandmarkMap& landmarks, const ModelFrame& frame,
-                 const AppearanceOptions& options,
+  HeadAppearance(const Vertices& base_vertices, const Faces& faces, const LandmarkMap& landmarks,
+                 const ModelFrame& frame, const AppearanceOptions& options,
                  std::shared_ptr<const SurfaceTexture> texture = nullptr);
 
   const Vertices& base_vertices() const { return base_vertices_; }
@@ -73,8 +72,7 @@ class HeadAppearance {
   Eigen::Vector3d Albedo(const Eigen::Vector3d& base_position) const;
   // Same with the skin from the texture at `uv` (procedural skin when the
   // appearance is not textured).
-  Eigen::Vector3d Albedo(const Eigen::Vector3d& base_position,
-                         const Eigen::Vector2d& uv) const;
+  Eigen::Vector3d Albedo(const Eigen::Vector3d& base_position, const Eigen::Vector2d& uv) const;
   // Linear-RGB albedo of an eyeball (RenderPart kind "eyeball") at a point
   // in the eye's own frame (RenderPart::local: centre at 0, cornea along
   // +X), from the direction only: off-white sclera, slightly darker and
@@ -84,8 +82,7 @@ class HeadAppearance {
   Eigen::Vector3d EyeballAlbedo(const Eigen::Vector3d& local_position) const;
   // Albedo of a render part of `kind` at its local position: the eyeball
   // for "eyeball", a neutral grey for kinds it does not know.
-  Eigen::Vector3d PartAlbedo(const std::string& kind,
-                             const Eigen::Vector3d& local_position) const;
+  Eigen::Vector3d PartAlbedo(const std::string& kind, const Eigen::Vector3d& local_position) const;
 
   // Which features were found (false when their landmarks are missing).
   bool has_eyes() const { return eyes_[0].valid && eyes_[1].valid; }
@@ -106,13 +103,11 @@ class HeadAppearance {
  private:
   void Build(const Faces& faces, const LandmarkMap& landmarks);
   Eigen::Vector3d Skin(const Eigen::Vector3d& q) const;
-  Eigen::Vector3d TexturedSkin(const Eigen::Vector3d& q,
-                               const Eigen::Vector2d& uv) const;
+  Eigen::Vector3d TexturedSkin(const Eigen::Vector3d& q, const Eigen::Vector2d& uv) const;
   // Frontal coordinates (mm) of a base position.
   Eigen::Vector3d Frontal(const Eigen::Vector3d& base_position) const;
   // Hair, brows, lips and eyes painted over `skin` at q.
-  Eigen::Vector3d Features(const Eigen::Vector3d& q,
-                           Eigen::Vector3d colour) const;
+  Eigen::Vector3d Features(const Eigen::Vector3d& q, Eigen::Vector3d colour) const;
 
   AppearanceOptions options_;
   Vertices base_vertices_;

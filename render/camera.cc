@@ -35,8 +35,7 @@ nlohmann::json MatrixToJson(const Eigen::Matrix4d& matrix) {
 namespace {
 
 // 4 rows of 4 finite numbers; the messages name `source` and `key`.
-Eigen::Matrix4d ReadMatrixRows(const nlohmann::json& json,
-                               const std::string& source,
+Eigen::Matrix4d ReadMatrixRows(const nlohmann::json& json, const std::string& source,
                                const std::string& key) {
   Eigen::Matrix4d matrix;
   if (!json.is_array() || json.size() != 4) {
@@ -45,8 +44,7 @@ Eigen::Matrix4d ReadMatrixRows(const nlohmann::json& json,
   for (int r = 0; r < 4; ++r) {
     const auto& row = json[r];
     if (!row.is_array() || row.size() != 4) {
-      throw InputError(source + ": " + key + " row " + std::to_string(r) +
-                       " must have 4 numbers");
+      throw InputError(source + ": " + key + " row " + std::to_string(r) + " must have 4 numbers");
     }
     for (int c = 0; c < 4; ++c) {
       if (!row[c].is_number()) {
@@ -55,33 +53,26 @@ Eigen::Matrix4d ReadMatrixRows(const nlohmann::json& json,
       matrix(r, c) = row[c].get<double>();
     }
   }
-  if (!matrix.allFinite())
-    throw InputError(source + ": " + key + " is not finite");
+  if (!matrix.allFinite()) throw InputError(source + ": " + key + " is not finite");
   return matrix;
 }
 
 }  // namespace
 
-Eigen::Matrix4d MatrixFromJson(const nlohmann::json& json,
-                               const std::string& source) {
-  const Eigen::Matrix4d matrix =
-      ReadMatrixRows(json, source, "camera_from_world");
+Eigen::Matrix4d MatrixFromJson(const nlohmann::json& json, const std::string& source) {
+  const Eigen::Matrix4d matrix = ReadMatrixRows(json, source, "camera_from_world");
   const Eigen::Matrix3d rotation = matrix.topLeftCorner<3, 3>();
-  if ((rotation * rotation.transpose() - Eigen::Matrix3d::Identity()).norm() >
-          1e-6 ||
+  if ((rotation * rotation.transpose() - Eigen::Matrix3d::Identity()).norm() > 1e-6 ||
       rotation.determinant() < 0.0) {
     throw InputError(source + ": camera_from_world is not a rigid transform");
   }
   return matrix;
 }
 
-Eigen::Matrix4d SimilarityFromJson(const nlohmann::json& json,
-                                   const std::string& source,
+Eigen::Matrix4d SimilarityFromJson(const nlohmann::json& json, const std::string& source,
                                    const std::string& key) {
   const Eigen::Matrix4d matrix = ReadMatrixRows(json, source, key);
-  if ((matrix.row(3) - Eigen::RowVector4d(0.0, 0.0, 0.0, 1.0))
-          .cwiseAbs()
-          .maxCoeff() > 1e-9) {
+  if ((matrix.row(3) - Eigen::RowVector4d(0.0, 0.0, 0.0, 1.0)).cwiseAbs().maxCoeff() > 1e-9) {
     throw InputError(source + ": " + key + " must have the last row 0 0 0 1");
   }
   // s*R has (s*R)(s*R)^T = s^2 I: s^2 is a third of the trace, and what is
@@ -110,15 +101,12 @@ nlohmann::json PinholeCamera::ToJson() const {
           {"camera_from_world", MatrixToJson(camera_from_world)}};
 }
 
-PinholeCamera PinholeCamera::FromJson(const nlohmann::json& json,
-                                      const std::string& source) {
-  if (!json.is_object())
-    throw InputError(source + ": a camera must be an object");
+PinholeCamera PinholeCamera::FromJson(const nlohmann::json& json, const std::string& source) {
+  if (!json.is_object()) throw InputError(source + ": a camera must be an object");
   PinholeCamera camera;
   auto number = [&](const char* key, double& out) {
     if (!json.contains(key)) return false;
-    if (!json[key].is_number())
-      throw InputError(source + ": '" + key + "' must be a number");
+    if (!json[key].is_number()) throw InputError(source + ": '" + key + "' must be a number");
     out = json[key].get<double>();
     return true;
   };
@@ -139,8 +127,7 @@ PinholeCamera PinholeCamera::FromJson(const nlohmann::json& json,
   return camera;
 }
 
-Eigen::Matrix4d LookAt(const Eigen::Vector3d& eye,
-                       const Eigen::Vector3d& target,
+Eigen::Matrix4d LookAt(const Eigen::Vector3d& eye, const Eigen::Vector3d& target,
                        const Eigen::Vector3d& up) {
   const Eigen::Vector3d z = (target - eye).normalized();
   // Image y points down, so the camera's y axis is minus the up direction

@@ -38,26 +38,22 @@ struct PinholeCamera {
   nlohmann::json ToJson() const;
   // Reads the fields above (width/height optional when given separately);
   // throws InputError naming `source`.
-  static PinholeCamera FromJson(const nlohmann::json& json,
-                                const std::string& source);
+  static PinholeCamera FromJson(const nlohmann::json& json, const std::string& source);
 };
 
 // camera_from_world of a camera at `eye` looking at `target`, with `up`
 // appearing upwards in the image (up must not be parallel to the view).
-Eigen::Matrix4d LookAt(const Eigen::Vector3d& eye,
-                       const Eigen::Vector3d& target,
+Eigen::Matrix4d LookAt(const Eigen::Vector3d& eye, const Eigen::Vector3d& target,
                        const Eigen::Vector3d& up);
 
 // A 4x4 matrix as a list of 4 rows, and back (InputError naming `source`).
 // MatrixFromJson reads a rigid camera_from_world.
 nlohmann::json MatrixToJson(const Eigen::Matrix4d& matrix);
-Eigen::Matrix4d MatrixFromJson(const nlohmann::json& json,
-                               const std::string& source);
+Eigen::Matrix4d MatrixFromJson(const nlohmann::json& json, const std::string& source);
 // A similarity transform (e.g. world_from_model of alignment.json) as 4
 // rows: the upper 3x3 is s*R with s > 0 and R a rotation, the last row
 // 0 0 0 1. Throws InputError naming `source` and `key` otherwise.
-Eigen::Matrix4d SimilarityFromJson(const nlohmann::json& json,
-                                   const std::string& source,
+Eigen::Matrix4d SimilarityFromJson(const nlohmann::json& json, const std::string& source,
                                    const std::string& key);
 
 }  // namespace headfit

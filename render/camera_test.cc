@@ -14,8 +14,7 @@ namespace {
 Eigen::Matrix4d MakeSimilarity(double scale) {
   Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
   m.topLeftCorner<3, 3>() =
-      scale * Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, -2, 0.5).normalized())
-                  .toRotationMatrix();
+      scale * Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, -2, 0.5).normalized()).toRotationMatrix();
   m.topRightCorner<3, 1>() = Eigen::Vector3d(10, -3, 250);
   return m;
 }
@@ -23,8 +22,7 @@ Eigen::Matrix4d MakeSimilarity(double scale) {
 // The InputError message of SimilarityFromJson, or "" when it accepts.
 std::string SimilarityError(const nlohmann::json& json) {
   try {
-    SimilarityFromJson(json, "work/calibrate/alignment.json",
-                       "world_from_model.matrix");
+    SimilarityFromJson(json, "work/calibrate/alignment.json", "world_from_model.matrix");
   } catch (const InputError& e) {
     return e.what();
   }
@@ -34,8 +32,7 @@ std::string SimilarityError(const nlohmann::json& json) {
 TEST(SimilarityFromJsonTest, AcceptsAScaledRotationAndTranslation) {
   for (double scale : {1.0, 2.5, 1e-3, 400.0}) {
     const Eigen::Matrix4d m = MakeSimilarity(scale);
-    const Eigen::Matrix4d read =
-        SimilarityFromJson(MatrixToJson(m), "alignment.json", "matrix");
+    const Eigen::Matrix4d read = SimilarityFromJson(MatrixToJson(m), "alignment.json", "matrix");
     EXPECT_EQ(read, m) << "scale " << scale;
   }
 }
@@ -51,33 +48,28 @@ TEST(SimilarityFromJsonTest, RejectsShearNegativeScaleAndAProjectiveRow) {
   anisotropic.col(2) *= 1.1;
   Eigen::Matrix4d zero = MakeSimilarity(1.0);
   zero.topLeftCorner<3, 3>().setZero();
-  for (const Eigen::Matrix4d& m :
-       {shear, negative, mirrored, anisotropic, zero}) {
+  for (const Eigen::Matrix4d& m : {shear, negative, mirrored, anisotropic, zero}) {
     const std::string error = SimilarityError(MatrixToJson(m));
-    EXPECT_NE(
-        error.find("work/calibrate/alignment.json: world_from_model.matrix "
-                   "is not a similarity transform"),
-        std::string::npos)
+    EXPECT_NE(error.find("work/calibrate/alignment.json: world_from_model.matrix "
+                         "is not a similarity transform"),
+              std::string::npos)
         << error << "\n"
         << m;
   }
   Eigen::Matrix4d projective = MakeSimilarity(2.0);
   projective(3, 0) = 0.01;
-  EXPECT_NE(SimilarityError(MatrixToJson(projective)).find("last row 0 0 0 1"),
-            std::string::npos);
+  EXPECT_NE(SimilarityError(MatrixToJson(projective)).find("last row 0 0 0 1"), std::string::npos);
 }
 
 TEST(SimilarityFromJsonTest, RejectsABadShapeNamingFileAndKey) {
-  const std::string prefix =
-      "work/calibrate/alignment.json: world_from_model.matrix";
+  const std::string prefix = "work/calibrate/alignment.json: world_from_model.matrix";
   nlohmann::json rows = MatrixToJson(MakeSimilarity(2.0));
   EXPECT_EQ(SimilarityError(rows), "");
 
   nlohmann::json three_rows = rows;
   three_rows.erase(3);
   EXPECT_EQ(SimilarityError(three_rows), prefix + " must be a list of 4 rows");
-  EXPECT_EQ(SimilarityError(nlohmann::json::object()),
-            prefix + " must be a list of 4 rows");
+  EXPECT_EQ(SimilarityError(nlohmann::json::object()), prefix + " must be a list of 4 rows");
 
   nlohmann::json short_row = rows;
   short_row[2].erase(3);
@@ -93,21 +85,18 @@ TEST(SimilarityFromJsonTest, RejectsABadShapeNamingFileAndKey) {
 }
 
 TEST(MatrixFromJsonTest, StillInsistsOnARigidCameraFromWorld) {
-  EXPECT_EQ(MatrixFromJson(MatrixToJson(MakeSimilarity(1.0)), "cam.json"),
-            MakeSimilarity(1.0));
+  EXPECT_EQ(MatrixFromJson(MatrixToJson(MakeSimilarity(1.0)), "cam.json"), MakeSimilarity(1.0));
   try {
     MatrixFromJson(MatrixToJson(MakeSimilarity(2.0)), "cam.json");
     ADD_FAILURE() << "a scaled rotation was accepted as camera_from_world";
   } catch (const InputError& e) {
-    EXPECT_STREQ(e.what(),
-                 "cam.json: camera_from_world is not a rigid transform");
+    EXPECT_STREQ(e.what(), "cam.json: camera_from_world is not a rigid transform");
   }
   try {
     MatrixFromJson(nlohmann::json::array(), "cam.json");
     ADD_FAILURE() << "an empty list was accepted";
   } catch (const InputError& e) {
-    EXPECT_STREQ(e.what(),
-                 "cam.json: camera_from_world must be a list of 4 rows");
+    EXPECT_STREQ(e.what(), "cam.json: camera_from_world must be a list of 4 rows");
   }
 }
 

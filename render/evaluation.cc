@@ -15,8 +15,8 @@ using Eigen::Vector3d;
 
 // Closest point on triangle abc to p (Ericson, Real-Time Collision
 // Detection, 5.1.5), returned as a distance.
-double PointTriangleDistance(const Vector3d& p, const Vector3d& a,
-                             const Vector3d& b, const Vector3d& c) {
+double PointTriangleDistance(const Vector3d& p, const Vector3d& a, const Vector3d& b,
+                             const Vector3d& c) {
   const Vector3d ab = b - a, ac = c - a, ap = p - a;
   const double d1 = ab.dot(ap), d2 = ac.dot(ap);
   if (d1 <= 0 && d2 <= 0) return (p - a).norm();
@@ -24,14 +24,12 @@ double PointTriangleDistance(const Vector3d& p, const Vector3d& a,
   const double d3 = ab.dot(bp), d4 = ac.dot(bp);
   if (d3 >= 0 && d4 <= d3) return (p - b).norm();
   const double vc = d1 * d4 - d3 * d2;
-  if (vc <= 0 && d1 >= 0 && d3 <= 0)
-    return (p - (a + d1 / (d1 - d3) * ab)).norm();
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) return (p - (a + d1 / (d1 - d3) * ab)).norm();
   const Vector3d cp = p - c;
   const double d5 = ab.dot(cp), d6 = ac.dot(cp);
   if (d6 >= 0 && d5 <= d6) return (p - c).norm();
   const double vb = d5 * d2 - d1 * d6;
-  if (vb <= 0 && d2 >= 0 && d6 <= 0)
-    return (p - (a + d2 / (d2 - d6) * ac)).norm();
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) return (p - (a + d2 / (d2 - d6) * ac)).norm();
   const double va = d3 * d6 - d5 * d4;
   if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
     return (p - (b + (d4 - d3) / ((d4 - d3) + (d5 - d6)) * (c - b))).norm();
@@ -48,8 +46,7 @@ class TriangleGrid {
     const Vector3d hi = mesh.vertices.colwise().maxCoeff().transpose();
     cell_ = std::max(2.0 * MeanEdgeLength(mesh), 1e-9);
     for (int k = 0; k < 3; ++k) {
-      dims_[k] = std::max(
-          1, static_cast<int>(std::ceil((hi[k] - lo_[k]) / cell_)) + 1);
+      dims_[k] = std::max(1, static_cast<int>(std::ceil((hi[k] - lo_[k]) / cell_)) + 1);
     }
     for (int f = 0; f < mesh.num_faces(); ++f) {
       Vector3d a = mesh.vertices.row(mesh.faces(f, 0)).transpose(), b = a;
@@ -60,8 +57,7 @@ class TriangleGrid {
       const Eigen::Vector3i c0 = CellOf(a), c1 = CellOf(b);
       for (int x = c0[0]; x <= c1[0]; ++x)
         for (int y = c0[1]; y <= c1[1]; ++y)
-          for (int z = c0[2]; z <= c1[2]; ++z)
-            cells_[Key(x, y, z)].push_back(f);
+          for (int z = c0[2]; z <= c1[2]; ++z) cells_[Key(x, y, z)].push_back(f);
     }
   }
 
@@ -75,18 +71,15 @@ class TriangleGrid {
       for (int x = c[0] - ring; x <= c[0] + ring; ++x)
         for (int y = c[1] - ring; y <= c[1] + ring; ++y)
           for (int z = c[2] - ring; z <= c[2] + ring; ++z) {
-            if (std::max({std::abs(x - c[0]), std::abs(y - c[1]),
-                          std::abs(z - c[2])}) != ring)
+            if (std::max({std::abs(x - c[0]), std::abs(y - c[1]), std::abs(z - c[2])}) != ring)
               continue;
             const auto it = cells_.find(Key(x, y, z));
             if (it == cells_.end()) continue;
             for (int f : it->second) {
               best = std::min(
-                  best,
-                  PointTriangleDistance(
-                      p, mesh_.vertices.row(mesh_.faces(f, 0)).transpose(),
-                      mesh_.vertices.row(mesh_.faces(f, 1)).transpose(),
-                      mesh_.vertices.row(mesh_.faces(f, 2)).transpose()));
+                  best, PointTriangleDistance(p, mesh_.vertices.row(mesh_.faces(f, 0)).transpose(),
+                                              mesh_.vertices.row(mesh_.faces(f, 1)).transpose(),
+                                              mesh_.vertices.row(mesh_.faces(f, 2)).transpose()));
             }
           }
     }
@@ -97,8 +90,7 @@ class TriangleGrid {
   Eigen::Vector3i CellOf(const Vector3d& p) const {
     Eigen::Vector3i c;
     for (int k = 0; k < 3; ++k) {
-      c[k] = std::clamp(static_cast<int>(std::floor((p[k] - lo_[k]) / cell_)),
-                        0, dims_[k] - 1);
+      c[k] = std::clamp(static_cast<int>(std::floor((p[k] - lo_[k]) / cell_)), 0, dims_[k] - 1);
     }
     return c;
   }
@@ -120,17 +112,15 @@ class RegionClassifier {
  public:
   RegionClassifier(const Mesh& truth, const HeadModel& model) {
     up_ = model.Frame().up.normalized();
-    forward_ = (model.Frame().forward - model.Frame().forward.dot(up_) * up_)
-                   .normalized();
+    forward_ = (model.Frame().forward - model.Frame().forward.dot(up_) * up_).normalized();
     left_ = up_.cross(forward_);
-    centre_ = 0.5 * (truth.vertices.colwise().minCoeff() +
-                     truth.vertices.colwise().maxCoeff())
-                        .transpose();
+    centre_ =
+        0.5 *
+        (truth.vertices.colwise().minCoeff() + truth.vertices.colwise().maxCoeff()).transpose();
     lo_ = Eigen::Vector2d::Constant(std::numeric_limits<double>::infinity());
     hi_ = -lo_;
     for (const LandmarkBinding& b : model.Landmarks().bindings) {
-      const Vector3d p =
-          model.Landmarks().Position(b, truth.vertices, truth.faces) - centre_;
+      const Vector3d p = model.Landmarks().Position(b, truth.vertices, truth.faces) - centre_;
       const Eigen::Vector2d f(p.dot(left_), p.dot(up_));
       lo_ = lo_.cwiseMin(f);
       hi_ = hi_.cwiseMax(f);
@@ -145,8 +135,7 @@ class RegionClassifier {
     const Vector3d p = point - centre_;
     if (p.dot(forward_) < 0.0) return "back";
     const Eigen::Vector2d f(p.dot(left_), p.dot(up_));
-    if (f.x() >= lo_.x() && f.x() <= hi_.x() && f.y() >= lo_.y() &&
-        f.y() <= hi_.y()) {
+    if (f.x() >= lo_.x() && f.x() <= hi_.x() && f.y() >= lo_.y() && f.y() <= hi_.y()) {
       return "face";
     }
     return "side";
@@ -163,14 +152,12 @@ Json Rmse(double sum_sq, double count) {
 
 // Fills result[prefix + "_rmse"] etc. for one mesh output.
 void EvaluateMesh(const std::filesystem::path& path, const std::string& prefix,
-                  const std::string& stage, const Mesh& truth,
-                  const HeadModel& model, const RegionClassifier& regions,
-                  double head_height, Json& result) {
+                  const std::string& stage, const Mesh& truth, const HeadModel& model,
+                  const RegionClassifier& regions, double head_height, Json& result) {
   result[prefix + "_rmse"] = nullptr;
   result[prefix + "_rmse_rel"] = nullptr;
   if (!std::filesystem::exists(path)) {
-    result["missing"].push_back(path.string() + " not found: run `headfit " +
-                                stage + "` first");
+    result["missing"].push_back(path.string() + " not found: run `headfit " + stage + "` first");
     return;
   }
   const Mesh mesh = ReadMesh(path);
@@ -185,8 +172,7 @@ void EvaluateMesh(const std::filesystem::path& path, const std::string& prefix,
   double sum = 0.0, count = 0.0, wsum = 0.0, wtotal = 0.0, max_err = 0.0;
   std::map<std::string, std::pair<double, double>> by_region;
   for (int v = 0; v < mesh.num_vertices(); ++v) {
-    if (per_vertex && static_cast<size_t>(v) < weld.size() && weld[v] != v)
-      continue;
+    if (per_vertex && static_cast<size_t>(v) < weld.size() && weld[v] != v) continue;
     const double d = distances[v];
     sum += d * d;
     count += 1.0;
@@ -212,11 +198,10 @@ void EvaluateMesh(const std::filesystem::path& path, const std::string& prefix,
   Json region_json = Json::object();
   for (const char* name : {"face", "side", "back"}) {
     const auto it = by_region.find(name);
-    region_json[name] =
-        it == by_region.end()
-            ? Json({{"rmse", nullptr}, {"points", 0}})
-            : Json({{"rmse", Rmse(it->second.first, it->second.second)},
-                    {"points", static_cast<int>(it->second.second)}});
+    region_json[name] = it == by_region.end()
+                            ? Json({{"rmse", nullptr}, {"points", 0}})
+                            : Json({{"rmse", Rmse(it->second.first, it->second.second)},
+                                    {"points", static_cast<int>(it->second.second)}});
     region_json[name]["rmse_rel"] =
         region_json[name]["rmse"].is_number() && head_height > 0.0
             ? Json(region_json[name]["rmse"].get<double>() / head_height)
@@ -229,8 +214,7 @@ void EvaluateMesh(const std::filesystem::path& path, const std::string& prefix,
 
 }  // namespace
 
-std::vector<double> DistancesToTruth(const Mesh& query, const Mesh& truth,
-                                     std::string* method) {
+std::vector<double> DistancesToTruth(const Mesh& query, const Mesh& truth, std::string* method) {
   std::vector<double> distances(static_cast<size_t>(query.num_vertices()));
   if (query.num_vertices() == truth.num_vertices()) {
     if (method) *method = "per-vertex";
@@ -248,19 +232,16 @@ std::vector<double> DistancesToTruth(const Mesh& query, const Mesh& truth,
   return distances;
 }
 
-std::filesystem::path ResolveTruthModel(
-    const std::filesystem::path& truth_json) {
+std::filesystem::path ResolveTruthModel(const std::filesystem::path& truth_json) {
   const Json truth = ReadJsonFile(truth_json);
   if (!truth.contains("model") || !truth["model"].is_string()) {
     throw InputError(truth_json.string() + ": no \"model\" entry");
   }
   const std::filesystem::path model = truth["model"].get<std::string>();
   if (std::filesystem::exists(model)) return model;
-  if (truth.contains("model_from_truth_dir") &&
-      truth["model_from_truth_dir"].is_string()) {
+  if (truth.contains("model_from_truth_dir") && truth["model_from_truth_dir"].is_string()) {
     const std::filesystem::path beside =
-        truth_json.parent_path() /
-        truth["model_from_truth_dir"].get<std::string>();
+        truth_json.parent_path() / truth["model_from_truth_dir"].get<std::string>();
     if (std::filesystem::exists(beside)) return beside;
   }
   const std::filesystem::path beside = truth_json.parent_path() / model;
@@ -270,8 +251,7 @@ std::filesystem::path ResolveTruthModel(
 }
 
 Json EvaluateAgainstTruth(const std::filesystem::path& work_dir,
-                          const std::filesystem::path& truth_json,
-                          const HeadModel& model) {
+                          const std::filesystem::path& truth_json, const HeadModel& model) {
   const Json truth = ReadJsonFile(truth_json);
   if (!truth.contains("params") || !truth["params"].is_object()) {
     throw InputError(truth_json.string() + ": no \"params\" object");
@@ -286,8 +266,7 @@ Json EvaluateAgainstTruth(const std::filesystem::path& work_dir,
   // Head height: extent of the truth mesh along the model's up axis.
   const Vector3d up = model.Frame().up.normalized();
   const Eigen::VectorXd heights = truth_mesh.vertices * up;
-  const double head_height =
-      heights.size() > 0 ? heights.maxCoeff() - heights.minCoeff() : 0.0;
+  const double head_height = heights.size() > 0 ? heights.maxCoeff() - heights.minCoeff() : 0.0;
   result["head_height"] = head_height;
   result["units"] = model.Frame().units;
 
@@ -296,13 +275,11 @@ Json EvaluateAgainstTruth(const std::filesystem::path& work_dir,
   result["param_max_err"] = nullptr;
   const std::filesystem::path params_path = work_dir / "fit" / "params.json";
   if (!std::filesystem::exists(params_path)) {
-    result["missing"].push_back(params_path.string() +
-                                " not found: run `headfit fit` first");
+    result["missing"].push_back(params_path.string() + " not found: run `headfit fit` first");
   } else {
     const Json fitted = ReadJsonFile(params_path);
     if (!fitted.contains("params") || !fitted["params"].is_object()) {
-      throw InputError(params_path.string() +
-                       ": expected {\"params\": {name: value01}}");
+      throw InputError(params_path.string() + ": expected {\"params\": {name: value01}}");
     }
     Json errors = Json::object();
     double sum = 0.0, max_err = 0.0;
@@ -310,15 +287,13 @@ Json EvaluateAgainstTruth(const std::filesystem::path& work_dir,
     for (const auto& [name, value] : truth["params"].items()) {
       const int k = model.FindParam(name);
       if (k >= 0 && !model.Params()[k].fitted) continue;
-      if (!fitted["params"].contains(name) ||
-          !fitted["params"][name].is_number()) {
-        result["missing"].push_back(params_path.string() +
-                                    ": no value for parameter '" + name + "'");
+      if (!fitted["params"].contains(name) || !fitted["params"][name].is_number()) {
+        result["missing"].push_back(params_path.string() + ": no value for parameter '" + name +
+                                    "'");
         errors[name] = nullptr;
         continue;
       }
-      const double err =
-          std::abs(fitted["params"][name].get<double>() - value.get<double>());
+      const double err = std::abs(fitted["params"][name].get<double>() - value.get<double>());
       errors[name] = err;
       sum += err;
       max_err = std::max(max_err, err);
@@ -334,10 +309,10 @@ Json EvaluateAgainstTruth(const std::filesystem::path& work_dir,
 
   const RegionClassifier regions(truth_mesh, model);
   result["regions"] = Json::object();
-  EvaluateMesh(work_dir / "fit" / "fitted.obj", "fitted", "fit", truth_mesh,
+  EvaluateMesh(work_dir / "fit" / "fitted.obj", "fitted", "fit", truth_mesh, model, regions,
+               head_height, result);
+  EvaluateMesh(work_dir / "calibrate" / "calibrated.obj", "calibrated", "calibrate", truth_mesh,
                model, regions, head_height, result);
-  EvaluateMesh(work_dir / "calibrate" / "calibrated.obj", "calibrated",
-               "calibrate", truth_mesh, model, regions, head_height, result);
   return result;
 }
 

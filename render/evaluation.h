@@ -7,8 +7,8 @@
 // against truth.obj in the model frame), *_rmse_rel (divided by the head
 // height = extent of truth.obj along Frame().up), per-region errors
 // (face / side / back: rmse, rmse_rel, points; fitted_rmse_rel_face and
-// calibrated_rmse_rel_face repeat the face's rmse_rel), and "missing": messages for absent stage outputs,
-// whose figures are null rather than guessed.
+// calibrated_rmse_rel_face repeat the face's rmse_rel), and "missing": messages for absent stage
+// outputs, whose figures are null rather than guessed.
 #ifndef HEADFIT_RENDER_EVALUATION_H_
 #define HEADFIT_RENDER_EVALUATION_H_
 
@@ -30,14 +30,12 @@ std::vector<double> DistancesToTruth(const Mesh& query, const Mesh& truth,
 // Evaluates WORK_DIR against truth.json using `model` (the model named in
 // the truth file). Does not write anything.
 Json EvaluateAgainstTruth(const std::filesystem::path& work_dir,
-                          const std::filesystem::path& truth_json,
-                          const HeadModel& model);
+                          const std::filesystem::path& truth_json, const HeadModel& model);
 
 // The model named in truth.json: its "model" path as given, else
 // "model_from_truth_dir" or "model" relative to the truth file's folder. Throws
 // InputError if neither exists.
-std::filesystem::path ResolveTruthModel(
-    const std::filesystem::path& truth_json);
+std::filesystem::path ResolveTruthModel(const std::filesystem::path& truth_json);
 
 }  // namespace headfit
 

@@ -45,8 +45,7 @@ TEST(EvaluationTest, ReportsErrorsAndMissingOutputs) {
   // The nose moved: the face region carries the error, the back none.
   EXPECT_GT(result["regions"]["fitted"]["face"]["rmse"].get<double>(), rmse);
   // (The nose's Gaussian tail is negligible, not zero, behind the centre.)
-  EXPECT_LT(result["regions"]["fitted"]["back"]["rmse"].get<double>(),
-            1e-3 * rmse);
+  EXPECT_LT(result["regions"]["fitted"]["back"]["rmse"].get<double>(), 1e-3 * rmse);
   EXPECT_NEAR(result["fitted_rmse_rel_face"].get<double>(),
               result["regions"]["fitted"]["face"]["rmse"].get<double>() / 200.0, 1e-12);
   EXPECT_NEAR(result["regions"]["fitted"]["side"]["rmse_rel"].get<double>(),

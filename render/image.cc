@@ -10,8 +10,7 @@
 namespace headfit {
 
 void WritePng(const std::filesystem::path& path, const Image& image) {
-  cv::Mat rgb(image.height, image.width, CV_8UC3,
-              const_cast<uint8_t*>(image.rgb.data()));
+  cv::Mat rgb(image.height, image.width, CV_8UC3, const_cast<uint8_t*>(image.rgb.data()));
   cv::Mat bgr;
   cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
   AtomicFile file(path);
@@ -26,14 +25,12 @@ void WritePng(const std::filesystem::path& path, const Image& image) {
 
 Image ReadImage(const std::filesystem::path& path) {
   const cv::Mat bgr = cv::imread(path.string(), cv::IMREAD_COLOR);
-  if (bgr.empty())
-    throw InputError(path.string() + ": cannot read as an image");
+  if (bgr.empty()) throw InputError(path.string() + ": cannot read as an image");
   cv::Mat rgb;
   cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
   Image image(rgb.cols, rgb.rows);
   for (int y = 0; y < rgb.rows; ++y) {
-    std::copy(rgb.ptr<uint8_t>(y), rgb.ptr<uint8_t>(y) + rgb.cols * 3,
-              image.At(0, y));
+    std::copy(rgb.ptr<uint8_t>(y), rgb.ptr<uint8_t>(y) + rgb.cols * 3, image.At(0, y));
   }
   return image;
 }

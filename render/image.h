@@ -15,17 +15,10 @@ struct Image {
   std::vector<uint8_t> rgb;  // row-major, 3 bytes (R, G, B) per pixel
 
   Image() = default;
-  Image(int w, int h)
-      : width(w), height(h), rgb(static_cast<size_t>(w) * h * 3, 0) {}
-  uint8_t* At(int x, int y) {
-    return &rgb[(static_cast<size_t>(y) * width + x) * 3];
-  }
-  const uint8_t* At(int x, int y) const {
-    return &rgb[(static_cast<size_t>(y) * width + x) * 3];
-  }
-  bool Contains(int x, int y) const {
-    return x >= 0 && y >= 0 && x < width && y < height;
-  }
+  Image(int w, int h) : width(w), height(h), rgb(static_cast<size_t>(w) * h * 3, 0) {}
+  uint8_t* At(int x, int y) { return &rgb[(static_cast<size_t>(y) * width + x) * 3]; }
+  const uint8_t* At(int x, int y) const { return &rgb[(static_cast<size_t>(y) * width + x) * 3]; }
+  bool Contains(int x, int y) const { return x >= 0 && y >= 0 && x < width && y < height; }
 };
 
 // Writes a PNG atomically. The encoder settings are fixed so that the same

@@ -11,9 +11,7 @@ uint64_t Random::Next() {
   return z ^ (z >> 31);
 }
 
-double Random::Uniform() {
-  return static_cast<double>(Next() >> 11) * 0x1.0p-53;
-}
+double Random::Uniform() { return static_cast<double>(Next() >> 11) * 0x1.0p-53; }
 
 double Random::Gaussian() {
   double sum = 0.0;
@@ -71,9 +69,7 @@ inline double Gradient(uint32_t hash, double x, double y, double z) {
   }
 }
 
-inline double Fade(double t) {
-  return t * t * t * (t * (t * 6.0 - 15.0) + 10.0);
-}
+inline double Fade(double t) { return t * t * t * (t * (t * 6.0 - 15.0) + 10.0); }
 inline double Lerp(double a, double b, double t) { return a + t * (b - a); }
 
 }  // namespace
@@ -87,23 +83,18 @@ double GradientNoise(double x, double y, double z, uint32_t seed) {
   double corner[8];
   for (int c = 0; c < 8; ++c) {
     const int ox = c & 1, oy = (c >> 1) & 1, oz = (c >> 2) & 1;
-    corner[c] = Gradient(HashLattice(ix + ox, iy + oy, iz + oz, seed), dx - ox,
-                         dy - oy, dz - oz);
+    corner[c] = Gradient(HashLattice(ix + ox, iy + oy, iz + oz, seed), dx - ox, dy - oy, dz - oz);
   }
-  const double x00 = Lerp(corner[0], corner[1], u),
-               x10 = Lerp(corner[2], corner[3], u);
-  const double x01 = Lerp(corner[4], corner[5], u),
-               x11 = Lerp(corner[6], corner[7], u);
+  const double x00 = Lerp(corner[0], corner[1], u), x10 = Lerp(corner[2], corner[3], u);
+  const double x01 = Lerp(corner[4], corner[5], u), x11 = Lerp(corner[6], corner[7], u);
   return Lerp(Lerp(x00, x10, v), Lerp(x01, x11, v), w);
 }
 
-double FractalNoise(double x, double y, double z, int octaves, double gain,
-                    uint32_t seed) {
+double FractalNoise(double x, double y, double z, int octaves, double gain, uint32_t seed) {
   double sum = 0.0, amplitude = 1.0, norm = 0.0, frequency = 1.0;
   for (int o = 0; o < octaves; ++o) {
     // Offsetting each octave keeps lattice zeros from lining up.
-    sum += amplitude * GradientNoise(x * frequency + 17.3 * o,
-                                     y * frequency - 9.1 * o,
+    sum += amplitude * GradientNoise(x * frequency + 17.3 * o, y * frequency - 9.1 * o,
                                      z * frequency + 5.7 * o, seed + 101u * o);
     norm += amplitude;
     amplitude *= gain;

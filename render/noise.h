@@ -33,8 +33,7 @@ uint64_t HashCombine(uint64_t a, uint64_t b);
 double GradientNoise(double x, double y, double z, uint32_t seed);
 // Sum of `octaves` gradient noises, each at twice the frequency and
 // `gain` times the amplitude of the previous; normalised to about [-1, 1].
-double FractalNoise(double x, double y, double z, int octaves, double gain,
-                    uint32_t seed);
+double FractalNoise(double x, double y, double z, int octaves, double gain, uint32_t seed);
 
 inline double SmoothStep(double edge0, double edge1, double x) {
   double t = (x - edge0) / (edge1 - edge0);

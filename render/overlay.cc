@@ -6,8 +6,7 @@
 
 namespace headfit {
 
-void DrawPoint(Image& image, const Eigen::Vector2d& centre, double radius,
-               const Rgb& colour) {
+void DrawPoint(Image& image, const Eigen::Vector2d& centre, double radius, const Rgb& colour) {
   const int x0 = static_cast<int>(std::floor(centre.x() - radius));
   const int x1 = static_cast<int>(std::ceil(centre.x() + radius));
   const int y0 = static_cast<int>(std::floor(centre.y() - radius));
@@ -25,8 +24,8 @@ namespace {
 
 // Steps along a segment at sub-pixel spacing; `keep` decides per point.
 template <typename Keep>
-void Walk(Image& image, const Eigen::Vector2d& from, const Eigen::Vector2d& to,
-          double thickness, const Rgb& colour, Keep keep) {
+void Walk(Image& image, const Eigen::Vector2d& from, const Eigen::Vector2d& to, double thickness,
+          const Rgb& colour, Keep keep) {
   const double length = (to - from).norm();
   if (!std::isfinite(length)) return;
   const int steps = std::max(1, static_cast<int>(std::ceil(length * 2.0)));
@@ -41,17 +40,14 @@ void Walk(Image& image, const Eigen::Vector2d& from, const Eigen::Vector2d& to,
 
 }  // namespace
 
-void DrawLine(Image& image, const Eigen::Vector2d& from,
-              const Eigen::Vector2d& to, double thickness, const Rgb& colour) {
-  Walk(image, from, to, thickness, colour,
-       [](double, const Eigen::Vector2d&) { return true; });
+void DrawLine(Image& image, const Eigen::Vector2d& from, const Eigen::Vector2d& to,
+              double thickness, const Rgb& colour) {
+  Walk(image, from, to, thickness, colour, [](double, const Eigen::Vector2d&) { return true; });
 }
 
-void DrawWireframe(Image& image, const PinholeCamera& camera,
-                   const Vertices& vertices, const Faces& faces,
-                   const Rgb& colour, const RasterBuffers* visibility) {
-  std::vector<char> visible_face(static_cast<size_t>(faces.rows()),
-                                 visibility ? 0 : 1);
+void DrawWireframe(Image& image, const PinholeCamera& camera, const Vertices& vertices,
+                   const Faces& faces, const Rgb& colour, const RasterBuffers* visibility) {
+  std::vector<char> visible_face(static_cast<size_t>(faces.rows()), visibility ? 0 : 1);
   if (visibility != nullptr) {
     for (int f : visibility->face) {
       if (f >= 0 && f < faces.rows()) visible_face[f] = 1;
@@ -60,19 +56,15 @@ void DrawWireframe(Image& image, const PinholeCamera& camera,
   for (int f = 0; f < faces.rows(); ++f) {
     if (!visible_face[f]) continue;
     for (int k = 0; k < 3; ++k) {
-      const Eigen::Vector3d a =
-          camera.ToCamera(vertices.row(faces(f, k)).transpose());
-      const Eigen::Vector3d b =
-          camera.ToCamera(vertices.row(faces(f, (k + 1) % 3)).transpose());
+      const Eigen::Vector3d a = camera.ToCamera(vertices.row(faces(f, k)).transpose());
+      const Eigen::Vector3d b = camera.ToCamera(vertices.row(faces(f, (k + 1) % 3)).transpose());
       if (a.z() <= 0.0 || b.z() <= 0.0) continue;
-      const Eigen::Vector2d pa = camera.ProjectCamera(a),
-                            pb = camera.ProjectCamera(b);
+      const Eigen::Vector2d pa = camera.ProjectCamera(a), pb = camera.ProjectCamera(b);
       Walk(image, pa, pb, 1.0, colour, [&](double t, const Eigen::Vector2d& p) {
         if (visibility == nullptr) return true;
         const int x = static_cast<int>(std::lround(p.x()));
         const int y = static_cast<int>(std::lround(p.y()));
-        if (x < 0 || y < 0 || x >= visibility->width || y >= visibility->height)
-          return false;
+        if (x < 0 || y < 0 || x >= visibility->width || y >= visibility->height) return false;
         // Depth along the edge (1/z is linear in screen space).
         const double z = 1.0 / ((1.0 - t) / a.z() + t / b.z());
         return z <= visibility->DepthAt(x, y) * (1.0 + 1e-3) + 1e-9;

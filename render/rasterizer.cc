@@ -31,8 +31,7 @@ double Edge(double ax, double ay, double bx, double by, double px, double py) {
 }
 
 // Sutherland-Hodgman against z >= near: a triangle becomes 0, 3 or 4 vertices.
-int ClipNear(const std::array<ClipVertex, 3>& in, double near_z,
-             std::array<ClipVertex, 4>& out) {
+int ClipNear(const std::array<ClipVertex, 3>& in, double near_z, std::array<ClipVertex, 4>& out) {
   int count = 0;
   for (int i = 0; i < 3; ++i) {
     const ClipVertex& a = in[i];
@@ -49,10 +48,8 @@ int ClipNear(const std::array<ClipVertex, 3>& in, double near_z,
   return count;
 }
 
-void ScanConvert(const ScreenTriangle& tri, int row_begin, int row_end,
-                 RasterBuffers& buffers) {
-  const double area =
-      Edge(tri.x[0], tri.y[0], tri.x[1], tri.y[1], tri.x[2], tri.y[2]);
+void ScanConvert(const ScreenTriangle& tri, int row_begin, int row_end, RasterBuffers& buffers) {
+  const double area = Edge(tri.x[0], tri.y[0], tri.x[1], tri.y[1], tri.x[2], tri.y[2]);
   if (area == 0.0 || !std::isfinite(area)) return;
   const double inv_area = 1.0 / area;
   const int y0 = std::max(tri.min_y, row_begin);
@@ -61,16 +58,13 @@ void ScanConvert(const ScreenTriangle& tri, int row_begin, int row_end,
     for (int px = tri.min_x; px <= tri.max_x; ++px) {
       // Screen-space barycentrics; inclusive on every edge so that shared
       // edges never leave holes (the depth test resolves double hits).
-      const double l0 =
-          Edge(tri.x[1], tri.y[1], tri.x[2], tri.y[2], px, py) * inv_area;
-      const double l1 =
-          Edge(tri.x[2], tri.y[2], tri.x[0], tri.y[0], px, py) * inv_area;
+      const double l0 = Edge(tri.x[1], tri.y[1], tri.x[2], tri.y[2], px, py) * inv_area;
+      const double l1 = Edge(tri.x[2], tri.y[2], tri.x[0], tri.y[0], px, py) * inv_area;
       const double l2 = 1.0 - l0 - l1;
       if (l0 < 0.0 || l1 < 0.0 || l2 < 0.0) continue;
       // 1/z is affine in screen space; dividing by it makes the attribute
       // weights perspective-correct.
-      const double inv_z =
-          l0 * tri.inv_z[0] + l1 * tri.inv_z[1] + l2 * tri.inv_z[2];
+      const double inv_z = l0 * tri.inv_z[0] + l1 * tri.inv_z[1] + l2 * tri.inv_z[2];
       if (!(inv_z > 0.0)) continue;
       const double z = 1.0 / inv_z;
       const size_t index = buffers.Index(px, py);
@@ -99,9 +93,8 @@ void RasterOptions::Check() const {
   }
 }
 
-RasterBuffers Rasterize(const PinholeCamera& camera,
-                        const Vertices& world_vertices, const Faces& faces,
-                        const RasterOptions& options) {
+RasterBuffers Rasterize(const PinholeCamera& camera, const Vertices& world_vertices,
+                        const Faces& faces, const RasterOptions& options) {
   options.Check();
   RasterBuffers buffers;
   buffers.width = camera.width;
@@ -113,17 +106,14 @@ RasterBuffers Rasterize(const PinholeCamera& camera,
   if (pixels == 0) return buffers;
 
   // Transform once.
-  const Eigen::Matrix3d rotation =
-      camera.camera_from_world.topLeftCorner<3, 3>();
-  const Eigen::Vector3d translation =
-      camera.camera_from_world.topRightCorner<3, 1>();
-  Vertices camera_vertices = (world_vertices * rotation.transpose()).rowwise() +
-                             translation.transpose();
+  const Eigen::Matrix3d rotation = camera.camera_from_world.topLeftCorner<3, 3>();
+  const Eigen::Vector3d translation = camera.camera_from_world.topRightCorner<3, 1>();
+  Vertices camera_vertices =
+      (world_vertices * rotation.transpose()).rowwise() + translation.transpose();
 
   std::vector<ScreenTriangle> triangles;
   triangles.reserve(static_cast<size_t>(faces.rows()));
-  const std::array<Eigen::Vector3d, 3> unit = {Eigen::Vector3d::UnitX(),
-                                               Eigen::Vector3d::UnitY(),
+  const std::array<Eigen::Vector3d, 3> unit = {Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitY(),
                                                Eigen::Vector3d::UnitZ()};
   for (int f = 0; f < faces.rows(); ++f) {
     std::array<ClipVertex, 3> in;
@@ -151,20 +141,16 @@ RasterBuffers Rasterize(const PinholeCamera& camera,
         max_y = std::max(max_y, p.y());
       }
       if (options.cull_back_faces &&
-          Edge(tri.x[0], tri.y[0], tri.x[1], tri.y[1], tri.x[2], tri.y[2]) >=
-              0.0) {
+          Edge(tri.x[0], tri.y[0], tri.x[1], tri.y[1], tri.x[2], tri.y[2]) >= 0.0) {
         continue;
       }
-      if (max_x < 0.0 || max_y < 0.0 || min_x > camera.width - 1 ||
-          min_y > camera.height - 1) {
+      if (max_x < 0.0 || max_y < 0.0 || min_x > camera.width - 1 || min_y > camera.height - 1) {
         continue;
       }
       tri.min_x = std::max(0, static_cast<int>(std::ceil(min_x)));
-      tri.max_x =
-          std::min(camera.width - 1, static_cast<int>(std::floor(max_x)));
+      tri.max_x = std::min(camera.width - 1, static_cast<int>(std::floor(max_x)));
       tri.min_y = std::max(0, static_cast<int>(std::ceil(min_y)));
-      tri.max_y =
-          std::min(camera.height - 1, static_cast<int>(std::floor(max_y)));
+      tri.max_y = std::min(camera.height - 1, static_cast<int>(std::floor(max_y)));
       if (tri.min_x > tri.max_x || tri.min_y > tri.max_y) continue;
       triangles.push_back(tri);
     }

@@ -38,9 +38,7 @@ struct RasterBuffers {
 
   static constexpr float kEmptyDepth = std::numeric_limits<float>::infinity();
 
-  size_t Index(int x, int y) const {
-    return static_cast<size_t>(y) * width + x;
-  }
+  size_t Index(int x, int y) const { return static_cast<size_t>(y) * width + x; }
   bool Covered(int x, int y) const { return face[Index(x, y)] >= 0; }
   float DepthAt(int x, int y) const { return depth[Index(x, y)]; }
   int FaceAt(int x, int y) const { return face[Index(x, y)]; }
@@ -52,19 +50,18 @@ struct RasterBuffers {
 
 // Rasterises the mesh (world coordinates) into camera.width x camera.height
 // pixels, sampling at pixel centres.
-RasterBuffers Rasterize(const PinholeCamera& camera,
-                        const Vertices& world_vertices, const Faces& faces,
-                        const RasterOptions& options);
+RasterBuffers Rasterize(const PinholeCamera& camera, const Vertices& world_vertices,
+                        const Faces& faces, const RasterOptions& options);
 
 // Interpolates a per-vertex attribute (#V x C) at a covered pixel.
 template <typename Derived>
 Eigen::Matrix<double, Derived::ColsAtCompileTime, 1> InterpolateAt(
-    const RasterBuffers& buffers, const Faces& faces,
-    const Eigen::MatrixBase<Derived>& attribute, int x, int y) {
+    const RasterBuffers& buffers, const Faces& faces, const Eigen::MatrixBase<Derived>& attribute,
+    int x, int y) {
   const int f = buffers.FaceAt(x, y);
   const Eigen::Vector3d b = buffers.BarycentricAt(x, y);
-  return (b[0] * attribute.row(faces(f, 0)) +
-          b[1] * attribute.row(faces(f, 1)) + b[2] * attribute.row(faces(f, 2)))
+  return (b[0] * attribute.row(faces(f, 0)) + b[1] * attribute.row(faces(f, 1)) +
+          b[2] * attribute.row(faces(f, 2)))
       .transpose()
       .template cast<double>();
 }

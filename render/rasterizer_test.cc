@@ -33,8 +33,7 @@ Mesh TiltedQuad() {
 TEST(RasterizerTest, PerspectiveCorrectInterpolationReprojectsToPixelCentre) {
   const PinholeCamera camera = TestCamera();
   const Mesh quad = TiltedQuad();
-  const RasterBuffers buffers =
-      Rasterize(camera, quad.vertices, quad.faces, {});
+  const RasterBuffers buffers = Rasterize(camera, quad.vertices, quad.faces, {});
   // Interpolating world positions with the returned weights must give the
   // surface point seen through the pixel centre; screen-linear weights would
   // miss it by many pixels on this tilted quad.
@@ -45,8 +44,7 @@ TEST(RasterizerTest, PerspectiveCorrectInterpolationReprojectsToPixelCentre) {
     for (int x = 0; x < camera.width; ++x) {
       if (!buffers.Covered(x, y)) continue;
       ++covered;
-      const Eigen::Vector3d p =
-          InterpolateAt(buffers, quad.faces, quad.vertices, x, y);
+      const Eigen::Vector3d p = InterpolateAt(buffers, quad.faces, quad.vertices, x, y);
       const Eigen::Vector2d pixel = camera.ProjectCamera(camera.ToCamera(p));
       EXPECT_NEAR(pixel.x(), x, kPixelTolerance);
       EXPECT_NEAR(pixel.y(), y, kPixelTolerance);
@@ -71,8 +69,7 @@ TEST(RasterizerTest, NearerTriangleWinsInEitherOrder) {
     } else {
       mesh.faces << 3, 4, 5, 0, 1, 2;
     }
-    const RasterBuffers buffers =
-        Rasterize(camera, mesh.vertices, mesh.faces, {});
+    const RasterBuffers buffers = Rasterize(camera, mesh.vertices, mesh.faces, {});
     const int cx = camera.width / 2, cy = camera.height / 2;
     EXPECT_NEAR(buffers.DepthAt(cx, cy), 3.0, 1e-5);
     EXPECT_EQ(buffers.FaceAt(cx, cy), order == 0 ? 1 : 0);
@@ -90,8 +87,7 @@ TEST(RasterizerTest, ClipsTrianglesCrossingTheNearPlane) {
   mesh.faces << 0, 1, 2;
   RasterOptions options;
   options.near_z = 0.5;
-  const RasterBuffers buffers =
-      Rasterize(camera, mesh.vertices, mesh.faces, options);
+  const RasterBuffers buffers = Rasterize(camera, mesh.vertices, mesh.faces, options);
   int covered = 0;
   for (int i = 0; i < camera.width * camera.height; ++i) {
     if (buffers.face[i] < 0) continue;
@@ -144,8 +140,7 @@ TEST(CameraTest, LookAtFollowsOpenCvAxes) {
   const PinholeCamera fine = camera.Supersampled(3);
   // The centre sub-pixel (1, 1) of pixel (0, 0) sees pixel centre (0, 0).
   const Eigen::Vector3d p(0.1, -0.2, 5.0);
-  const Eigen::Vector2d coarse = camera.ProjectCamera(p),
-                        dense = fine.ProjectCamera(p);
+  const Eigen::Vector2d coarse = camera.ProjectCamera(p), dense = fine.ProjectCamera(p);
   EXPECT_NEAR(dense.x(), 3 * coarse.x() + 1, 1e-9);
   EXPECT_NEAR(dense.y(), 3 * coarse.y() + 1, 1e-9);
 }

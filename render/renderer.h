@@ -55,10 +55,9 @@ struct RenderResult {
 // drawn into the same z-buffer after the head, so they hide and are hidden
 // by it, shaded with HeadAppearance::PartAlbedo at their local positions
 // and the same lights. Without parts the result is exactly the head alone.
-RenderResult RenderHead(const PinholeCamera& camera, const Vertices& vertices,
-                        const Faces& faces, const HeadAppearance& appearance,
-                        const ModelFrame& frame, const RenderOptions& options,
-                        int view_index,
+RenderResult RenderHead(const PinholeCamera& camera, const Vertices& vertices, const Faces& faces,
+                        const HeadAppearance& appearance, const ModelFrame& frame,
+                        const RenderOptions& options, int view_index,
                         const std::vector<RenderPart>& parts = {});
 
 }  // namespace headfit

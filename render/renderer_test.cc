@@ -27,19 +27,16 @@ TEST(RendererTest, SameSeedGivesIdenticalImagesAndBuffers) {
   RenderOptions options;
   options.noise_sigma = 2.0;
   options.seed = 11;
-  const RenderResult a =
-      RenderHead(views[1].camera, scene.vertices, scene.model->GetFaces(),
-                 scene.appearance, scene.model->Frame(), options, 1);
+  const RenderResult a = RenderHead(views[1].camera, scene.vertices, scene.model->GetFaces(),
+                                    scene.appearance, scene.model->Frame(), options, 1);
   options.threads = 1;  // threads must not matter either
-  const RenderResult b =
-      RenderHead(views[1].camera, scene.vertices, scene.model->GetFaces(),
-                 scene.appearance, scene.model->Frame(), options, 1);
+  const RenderResult b = RenderHead(views[1].camera, scene.vertices, scene.model->GetFaces(),
+                                    scene.appearance, scene.model->Frame(), options, 1);
   EXPECT_EQ(a.image.rgb, b.image.rgb);
   EXPECT_EQ(a.buffers.depth, b.buffers.depth);
   options.seed = 12;
-  const RenderResult c =
-      RenderHead(views[1].camera, scene.vertices, scene.model->GetFaces(),
-                 scene.appearance, scene.model->Frame(), options, 1);
+  const RenderResult c = RenderHead(views[1].camera, scene.vertices, scene.model->GetFaces(),
+                                    scene.appearance, scene.model->Frame(), options, 1);
   EXPECT_NE(a.image.rgb, c.image.rgb);
 }
 
@@ -49,9 +46,8 @@ TEST(RendererTest, HeadFillsTheConfiguredShareOfTheImageHeight) {
   const auto views = MakeRig(scene.rig, scene.vertices, scene.model->Frame());
   RenderOptions options;
   options.supersample = 1;
-  const RenderResult r =
-      RenderHead(views[0].camera, scene.vertices, scene.model->GetFaces(),
-                 scene.appearance, scene.model->Frame(), options, 0);
+  const RenderResult r = RenderHead(views[0].camera, scene.vertices, scene.model->GetFaces(),
+                                    scene.appearance, scene.model->Frame(), options, 0);
   int top = r.buffers.height, bottom = -1;
   for (int y = 0; y < r.buffers.height; ++y) {
     for (int x = 0; x < r.buffers.width; ++x) {
@@ -74,8 +70,7 @@ TEST(RendererTest, EyesAreDarkerThanCheeksAndTextureHasDetail) {
   const LandmarkMap& lm = scene.model->Landmarks();
   auto landmark = [&](int ibug) {
     for (const auto& b : lm.bindings) {
-      if (b.ibug_index == ibug)
-        return lm.Position(b, scene.vertices, scene.model->GetFaces());
+      if (b.ibug_index == ibug) return lm.Position(b, scene.vertices, scene.model->GetFaces());
     }
     return Eigen::Vector3d(Eigen::Vector3d::Zero());
   };
@@ -83,20 +78,15 @@ TEST(RendererTest, EyesAreDarkerThanCheeksAndTextureHasDetail) {
   Eigen::Vector3d eye = Eigen::Vector3d::Zero();
   for (int i = 37; i <= 42; ++i) eye += landmark(i) / 6.0;
   const Eigen::Vector3d pupil = scene.appearance.Albedo(eye);
-  const Eigen::Vector3d sclera =
-      scene.appearance.Albedo(0.75 * landmark(37) + 0.25 * eye);
-  const Eigen::Vector3d cheek =
-      scene.appearance.Albedo(0.5 * (landmark(3) + landmark(32)));
+  const Eigen::Vector3d sclera = scene.appearance.Albedo(0.75 * landmark(37) + 0.25 * eye);
+  const Eigen::Vector3d cheek = scene.appearance.Albedo(0.5 * (landmark(3) + landmark(32)));
   EXPECT_LT(pupil.sum(), 0.2 * cheek.sum());
   EXPECT_GT(sclera.sum(), pupil.sum() * 5);
   // Skin varies at the millimetre scale (what SIFT locks onto).
   double lo = 1e9, hi = -1e9;
-  const Eigen::Vector3d forehead =
-      0.5 * (landmark(20) + landmark(25)) + Eigen::Vector3d(0, 15, 0);
+  const Eigen::Vector3d forehead = 0.5 * (landmark(20) + landmark(25)) + Eigen::Vector3d(0, 15, 0);
   for (int i = 0; i < 40; ++i) {
-    const double value =
-        scene.appearance.Albedo(forehead + Eigen::Vector3d(0.5 * i, 0, 0))
-            .sum();
+    const double value = scene.appearance.Albedo(forehead + Eigen::Vector3d(0.5 * i, 0, 0)).sum();
     lo = std::min(lo, value);
     hi = std::max(hi, value);
   }
@@ -117,43 +107,33 @@ TEST(RendererTest, TextureMovesWithTheSurface) {
   const auto views = MakeRig(scene.rig, scene.vertices, scene.model->Frame());
   RenderOptions options;
   options.supersample = 1;
-  const RenderResult neutral =
-      RenderHead(views[0].camera, scene.vertices, scene.model->GetFaces(),
-                 scene.appearance, scene.model->Frame(), options, 0);
-  const RenderResult widened =
-      RenderHead(views[0].camera, wide, scene.model->GetFaces(),
-                 scene.appearance, scene.model->Frame(), options, 0);
+  const RenderResult neutral = RenderHead(views[0].camera, scene.vertices, scene.model->GetFaces(),
+                                          scene.appearance, scene.model->Frame(), options, 0);
+  const RenderResult widened = RenderHead(views[0].camera, wide, scene.model->GetFaces(),
+                                          scene.appearance, scene.model->Frame(), options, 0);
   // Vertex 0 is the top of the head in both shapes; compare base positions
   // interpolated at its projections.
   const Faces& faces = scene.model->GetFaces();
   const Vertices normals = VertexNormals(scene.vertices, faces);
   int compared = 0;
   for (int v = 0; v < scene.vertices.rows(); v += 7) {
-    const Eigen::Vector3d p0 =
-        views[0].camera.ToCamera(scene.vertices.row(v).transpose());
-    const Eigen::Vector3d p1 =
-        views[0].camera.ToCamera(wide.row(v).transpose());
+    const Eigen::Vector3d p0 = views[0].camera.ToCamera(scene.vertices.row(v).transpose());
+    const Eigen::Vector3d p1 = views[0].camera.ToCamera(wide.row(v).transpose());
     const Eigen::Vector2d u0 = views[0].camera.ProjectCamera(p0),
                           u1 = views[0].camera.ProjectCamera(p1);
     const int x0 = std::lround(u0.x()), y0 = std::lround(u0.y());
     const int x1 = std::lround(u1.x()), y1 = std::lround(u1.y());
-    if (!neutral.image.Contains(x0, y0) || !widened.image.Contains(x1, y1))
-      continue;
-    if (!neutral.buffers.Covered(x0, y0) || !widened.buffers.Covered(x1, y1))
-      continue;
-    if (std::abs(neutral.buffers.DepthAt(x0, y0) - p0.z()) > 3.0)
-      continue;  // occluded
+    if (!neutral.image.Contains(x0, y0) || !widened.image.Contains(x1, y1)) continue;
+    if (!neutral.buffers.Covered(x0, y0) || !widened.buffers.Covered(x1, y1)) continue;
+    if (std::abs(neutral.buffers.DepthAt(x0, y0) - p0.z()) > 3.0) continue;  // occluded
     if (std::abs(widened.buffers.DepthAt(x1, y1) - p1.z()) > 3.0) continue;
-    const Eigen::Vector3d b0 =
-        InterpolateAt(neutral.buffers, faces, scene.vertices, x0, y0);
-    const Eigen::Vector3d b1 =
-        InterpolateAt(widened.buffers, faces, scene.vertices, x1, y1);
+    const Eigen::Vector3d b0 = InterpolateAt(neutral.buffers, faces, scene.vertices, x0, y0);
+    const Eigen::Vector3d b1 = InterpolateAt(widened.buffers, faces, scene.vertices, x1, y1);
     // Both pixels see (nearly) the same base point: within two pixels'
     // footprint on the surface (rounding to pixel centres in two shapes);
     // grazing points, whose footprint is long, are left out.
     const Eigen::Vector3d to_eye =
-        (views[0].camera.Center() - scene.vertices.row(v).transpose())
-            .normalized();
+        (views[0].camera.Center() - scene.vertices.row(v).transpose()).normalized();
     const double facing = normals.row(v).dot(to_eye);
     if (facing < 0.5) continue;
     const double footprint = p0.z() / views[0].camera.fx / facing;
@@ -166,8 +146,7 @@ TEST(RendererTest, TextureMovesWithTheSurface) {
 // The pixel nearest to a world point.
 Eigen::Vector2i PixelOf(const PinholeCamera& camera, const Eigen::Vector3d& p) {
   const Eigen::Vector2d uv = camera.ProjectCamera(camera.ToCamera(p));
-  return {static_cast<int>(std::lround(uv.x())),
-          static_cast<int>(std::lround(uv.y()))};
+  return {static_cast<int>(std::lround(uv.x())), static_cast<int>(std::lround(uv.y()))};
 }
 
 int Luma(const Image& image, const Eigen::Vector2i& p) {
@@ -188,13 +167,13 @@ TEST(RendererTest, PartsShareTheZBufferAndShowTheEyeball) {
   // An eyeball well in front of the head, looking at the camera.
   const Eigen::Vector3d centroid = scene.vertices.colwise().mean().transpose();
   const Eigen::Vector3d toward = (camera.Center() - centroid).normalized();
-  const double front = (scene.vertices.rowwise() - centroid.transpose())
-                           .rowwise().norm().maxCoeff();
+  const double front =
+      (scene.vertices.rowwise() - centroid.transpose()).rowwise().norm().maxCoeff();
   const Eigen::Vector3d centre = centroid + (front + 50.0) * toward;
   const double radius = 40.0;  // the pupil (6.5 degrees) spans ~5 pixels
   const RenderPart eye = MakeSpherePart(centre, radius, toward, frame.up);
-  const RenderResult both = RenderHead(camera, scene.vertices, faces, scene.appearance,
-                                       frame, options, 1, {eye});
+  const RenderResult both =
+      RenderHead(camera, scene.vertices, faces, scene.appearance, frame, options, 1, {eye});
   EXPECT_EQ(both.head_face_count, faces.rows());
   const Eigen::Vector2i pupil = PixelOf(camera, centre + radius * toward);
   ASSERT_TRUE(head.buffers.Covered(pupil.x(), pupil.y()));
@@ -204,8 +183,7 @@ TEST(RendererTest, PartsShareTheZBufferAndShowTheEyeball) {
   EXPECT_LT(Luma(both.image, pupil), 40) << "the pupil is near black";
   EXPECT_GT(Luma(head.image, pupil), 80) << "the head behind it is not";
   // 50 degrees off the cornea: sclera, bright; 12 degrees: iris, between.
-  const Eigen::Vector3d up =
-      (frame.up - frame.up.dot(toward) * toward).normalized();
+  const Eigen::Vector3d up = (frame.up - frame.up.dot(toward) * toward).normalized();
   auto on_eye = [&](double degrees) {
     const double a = degrees * M_PI / 180.0;
     return PixelOf(camera, centre + radius * (std::cos(a) * toward + std::sin(a) * up));
@@ -220,8 +198,8 @@ TEST(RendererTest, PartsShareTheZBufferAndShowTheEyeball) {
   const Eigen::Vector3d side = toward.cross(up);
   for (int k = 0; k < 24; ++k) {
     const double phi = 2.0 * M_PI * k / 24.0, a = 12.0 * M_PI / 180.0;
-    const Eigen::Vector3d d = std::cos(a) * toward +
-                              std::sin(a) * (std::cos(phi) * up + std::sin(phi) * side);
+    const Eigen::Vector3d d =
+        std::cos(a) * toward + std::sin(a) * (std::cos(phi) * up + std::sin(phi) * side);
     const int l = Luma(both.image, PixelOf(camera, centre + radius * d));
     lo = std::min(lo, l);
     hi = std::max(hi, l);
@@ -232,19 +210,19 @@ TEST(RendererTest, PartsShareTheZBufferAndShowTheEyeball) {
   // which must see the part too.
   RenderOptions even = options;
   even.supersample = 2;
-  const RenderResult two = RenderHead(camera, scene.vertices, faces, scene.appearance,
-                                      frame, even, 1, {eye});
+  const RenderResult two =
+      RenderHead(camera, scene.vertices, faces, scene.appearance, frame, even, 1, {eye});
   EXPECT_GE(two.buffers.FaceAt(pupil.x(), pupil.y()), faces.rows());
 
   // A part inside the head is hidden by it: nothing changes.
   const RenderPart hidden = MakeSpherePart(centroid, 10.0, toward, frame.up);
-  const RenderResult inside = RenderHead(camera, scene.vertices, faces, scene.appearance,
-                                         frame, options, 1, {hidden});
+  const RenderResult inside =
+      RenderHead(camera, scene.vertices, faces, scene.appearance, frame, options, 1, {hidden});
   EXPECT_EQ(inside.image.rgb, head.image.rgb);
   EXPECT_EQ(inside.buffers.depth, head.buffers.depth);
   // An empty part list is the head alone, bit for bit.
-  const RenderResult none = RenderHead(camera, scene.vertices, faces, scene.appearance,
-                                       frame, options, 1, {});
+  const RenderResult none =
+      RenderHead(camera, scene.vertices, faces, scene.appearance, frame, options, 1, {});
   EXPECT_EQ(none.image.rgb, head.image.rgb);
 }
 

@@ -33,18 +33,13 @@ PinholeCamera BaseCamera(const RigOptions& options) {
 }  // namespace
 
 void RigOptions::Check() const {
-  if (rig.empty())
-    throw InputError("option 'synth.rig': must be ring, dome or a file");
-  if (views < 1 || views > 1000)
-    throw InputError("option 'synth.views': must be in [1, 1000]");
+  if (rig.empty()) throw InputError("option 'synth.rig': must be ring, dome or a file");
+  if (views < 1 || views > 1000) throw InputError("option 'synth.views': must be in [1, 1000]");
   if (width < 16 || height < 16 || width > 16384 || height > 16384) {
-    throw InputError(
-        "option 'synth.size': width and height must be in [16, 16384]");
+    throw InputError("option 'synth.size': width and height must be in [16, 16384]");
   }
-  if (!(focal_mm > 0.0))
-    throw InputError("option 'synth.focal_mm': must be > 0");
-  if (!(sensor_width_mm > 0.0))
-    throw InputError("option 'synth.sensor_width_mm': must be > 0");
+  if (!(focal_mm > 0.0)) throw InputError("option 'synth.focal_mm': must be > 0");
+  if (!(sensor_width_mm > 0.0)) throw InputError("option 'synth.sensor_width_mm': must be > 0");
   if (!(ring_half_angle_deg >= 0.0 && ring_half_angle_deg <= 180.0)) {
     throw InputError("option 'synth.ring_half_angle_deg': must be in [0, 180]");
   }
@@ -56,24 +51,19 @@ void RigOptions::Check() const {
   }
   for (double e : dome_elevations_deg) {
     if (!(std::abs(e) < 89.0)) {
-      throw InputError(
-          "option 'synth.dome_elevations_deg': each must be in (-89, 89)");
+      throw InputError("option 'synth.dome_elevations_deg': each must be in (-89, 89)");
     }
   }
-  if (!(fill > 0.05 && fill <= 1.0))
-    throw InputError("option 'synth.fill': must be in (0.05, 1]");
+  if (!(fill > 0.05 && fill <= 1.0)) throw InputError("option 'synth.fill': must be in (0.05, 1]");
 }
 
-std::vector<RigView> MakeRig(const RigOptions& options,
-                             const Vertices& vertices,
+std::vector<RigView> MakeRig(const RigOptions& options, const Vertices& vertices,
                              const ModelFrame& frame) {
   options.Check();
-  if (options.rig != "ring" && options.rig != "dome")
-    return LoadRigFile(options.rig, options);
+  if (options.rig != "ring" && options.rig != "dome") return LoadRigFile(options.rig, options);
   if (vertices.rows() == 0) throw InputError("synth: the model mesh is empty");
   const Eigen::Vector3d up = frame.up.normalized();
-  const Eigen::Vector3d forward =
-      (frame.forward - frame.forward.dot(up) * up).normalized();
+  const Eigen::Vector3d forward = (frame.forward - frame.forward.dot(up) * up).normalized();
   const Eigen::Vector3d left = up.cross(forward);
   // Extents along the frame axes of the mesh being photographed.
   Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e300), hi = -lo;
@@ -84,8 +74,7 @@ std::vector<RigView> MakeRig(const RigOptions& options,
     hi = hi.cwiseMax(f);
   }
   const Eigen::Vector3d mid = 0.5 * (lo + hi);
-  const Eigen::Vector3d centre =
-      mid.x() * left + mid.y() * up + mid.z() * forward;
+  const Eigen::Vector3d centre = mid.x() * left + mid.y() * up + mid.z() * forward;
   const double height = hi.y() - lo.y();
   const double across = std::max(hi.x() - lo.x(), hi.z() - lo.z());
   const PinholeCamera base = BaseCamera(options);
@@ -105,38 +94,31 @@ std::vector<RigView> MakeRig(const RigOptions& options,
   const int rings = static_cast<int>(elevations.size());
   std::vector<RigView> views;
   for (int r = 0; r < rings; ++r) {
-    const int count =
-        options.views / rings + (r < options.views % rings ? 1 : 0);
+    const int count = options.views / rings + (r < options.views % rings ? 1 : 0);
     const double elevation = elevations[r] * kPi / 180.0;
     for (int i = 0; i < count; ++i) {
       const double t = count == 1 ? 0.5 : static_cast<double>(i) / (count - 1);
-      const double azimuth = (-options.ring_half_angle_deg +
-                              2.0 * options.ring_half_angle_deg * t) *
-                             kPi / 180.0;
+      const double azimuth =
+          (-options.ring_half_angle_deg + 2.0 * options.ring_half_angle_deg * t) * kPi / 180.0;
       const Eigen::Vector3d direction =
-          std::cos(elevation) *
-              (std::cos(azimuth) * forward + std::sin(azimuth) * left) +
+          std::cos(elevation) * (std::cos(azimuth) * forward + std::sin(azimuth) * left) +
           std::sin(elevation) * up;
       RigView view;
       view.name = ViewName(static_cast<int>(views.size()));
       view.camera = base;
-      view.camera.camera_from_world =
-          LookAt(centre + distance * direction, centre, up);
+      view.camera.camera_from_world = LookAt(centre + distance * direction, centre, up);
       views.push_back(view);
     }
   }
   return views;
 }
 
-std::vector<RigView> LoadRigFile(const std::string& path,
-                                 const RigOptions& options) {
+std::vector<RigView> LoadRigFile(const std::string& path, const RigOptions& options) {
   const Json json = ReadJsonFile(path);
   const Json* list = &json;
   if (json.is_object() && json.contains("cameras")) list = &json["cameras"];
   if (!list->is_array() || list->empty()) {
-    throw InputError(
-        path +
-        ": expected a non-empty list of cameras (or {\"cameras\": [...]})");
+    throw InputError(path + ": expected a non-empty list of cameras (or {\"cameras\": [...]})");
   }
   const PinholeCamera base = BaseCamera(options);
   std::vector<RigView> views;
@@ -158,11 +140,9 @@ std::vector<RigView> LoadRigFile(const std::string& path,
     view.name = entry.contains("name") && entry["name"].is_string()
                     ? entry["name"].get<std::string>()
                     : ViewName(static_cast<int>(i));
-    if (view.name.size() < 5 ||
-        view.name.substr(view.name.size() - 4) != ".png" ||
+    if (view.name.size() < 5 || view.name.substr(view.name.size() - 4) != ".png" ||
         view.name.find('/') != std::string::npos) {
-      throw InputError(source +
-                       ": name must be a plain file name ending in .png");
+      throw InputError(source + ": name must be a plain file name ending in .png");
     }
     views.push_back(view);
   }

@@ -43,14 +43,13 @@ struct RigView {
 };
 
 // Cameras aimed at `vertices` (the rendered mesh, model frame).
-std::vector<RigView> MakeRig(const RigOptions& options,
-                             const Vertices& vertices, const ModelFrame& frame);
+std::vector<RigView> MakeRig(const RigOptions& options, const Vertices& vertices,
+                             const ModelFrame& frame);
 
 // A rig file: a JSON list (or {"cameras": [...]}) of objects with
 // "camera_from_world" (4 rows) and optional "name", "fx", "fy", "cx", "cy";
 // missing intrinsics come from `options`. Throws InputError naming the file.
-std::vector<RigView> LoadRigFile(const std::string& path,
-                                 const RigOptions& options);
+std::vector<RigView> LoadRigFile(const std::string& path, const RigOptions& options);
 
 }  // namespace headfit
 

@@ -51,12 +51,10 @@ struct SynthOptions {
 
 // {"params": {name: value01}}; parameters it does not name stay neutral.
 // Throws InputError naming the file for unknown names or values off [0, 1].
-Eigen::VectorXd ReadParamsFile(const std::filesystem::path& path,
-                               const HeadModel& model);
+Eigen::VectorXd ReadParamsFile(const std::filesystem::path& path, const HeadModel& model);
 
 // Neutral alpha with every fitted parameter drawn uniformly in [lo, hi].
-Eigen::VectorXd RandomAlpha(const HeadModel& model, uint64_t seed, double lo,
-                            double hi);
+Eigen::VectorXd RandomAlpha(const HeadModel& model, uint64_t seed, double lo, double hi);
 
 struct ProjectedLandmark {
   int ibug_index = 0;  // 1..68
@@ -70,8 +68,7 @@ struct ProjectedLandmark {
 // from `buffers` (rendered with the same camera and mesh, and the render
 // parts if any: whatever is drawn in front of a landmark hides it).
 std::vector<ProjectedLandmark> ProjectLandmarks(const LandmarkMap& landmarks,
-                                                const Vertices& vertices,
-                                                const Faces& faces,
+                                                const Vertices& vertices, const Faces& faces,
                                                 const PinholeCamera& camera,
                                                 const RasterBuffers& buffers,
                                                 double visibility_tolerance);
@@ -79,8 +76,7 @@ std::vector<ProjectedLandmark> ProjectLandmarks(const LandmarkMap& landmarks,
 // Renders every view of the rig into `out_dir` (created) and writes the
 // truth files. `model_reference` is the MODEL string recorded in truth.json.
 // Stale view_*.png files from an earlier, larger run are removed.
-void SynthesizePhotos(const HeadModel& model,
-                      const std::string& model_reference,
+void SynthesizePhotos(const HeadModel& model, const std::string& model_reference,
                       const Eigen::VectorXd& alpha, const SynthOptions& options,
                       const std::filesystem::path& out_dir);
 

@@ -46,12 +46,11 @@ TEST(SynthTest, VisibleLandmarksLieOnTheRenderedSurface) {
   constexpr double kMaxSpreadMm = 2.5;
   int visible = 0, hidden = 0, checked = 0;
   for (size_t i = 0; i < views.size(); ++i) {
-    const RenderResult r =
-        RenderHead(views[i].camera, mesh.vertices, mesh.faces, appearance,
-                   model->Frame(), options.render, static_cast<int>(i));
-    const auto landmarks = ProjectLandmarks(
-        model->Landmarks(), mesh.vertices, mesh.faces, views[i].camera,
-        r.buffers, options.visibility_tolerance);
+    const RenderResult r = RenderHead(views[i].camera, mesh.vertices, mesh.faces, appearance,
+                                      model->Frame(), options.render, static_cast<int>(i));
+    const auto landmarks =
+        ProjectLandmarks(model->Landmarks(), mesh.vertices, mesh.faces, views[i].camera, r.buffers,
+                         options.visibility_tolerance);
     ASSERT_EQ(landmarks.size(), 68u);
     for (const auto& lm : landmarks) {
       ASSERT_TRUE(lm.bound);
@@ -75,8 +74,8 @@ TEST(SynthTest, VisibleLandmarksLieOnTheRenderedSurface) {
       const bool smooth = hi - lo < kMaxSpreadMm;
       if (!smooth) continue;
       ++checked;
-      const double depth = (1 - ty) * ((1 - tx) * z[0][0] + tx * z[0][1]) +
-                           ty * ((1 - tx) * z[1][0] + tx * z[1][1]);
+      const double depth =
+          (1 - ty) * ((1 - tx) * z[0][0] + tx * z[0][1]) + ty * ((1 - tx) * z[1][0] + tx * z[1][1]);
       EXPECT_NEAR(depth, lm.depth, kDepthToleranceMm)
           << "view " << i << " landmark " << lm.ibug_index;
     }
@@ -99,17 +98,15 @@ TEST(SynthTest, WritesTruthAndRegeneratesBitIdentically) {
   options.rig.views = 6;
   SynthesizePhotos(*model, "memory:test-head", alpha, options, dir / "a");
   SynthesizePhotos(*model, "memory:test-head", alpha, options, dir / "b");
-  for (const char* name : {"view_000.png", "view_005.png", "truth.json",
-                           "truth.obj", "intrinsics.json"}) {
+  for (const char* name :
+       {"view_000.png", "view_005.png", "truth.json", "truth.obj", "intrinsics.json"}) {
     ASSERT_TRUE(std::filesystem::exists(dir / "a" / name)) << name;
-    EXPECT_EQ(Sha256OfFile(dir / "a" / name), Sha256OfFile(dir / "b" / name))
-        << name;
+    EXPECT_EQ(Sha256OfFile(dir / "a" / name), Sha256OfFile(dir / "b" / name)) << name;
   }
   const Json truth = ReadJsonFile(dir / "a" / "truth.json");
   EXPECT_EQ(truth["model"], "memory:test-head");
   EXPECT_DOUBLE_EQ(truth["params"]["width"].get<double>(), alpha[0]);
-  EXPECT_NEAR(truth["raw_values"]["nose"].get<double>(),
-              model->Params()[1].ToRaw(alpha[1]), 1e-12);
+  EXPECT_NEAR(truth["raw_values"]["nose"].get<double>(), model->Params()[1].ToRaw(alpha[1]), 1e-12);
   ASSERT_EQ(truth["views"].size(), 6u);
   const Json& view = truth["views"]["view_003.png"];
   EXPECT_EQ(view["landmarks"].size(), 68u);
@@ -119,14 +116,13 @@ TEST(SynthTest, WritesTruthAndRegeneratesBitIdentically) {
   ASSERT_EQ(truth_mesh.num_vertices(), model->NumVertices());
   // The recorded landmark pixels are the projections of T(alpha*).
   const auto& b = model->Landmarks().bindings[30];
-  const Eigen::Vector2d pixel = camera.ProjectCamera(camera.ToCamera(
-      model->Landmarks().Position(b, truth_mesh.vertices, truth_mesh.faces)));
+  const Eigen::Vector2d pixel = camera.ProjectCamera(
+      camera.ToCamera(model->Landmarks().Position(b, truth_mesh.vertices, truth_mesh.faces)));
   const Json& lm = view["landmarks"][b.ibug_index - 1];
   EXPECT_NEAR(lm[0].get<double>(), pixel.x(), 1e-6);
   EXPECT_NEAR(lm[1].get<double>(), pixel.y(), 1e-6);
   const Json intrinsics = ReadJsonFile(dir / "a" / "intrinsics.json");
-  EXPECT_NEAR(intrinsics["images"]["view_000.png"]["focal_mm"].get<double>(),
-              50.0, 1e-9);
+  EXPECT_NEAR(intrinsics["images"]["view_000.png"]["focal_mm"].get<double>(), 50.0, 1e-9);
 
   // A smaller rerun into the same folder removes the extra photos.
   options.rig.views = 2;
@@ -152,10 +148,10 @@ TEST(SynthTest, ParamsFileNamesUnknownParametersAndRanges) {
 TEST(SynthTest, RigFileCamerasAreUsedAsGiven) {
   const auto dir = testing::MakeTempDir("synth-rig");
   const Eigen::Matrix4d pose = LookAt({0, 0, 700}, {0, 0, 0}, {0, 1, 0});
-  WriteJsonFile(dir / "rig.json",
-                Json::array({{{"name", "front.png"},
-                              {"camera_from_world", MatrixToJson(pose)},
-                              {"fx", 900.0}}}));
+  WriteJsonFile(
+      dir / "rig.json",
+      Json::array(
+          {{{"name", "front.png"}, {"camera_from_world", MatrixToJson(pose)}, {"fx", 900.0}}}));
   RigOptions options;
   options.rig = (dir / "rig.json").string();
   const auto views = LoadRigFile(options.rig, options);
@@ -174,11 +170,10 @@ TEST(SynthTest, RenderPartsInFrontOfALandmarkHideIt) {
   const HeadAppearance appearance(*model, {});
   PinholeCamera camera;
   const SynthOptions options = FrontalOptions(mesh, model->Frame(), &camera);
-  const RenderResult plain = RenderHead(camera, mesh.vertices, mesh.faces, appearance,
-                                        model->Frame(), options.render, 1);
-  const auto before = ProjectLandmarks(model->Landmarks(), mesh.vertices, mesh.faces,
-                                       camera, plain.buffers,
-                                       options.visibility_tolerance);
+  const RenderResult plain =
+      RenderHead(camera, mesh.vertices, mesh.faces, appearance, model->Frame(), options.render, 1);
+  const auto before = ProjectLandmarks(model->Landmarks(), mesh.vertices, mesh.faces, camera,
+                                       plain.buffers, options.visibility_tolerance);
   // A small eyeball 25 mm in front of the nose tip (landmark 31), on its
   // line of sight, hides it and nothing far from it (landmark 9, the chin).
   const LandmarkBinding* nose = nullptr;
@@ -186,16 +181,13 @@ TEST(SynthTest, RenderPartsInFrontOfALandmarkHideIt) {
     if (b.ibug_index == 31) nose = &b;
   }
   ASSERT_NE(nose, nullptr);
-  const Eigen::Vector3d tip =
-      model->Landmarks().Position(*nose, mesh.vertices, mesh.faces);
+  const Eigen::Vector3d tip = model->Landmarks().Position(*nose, mesh.vertices, mesh.faces);
   const Eigen::Vector3d toward = (camera.Center() - tip).normalized();
-  const RenderPart blocker =
-      MakeSpherePart(tip + 25.0 * toward, 5.0, toward, model->Frame().up);
+  const RenderPart blocker = MakeSpherePart(tip + 25.0 * toward, 5.0, toward, model->Frame().up);
   const RenderResult covered = RenderHead(camera, mesh.vertices, mesh.faces, appearance,
                                           model->Frame(), options.render, 1, {blocker});
-  const auto after = ProjectLandmarks(model->Landmarks(), mesh.vertices, mesh.faces,
-                                      camera, covered.buffers,
-                                      options.visibility_tolerance);
+  const auto after = ProjectLandmarks(model->Landmarks(), mesh.vertices, mesh.faces, camera,
+                                      covered.buffers, options.visibility_tolerance);
   EXPECT_TRUE(before[30].visible);
   EXPECT_FALSE(after[30].visible) << "the part in front occludes the nose tip";
   EXPECT_TRUE(before[8].visible);
@@ -209,8 +201,7 @@ TEST(SynthTest, RenderPartsInFrontOfALandmarkHideIt) {
 // the same pixels show the inside of the head instead.
 TEST(SynthTest, LadEyeballsFillTheEyeOpenings) {
   HEADFIT_REQUIRE_SHARED("lad/avatar_eye.llm");
-  const auto model =
-      LoadModel(testing::SharedDataDir() / "lad" / "avatar_lad.xml");
+  const auto model = LoadModel(testing::SharedDataDir() / "lad" / "avatar_lad.xml");
   const Eigen::VectorXd alpha = model->NeutralAlpha();
   const Mesh mesh = model->EvaluateMesh(alpha);
   const std::vector<RenderPart> parts = model->RenderParts(alpha);
@@ -220,8 +211,8 @@ TEST(SynthTest, LadEyeballsFillTheEyeOpenings) {
   const SynthOptions options = FrontalOptions(mesh, model->Frame(), &camera);
   const RenderResult with = RenderHead(camera, mesh.vertices, mesh.faces, appearance,
                                        model->Frame(), options.render, 1, parts);
-  const RenderResult without = RenderHead(camera, mesh.vertices, mesh.faces, appearance,
-                                          model->Frame(), options.render, 1);
+  const RenderResult without =
+      RenderHead(camera, mesh.vertices, mesh.faces, appearance, model->Frame(), options.render, 1);
   EXPECT_EQ(with.head_face_count, mesh.faces.rows());
   for (const RenderPart& part : parts) {
     SCOPED_TRACE(part.name);
@@ -245,15 +236,13 @@ TEST(SynthTest, LadEyeballsFillTheEyeOpenings) {
     }
     EXPECT_GT(eyeball_pixels, 40);
   }
-  const auto landmarks = ProjectLandmarks(model->Landmarks(), mesh.vertices, mesh.faces,
-                                          camera, with.buffers,
-                                          options.visibility_tolerance);
+  const auto landmarks = ProjectLandmarks(model->Landmarks(), mesh.vertices, mesh.faces, camera,
+                                          with.buffers, options.visibility_tolerance);
   // The eyeballs sit inside the lids: they hide no lid landmark that the
   // head alone shows (the few that the head itself hides from this camera
   // stay hidden).
-  const auto plain = ProjectLandmarks(model->Landmarks(), mesh.vertices, mesh.faces,
-                                      camera, without.buffers,
-                                      options.visibility_tolerance);
+  const auto plain = ProjectLandmarks(model->Landmarks(), mesh.vertices, mesh.faces, camera,
+                                      without.buffers, options.visibility_tolerance);
   int visible = 0;
   for (int i = 37; i <= 48; ++i) {
     EXPECT_EQ(landmarks[i - 1].visible, plain[i - 1].visible) << "eye landmark " << i;

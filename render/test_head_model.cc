@@ -19,23 +19,17 @@ std::vector<Eigen::Vector2d> CanonicalLandmarks() {
   for (int i = 0; i < 5; ++i) {  // 18-22 right brow, 23-27 left brow
     p.emplace_back(-55.0 + 10.5 * i, 50.0 + 6.0 * std::sin(kPi * i / 4.0));
   }
-  for (int i = 0; i < 5; ++i)
-    p.emplace_back(13.0 + 10.5 * i, 50.0 + 6.0 * std::sin(kPi * i / 4.0));
-  for (double y : {35.0, 23.0, 11.0, 0.0})
-    p.emplace_back(0.0, y);      // 28-31 nose
-  for (int i = 0; i < 5; ++i) {  // 32-36 nostrils
-    p.emplace_back(-14.0 + 7.0 * i,
-                   -9.0 - 2.0 * (i == 2 ? 1.0 : (i % 2 == 1 ? 0.5 : 0.0)));
+  for (int i = 0; i < 5; ++i) p.emplace_back(13.0 + 10.5 * i, 50.0 + 6.0 * std::sin(kPi * i / 4.0));
+  for (double y : {35.0, 23.0, 11.0, 0.0}) p.emplace_back(0.0, y);  // 28-31 nose
+  for (int i = 0; i < 5; ++i) {                                     // 32-36 nostrils
+    p.emplace_back(-14.0 + 7.0 * i, -9.0 - 2.0 * (i == 2 ? 1.0 : (i % 2 == 1 ? 0.5 : 0.0)));
   }
-  const double eye[6][2] = {{-46, 35}, {-37, 39}, {-27, 39},
-                            {-18, 35}, {-27, 31}, {-37, 31}};
+  const double eye[6][2] = {{-46, 35}, {-37, 39}, {-27, 39}, {-18, 35}, {-27, 31}, {-37, 31}};
   for (auto& e : eye) p.emplace_back(e[0], e[1]);  // 37-42
-  const double eye2[6][2] = {{18, 35}, {27, 39}, {37, 39},
-                             {46, 35}, {37, 31}, {27, 31}};
+  const double eye2[6][2] = {{18, 35}, {27, 39}, {37, 39}, {46, 35}, {37, 31}, {27, 31}};
   for (auto& e : eye2) p.emplace_back(e[0], e[1]);  // 43-48
-  const double lip[12][2] = {{-25, -30}, {-16, -24}, {-6, -21}, {0, -22},
-                             {6, -21},   {16, -24},  {25, -30}, {16, -37},
-                             {6, -40},   {0, -41},   {-6, -40}, {-16, -37}};
+  const double lip[12][2] = {{-25, -30}, {-16, -24}, {-6, -21}, {0, -22}, {6, -21},  {16, -24},
+                             {25, -30},  {16, -37},  {6, -40},  {0, -41}, {-6, -40}, {-16, -37}};
   for (auto& e : lip) p.emplace_back(e[0], e[1]);  // 49-60
   const double inner[8][2] = {{-21, -30}, {-8, -28}, {0, -28}, {8, -28},
                               {21, -30},  {8, -31},  {0, -31}, {-8, -31}};
@@ -63,12 +57,9 @@ class TestHeadModel : public HeadModel {
     }
     unit_.row(v++) << 0, -1, 0;
     std::vector<Eigen::Vector3i> tris;
-    auto id = [&](int r, int s) {
-      return 1 + (r - 1) * segments + (s % segments);
-    };
+    auto id = [&](int r, int s) { return 1 + (r - 1) * segments + (s % segments); };
     // CCW seen from outside (outward normals).
-    for (int s = 0; s < segments; ++s)
-      tris.emplace_back(0, id(1, s), id(1, s + 1));
+    for (int s = 0; s < segments; ++s) tris.emplace_back(0, id(1, s), id(1, s + 1));
     for (int r = 1; r < rings - 1; ++r) {
       for (int s = 0; s < segments; ++s) {
         tris.emplace_back(id(r, s), id(r + 1, s), id(r + 1, s + 1));
@@ -79,8 +70,7 @@ class TestHeadModel : public HeadModel {
     for (int s = 0; s < segments; ++s)
       tris.emplace_back(south, id(rings - 1, s + 1), id(rings - 1, s));
     faces_.resize(static_cast<int>(tris.size()), 3);
-    for (size_t i = 0; i < tris.size(); ++i)
-      faces_.row(static_cast<int>(i)) = tris[i].transpose();
+    for (size_t i = 0; i < tris.size(); ++i) faces_.row(static_cast<int>(i)) = tris[i].transpose();
     BindLandmarks();
   }
 
@@ -109,8 +99,7 @@ class TestHeadModel : public HeadModel {
       Eigen::Vector3d p(75.0 * width * u.x(), 100.0 * u.y(), 90.0 * u.z());
       const double dx = p.x() / width, dy = p.y() - 12.0;
       if (u.z() > 0.0)
-        p.z() += nose * std::exp(-(dx * dx) / (2 * 8.0 * 8.0) -
-                                 dy * dy / (2 * 16.0 * 16.0));
+        p.z() += nose * std::exp(-(dx * dx) / (2 * 8.0 * 8.0) - dy * dy / (2 * 16.0 * 16.0));
       out.row(v) = p.transpose();
     }
     return out;
@@ -168,9 +157,8 @@ std::unique_ptr<HeadModel> MakeTestHeadModel(int rings) {
 namespace headfit {
 
 RenderPart MakeSpherePart(const Eigen::Vector3d& centre, double radius,
-                          const Eigen::Vector3d& forward,
-                          const Eigen::Vector3d& up, const std::string& kind,
-                          int rings) {
+                          const Eigen::Vector3d& forward, const Eigen::Vector3d& up,
+                          const std::string& kind, int rings) {
   const Eigen::Vector3d x = forward.normalized();
   const Eigen::Vector3d z = (up - up.dot(x) * x).normalized();
   const Eigen::Vector3d y = z.cross(x);
@@ -187,8 +175,7 @@ RenderPart MakeSpherePart(const Eigen::Vector3d& centre, double radius,
     for (int s = 0; s < segments; ++s) {
       const double phi = 2.0 * kPi * s / segments;
       part.local.row(2 + (r - 1) * segments + s) = Eigen::RowVector3d(
-          std::cos(theta), std::sin(theta) * std::cos(phi),
-          std::sin(theta) * std::sin(phi));
+          std::cos(theta), std::sin(theta) * std::cos(phi), std::sin(theta) * std::sin(phi));
     }
   }
   auto ring = [&](int r, int s) { return 2 + (r - 1) * segments + s % segments; };
@@ -205,8 +192,7 @@ RenderPart MakeSpherePart(const Eigen::Vector3d& centre, double radius,
   for (size_t f = 0; f < faces.size(); ++f) part.faces.row(f) = faces[f].transpose();
   Eigen::Matrix3d axes;
   axes << x, y, z;  // columns: local axes in the world
-  part.vertices = (radius * part.local * axes.transpose()).rowwise() +
-                  centre.transpose();
+  part.vertices = (radius * part.local * axes.transpose()).rowwise() + centre.transpose();
   return part;
 }
 

@@ -18,8 +18,7 @@ std::unique_ptr<HeadModel> MakeTestHeadModel(int rings = 48);
 // frame (RenderPart::local, unscaled: unit sphere) with +X along `forward`
 // and +Z along the part of `up` orthogonal to it.
 RenderPart MakeSpherePart(const Eigen::Vector3d& centre, double radius,
-                          const Eigen::Vector3d& forward,
-                          const Eigen::Vector3d& up,
+                          const Eigen::Vector3d& forward, const Eigen::Vector3d& up,
                           const std::string& kind = "eyeball", int rings = 24);
 
 }  // namespace headfit

@@ -15,8 +15,7 @@ const std::array<float, 256>& SrgbDecodeTable() {
     std::array<float, 256> t{};
     for (int i = 0; i < 256; ++i) {
       const double c = i / 255.0;
-      t[i] = static_cast<float>(
-          c <= 0.04045 ? c / 12.92 : std::pow((c + 0.055) / 1.055, 2.4));
+      t[i] = static_cast<float>(c <= 0.04045 ? c / 12.92 : std::pow((c + 0.055) / 1.055, 2.4));
     }
     return t;
   }();
@@ -34,8 +33,7 @@ TextureMap TextureMap::FromTga(const TgaImage& image) {
   for (int y = 0; y < image.height; ++y) {
     for (int x = 0; x < image.width; ++x) {
       float* out = &map.texels_[(static_cast<size_t>(y) * image.width + x) * 4];
-      const float alpha =
-          image.channels == 4 ? image.At(x, y, 3) / 255.0f : 1.0f;
+      const float alpha = image.channels == 4 ? image.At(x, y, 3) / 255.0f : 1.0f;
       if (image.channels == 1) {
         out[0] = out[1] = out[2] = decode[image.At(x, y, 0)];
       } else {
@@ -71,16 +69,14 @@ Eigen::Vector4d TextureMap::Sample(const Eigen::Vector2d& uv) const {
   const int y0 = clamp_index(y_floor, height_);
   const int y1 = clamp_index(y_floor + 1.0, height_);
   const Eigen::Vector4d top = (1.0 - tx) * Texel(x0, y0) + tx * Texel(x1, y0);
-  const Eigen::Vector4d bottom =
-      (1.0 - tx) * Texel(x0, y1) + tx * Texel(x1, y1);
+  const Eigen::Vector4d bottom = (1.0 - tx) * Texel(x0, y1) + tx * Texel(x1, y1);
   return (1.0 - ty) * top + ty * bottom;
 }
 
 SurfaceTexture SurfaceTexture::Load(const TextureInfo& info, int vertex_count) {
   SurfaceTexture texture;
   if (info.uvs.rows() != vertex_count) {
-    throw InputError("texture: the model gives " +
-                     std::to_string(info.uvs.rows()) + " UVs for " +
+    throw InputError("texture: the model gives " + std::to_string(info.uvs.rows()) + " UVs for " +
                      std::to_string(vertex_count) + " vertices");
   }
   if (!info.uvs.allFinite()) {
@@ -93,8 +89,8 @@ SurfaceTexture SurfaceTexture::Load(const TextureInfo& info, int vertex_count) {
   }
   if (!info.detail.empty()) {
     texture.detail = TextureMap::FromTga(ReadTga(info.detail));
-    texture.description += (texture.description.empty() ? "" : " + ") +
-                           info.detail.filename().string();
+    texture.description +=
+        (texture.description.empty() ? "" : " + ") + info.detail.filename().string();
   }
   return texture;
 }

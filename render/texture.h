@@ -45,8 +45,8 @@ class TextureMap {
 // A model's texture, loaded: the UVs and the colour and detail layers.
 struct SurfaceTexture {
   Eigen::Matrix<double, Eigen::Dynamic, 2> uvs;  // per vertex
-  TextureMap color;   // composited over the skin by its alpha; may be empty
-  TextureMap detail;  // multiplies the skin per channel; may be empty
+  TextureMap color;         // composited over the skin by its alpha; may be empty
+  TextureMap detail;        // multiplies the skin per channel; may be empty
   std::string description;  // file names, for logs
 
   // Reads the TGA files of `info` (InputError naming a bad file).

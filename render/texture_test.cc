@@ -29,8 +29,7 @@ TgaImage CheckerImage(int cells) {
   for (int y = 0; y < image.height; ++y) {
     for (int x = 0; x < image.width; ++x) {
       const int i = x / kCell, j = cells - 1 - y / kCell;
-      uint8_t* p =
-          &image.pixels[(static_cast<size_t>(y) * image.width + x) * 4];
+      uint8_t* p = &image.pixels[(static_cast<size_t>(y) * image.width + x) * 4];
       p[0] = static_cast<uint8_t>(20 + 30 * i);
       p[1] = static_cast<uint8_t>(20 + 30 * j);
       p[2] = 128;
@@ -105,8 +104,7 @@ TEST(SurfaceTextureTest, LoadChecksUvsAndNamesBadFiles) {
     SurfaceTexture::Load(info, 3);
     ADD_FAILURE() << "no error";
   } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("broken.tga"), std::string::npos)
-        << e.what();
+    EXPECT_NE(std::string(e.what()).find("broken.tga"), std::string::npos) << e.what();
   }
 }
 
@@ -116,8 +114,7 @@ TEST(SurfaceTextureTest, OnlyLadHasATexture) {
   EXPECT_FALSE(HeadAppearance(*morph, AppearanceOptions{}).textured());
 
   HEADFIT_REQUIRE_SHARED("lad/avatar_lad.xml");
-  const auto lad =
-      LoadModel(testing::SharedDataDir() / "lad" / "avatar_lad.xml");
+  const auto lad = LoadModel(testing::SharedDataDir() / "lad" / "avatar_lad.xml");
   const TextureInfo* info = lad->Texture();
   ASSERT_NE(info, nullptr);
   EXPECT_EQ(info->uvs.rows(), lad->NumVertices());
@@ -160,8 +157,8 @@ TEST(TexturedRenderTest, UvsAreInterpolatedPerspectiveCorrectly) {
   texture->uvs.resize(4, 2);
   texture->uvs << 0, 0, 1, 0, 1, 1, 0, 1;
   texture->color = TextureMap::FromTga(CheckerImage(kCells));
-  const HeadAppearance appearance(vertices, faces, LandmarkMap{}, ModelFrame{},
-                                  AppearanceOptions{}, texture);
+  const HeadAppearance appearance(vertices, faces, LandmarkMap{}, ModelFrame{}, AppearanceOptions{},
+                                  texture);
   ASSERT_TRUE(appearance.textured());
   PinholeCamera camera;
   camera.width = 160;
@@ -169,8 +166,8 @@ TEST(TexturedRenderTest, UvsAreInterpolatedPerspectiveCorrectly) {
   camera.fx = camera.fy = 100.0;
   camera.cx = 79.5;
   camera.cy = 59.5;
-  const RenderResult render = RenderHead(camera, vertices, faces, appearance,
-                                         ModelFrame{}, FlatLight(3), 0);
+  const RenderResult render =
+      RenderHead(camera, vertices, faces, appearance, ModelFrame{}, FlatLight(3), 0);
 
   const Eigen::Vector3d a = vertices.row(0).transpose();
   const Eigen::Vector3d e1 = vertices.row(1).transpose() - a;
@@ -179,8 +176,7 @@ TEST(TexturedRenderTest, UvsAreInterpolatedPerspectiveCorrectly) {
   // Texture coordinate (in texels) of the surface point seen along the ray
   // through image point (px, py): solve a + u e1 + v e2 = t d.
   auto true_uv = [&](double px, double py) {
-    const Eigen::Vector3d d((px - camera.cx) / camera.fx,
-                            (py - camera.cy) / camera.fy, 1.0);
+    const Eigen::Vector3d d((px - camera.cx) / camera.fx, (py - camera.cy) / camera.fy, 1.0);
     Eigen::Matrix3d m;
     m << e1, e2, -d;
     const Eigen::Vector3d s = m.colPivHouseholderQr().solve(-a);
@@ -190,10 +186,9 @@ TEST(TexturedRenderTest, UvsAreInterpolatedPerspectiveCorrectly) {
     // Bilinear filtering only mixes cells within half a texel of an edge.
     const Eigen::Vector2d t = uv * size;
     const double fu = std::fmod(t.x(), kCell), fv = std::fmod(t.y(), kCell);
-    *clear = uv.minCoeff() > 0.0 && uv.maxCoeff() < 1.0 && fu > 0.6 &&
-             fu < kCell - 0.6 && fv > 0.6 && fv < kCell - 0.6;
-    return Eigen::Vector2i(static_cast<int>(t.x()) / kCell,
-                           static_cast<int>(t.y()) / kCell);
+    *clear = uv.minCoeff() > 0.0 && uv.maxCoeff() < 1.0 && fu > 0.6 && fu < kCell - 0.6 &&
+             fv > 0.6 && fv < kCell - 0.6;
+    return Eigen::Vector2i(static_cast<int>(t.x()) / kCell, static_cast<int>(t.y()) / kCell);
   };
   int checked = 0, affine_would_differ = 0;
   for (int y = 0; y < camera.height; ++y) {
@@ -204,8 +199,7 @@ TEST(TexturedRenderTest, UvsAreInterpolatedPerspectiveCorrectly) {
       for (int b = -1; b <= 1 && clear; ++b) {
         for (int c = -1; c <= 1 && clear; ++c) {
           bool sub_clear = true;
-          if (cell_of(true_uv(x + c / 3.0, y + b / 3.0), &sub_clear) != cell)
-            clear = false;
+          if (cell_of(true_uv(x + c / 3.0, y + b / 3.0), &sub_clear) != cell) clear = false;
           clear = clear && sub_clear;
         }
       }
@@ -253,8 +247,7 @@ struct LadScene {
     RenderOptions options;
     options.threads = threads;
     options.noise_sigma = 1.0;
-    return RenderHead(camera, vertices, model->GetFaces(), appearance,
-                      model->Frame(), options, 1);
+    return RenderHead(camera, vertices, model->GetFaces(), appearance, model->Frame(), options, 1);
   }
 };
 
@@ -276,8 +269,7 @@ TEST(TexturedRenderTest, LadTextureChangesTheSkinNotTheGeometry) {
       if (!a.buffers.Covered(x, y)) continue;
       ++covered;
       int diff = 0;
-      for (int c = 0; c < 3; ++c)
-        diff += std::abs(a.image.At(x, y)[c] - b.image.At(x, y)[c]);
+      for (int c = 0; c < 3; ++c) diff += std::abs(a.image.At(x, y)[c] - b.image.At(x, y)[c]);
       if (diff > 6) ++differing;  // beyond the noise
     }
   }
@@ -291,14 +283,12 @@ TEST(TexturedRenderTest, LadTextureRendersIdenticallyForAnyThreadCount) {
   HEADFIT_REQUIRE_SHARED("lad/avatar_lad.xml");
   const LadScene scene(160, 120);
   const HeadAppearance textured(*scene.model, AppearanceOptions{});
-  EXPECT_EQ(scene.Render(textured, 1).image.rgb,
-            scene.Render(textured, 3).image.rgb);
+  EXPECT_EQ(scene.Render(textured, 1).image.rgb, scene.Render(textured, 3).image.rgb);
 }
 
 TEST(TexturedRenderTest, DetailStrengthScalesTheGrain) {
   HEADFIT_REQUIRE_SHARED("lad/avatar_lad.xml");
-  const auto model =
-      LoadModel(testing::SharedDataDir() / "lad" / "avatar_lad.xml");
+  const auto model = LoadModel(testing::SharedDataDir() / "lad" / "avatar_lad.xml");
   const HeadAppearance textured(*model, AppearanceOptions{});
   const SurfaceTexture* texture = textured.texture();
   ASSERT_NE(texture, nullptr);

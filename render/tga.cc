@@ -22,14 +22,11 @@ constexpr int kTopToBottom = 0x20;
 constexpr int kInterleaving = 0xc0;
 
 int Le16(const std::string& bytes, size_t at) {
-  return static_cast<uint8_t>(bytes[at]) |
-         (static_cast<uint8_t>(bytes[at + 1]) << 8);
+  return static_cast<uint8_t>(bytes[at]) | (static_cast<uint8_t>(bytes[at + 1]) << 8);
 }
 
-[[noreturn]] void Fail(const std::string& source, size_t offset,
-                       const std::string& what) {
-  throw InputError(source + ": TGA at byte offset " + std::to_string(offset) +
-                   ": " + what);
+[[noreturn]] void Fail(const std::string& source, size_t offset, const std::string& what) {
+  throw InputError(source + ": TGA at byte offset " + std::to_string(offset) + ": " + what);
 }
 
 }  // namespace
@@ -37,8 +34,7 @@ int Le16(const std::string& bytes, size_t at) {
 TgaImage ParseTga(const std::string& bytes, const std::string& source) {
   if (bytes.size() < kHeaderBytes) {
     Fail(source, 0,
-         "file ends inside the 18-byte header (" +
-             std::to_string(bytes.size()) + " bytes)");
+         "file ends inside the 18-byte header (" + std::to_string(bytes.size()) + " bytes)");
   }
   const int id_length = static_cast<uint8_t>(bytes[0]);
   const int colormap_type = static_cast<uint8_t>(bytes[1]);
@@ -59,8 +55,7 @@ TgaImage ParseTga(const std::string& bytes, const std::string& source) {
              "greyscale, raw or run-length)");
   }
   if (colormap_type > 1) {
-    Fail(source, 1,
-         "colour map type " + std::to_string(colormap_type) + " is invalid");
+    Fail(source, 1, "colour map type " + std::to_string(colormap_type) + " is invalid");
   }
   if (grey ? bits != 8 : (bits != 24 && bits != 32)) {
     Fail(source, 16,
@@ -72,16 +67,15 @@ TgaImage ParseTga(const std::string& bytes, const std::string& source) {
   }
   if (width < 1 || height < 1 || width > kMaxTgaSide || height > kMaxTgaSide) {
     Fail(source, 12,
-         "image size " + std::to_string(width) + " x " +
-             std::to_string(height) + " is outside 1.." +
-             std::to_string(kMaxTgaSide));
+         "image size " + std::to_string(width) + " x " + std::to_string(height) +
+             " is outside 1.." + std::to_string(kMaxTgaSide));
   }
 
   size_t offset = kHeaderBytes + static_cast<size_t>(id_length);
   if (colormap_type == 1) {
     // A true-colour file may still carry a (useless) colour map: skip it.
-    offset += static_cast<size_t>(colormap_length) *
-              ((static_cast<size_t>(colormap_entry_bits) + 7) / 8);
+    offset +=
+        static_cast<size_t>(colormap_length) * ((static_cast<size_t>(colormap_entry_bits) + 7) / 8);
   }
   if (offset > bytes.size()) {
     Fail(source, kHeaderBytes, "file ends inside the image ID or colour map");
@@ -94,38 +88,34 @@ TgaImage ParseTga(const std::string& bytes, const std::string& source) {
   // this before allocating keeps a lying header from claiming gigabytes.
   const size_t remaining = bytes.size() - offset;
   const size_t packet_bytes = 1 + static_cast<size_t>(file_channels);
-  const size_t min_bytes = rle ? (pixel_count + 127) / 128 * packet_bytes
-                               : pixel_count * file_channels;
+  const size_t min_bytes =
+      rle ? (pixel_count + 127) / 128 * packet_bytes : pixel_count * file_channels;
   if (remaining < min_bytes) {
     Fail(source, offset,
          "file ends inside the pixel data (" + std::to_string(width) + " x " +
-             std::to_string(height) + " at " + std::to_string(bits) +
-             " bits needs at least " + std::to_string(min_bytes) + " bytes, " +
-             std::to_string(remaining) + " left)");
+             std::to_string(height) + " at " + std::to_string(bits) + " bits needs at least " +
+             std::to_string(min_bytes) + " bytes, " + std::to_string(remaining) + " left)");
   }
 
   // Decode to the file's own pixel order and channel layout first.
   std::vector<uint8_t> raw(pixel_count * file_channels);
   if (!rle) {
     std::copy(bytes.begin() + static_cast<std::ptrdiff_t>(offset),
-              bytes.begin() + static_cast<std::ptrdiff_t>(offset + raw.size()),
-              raw.begin());
+              bytes.begin() + static_cast<std::ptrdiff_t>(offset + raw.size()), raw.begin());
   } else {
     size_t pixel = 0;
     while (pixel < pixel_count) {
       if (offset >= bytes.size()) {
         Fail(source, offset,
-             "file ends inside the run-length data after " +
-                 std::to_string(pixel) + " of " + std::to_string(pixel_count) +
-                 " pixels");
+             "file ends inside the run-length data after " + std::to_string(pixel) + " of " +
+                 std::to_string(pixel_count) + " pixels");
       }
       const int header = static_cast<uint8_t>(bytes[offset]);
       const size_t count = static_cast<size_t>(header & 0x7f) + 1;
       const bool run = (header & 0x80) != 0;
       if (pixel + count > pixel_count) {
         Fail(source, offset,
-             "run-length packet of " + std::to_string(count) +
-                 " pixels overruns the image (" +
+             "run-length packet of " + std::to_string(count) + " pixels overruns the image (" +
                  std::to_string(pixel_count - pixel) + " left)");
       }
       const size_t payload = run ? file_channels : count * file_channels;
@@ -140,8 +130,7 @@ TgaImage ParseTga(const std::string& bytes, const std::string& source) {
             out[i * file_channels + c] = static_cast<uint8_t>(value[c]);
         }
       } else {
-        for (size_t i = 0; i < payload; ++i)
-          out[i] = static_cast<uint8_t>(value[i]);
+        for (size_t i = 0; i < payload; ++i) out[i] = static_cast<uint8_t>(value[i]);
       }
       offset += 1 + payload;
       pixel += count;
@@ -161,10 +150,8 @@ TgaImage ParseTga(const std::string& bytes, const std::string& source) {
     for (int x = 0; x < width; ++x) {
       const int file_column = right_to_left ? width - 1 - x : x;
       const uint8_t* in =
-          &raw[(static_cast<size_t>(file_row) * width + file_column) *
-               file_channels];
-      uint8_t* out =
-          &image.pixels[(static_cast<size_t>(y) * width + x) * file_channels];
+          &raw[(static_cast<size_t>(file_row) * width + file_column) * file_channels];
+      uint8_t* out = &image.pixels[(static_cast<size_t>(y) * width + x) * file_channels];
       if (grey) {
         out[0] = in[0];
       } else {

@@ -16,9 +16,8 @@ namespace headfit {
 namespace {
 
 // An 18-byte TGA header.
-std::string Header(int type, int width, int height, int bits, int descriptor,
-                   int id_length = 0, int colormap_type = 0,
-                   int colormap_length = 0, int colormap_bits = 0) {
+std::string Header(int type, int width, int height, int bits, int descriptor, int id_length = 0,
+                   int colormap_type = 0, int colormap_length = 0, int colormap_bits = 0) {
   std::string h(18, '\0');
   h[0] = static_cast<char>(id_length);
   h[1] = static_cast<char>(colormap_type);
@@ -52,8 +51,7 @@ void ExpectPicture(const TgaImage& image) {
   for (int y = 0; y < 2; ++y) {
     for (int x = 0; x < 3; ++x) {
       for (int c = 0; c < 3; ++c)
-        EXPECT_EQ(image.At(x, y, c), kPicture[y][x][c])
-            << "x=" << x << " y=" << y << " c=" << c;
+        EXPECT_EQ(image.At(x, y, c), kPicture[y][x][c]) << "x=" << x << " y=" << y << " c=" << c;
     }
   }
 }
@@ -70,8 +68,7 @@ std::string BgrRow(int y, bool with_alpha, int alpha = 255) {
 
 TEST(TgaTest, ReadsUncompressedBottomUpTrueColour) {
   // Default origin: the first stored row is the BOTTOM of the picture.
-  const std::string file =
-      Header(2, 3, 2, 24, 0x00) + BgrRow(1, false) + BgrRow(0, false);
+  const std::string file = Header(2, 3, 2, 24, 0x00) + BgrRow(1, false) + BgrRow(0, false);
   const TgaImage image = ParseTga(file, "mem.tga");
   EXPECT_EQ(image.channels, 3);
   ExpectPicture(image);
@@ -80,9 +77,8 @@ TEST(TgaTest, ReadsUncompressedBottomUpTrueColour) {
 TEST(TgaTest, ReadsUncompressedTopDownWithAlphaAndSkipsIdAndColourMap) {
   // Top-left origin, 8 alpha bits, a 3-byte image ID and a 2-entry 24-bit
   // colour map that a true-colour file may carry; trailing footer ignored.
-  const std::string file = Header(2, 3, 2, 32, 0x28, 3, 1, 2, 24) + "abc" +
-                           std::string(6, '\x7f') + BgrRow(0, true, 100) +
-                           BgrRow(1, true, 200) + "TRUEVISION-XFILE.";
+  const std::string file = Header(2, 3, 2, 32, 0x28, 3, 1, 2, 24) + "abc" + std::string(6, '\x7f') +
+                           BgrRow(0, true, 100) + BgrRow(1, true, 200) + "TRUEVISION-XFILE.";
   const TgaImage image = ParseTga(file, "mem.tga");
   EXPECT_EQ(image.channels, 4);
   ExpectPicture(image);
@@ -104,10 +100,9 @@ TEST(TgaTest, RunLengthTrueColourMatchesUncompressed) {
   // 4 x 3, bottom-up: a run that crosses from the first stored row into the
   // second, a raw packet, and a final run.
   const std::string red = Bytes({0, 0, 255}), blue = Bytes({255, 0, 0});
-  const std::string rle =
-      Header(10, 4, 3, 24, 0x00) + Bytes({0x80 | 5}) + red +  // 6 x red
-      Bytes({2}) + blue + Bytes({1, 2, 3}) + blue +           // raw 3
-      Bytes({0x80 | 2}) + Bytes({9, 8, 7});                   // 3 x (7,8,9)
+  const std::string rle = Header(10, 4, 3, 24, 0x00) + Bytes({0x80 | 5}) + red +  // 6 x red
+                          Bytes({2}) + blue + Bytes({1, 2, 3}) + blue +           // raw 3
+                          Bytes({0x80 | 2}) + Bytes({9, 8, 7});                   // 3 x (7,8,9)
   std::string raw = Header(2, 4, 3, 24, 0x00);
   for (int i = 0; i < 6; ++i) raw += red;
   raw += blue + Bytes({1, 2, 3}) + blue;
@@ -128,13 +123,11 @@ TEST(TgaTest, RunLengthTrueColourMatchesUncompressed) {
 }
 
 TEST(TgaTest, ReadsGreyRawAndRunLength) {
-  const std::string raw =
-      Header(3, 2, 2, 8, 0x20) + Bytes({1, 2, 3, 4});  // top-down
+  const std::string raw = Header(3, 2, 2, 8, 0x20) + Bytes({1, 2, 3, 4});  // top-down
   const TgaImage a = ParseTga(raw, "grey.tga");
   EXPECT_EQ(a.channels, 1);
   EXPECT_EQ(a.pixels, (std::vector<uint8_t>{1, 2, 3, 4}));
-  const std::string rle =
-      Header(11, 2, 2, 8, 0x00) + Bytes({0x80 | 2, 200}) + Bytes({0, 50});
+  const std::string rle = Header(11, 2, 2, 8, 0x00) + Bytes({0x80 | 2, 200}) + Bytes({0, 50});
   const TgaImage b = ParseTga(rle, "grey.tga");
   // Bottom-up: stored 200 200 | 200 50 -> top row 200 50.
   EXPECT_EQ(b.pixels, (std::vector<uint8_t>{200, 50, 200, 200}));
@@ -163,12 +156,10 @@ TEST(TgaTest, RefusesBadHeadersAndTruncatedData) {
   ExpectError(Header(2, 3, 2, 24, 0, 0, 2), "colour map type");
   // An ID or colour map longer than the file.
   ExpectError(Header(2, 3, 2, 24, 0, 200), "image ID or colour map");
-  ExpectError(Header(2, 3, 2, 24, 0, 0, 1, 60000, 32),
-              "image ID or colour map");
+  ExpectError(Header(2, 3, 2, 24, 0, 0, 1, 60000, 32), "image ID or colour map");
   // Raw pixels cut short by one byte.
-  ExpectError(
-      Header(2, 3, 2, 24, 0) + BgrRow(1, false) + BgrRow(0, false).substr(0, 8),
-      "file ends inside the pixel data");
+  ExpectError(Header(2, 3, 2, 24, 0) + BgrRow(1, false) + BgrRow(0, false).substr(0, 8),
+              "file ends inside the pixel data");
   // A header claiming 16384 x 16384 RLE pixels in a tiny file: refused
   // before any allocation.
   ExpectError(Header(10, 16384, 16384, 32, 0) + Bytes({0x80 | 127, 1, 2, 3, 4}),
@@ -177,14 +168,13 @@ TEST(TgaTest, RefusesBadHeadersAndTruncatedData) {
   // Run-length data that stops early, a packet cut inside its values, and a
   // packet running past the last pixel.
   const std::string rle = Header(10, 4, 4, 24, 0);
-  ExpectError(rle + Bytes({0x80 | 3, 1, 2, 3}) + Bytes({0x80 | 3, 1, 2, 3}) +
-                  Bytes({0x80 | 3, 1, 2, 3}),
-              "file ends inside the run-length data");
-  ExpectError(rle + Bytes({0x80 | 3, 1, 2, 3}) + Bytes({7, 1, 2, 3, 4, 5, 6}) +
-                  std::string(12, '\0'),
-              "file ends inside a run-length packet");
-  ExpectError(rle + Bytes({0x80 | 9, 1, 2, 3}) + Bytes({0x80 | 7, 1, 2, 3}) +
-                  std::string(16, '\0'),
+  ExpectError(
+      rle + Bytes({0x80 | 3, 1, 2, 3}) + Bytes({0x80 | 3, 1, 2, 3}) + Bytes({0x80 | 3, 1, 2, 3}),
+      "file ends inside the run-length data");
+  ExpectError(
+      rle + Bytes({0x80 | 3, 1, 2, 3}) + Bytes({7, 1, 2, 3, 4, 5, 6}) + std::string(12, '\0'),
+      "file ends inside a run-length packet");
+  ExpectError(rle + Bytes({0x80 | 9, 1, 2, 3}) + Bytes({0x80 | 7, 1, 2, 3}) + std::string(16, '\0'),
               "overruns the image");
 }
 
@@ -193,16 +183,14 @@ TEST(TgaTest, ReadTgaNamesAMissingFile) {
     ReadTga("/nonexistent/head.tga");
     ADD_FAILURE() << "no error";
   } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("/nonexistent/head.tga"),
-              std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("/nonexistent/head.tga"), std::string::npos);
   }
 }
 
 TEST(TgaTest, ReadsLadHeadTextures) {
   HEADFIT_REQUIRE_SHARED("lad/head_color.tga");
   HEADFIT_REQUIRE_SHARED("lad/head_skingrain.tga");
-  const TgaImage color =
-      ReadTga(testing::SharedDataDir() / "lad" / "head_color.tga");
+  const TgaImage color = ReadTga(testing::SharedDataDir() / "lad" / "head_color.tga");
   ASSERT_EQ(color.width, 512);
   ASSERT_EQ(color.height, 512);
   ASSERT_EQ(color.channels, 4);
@@ -212,9 +200,7 @@ TEST(TgaTest, ReadsLadHeadTextures) {
   int opaque_top = 0, opaque_bottom = 0, white = 0;
   for (int y = 0; y < 512; ++y) {
     for (int x = 0; x < 512; ++x) {
-      if (color.At(x, y, 0) == 255 && color.At(x, y, 1) == 255 &&
-          color.At(x, y, 2) == 255)
-        ++white;
+      if (color.At(x, y, 0) == 255 && color.At(x, y, 1) == 255 && color.At(x, y, 2) == 255) ++white;
       if (color.At(x, y, 3) > 200 && x > 160 && x < 352) {
         if (y < 128) ++opaque_top;
         if (y >= 384) ++opaque_bottom;
@@ -225,8 +211,7 @@ TEST(TgaTest, ReadsLadHeadTextures) {
   EXPECT_GT(opaque_bottom, 5000);
   EXPECT_EQ(opaque_top, 0);
 
-  const TgaImage grain =
-      ReadTga(testing::SharedDataDir() / "lad" / "head_skingrain.tga");
+  const TgaImage grain = ReadTga(testing::SharedDataDir() / "lad" / "head_skingrain.tga");
   ASSERT_EQ(grain.width, 512);
   ASSERT_EQ(grain.height, 512);
   ASSERT_EQ(grain.channels, 1);

@@ -3,9 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
-
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
 
 #include "core/file_util.h"
 #include "core/testing.h"
@@ -70,8 +69,7 @@ TEST(CliTest, ErrorsAreOneLineWithNonZeroExit) {
 TEST(CliTest, SecondRunSkipsIngestAndFromIngestRerunsIt) {
   const fs::path photos = MakePhotoFolder("cli-skip");
   const fs::path work = photos.parent_path() / "work dir";
-  const std::string base =
-      "run '" + photos.string() + "' -o '" + work.string() + "' --to ingest";
+  const std::string base = "run '" + photos.string() + "' -o '" + work.string() + "' --to ingest";
   const auto first = RunHeadfit(base);
   ASSERT_EQ(first.exit_code, 0) << first.output;
   EXPECT_NE(first.output.find("ingest: running"), std::string::npos) << first.output;
@@ -80,8 +78,7 @@ TEST(CliTest, SecondRunSkipsIngestAndFromIngestRerunsIt) {
 
   const auto second = RunHeadfit(base);
   ASSERT_EQ(second.exit_code, 0) << second.output;
-  EXPECT_NE(second.output.find("ingest: up to date, skipped"), std::string::npos)
-      << second.output;
+  EXPECT_NE(second.output.find("ingest: up to date, skipped"), std::string::npos) << second.output;
 
   const auto rerun = RunHeadfit(base + " --from ingest");
   ASSERT_EQ(rerun.exit_code, 0) << rerun.output;

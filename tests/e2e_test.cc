@@ -42,11 +42,12 @@ void RunCase(const E2eCase& c) {
   const fs::path photos = root / "photos";
   const fs::path work = root / "work";
   const std::string model = ModelPath(c.model);
-  const auto synth = RunHeadfit("synth --model '" + model + "' -o '" + photos.string() +
-                                "' --annotations --random " + std::to_string(c.seed) + " " + c.synth_flags);
+  const auto synth =
+      RunHeadfit("synth --model '" + model + "' -o '" + photos.string() +
+                 "' --annotations --random " + std::to_string(c.seed) + " " + c.synth_flags);
   ASSERT_EQ(synth.exit_code, 0) << synth.output;
-  const auto run = RunHeadfit("run '" + photos.string() + "' -o '" + work.string() +
-                              "' --model '" + model + "'");
+  const auto run = RunHeadfit("run '" + photos.string() + "' -o '" + work.string() + "' --model '" +
+                              model + "'");
   ASSERT_EQ(run.exit_code, 0) << run.output;
   const auto eval =
       RunHeadfit("eval '" + work.string() + "' --truth '" + (photos / "truth.json").string() + "'");
@@ -56,11 +57,12 @@ void RunCase(const E2eCase& c) {
   ASSERT_TRUE(result["fitted_rmse_rel"].is_number()) << result.dump(2);
   const double mae = result["param_mae"].get<double>();
   const double rmse_rel = result["fitted_rmse_rel"].get<double>();
-  std::printf("[%s] param_mae %.4f  param_max_err %.4f  fitted_rmse_rel %.5f  "
-              "calibrated_rmse_rel %s  calibrated_rmse_rel_face %s\n",
-              c.name.c_str(), mae, result.value("param_max_err", -1.0), rmse_rel,
-              result["calibrated_rmse_rel"].dump().c_str(),
-              result["calibrated_rmse_rel_face"].dump().c_str());
+  std::printf(
+      "[%s] param_mae %.4f  param_max_err %.4f  fitted_rmse_rel %.5f  "
+      "calibrated_rmse_rel %s  calibrated_rmse_rel_face %s\n",
+      c.name.c_str(), mae, result.value("param_max_err", -1.0), rmse_rel,
+      result["calibrated_rmse_rel"].dump().c_str(),
+      result["calibrated_rmse_rel_face"].dump().c_str());
   EXPECT_LE(mae, c.max_param_mae) << result.dump(2);
   EXPECT_LE(rmse_rel, c.max_fitted_rmse_rel) << result.dump(2);
   ASSERT_TRUE(result["calibrated_rmse_rel_face"].is_number()) << result.dump(2);
@@ -84,8 +86,8 @@ TEST(E2eTest, SampleModelRing) {
   // Regression bound, not the issue-8 target: measured param_mae 0.12 with
   // fitted_rmse_rel 0.31 % (the calibration error of ~1 mm dominates the
   // weakly determined parameters); the target 0.03 is not reached yet.
-  RunCase({"sample-ring", "sample_data/model", 11, "--views 12 --rig ring --size 800x600",
-           0.2, 0.005});
+  RunCase(
+      {"sample-ring", "sample_data/model", 11, "--views 12 --rig ring --size 800x600", 0.2, 0.005});
 }
 
 class E2eSlowTest : public ::testing::TestWithParam<E2eCase> {};
@@ -97,14 +99,14 @@ TEST_P(E2eSlowTest, RecoversParameters) {
 
 INSTANTIATE_TEST_SUITE_P(
     Suite, E2eSlowTest,
-    ::testing::Values(
-        E2eCase{"sample_ring_seed2", "sample_data/model", 2, "--views 12 --rig ring"},
-        E2eCase{"sample_dome", "sample_data/model", 3, "--views 15 --rig dome"},
-        E2eCase{"sample_few_views", "sample_data/model", 4, "--views 6 --rig ring"},
-        E2eCase{"sample_noise", "sample_data/model", 5, "--views 12 --rig ring --noise 4",
-                0.05, 0.01, 0.01},
-        E2eCase{"lad_ring", "lad", 6, "--views 12 --rig ring"},
-        E2eCase{"lad_noise", "lad", 7, "--views 12 --rig ring --noise 4", 0.05, 0.01, 0.01}),
+    ::testing::Values(E2eCase{"sample_ring_seed2", "sample_data/model", 2, "--views 12 --rig ring"},
+                      E2eCase{"sample_dome", "sample_data/model", 3, "--views 15 --rig dome"},
+                      E2eCase{"sample_few_views", "sample_data/model", 4, "--views 6 --rig ring"},
+                      E2eCase{"sample_noise", "sample_data/model", 5,
+                              "--views 12 --rig ring --noise 4", 0.05, 0.01, 0.01},
+                      E2eCase{"lad_ring", "lad", 6, "--views 12 --rig ring"},
+                      E2eCase{"lad_noise", "lad", 7, "--views 12 --rig ring --noise 4", 0.05, 0.01,
+                              0.01}),
     [](const ::testing::TestParamInfo<E2eCase>& info) { return info.param.name; });
 
 }  // namespace

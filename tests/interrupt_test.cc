@@ -42,9 +42,12 @@ using testing::ProcessResult;
 
 const char* SignalName(int signal_number) {
   switch (signal_number) {
-    case SIGINT: return "SIGINT";
-    case SIGTERM: return "SIGTERM";
-    case SIGKILL: return "SIGKILL";
+    case SIGINT:
+      return "SIGINT";
+    case SIGTERM:
+      return "SIGTERM";
+    case SIGKILL:
+      return "SIGKILL";
   }
   return "?";
 }
@@ -155,10 +158,10 @@ bool InterruptDuring(const Pipeline& pipeline, const fs::path& work, const std::
       return false;
     }
     // For reconstruct: once COLMAP runs as a child.
-    const bool running =
-        Inode(manifest) != previous_manifest && ManifestStatus(work, stage) == "running" &&
-        (stage != "reconstruct" ||
-         !ProcessesMentioning((work / "reconstruct" / "colmap").string()).empty());
+    const bool running = Inode(manifest) != previous_manifest &&
+                         ManifestStatus(work, stage) == "running" &&
+                         (stage != "reconstruct" ||
+                          !ProcessesMentioning((work / "reconstruct" / "colmap").string()).empty());
     if (running) {
       ::kill(pid, signal_number);
       signalled = true;
@@ -186,10 +189,10 @@ void ExpectInterrupted(const ProcessResult& result, int signal_number, const fs:
       interrupted_lines += line.find("interrupted by") != std::string::npos;
     }
     EXPECT_EQ(interrupted_lines, 1) << result.err;
-    EXPECT_NE(result.err.find(std::string("headfit run: interrupted by ") +
-                              SignalName(signal_number) +
-                              "; finished stages are kept, rerun the same command to resume"),
-              std::string::npos)
+    EXPECT_NE(
+        result.err.find(std::string("headfit run: interrupted by ") + SignalName(signal_number) +
+                        "; finished stages are kept, rerun the same command to resume"),
+        std::string::npos)
         << result.err;
     for (const auto& leftover : testing::FindTemporaryFiles(work)) {
       ADD_FAILURE() << "temporary file left behind: " << leftover;
@@ -207,7 +210,8 @@ void ExpectResumedAt(const ProcessResult& result, const std::string& stage,
                      const std::vector<std::string>& earlier_stages) {
   for (const auto& earlier : earlier_stages) {
     EXPECT_NE(result.err.find(earlier + ": up to date, skipped"), std::string::npos)
-        << earlier << ":\n" << result.err;
+        << earlier << ":\n"
+        << result.err;
   }
   EXPECT_NE(result.err.find(stage + ": running"), std::string::npos) << result.err;
 }
@@ -241,9 +245,9 @@ const fs::path& SmallPhotoSet() {
 TEST(InterruptTest, EachSignalDuringReconstructThenResume) {
   const fs::path root = testing::MakeTempDir("interrupt-fast");
   // rigid_only keeps calibrate short; the other stages run as by default.
-  const Pipeline pipeline{SmallPhotoSet(),
-                          {"--set", "reconstruct.num_threads=1", "--set",
-                           "calibrate.rigid_only=true"}};
+  const Pipeline pipeline{
+      SmallPhotoSet(),
+      {"--set", "reconstruct.num_threads=1", "--set", "calibrate.rigid_only=true"}};
   const fs::path work = root / "work";
   RunToEnd(pipeline, work);
   fs::create_directories(root / "uninterrupted");
@@ -253,9 +257,9 @@ TEST(InterruptTest, EachSignalDuringReconstructThenResume) {
 
   Json earlier_outputs;
   for (int signal_number : {SIGINT, SIGTERM, SIGKILL}) {
-    const std::vector<std::string> extra =
-        signal_number == SIGINT ? std::vector<std::string>{"--from", "reconstruct"}
-                                : std::vector<std::string>{};
+    const std::vector<std::string> extra = signal_number == SIGINT
+                                               ? std::vector<std::string>{"--from", "reconstruct"}
+                                               : std::vector<std::string>{};
     ProcessResult result;
     ASSERT_TRUE(InterruptDuring(pipeline, work, "reconstruct", signal_number, extra, &result))
         << "the run ended before reconstruct";
@@ -277,16 +281,17 @@ TEST(InterruptTest, EachSignalDuringReconstructThenResume) {
   ExpectFinishedCleanly(work);
   const Json after_reconstruct = FittedParams(work);
   EXPECT_LE(FittedMeshDifference(work, root / "uninterrupted"), kColmapRepeatability);
-  std::printf("resumed after reconstruct: fitted mesh difference %.3g of its height, largest "
-              "parameter difference %.3g\n",
-              FittedMeshDifference(work, root / "uninterrupted"),
-              LargestParameterDifference(after_reconstruct, uninterrupted));
+  std::printf(
+      "resumed after reconstruct: fitted mesh difference %.3g of its height, largest "
+      "parameter difference %.3g\n",
+      FittedMeshDifference(work, root / "uninterrupted"),
+      LargestParameterDifference(after_reconstruct, uninterrupted));
 
   // Interrupted after reconstruct: its result is reused, the parameters are
   // bit-identical.
   ProcessResult result;
-  ASSERT_TRUE(InterruptDuring(pipeline, work, "calibrate", SIGTERM, {"--from", "calibrate"},
-                              &result));
+  ASSERT_TRUE(
+      InterruptDuring(pipeline, work, "calibrate", SIGTERM, {"--from", "calibrate"}, &result));
   ExpectInterrupted(result, SIGTERM, work, "calibrate");
   const ProcessResult resumed_calibrate = RunToEnd(pipeline, work);
   ExpectResumedAt(resumed_calibrate, "calibrate", {"ingest", "landmarks", "reconstruct"});
@@ -307,10 +312,10 @@ TEST(InterruptSlowTest, EveryStageEverySignal) {
   const Json uninterrupted = FittedParams(work);
   ASSERT_FALSE(uninterrupted.empty());
   const double spread = FittedMeshDifference(work, root / "uninterrupted-2");
-  std::printf("two uninterrupted runs: fitted mesh difference %.3g of its height, largest "
-              "parameter difference %.3g\n",
-              spread, LargestParameterDifference(FittedParams(root / "uninterrupted-2"),
-                                                 uninterrupted));
+  std::printf(
+      "two uninterrupted runs: fitted mesh difference %.3g of its height, largest "
+      "parameter difference %.3g\n",
+      spread, LargestParameterDifference(FittedParams(root / "uninterrupted-2"), uninterrupted));
   EXPECT_LE(spread, kColmapRepeatability) << "COLMAP is less repeatable than assumed";
 
   const std::vector<std::string> stages = {"ingest",    "landmarks", "reconstruct",
@@ -325,9 +330,9 @@ TEST(InterruptSlowTest, EveryStageEverySignal) {
       SCOPED_TRACE(std::string(SignalName(signal_number)) + " during " + stage);
       // The first kill of a stage forces it (it was done); the next ones
       // find it "running" and resume it.
-      const std::vector<std::string> extra =
-          signal_number == SIGINT ? std::vector<std::string>{"--from", stage}
-                                  : std::vector<std::string>{};
+      const std::vector<std::string> extra = signal_number == SIGINT
+                                                 ? std::vector<std::string>{"--from", stage}
+                                                 : std::vector<std::string>{};
       ProcessResult result;
       if (!InterruptDuring(pipeline, work, stage, signal_number, extra, &result)) {
         ADD_FAILURE() << "the run ended before " << stage << " started";
@@ -341,10 +346,10 @@ TEST(InterruptSlowTest, EveryStageEverySignal) {
     ExpectFinishedCleanly(work);
     const Json after = FittedParams(work);
     const double mesh_difference = FittedMeshDifference(work, root / "before");
-    std::printf("[%s] resumed in %.1f s, fitted mesh difference %.3g, largest parameter "
-                "difference %.3g\n",
-                stage.c_str(), resumed.seconds, mesh_difference,
-                LargestParameterDifference(after, before));
+    std::printf(
+        "[%s] resumed in %.1f s, fitted mesh difference %.3g, largest parameter "
+        "difference %.3g\n",
+        stage.c_str(), resumed.seconds, mesh_difference, LargestParameterDifference(after, before));
     if (stage == "reconstruct") {
       EXPECT_LE(mesh_difference, kColmapRepeatability);
     } else {

@@ -3,10 +3,9 @@
 // screenshotted, and the photos' pixels must appear in the screenshot.
 #include <gtest/gtest.h>
 
+#include <cstdlib>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
-
-#include <cstdlib>
 
 #include "core/file_util.h"
 #include "core/testing.h"
@@ -50,9 +49,12 @@ TEST(ReportTest, RendersInHeadlessChromiumWithItsImages) {
       std::string(kChromium) +
       " --headless --no-sandbox --disable-gpu --disable-quic --no-first-run"
       " --disable-background-networking --disable-component-update --disable-sync"
-      " --user-data-dir='" + (root / "profile").string() + "' --window-size=1400,1800"
-      " --screenshot='" + screenshot.string() + "' 'file://" + index.string() +
-      "' > '" + (root / "chromium.log").string() + "' 2>&1";
+      " --user-data-dir='" +
+      (root / "profile").string() +
+      "' --window-size=1400,1800"
+      " --screenshot='" +
+      screenshot.string() + "' 'file://" + index.string() + "' > '" +
+      (root / "chromium.log").string() + "' 2>&1";
   ASSERT_EQ(std::system(command.c_str()), 0) << ReadFileToString(root / "chromium.log");
   const cv::Mat shot = cv::imread(screenshot.string(), cv::IMREAD_COLOR);
   ASSERT_FALSE(shot.empty()) << ReadFileToString(root / "chromium.log");

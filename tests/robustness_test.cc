@@ -17,10 +17,9 @@
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
-#include <thread>
-
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <thread>
 
 #include "core/file_util.h"
 #include "core/testing.h"
@@ -77,14 +76,16 @@ ProcessResult Headfit(const std::vector<std::string>& args, const ProcessOptions
 // line on stderr that contains every string of `mentions`.
 void ExpectOneLineError(const ProcessResult& result, const std::vector<std::string>& mentions) {
   std::printf("  stderr: %s", result.err.c_str());  // the catalogue's messages, for review
-  EXPECT_EQ(result.term_signal, 0) << "headfit was killed by signal " << result.term_signal
-                                   << "; stderr:\n" << result.err;
+  EXPECT_EQ(result.term_signal, 0)
+      << "headfit was killed by signal " << result.term_signal << "; stderr:\n"
+      << result.err;
   EXPECT_EQ(result.exit_code, 1) << result.err;
   EXPECT_EQ(NonEmptyLines(result.err).size(), 1u) << "stderr must be one line:\n" << result.err;
   EXPECT_EQ(result.err.find("internal error"), std::string::npos) << result.err;
   for (const std::string& mention : mentions) {
     EXPECT_NE(result.err.find(mention), std::string::npos)
-        << "stderr should name '" << mention << "':\n" << result.err;
+        << "stderr should name '" << mention << "':\n"
+        << result.err;
   }
 }
 
@@ -99,7 +100,8 @@ void ExpectWarnings(const ProcessResult& result, const std::vector<std::string>&
   }
   for (const std::string& mention : mentions) {
     EXPECT_NE(result.err.find(mention), std::string::npos)
-        << "a warning should name '" << mention << "':\n" << result.err;
+        << "a warning should name '" << mention << "':\n"
+        << result.err;
   }
 }
 
@@ -169,8 +171,7 @@ struct IngestRun {
   Json images;  // ingest/images.json, when written
 };
 
-IngestRun IngestWithExtras(const std::string& name,
-                           const std::function<void(const fs::path&)>& add,
+IngestRun IngestWithExtras(const std::string& name, const std::function<void(const fs::path&)>& add,
                            int good_views = 3) {
   IngestRun run;
   const fs::path root = testing::MakeTempDir("robust-" + name);
@@ -182,7 +183,8 @@ IngestRun IngestWithExtras(const std::string& name,
   }
   add(run.photos);
   run.work = root / "work";
-  run.result = Headfit({"run", run.photos.string(), "-o", run.work.string(), "--to", "ingest", "-q"});
+  run.result =
+      Headfit({"run", run.photos.string(), "-o", run.work.string(), "--to", "ingest", "-q"});
   if (fs::exists(run.work / "ingest" / "images.json")) {
     run.images = ReadJsonFile(run.work / "ingest" / "images.json");
   }
@@ -278,8 +280,8 @@ TEST(RobustnessTest, TruncatedAndCorruptJpegAndPng) {
     WriteText(dir / "corrupt.png", flipped);  // IDAT data and CRC damaged
   });
   ExpectWarnings(run.result, {"truncated.jpg", "truncated JPEG", "corrupt.jpg", "damaged.jpg",
-                              "Corrupt JPEG data", "truncated.png", "truncated PNG",
-                              "corrupt.png", "CRC error"});
+                              "Corrupt JPEG data", "truncated.png", "truncated PNG", "corrupt.png",
+                              "CRC error"});
   const auto names = ImageNames(run.images);
   EXPECT_EQ(names.size(), 4u) << run.images.dump(1);
   EXPECT_TRUE(Contains(names, "good.jpg"));
@@ -331,11 +333,11 @@ TEST(RobustnessTest, PhotosWithNoFace) {
     cv::imwrite((photos / ("noise_" + std::to_string(i) + ".png")).string(), image);
   }
   const fs::path work = root / "work";
-  ASSERT_EQ(Headfit({"run", photos.string(), "-o", work.string(), "--to", "ingest", "-q"})
-                .exit_code, 0);
+  ASSERT_EQ(
+      Headfit({"run", photos.string(), "-o", work.string(), "--to", "ingest", "-q"}).exit_code, 0);
   const Hashes before = HashTree(work);
-  const auto result = Headfit({"run", photos.string(), "-o", work.string(), "--to",
-                               "landmarks", "-q"});
+  const auto result =
+      Headfit({"run", photos.string(), "-o", work.string(), "--to", "landmarks", "-q"});
   ExpectOneLineError(result, {"no face found in 3 of 3 photos", "noise_0.png", "annotations"});
   ExpectWorkspaceClean(work);
   ExpectOutputsIntact(before, HashTree(work), "landmarks");
@@ -376,14 +378,17 @@ TEST(RobustnessTest, AllPhotosFromOneViewpoint) {
   sidecar["images"] = images;
   WriteText(photos / "intrinsics.json", sidecar.dump(2));
   const fs::path work = root / "work";
-  ASSERT_EQ(Headfit({"run", photos.string(), "-o", work.string(), "--to", "landmarks", "-q"})
-                .exit_code, 0);
+  ASSERT_EQ(
+      Headfit({"run", photos.string(), "-o", work.string(), "--to", "landmarks", "-q"}).exit_code,
+      0);
   const Hashes before = HashTree(work);
   // Refused before COLMAP runs (which would register a degenerate pair).
-  const auto result = Headfit({"run", photos.string(), "-o", work.string(), "--to",
-                               "reconstruct", "-q"});
-  ExpectOneLineError(result, {photos.string(), "all 4 photos show the face from the same "
-                              "direction", "take one every 15-30 degrees"});
+  const auto result =
+      Headfit({"run", photos.string(), "-o", work.string(), "--to", "reconstruct", "-q"});
+  ExpectOneLineError(result, {photos.string(),
+                              "all 4 photos show the face from the same "
+                              "direction",
+                              "take one every 15-30 degrees"});
   ExpectWorkspaceClean(work);
   ExpectOutputsIntact(before, HashTree(work), "reconstruct");
 }
@@ -399,8 +404,7 @@ TEST(RobustnessTest, UnreadablePermissions) {
     as_user.prefix = {"setpriv", "--reuid=65534", "--regid=65534", "--clear-groups"};
     const std::string can_run = "setpriv --reuid=65534 --regid=65534 --clear-groups test -x '" +
                                 std::string(HEADFIT_EXECUTABLE) + "' -a -r '" +
-                                (testing::SourceDir() / "configs" / "default.yaml").string() +
-                                "'";
+                                (testing::SourceDir() / "configs" / "default.yaml").string() + "'";
     if (std::system(can_run.c_str()) != 0) {
       GTEST_SKIP() << "running as root, and user nobody cannot run " << HEADFIT_EXECUTABLE
                    << " or read configs/default.yaml here";
@@ -412,8 +416,8 @@ TEST(RobustnessTest, UnreadablePermissions) {
   WriteText(photos / "secret.png", ReadBytes(SamplePhotos() / "view_010.png"));
   fs::permissions(photos / "secret.png", fs::perms::none);
   const fs::path work = root / "work";
-  const auto result = Headfit({"run", photos.string(), "-o", work.string(), "--to", "ingest",
-                               "-q"}, as_user);
+  const auto result =
+      Headfit({"run", photos.string(), "-o", work.string(), "--to", "ingest", "-q"}, as_user);
   ExpectWarnings(result, {"secret.png", "cannot open for reading", "permission denied"});
   const Json images = ReadJsonFile(work / "ingest" / "images.json");
   EXPECT_EQ(ImageNames(images).size(), 3u);
@@ -422,8 +426,8 @@ TEST(RobustnessTest, UnreadablePermissions) {
 
   // Every photo unreadable: one error.
   for (int i = 4; i < 7; ++i) fs::permissions(photos / (ViewName(i) + ".png"), fs::perms::none);
-  const auto none = Headfit({"run", photos.string(), "-o", (root / "work2").string(), "--to",
-                             "ingest", "-q"}, as_user);
+  const auto none = Headfit(
+      {"run", photos.string(), "-o", (root / "work2").string(), "--to", "ingest", "-q"}, as_user);
   ExpectOneLineError(none, {"only 0 usable photo(s)", "permission denied"});
 }
 
@@ -442,9 +446,9 @@ TEST(RobustnessTest, PathsWithSpacesAndNonAsciiNamesWork) {
   sidecar["images"] = renamed;
   WriteText(photos / "intrinsics.json", sidecar.dump(2));
   const fs::path work = root / "arbeit ü";
-  const auto result = Headfit({"run", photos.string(), "-o", work.string(), "--to",
-                               "reconstruct", "-q", "--set", "reconstruct.max_image_size=640",
-                               "--set", "reconstruct.use_masks=false"});
+  const auto result =
+      Headfit({"run", photos.string(), "-o", work.string(), "--to", "reconstruct", "-q", "--set",
+               "reconstruct.max_image_size=640", "--set", "reconstruct.use_masks=false"});
   EXPECT_EQ(result.exit_code, 0) << result.err;
   const Json cameras = ReadJsonFile(work / "reconstruct" / "cameras.json");
   EXPECT_GE(cameras.value("num_registered", 0), 3) << cameras.dump(1);
@@ -503,17 +507,20 @@ TEST(RobustnessTest, BadModelMissingFiles) {
 }
 
 TEST(RobustnessTest, BadModelMalformedFiles) {
-  ExpectModelRejected("json", [](const fs::path& d) { WriteText(d / "model.json", "{\"format\": "); },
+  ExpectModelRejected("json",
+                      [](const fs::path& d) { WriteText(d / "model.json", "{\"format\": "); },
                       {"model.json", "invalid JSON"});
-  ExpectModelRejected("obj", [](const fs::path& d) { WriteText(d / "base.obj", "v 1 0\nf 1 2 3\n"); },
+  ExpectModelRejected("obj",
+                      [](const fs::path& d) { WriteText(d / "base.obj", "v 1 0\nf 1 2 3\n"); },
                       {"base.obj:1", "vertex needs 3 coordinates"});
-  ExpectModelRejected("target",
-                      [](const fs::path& d) { WriteText(d / "targets" / "width.target", "0 0.5 0\n"); },
-                      {"width.target:1", "vertex_index dx dy dz"});
+  ExpectModelRejected(
+      "target", [](const fs::path& d) { WriteText(d / "targets" / "width.target", "0 0.5 0\n"); },
+      {"width.target:1", "vertex_index dx dy dz"});
   ExpectModelRejected("xml",
                       [](const fs::path& d) {
                         fs::remove(d / "model.json");
-                        WriteText(d / "avatar_lad.xml", "<linden_avatar version=\"2.0\"><param id=");
+                        WriteText(d / "avatar_lad.xml",
+                                  "<linden_avatar version=\"2.0\"><param id=");
                       },
                       {"avatar_lad.xml"});
 }
@@ -536,16 +543,14 @@ TEST(RobustnessTest, BadModelMalformedLlm) {
 }
 
 TEST(RobustnessTest, BadModelNonFiniteNumbers) {
-  ExpectModelRejected("nan-target",
-                      [](const fs::path& d) {
-                        WriteText(d / "targets" / "width.target", "0 nan 0 0\n");
-                      },
-                      {"width.target:1", "not a finite number"});
-  ExpectModelRejected("inf-obj",
-                      [](const fs::path& d) {
-                        WriteText(d / "base.obj", std::string("v inf 0 0\n") + kTinyBase);
-                      },
-                      {"base.obj:1", "bad vertex coordinate 'inf'"});
+  ExpectModelRejected(
+      "nan-target",
+      [](const fs::path& d) { WriteText(d / "targets" / "width.target", "0 nan 0 0\n"); },
+      {"width.target:1", "not a finite number"});
+  ExpectModelRejected(
+      "inf-obj",
+      [](const fs::path& d) { WriteText(d / "base.obj", std::string("v inf 0 0\n") + kTinyBase); },
+      {"base.obj:1", "bad vertex coordinate 'inf'"});
   ExpectModelRejected("nan-range",
                       [](const fs::path& d) {
                         std::string json = ReadBytes(d / "model.json");
@@ -561,20 +566,19 @@ TEST(RobustnessTest, BadModelIndexOutOfRange) {
                         WriteText(d / "targets" / "height.target", "2 0 0.5 0\n600 0 -0.5 0\n");
                       },
                       {"height.target:2", "vertex index 600 is out of range", "6 vertices"});
-  ExpectModelRejected("face-index",
-                      [](const fs::path& d) {
-                        WriteText(d / "base.obj", std::string(kTinyBase) + "f 1 2 99\n");
-                      },
-                      {"base.obj", "face 8 uses vertex 98", "6 vertices"});
-  ExpectModelRejected("landmark-index",
-                      [](const fs::path& d) {
-                        WriteText(d / "landmarks.json",
-                                  R"({"landmarks": [{"ibug": 1, "vertex": 6}]})");
-                        std::string json = ReadBytes(d / "model.json");
-                        json.replace(json.find("\"units\""), 7, "\"landmarks\": \"landmarks.json\", \"units\"");
-                        WriteText(d / "model.json", json);
-                      },
-                      {"landmarks.json", "vertex 6"});
+  ExpectModelRejected(
+      "face-index",
+      [](const fs::path& d) { WriteText(d / "base.obj", std::string(kTinyBase) + "f 1 2 99\n"); },
+      {"base.obj", "face 8 uses vertex 98", "6 vertices"});
+  ExpectModelRejected(
+      "landmark-index",
+      [](const fs::path& d) {
+        WriteText(d / "landmarks.json", R"({"landmarks": [{"ibug": 1, "vertex": 6}]})");
+        std::string json = ReadBytes(d / "model.json");
+        json.replace(json.find("\"units\""), 7, "\"landmarks\": \"landmarks.json\", \"units\"");
+        WriteText(d / "model.json", json);
+      },
+      {"landmarks.json", "vertex 6"});
 }
 
 TEST(RobustnessTest, BadModelFailsRunBeforeAnyStage) {
@@ -583,8 +587,8 @@ TEST(RobustnessTest, BadModelFailsRunBeforeAnyStage) {
   const Hashes before = HashTree(w.work);
   const fs::path model = WriteTinyModel(w.root / "broken model");
   WriteText(model / "targets" / "width.target", "0 0.5 0 oops\n");
-  const auto result = Headfit({"run", w.photos.string(), "-o", w.work.string(), "--model",
-                               model.string(), "-q"});
+  const auto result =
+      Headfit({"run", w.photos.string(), "-o", w.work.string(), "--model", model.string(), "-q"});
   ExpectOneLineError(result, {"width.target:1", "'oops' is not a finite number"});
   EXPECT_EQ(HashTree(w.work), before) << "the workspace must not change at all";
   ExpectWorkspaceClean(w.work);
@@ -623,8 +627,8 @@ TEST(RobustnessTest, CalibratedTopologyDiffersFromModel) {
 class BadConfigTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    ASSERT_NO_FATAL_FAILURE(MakeWorkspace(
-        ::testing::UnitTest::GetInstance()->current_test_info()->name(), &w_));
+    ASSERT_NO_FATAL_FAILURE(
+        MakeWorkspace(::testing::UnitTest::GetInstance()->current_test_info()->name(), &w_));
     before_ = HashTree(w_.work);
   }
   // `headfit run` with extra arguments must fail with one line naming all of
@@ -644,7 +648,8 @@ class BadConfigTest : public ::testing::Test {
 TEST_F(BadConfigTest, UnknownKey) {
   const fs::path config = w_.root / "my config.yaml";
   WriteText(config, "fit:\n  solver: irls\n  no_such_option: 1\n");
-  ExpectRejected({"--config", config.string()}, {"my config.yaml", "unknown option 'fit.no_such_option'"});
+  ExpectRejected({"--config", config.string()},
+                 {"my config.yaml", "unknown option 'fit.no_such_option'"});
   ExpectRejected({"--set", "calibrate.stiffnes=3"}, {"calibrate.stiffnes", "unknown option"});
 }
 
@@ -653,8 +658,10 @@ TEST_F(BadConfigTest, WrongType) {
   WriteText(config, "calibrate:\n  rigid_only: maybe\n");
   ExpectRejected({"--config", config.string()},
                  {"types.yaml", "calibrate.rigid_only", "must be a boolean, got a string"});
-  ExpectRejected({"--set", "fit.max_iterations=many"}, {"fit.max_iterations", "must be an integer"});
-  ExpectRejected({"--set", "reconstruct.mapper_args=3"}, {"reconstruct.mapper_args", "must be a list"});
+  ExpectRejected({"--set", "fit.max_iterations=many"},
+                 {"fit.max_iterations", "must be an integer"});
+  ExpectRejected({"--set", "reconstruct.mapper_args=3"},
+                 {"reconstruct.mapper_args", "must be a list"});
 }
 
 TEST_F(BadConfigTest, OutOfRange) {
@@ -670,15 +677,16 @@ TEST_F(BadConfigTest, OutOfRange) {
 class ColmapFaultTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    ASSERT_NO_FATAL_FAILURE(MakeWorkspace(
-        ::testing::UnitTest::GetInstance()->current_test_info()->name(), &w_));
+    ASSERT_NO_FATAL_FAILURE(
+        MakeWorkspace(::testing::UnitTest::GetInstance()->current_test_info()->name(), &w_));
     before_ = HashTree(w_.work);
   }
   ProcessResult Reconstruct(const std::vector<std::string>& extra,
                             const ProcessOptions& options = {}) {
     // Without face masks, whose dilation costs seconds per run here.
-    std::vector<std::string> args = {"run", w_.photos.string(), "-o", w_.work.string(), "-q",
-                                     "--to", "reconstruct", "--set", "reconstruct.use_masks=false"};
+    std::vector<std::string> args = {
+        "run",   w_.photos.string(),           "-o", w_.work.string(), "-q", "--to", "reconstruct",
+        "--set", "reconstruct.use_masks=false"};
     args.insert(args.end(), extra.begin(), extra.end());
     return Headfit(args, options);
   }
@@ -695,9 +703,9 @@ class ColmapFaultTest : public ::testing::Test {
 };
 
 TEST_F(ColmapFaultTest, MissingFromPathOrConfig) {
-  ExpectOneLineError(Reconstruct({"--set", "reconstruct.colmap=/nonexistent/colmap"}),
-                     {"'/nonexistent/colmap' not found", "apt-get install colmap",
-                      "reconstruct.colmap"});
+  ExpectOneLineError(
+      Reconstruct({"--set", "reconstruct.colmap=/nonexistent/colmap"}),
+      {"'/nonexistent/colmap' not found", "apt-get install colmap", "reconstruct.colmap"});
   ExpectReconstructFailedCleanly();
   ProcessOptions no_colmap;
   no_colmap.env = {"PATH=/nonexistent-bin"};
@@ -724,7 +732,9 @@ TEST_F(ColmapFaultTest, RegistersTooFewImages) {
   const fs::path real = "/usr/bin/colmap";
   if (!fs::exists(real)) GTEST_SKIP() << "needs COLMAP at " << real;
   const fs::path wrapper = w_.root / "bin" / "colmap-two-images";
-  WriteExecutable(wrapper, "#!/bin/sh\nset -e\n\"" + real.string() + "\" \"$@\"\n" + R"SH(
+  WriteExecutable(
+      wrapper,
+      "#!/bin/sh\nset -e\n\"" + real.string() + "\" \"$@\"\n" + R"SH(
 [ "$1" = mapper ] || exit 0
 out=""; previous=""
 for argument in "$@"; do
@@ -733,7 +743,9 @@ for argument in "$@"; do
 done
 tail -n +3 "$(dirname "$out")/image_list.txt" > "$out/delete.txt"
 for model in "$out"/*/; do
-)SH" + "  \"" + real.string() + "\"" + R"SH( image_deleter --input_path "$model" --output_path "$model" --image_names_path "$out/delete.txt"
+)SH" + "  \"" +
+          real.string() + "\"" +
+          R"SH( image_deleter --input_path "$model" --output_path "$model" --image_names_path "$out/delete.txt"
 done
 )SH");
   const auto result = Reconstruct({"--set", "reconstruct.colmap=" + wrapper.string(), "--set",
@@ -755,7 +767,8 @@ dir=$(dirname "$0")
 calls=$(cat "$dir/calls" 2>/dev/null || echo 0)
 echo $((calls + 1)) > "$dir/calls"
 if [ "$calls" -ge 1 ]; then
-)SH") + (misbehave.empty() ? ":" : misbehave) + R"SH(
+)SH") + (misbehave.empty() ? ":" : misbehave) +
+                                           R"SH(
 fi
 value() { awk -F': ' -v key="\"$1\"" '$1 ~ key { gsub(",", "", $2); print $2; exit }' "$HEADFIT_PARAMS"; }
 awk -v a="$(value a)" -v b="$(value b)" 'BEGIN {
@@ -799,8 +812,8 @@ class BlackBoxFaultTest : public ::testing::Test {
   static fs::path* good_root_;
   static ProcessResult* good_result_;
   void ExpectFitFails(const std::string& misbehave, const std::vector<std::string>& mentions) {
-    const fs::path model = WriteBlackBox(root_ / ("bad-" + std::to_string(++bad_models_)),
-                                         misbehave);
+    const fs::path model =
+        WriteBlackBox(root_ / ("bad-" + std::to_string(++bad_models_)), misbehave);
     const auto result = FitBlackBox(model, out_);
     ExpectOneLineError(result, mentions);
     EXPECT_EQ(HashTree(out_), before_);

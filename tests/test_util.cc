@@ -105,15 +105,14 @@ ProcessResult WaitHeadfit(pid_t pid, const std::string& capture_prefix) {
 ProcessResult RunHeadfitProcess(const std::vector<std::string>& args,
                                 const ProcessOptions& options) {
   static int counter = 0;
-  const std::string prefix = (std::filesystem::temp_directory_path() /
-                              ("headfit-capture-" + std::to_string(getpid()) + "-" +
-                               std::to_string(counter++)))
-                                 .string();
+  const std::string prefix =
+      (std::filesystem::temp_directory_path() /
+       ("headfit-capture-" + std::to_string(getpid()) + "-" + std::to_string(counter++)))
+          .string();
   const auto start = std::chrono::steady_clock::now();
   const pid_t pid = StartHeadfit(args, prefix, options);
   ProcessResult result = WaitHeadfit(pid, prefix);
-  result.seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return result;
 }
 

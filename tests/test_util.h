@@ -27,8 +27,8 @@ struct ProcessResult {
   std::string out;
   std::string err;
   double seconds = 0.0;
-  pid_t pid = 0;         // of the headfit process
-  long max_rss_kb = 0;   // its peak resident memory
+  pid_t pid = 0;        // of the headfit process
+  long max_rss_kb = 0;  // its peak resident memory
 };
 
 // Options of a process started by the helpers below.

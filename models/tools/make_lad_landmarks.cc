@@ -220,8 +220,7 @@ LandmarkMap Pick(const Head& h) {
     int best = -1;
     double best_r = -1;
     for (size_t i = 0; i < h.v.size(); ++i) {
-      if (h.weld[i] != static_cast<int>(i) || h.v[i].x() < 0.03 ||
-          h.v[i].z() < chin_z - 0.002) {
+      if (h.weld[i] != static_cast<int>(i) || h.v[i].x() < 0.03 || h.v[i].z() < chin_z - 0.002) {
         continue;
       }
       const double qy = h.v[i].y();

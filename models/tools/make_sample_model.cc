@@ -7,6 +7,7 @@
 // (a bump window times an affine field), so its target lists only the
 // vertices it moves. Same binary, same bytes: the test regenerates and
 // compares.
+#include <Eigen/Core>
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -17,8 +18,6 @@
 #include <string>
 #include <utility>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "core/error.h"
 #include "core/file_util.h"
@@ -64,10 +63,9 @@ double Bump3(const Vec3& p, const Vec3& c, const Vec3& r) {
 
 void Geodesic(int n, std::vector<Vec3>* points, std::vector<std::array<int, 3>>* faces) {
   const double phi = (1.0 + std::sqrt(5.0)) / 2.0;
-  const std::vector<Vec3> ico = {
-      {-1, phi, 0}, {1, phi, 0}, {-1, -phi, 0}, {1, -phi, 0},
-      {0, -1, phi}, {0, 1, phi}, {0, -1, -phi}, {0, 1, -phi},
-      {phi, 0, -1}, {phi, 0, 1}, {-phi, 0, -1}, {-phi, 0, 1}};
+  const std::vector<Vec3> ico = {{-1, phi, 0}, {1, phi, 0}, {-1, -phi, 0}, {1, -phi, 0},
+                                 {0, -1, phi}, {0, 1, phi}, {0, -1, -phi}, {0, 1, -phi},
+                                 {phi, 0, -1}, {phi, 0, 1}, {-phi, 0, -1}, {-phi, 0, 1}};
   const int ico_faces[20][3] = {{0, 11, 5}, {0, 5, 1},  {0, 1, 7},   {0, 7, 10}, {0, 10, 11},
                                 {1, 5, 9},  {5, 11, 4}, {11, 10, 2}, {10, 7, 6}, {7, 1, 8},
                                 {3, 9, 4},  {3, 4, 2},  {3, 2, 6},   {3, 6, 8},  {3, 8, 9},
@@ -227,13 +225,11 @@ struct ParamSpec {
   std::string name;
   double min = -1.0;
   double max = 1.0;
-  std::vector<Field> positive;   // v > 0 (or both sides when negative empty)
-  std::vector<Field> negative;   // v < 0, weight |v|; empty = one target
+  std::vector<Field> positive;  // v > 0 (or both sides when negative empty)
+  std::vector<Field> negative;  // v < 0, weight |v|; empty = one target
 };
 
-Eigen::Matrix3d Diag(double sx, double sy, double sz) {
-  return Vec3(sx, sy, sz).asDiagonal();
-}
+Eigen::Matrix3d Diag(double sx, double sy, double sz) { return Vec3(sx, sy, sz).asDiagonal(); }
 
 Field Region(Vec3 c, Vec3 r, Vec3 offset, bool mirrored = false) {
   Field f;
@@ -399,7 +395,8 @@ LandmarkMap MakeLandmarks(const std::vector<Vec3>& v, const std::vector<bool>& o
   const double bridge_y[4] = {10, -2, -14, -27};
   for (int j = 0; j < 4; ++j) pairs.emplace_back(28 + j, FrontVertex(v, 0, bridge_y[j]));
   const double nostril[5][2] = {{-12, -36}, {-6, -38}, {0, -39}, {6, -38}, {12, -36}};
-  for (int j = 0; j < 5; ++j) pairs.emplace_back(32 + j, FrontVertex(v, nostril[j][0], nostril[j][1]));
+  for (int j = 0; j < 5; ++j)
+    pairs.emplace_back(32 + j, FrontVertex(v, nostril[j][0], nostril[j][1]));
   // Right eye (subject's right, -x): 37 outer corner, 38-39 upper lid,
   // 40 inner corner, 41-42 lower lid; the left eye mirrors it.
   const double eye[6][2] = {{-45, 9}, {-37, 13.5}, {-27, 13.5}, {-19, 9}, {-27, 5}, {-37, 5}};
@@ -408,8 +405,8 @@ LandmarkMap MakeLandmarks(const std::vector<Vec3>& v, const std::vector<bool>& o
     pairs.emplace_back(37 + j, FrontVertex(v, eye[j][0], eye[j][1]));
     pairs.emplace_back(left_of[j], FrontVertex(v, -eye[j][0], eye[j][1]));
   }
-  const double outer[12][2] = {{-25, -56}, {-16, -51.5}, {-6, -49}, {0, -49.5},
-                               {6, -49},   {16, -51.5},  {25, -56}, {16, -61.5},
+  const double outer[12][2] = {{-25, -56}, {-16, -51.5}, {-6, -49},   {0, -49.5},
+                               {6, -49},   {16, -51.5},  {25, -56},   {16, -61.5},
                                {6, -64.5}, {0, -65},     {-6, -64.5}, {-16, -61.5}};
   for (int j = 0; j < 12; ++j) pairs.emplace_back(49 + j, FrontVertex(v, outer[j][0], outer[j][1]));
   const double inner[8][2] = {{-20, -56}, {-8, -54.8}, {0, -54.8}, {8, -54.8},
@@ -454,8 +451,10 @@ void Run(const std::filesystem::path& out) {
     for (int c = 0; c < 3; ++c) vertices[i][c] = std::stod(Fixed(p[c]));
   }
 
-  std::string obj = "# headfit sample head (made by headfit_make_sample_model), mm, +y up, +z forward\n";
-  for (const Vec3& p : vertices) obj += "v " + Fixed(p.x()) + " " + Fixed(p.y()) + " " + Fixed(p.z()) + "\n";
+  std::string obj =
+      "# headfit sample head (made by headfit_make_sample_model), mm, +y up, +z forward\n";
+  for (const Vec3& p : vertices)
+    obj += "v " + Fixed(p.x()) + " " + Fixed(p.y()) + " " + Fixed(p.z()) + "\n";
   for (const auto& f : faces) {
     obj += "f " + std::to_string(f[0] + 1) + " " + std::to_string(f[1] + 1) + " " +
            std::to_string(f[2] + 1) + "\n";

@@ -4,10 +4,9 @@
 #include <algorithm>
 #include <cmath>
 #include <iostream>
-#include <random>
-
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <random>
 
 #include "models/model.h"
 
@@ -43,17 +42,24 @@ void RenderView(const headfit::HeadModel& model, const Vertices& v, const Eigen:
     const Eigen::Vector3d n = (p[1] - p[0]).cross(p[2] - p[0]).normalized();
     if (n.dot(toward) <= 0) continue;
     const int shade = static_cast<int>(40 + 200 * std::max(0.0, n.dot(light)));
-    const int xmin = std::max(0, static_cast<int>(std::floor(std::min({q[0].x(), q[1].x(), q[2].x()}))) - x0);
-    const int xmax = std::min(size - 1, static_cast<int>(std::ceil(std::max({q[0].x(), q[1].x(), q[2].x()}))) - x0);
-    const int ymin = std::max(0, static_cast<int>(std::floor(std::min({q[0].y(), q[1].y(), q[2].y()}))));
-    const int ymax = std::min(size - 1, static_cast<int>(std::ceil(std::max({q[0].y(), q[1].y(), q[2].y()}))));
-    const double area = (q[1] - q[0]).x() * (q[2] - q[0]).y() - (q[1] - q[0]).y() * (q[2] - q[0]).x();
+    const int xmin =
+        std::max(0, static_cast<int>(std::floor(std::min({q[0].x(), q[1].x(), q[2].x()}))) - x0);
+    const int xmax = std::min(
+        size - 1, static_cast<int>(std::ceil(std::max({q[0].x(), q[1].x(), q[2].x()}))) - x0);
+    const int ymin =
+        std::max(0, static_cast<int>(std::floor(std::min({q[0].y(), q[1].y(), q[2].y()}))));
+    const int ymax =
+        std::min(size - 1, static_cast<int>(std::ceil(std::max({q[0].y(), q[1].y(), q[2].y()}))));
+    const double area =
+        (q[1] - q[0]).x() * (q[2] - q[0]).y() - (q[1] - q[0]).y() * (q[2] - q[0]).x();
     if (std::abs(area) < 1e-12) continue;
     for (int y = ymin; y <= ymax; ++y) {
       for (int x = xmin; x <= xmax; ++x) {
         const Eigen::Vector2d s(x + x0 + 0.5, y + 0.5);
-        const double w1 = ((s - q[0]).x() * (q[2] - q[0]).y() - (s - q[0]).y() * (q[2] - q[0]).x()) / area;
-        const double w2 = ((q[1] - q[0]).x() * (s - q[0]).y() - (q[1] - q[0]).y() * (s - q[0]).x()) / area;
+        const double w1 =
+            ((s - q[0]).x() * (q[2] - q[0]).y() - (s - q[0]).y() * (q[2] - q[0]).x()) / area;
+        const double w2 =
+            ((q[1] - q[0]).x() * (s - q[0]).y() - (q[1] - q[0]).y() * (s - q[0]).x()) / area;
         const double w0 = 1 - w1 - w2;
         if (w0 < 0 || w1 < 0 || w2 < 0) continue;
         const double depth = w0 * z[0] + w1 * z[1] + w2 * z[2];
@@ -70,8 +76,8 @@ void RenderView(const headfit::HeadModel& model, const Vertices& v, const Eigen:
     const bool right_side = b.ibug_index <= 8 || (b.ibug_index >= 18 && b.ibug_index <= 22) ||
                             (b.ibug_index >= 37 && b.ibug_index <= 42);
     cv::circle(*image, pt, 3, right_side ? cv::Scalar(0, 0, 255) : cv::Scalar(0, 200, 0), -1);
-    cv::putText(*image, std::to_string(b.ibug_index), pt + cv::Point(3, -3),
-                cv::FONT_HERSHEY_PLAIN, 0.7, cv::Scalar(255, 128, 0));
+    cv::putText(*image, std::to_string(b.ibug_index), pt + cv::Point(3, -3), cv::FONT_HERSHEY_PLAIN,
+                0.7, cv::Scalar(255, 128, 0));
   }
 }
 
