@@ -3,6 +3,7 @@ add_library(headfit_core
   file_util.cc
   interrupt.cc
   log.cc
+  markup.cc
   mesh.cc
   parallel.cc
 )
@@ -19,5 +20,5 @@ if(HEADFIT_BUILD_TESTS)
 endif()
 
 headfit_add_test(NAME core_test
-  SOURCES config_test.cc file_util_test.cc mesh_test.cc interrupt_test.cc parallel_test.cc
+  SOURCES config_test.cc file_util_test.cc mesh_test.cc interrupt_test.cc markup_test.cc parallel_test.cc
   LIBS headfit_core)

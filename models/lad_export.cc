@@ -5,37 +5,9 @@
 
 #include "core/error.h"
 #include "core/file_util.h"
+#include "core/markup.h"
 
 namespace headfit {
-namespace {
-
-std::string XmlEscape(const std::string& text) {
-  std::string out;
-  for (char c : text) {
-    switch (c) {
-      case '&':
-        out += "&amp;";
-        break;
-      case '<':
-        out += "&lt;";
-        break;
-      case '>':
-        out += "&gt;";
-        break;
-      case '"':
-        out += "&quot;";
-        break;
-      case '\'':
-        out += "&apos;";
-        break;
-      default:
-        out += c;
-    }
-  }
-  return out;
-}
-
-}  // namespace
 
 std::string LadArchetypeXml(const LadModel& model, const Eigen::VectorXd& alpha,
                             const std::string& name) {
@@ -55,13 +27,13 @@ std::string LadArchetypeXml(const LadModel& model, const Eigen::VectorXd& alpha,
   }
   std::string xml = "<?xml version=\"1.0\" encoding=\"US-ASCII\" standalone=\"yes\"?>\n";
   xml += "<linden_genepool version=\"1.0\">\n";
-  xml += "  <archetype name=\"" + XmlEscape(name) + "\">\n";
+  xml += "  <archetype name=\"" + EscapeMarkup(name) + "\">\n";
   char buffer[64];
   for (const auto& [id, entry] : values) {
     double value = entry.second;
     if (value == 0.0) value = 0.0;
     std::snprintf(buffer, sizeof(buffer), "%.6g", value);
-    xml += "    <param id=\"" + std::to_string(id) + "\" name=\"" + XmlEscape(entry.first) +
+    xml += "    <param id=\"" + std::to_string(id) + "\" name=\"" + EscapeMarkup(entry.first) +
            "\" value=\"" + buffer + "\"/>\n";
   }
   xml += "  </archetype>\n</linden_genepool>\n";

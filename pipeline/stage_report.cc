@@ -18,6 +18,7 @@
 
 #include "core/error.h"
 #include "core/log.h"
+#include "core/markup.h"
 #include "core/mesh.h"
 #include "core/parallel.h"
 #include "pipeline/stage.h"
@@ -52,29 +53,6 @@ struct ReportOptions {
     CheckOption(heatmap_max >= 0, "report.heatmap_max", "must be >= 0");
   }
 };
-
-std::string Escape(const std::string& text) {
-  std::string out;
-  for (char c : text) {
-    switch (c) {
-      case '<':
-        out += "&lt;";
-        break;
-      case '>':
-        out += "&gt;";
-        break;
-      case '&':
-        out += "&amp;";
-        break;
-      case '"':
-        out += "&quot;";
-        break;
-      default:
-        out += c;
-    }
-  }
-  return out;
-}
 
 std::string Format(const char* format, double value) {
   char buffer[64];
@@ -212,14 +190,14 @@ std::string SvgBarChart(const Json& params) {
     }
     const bool flagged = !flags.empty();
     svg << "<text x='" << label_w - 6 << "' y='" << y + 12 << "' text-anchor='end'>"
-        << Escape(it.key()) << "</text>";
+        << EscapeMarkup(it.key()) << "</text>";
     svg << "<rect x='" << label_w << "' y='" << y + 2 << "' width='" << bar_w << "' height='"
         << row_h - 5 << "' fill='#eee'/>";
     svg << "<rect x='" << label_w << "' y='" << y + 2 << "' width='"
         << std::lround(std::clamp(v, 0.0, 1.0) * bar_w) << "' height='" << row_h - 5 << "' fill='"
         << (flagged ? "#d08c2c" : "#3b7dd8") << "'/>";
     svg << "<text x='" << label_w + bar_w + 6 << "' y='" << y + 12 << "'>" << Format("%.3f", v)
-        << (flagged ? "  [" + Escape(flags) + "]" : "") << "</text>";
+        << (flagged ? "  [" + EscapeMarkup(flags) + "]" : "") << "</text>";
   }
   svg << "</svg>";
   return svg.str();
@@ -257,9 +235,9 @@ void RunReportStage(StageContext& context) {
           "vertical-align:top}figcaption{font-size:12px;color:#555}"
           "table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:3px 8px}"
           ".missing{color:#a33}</style></head><body>\n";
-  html << "<h1>headfit report</h1>\n<p>Workspace <code>" << Escape(context.work_dir.string())
-       << "</code>, photos <code>" << Escape(context.photos_dir.string()) << "</code>, model <code>"
-       << Escape(context.model_path.string()) << "</code>.</p>\n";
+  html << "<h1>headfit report</h1>\n<p>Workspace <code>" << EscapeMarkup(context.work_dir.string())
+       << "</code>, photos <code>" << EscapeMarkup(context.photos_dir.string())
+       << "</code>, model <code>" << EscapeMarkup(context.model_path.string()) << "</code>.</p>\n";
 
   // Timings.
   html << "<h2>Stages</h2>\n<table><tr><th>stage</th><th>status</th><th>time (s)</th></tr>\n";
@@ -277,7 +255,7 @@ void RunReportStage(StageContext& context) {
         status = "unreadable manifest";
       }
     }
-    html << "<tr><td>" << stage << "</td><td>" << Escape(status) << "</td><td>" << seconds
+    html << "<tr><td>" << stage << "</td><td>" << EscapeMarkup(status) << "</td><td>" << seconds
          << "</td></tr>\n";
   }
   html << "</table>\n";
@@ -287,7 +265,7 @@ void RunReportStage(StageContext& context) {
   if (params.is_null() || !params.contains("params")) {
     html << "<p class='missing'>The fit stage has not completed.</p>\n";
   } else {
-    html << "<p>Solver " << Escape(params.value("solver", "?")) << ", loss "
+    html << "<p>Solver " << EscapeMarkup(params.value("solver", "?")) << ", loss "
          << Format("%.6g", params.value("loss", 0.0)) << ", " << params.value("iterations", 0)
          << " iterations, " << params.value("model_evaluations", 0)
          << " model evaluations. Orange bars are "
@@ -332,7 +310,7 @@ void RunReportStage(StageContext& context) {
       html << "<figure><img src='" << name << "' alt='residual view " << k << "'><figcaption>"
            << Format("%.0f", angle * 180 / M_PI) << "&deg; from the front</figcaption></figure>\n";
     }
-    html << "<p>Blue 0, red &ge; " << Format("%.4g", hi) << " " << Escape(frame.units)
+    html << "<p>Blue 0, red &ge; " << Format("%.4g", hi) << " " << EscapeMarkup(frame.units)
          << "; median " << Format("%.4g", sorted[sorted.size() / 2]) << ", max "
          << Format("%.4g", sorted.back()) << ".</p>\n";
   }
@@ -402,15 +380,16 @@ void RunReportStage(StageContext& context) {
       }
       const std::string stem = fs::path(name).stem().string();
       WriteImageAtomic(out / (stem + "_landmarks.png"), marked);
-      figure << "<figure><img src='" << Escape(stem) << "_landmarks.png' width='" << small.cols
-             << "'><figcaption>" << Escape(name) << "</figcaption></figure>\n";
+      figure << "<figure><img src='" << EscapeMarkup(stem) << "_landmarks.png' width='"
+             << small.cols << "'><figcaption>" << EscapeMarkup(name) << "</figcaption></figure>\n";
       if (camera && fitted && world_from_model) {
         cv::Mat overlay = small.clone();
         DrawShadedMesh(*camera, Transform(*world_from_model, fitted->vertices), fitted->faces, {},
                        0.55, &overlay);
         WriteImageAtomic(out / (stem + "_fitted.png"), overlay);
-        figure << "<figure><img src='" << Escape(stem) << "_fitted.png' width='" << small.cols
-               << "'><figcaption>" << Escape(name) << ": fitted model</figcaption></figure>\n";
+        figure << "<figure><img src='" << EscapeMarkup(stem) << "_fitted.png' width='" << small.cols
+               << "'><figcaption>" << EscapeMarkup(name)
+               << ": fitted model</figcaption></figure>\n";
       }
       figures[i] = figure.str();
     });
