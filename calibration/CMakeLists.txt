@@ -9,6 +9,7 @@ add_library(headfit_calibration
   colmap_model.cc
   colmap_runner.cc
   face_mask.cc
+  head_segmentation.cc
   image_set.cc
   landmark_finder.cc
   landmark_detector.cc
@@ -25,8 +26,10 @@ target_link_libraries(headfit_calibration
 
 headfit_add_test(NAME calibration_test
   SOURCES colmap_model_test.cc face_mask_test.cc landmarks_test.cc
-          triangulation_test.cc metric_scale_test.cc
-  LIBS headfit_calibration)
+          triangulation_test.cc metric_scale_test.cc head_segmentation_test.cc
+  # headfit_render (a sibling module, test only): synthetic heads with a true
+  # coverage mask for the segmentation accuracy tests.
+  LIBS headfit_calibration headfit_render)
 
 # dlib on a real photo, COLMAP on rendered scenes: seconds to minutes.
 headfit_add_test(NAME calibration_slow_test

@@ -22,13 +22,6 @@ double SecondsSince(Clock::time_point start) {
   return std::chrono::duration<double>(Clock::now() - start).count();
 }
 
-Eigen::Vector2d Distort(const CalibrationView& v, const Eigen::Vector2d& n) {
-  const double x = n.x(), y = n.y(), r2 = x * x + y * y;
-  const double radial = 1 + v.k1 * r2 + v.k2 * r2 * r2;
-  return {x * radial + 2 * v.p1 * x * y + v.p2 * (r2 + 2 * x * x),
-          y * radial + v.p1 * (r2 + 2 * y * y) + 2 * v.p2 * x * y};
-}
-
 bool IsContour(int ibug) { return ibug >= 1 && ibug <= 17; }
 
 std::string Fmt(double value) {
@@ -39,30 +32,6 @@ std::string Fmt(double value) {
 }
 
 }  // namespace
-
-// ---- views ----------------------------------------------------------------
-
-Eigen::Vector2d CalibrationView::Project(const Eigen::Vector3d& world) const {
-  const Eigen::Vector3d p = ToCamera(world);
-  const Eigen::Vector2d d = Distort(*this, {p.x() / p.z(), p.y() / p.z()});
-  return {fx * d.x() + cx, fy * d.y() + cy};
-}
-
-Eigen::Vector3d CalibrationView::Center() const {
-  const Eigen::Matrix3d r = camera_from_world.topLeftCorner<3, 3>();
-  return -r.transpose() * camera_from_world.topRightCorner<3, 1>();
-}
-
-Eigen::Vector3d CalibrationView::RayDirection(const Eigen::Vector2d& pixel) const {
-  const Eigen::Vector2d distorted((pixel.x() - cx) / fx, (pixel.y() - cy) / fy);
-  Eigen::Vector2d n = distorted;
-  // Undistort by fixed-point iteration (converges for moderate distortion).
-  for (int it = 0; it < 20 && (k1 != 0 || k2 != 0 || p1 != 0 || p2 != 0); ++it) {
-    n += distorted - Distort(*this, n);
-  }
-  const Eigen::Matrix3d r = camera_from_world.topLeftCorner<3, 3>();
-  return (r.transpose() * Eigen::Vector3d(n.x(), n.y(), 1.0)).normalized();
-}
 
 // ---- options ----------------------------------------------------------------
 
@@ -77,6 +46,7 @@ void CalibrateOptions::Check() const {
   landmark_alignment.Check();
   icp.Check();
   nonrigid.Check();
+  silhouette.Check();
 }
 
 CalibrateOptions CalibrateOptions::FromConfig(const Config& config) {
@@ -108,6 +78,9 @@ CalibrateOptions CalibrateOptions::FromConfig(const Config& config) {
   o.nonrigid.point_weight = config.GetDouble("calibrate.point_weight");
   o.nonrigid.landmark_weight = config.GetDouble("calibrate.landmark_weight");
   o.nonrigid.ray_weight = config.GetDouble("calibrate.ray_weight");
+  o.nonrigid.silhouette_weight = config.GetDouble("calibrate.silhouette_weight");
+  o.silhouette.search_px = config.GetDouble("calibrate.silhouette_search_px");
+  o.silhouette.robust_px = config.GetDouble("calibrate.silhouette_robust_px");
   o.nonrigid.max_flipped_fraction = config.GetDouble("calibrate.max_flipped_fraction");
   o.Check();
   return o;
@@ -306,6 +279,13 @@ CalibrationResult Calibrate(const CalibrationInput& input, const CalibrateOption
       ++views_per_landmark[i];
     }
   }
+  int silhouette_views = 0;
+  for (const auto& view : input.views) silhouette_views += view.registered && view.HasSilhouette();
+  std::optional<SilhouetteMatcher> silhouettes;
+  if (silhouette_views > 0 && options.nonrigid.silhouette_weight > 0 && !few_points) {
+    silhouettes.emplace(base.faces, input.views, options.silhouette);
+    data.silhouette_rays = [&](const Vertices& current) { return silhouettes->Rays(current); };
+  }
   if (dropped_2d > 0) {
     warn(std::to_string(dropped_2d) + " 2D landmarks lie more than " +
          Fmt(options.max_landmark_error_px) +
@@ -335,6 +315,8 @@ CalibrationResult Calibrate(const CalibrationInput& input, const CalibrateOption
                         {"rms_points", l.rms_points},
                         {"rms_landmarks", l.rms_landmarks},
                         {"rms_rays", l.rms_rays},
+                        {"silhouette_rays", l.num_silhouette},
+                        {"rms_silhouette", l.rms_silhouette},
                         {"flipped_fraction", l.flipped_fraction},
                         {"accepted", l.accepted},
                         {"seconds", l.seconds}});
@@ -344,6 +326,19 @@ CalibrationResult Calibrate(const CalibrationInput& input, const CalibrateOption
     diag_nonrigid["rounds"] = nr.rounds;
     diag_nonrigid["factorizations"] = nr.factorizations;
     diag_nonrigid["rays"] = data.rays.size();
+    if (data.silhouette_rays) {
+      // How far the outline of the rigid O and of C lie from the masks'.
+      Json silhouette = {{"views", silhouette_views}};
+      for (const auto& [key, mesh_vertices] :
+           {std::pair<const char*, const Vertices*>{"rigid", &rigid_world},
+            {"calibrated", &calibrated_world}}) {
+        SilhouetteMatchStats stats;
+        silhouettes->Rays(*mesh_vertices, &stats);
+        silhouette[key] = {
+            {"rim_points", stats.rim_points}, {"matched", stats.matched}, {"rms_px", stats.rms_px}};
+      }
+      diag_nonrigid["silhouette"] = silhouette;
+    }
     diag_nonrigid["landmarks"] = data.landmarks.size();
     diag_nonrigid["points"] = data.points.cols();
   }

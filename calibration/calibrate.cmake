@@ -5,6 +5,8 @@ add_library(headfit_calibrate
   ${CMAKE_CURRENT_LIST_DIR}/calibrate.cc
   ${CMAKE_CURRENT_LIST_DIR}/nonrigid.cc
   ${CMAKE_CURRENT_LIST_DIR}/rigid_alignment.cc
+  ${CMAKE_CURRENT_LIST_DIR}/silhouette.cc
+  ${CMAKE_CURRENT_LIST_DIR}/view.cc
 )
 target_include_directories(headfit_calibrate PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(headfit_calibrate
@@ -25,6 +27,7 @@ headfit_add_test(NAME calibrate_test
   SOURCES ${CMAKE_CURRENT_LIST_DIR}/rigid_alignment_test.cc
           ${CMAKE_CURRENT_LIST_DIR}/nonrigid_test.cc
           ${CMAKE_CURRENT_LIST_DIR}/calibrate_test.cc
+          ${CMAKE_CURRENT_LIST_DIR}/silhouette_test.cc
   LIBS headfit_calibrate)
 
 # Non-rigid accuracy on a synthetic head: several seconds.

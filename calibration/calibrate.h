@@ -18,6 +18,8 @@
 
 #include "calibration/nonrigid.h"
 #include "calibration/rigid_alignment.h"
+#include "calibration/silhouette.h"
+#include "calibration/view.h"
 #include "core/mesh.h"
 #include "models/model.h"
 
@@ -26,31 +28,6 @@ namespace headfit {
 class Config;
 
 constexpr int kNumIbugLandmarks = 68;
-
-// One registered photo: pinhole intrinsics, pose and its 2D landmarks.
-struct CalibrationView {
-  std::string name;
-  bool registered = false;
-  int width = 0;  // 0 when unknown
-  int height = 0;
-  double fx = 1, fy = 1, cx = 0, cy = 0;
-  // Radial-tangential distortion (OpenCV/COLMAP convention), 0 = none.
-  double k1 = 0, k2 = 0, p1 = 0, p2 = 0;
-  Eigen::Matrix4d camera_from_world = Eigen::Matrix4d::Identity();
-  // 68 entries (iBUG order): pixel x, y (0-based) and confidence; nullopt
-  // where the detector found no point.
-  std::vector<std::optional<Eigen::Vector3d>> landmarks;
-
-  Eigen::Vector3d ToCamera(const Eigen::Vector3d& world) const {
-    return camera_from_world.topLeftCorner<3, 3>() * world +
-           camera_from_world.topRightCorner<3, 1>();
-  }
-  // Pixel of a world point (in front of the camera), with distortion.
-  Eigen::Vector2d Project(const Eigen::Vector3d& world) const;
-  Eigen::Vector3d Center() const;
-  // Unit viewing ray of a pixel, in world coordinates.
-  Eigen::Vector3d RayDirection(const Eigen::Vector2d& pixel) const;
-};
 
 struct CalibrationInput {
   Mesh base;                 // O, model frame
@@ -94,6 +71,8 @@ struct CalibrateOptions {
   RobustSimilarityOptions landmark_alignment;
   IcpOptions icp;
   NonrigidOptions nonrigid;
+  // Rim matching of the silhouette term (its weight: nonrigid.silhouette_weight).
+  SilhouetteOptions silhouette;
 
   void Check() const;
   static CalibrateOptions FromConfig(const Config& config);

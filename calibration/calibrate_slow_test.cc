@@ -30,5 +30,33 @@ TEST(CalibrateTest, NonrigidStepMatchesTheDeformedTruth) {
   EXPECT_EQ(r.distance_to_data.size(), s.base.num_vertices());
 }
 
+// The points cover the face only; the views' outlines (a +-40 degree arc)
+// also see the cheeks, the jaw line, the crown and the sides.
+TEST(CalibrateTest, SilhouettesImproveTheRegionsWithoutPoints) {
+  Scene s = MakeScene(/*deform=*/true, 4000, 23);
+  const Vertices truth_world = s.world_from_model.Apply(s.truth_model.vertices);
+  for (auto& view : s.input.views) {
+    view.silhouette = RasterizeMask(truth_world, s.truth_model.faces, view);
+  }
+  CalibrateOptions without;
+  without.nonrigid.silhouette_weight = 0;
+  const CalibrationResult a = Calibrate(s.input, without);
+  const CalibrationResult b = Calibrate(s.input, CalibrateOptions());
+  const double rest_without = RmseRel(s, a, /*front=*/false), rest_with = RmseRel(s, b, false);
+  const double front_without = RmseRel(s, a), front_with = RmseRel(s, b);
+  std::cout << "rmse/height without points: " << rest_without << " -> " << rest_with
+            << " with silhouettes; face " << front_without << " -> " << front_with << "\n";
+  // Measured: the rest 1.63 % -> 0.71 %; the face 0.29 % -> 0.34 % (the
+  // outline pulls the global affine step and the membrane a little away
+  // from the face's points; on rendered photo sets the face is unchanged
+  // or better).
+  EXPECT_LT(rest_with, 0.6 * rest_without);
+  EXPECT_LT(front_with, kCalibratedRmseRel);
+  const auto& sil = b.diagnostics["nonrigid"]["silhouette"];
+  ASSERT_TRUE(sil.is_object()) << b.diagnostics.dump(2);
+  EXPECT_EQ(sil["views"].get<int>(), 5);
+  EXPECT_LT(sil["calibrated"]["rms_px"].get<double>(), sil["rigid"]["rms_px"].get<double>());
+}
+
 }  // namespace
 }  // namespace headfit

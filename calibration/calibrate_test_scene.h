@@ -5,6 +5,7 @@
 #ifndef HEADFIT_CALIBRATION_CALIBRATE_TEST_SCENE_H_
 #define HEADFIT_CALIBRATION_CALIBRATE_TEST_SCENE_H_
 
+#include <algorithm>
 #include <cmath>
 #include <map>
 #include <random>
@@ -211,19 +212,52 @@ inline Scene MakeScene(bool deform, int num_points, unsigned seed) {
   return s;
 }
 
+// The mask of a mesh seen by `view`: every pixel centre inside a projected
+// triangle (the outline a renderer would draw).
+inline std::vector<uint8_t> RasterizeMask(const Vertices& world, const Faces& faces,
+                                          const CalibrationView& view) {
+  std::vector<uint8_t> mask(static_cast<size_t>(view.width) * view.height, 0);
+  for (int f = 0; f < faces.rows(); ++f) {
+    Eigen::Vector2d p[3];
+    for (int k = 0; k < 3; ++k) p[k] = view.Project(world.row(faces(f, k)).transpose());
+    const double det =
+        (p[1] - p[0]).x() * (p[2] - p[0]).y() - (p[2] - p[0]).x() * (p[1] - p[0]).y();
+    if (std::abs(det) < 1e-12) continue;
+    const int x0 =
+        std::max(0, static_cast<int>(std::floor(std::min({p[0].x(), p[1].x(), p[2].x()}))));
+    const int x1 = std::min(view.width - 1,
+                            static_cast<int>(std::ceil(std::max({p[0].x(), p[1].x(), p[2].x()}))));
+    const int y0 =
+        std::max(0, static_cast<int>(std::floor(std::min({p[0].y(), p[1].y(), p[2].y()}))));
+    const int y1 = std::min(view.height - 1,
+                            static_cast<int>(std::ceil(std::max({p[0].y(), p[1].y(), p[2].y()}))));
+    for (int y = y0; y <= y1; ++y) {
+      for (int x = x0; x <= x1; ++x) {
+        const Eigen::Vector2d q(x, y);
+        const Eigen::Vector2d d = q - p[0];
+        const double u = (d.x() * (p[2] - p[0]).y() - (p[2] - p[0]).x() * d.y()) / det;
+        const double v = ((p[1] - p[0]).x() * d.y() - d.x() * (p[1] - p[0]).y()) / det;
+        if (u >= 0 && v >= 0 && u + v <= 1) mask[static_cast<size_t>(y) * view.width + x] = 255;
+      }
+    }
+  }
+  return mask;
+}
+
 inline double RotationErrorDeg(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) {
   return Eigen::AngleAxisd(a.transpose() * b).angle() * 180.0 / M_PI;
 }
 
 // RMSE of C against the truth on the data-covered region, in world space
 // (through each one's own similarity), relative to the head height.
-inline double RmseRel(const Scene& s, const CalibrationResult& r) {
+// With `front` false: on the rest of the head (no SfM points there).
+inline double RmseRel(const Scene& s, const CalibrationResult& r, bool front = true) {
   const Vertices c = r.world_from_model.Apply(r.calibrated.vertices);
   const Vertices t = s.world_from_model.Apply(s.truth_model.vertices);
   double sum = 0;
   int n = 0;
   for (int v = 0; v < c.rows(); ++v) {
-    if (!s.front[v]) continue;
+    if (s.front[v] != front) continue;
     sum += (c.row(v) - t.row(v)).squaredNorm();
     ++n;
   }

@@ -1,5 +1,7 @@
 #include "calibration/landmark_finder.h"
 
+#include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <map>
 #include <memory>
@@ -18,6 +20,14 @@ namespace {
 // Landmarks found inside a box predicted from neighbouring views are guesses.
 constexpr double kNeighbourConfidence = 0.25;
 
+void WritePngAtomic(const std::filesystem::path& path, const cv::Mat& image) {
+  AtomicFile file(path);
+  if (!cv::imwrite(file.temp_path().string(), image)) {
+    throw StageError("cannot write " + file.final_path().string());
+  }
+  file.Commit();
+}
+
 cv::Mat ReadPhoto(const PhotoInfo& photo) {
   cv::Mat image = cv::imread(photo.path.string(), cv::IMREAD_COLOR);
   if (image.empty()) throw InputError(photo.path.string() + ": cannot read the photo");
@@ -28,7 +38,8 @@ cv::Mat ReadPhoto(const PhotoInfo& photo) {
 
 nlohmann::json FindLandmarks(const ImageSet& images, const LandmarksOptions& options,
                              const std::filesystem::path& out_dir,
-                             std::vector<std::filesystem::path>* inputs) {
+                             std::vector<std::filesystem::path>* inputs,
+                             const HeadSegmentationOptions& silhouette) {
   const auto start = std::chrono::steady_clock::now();
   std::map<std::string, ImageLandmarks> truth;
   if (options.backend == "truth") {
@@ -104,10 +115,38 @@ nlohmann::json FindLandmarks(const ImageSet& images, const LandmarksOptions& opt
     }
   }
 
+  std::filesystem::create_directories(out_dir / "overlays");
+  if (silhouette.enabled) {
+    std::filesystem::create_directories(out_dir / "silhouettes");
+  } else {
+    std::filesystem::remove_all(out_dir / "silhouettes");  // masks of an earlier run
+  }
+  std::atomic<int> num_silhouettes{0};
+  ParallelFor(n, 0, [&](int i) {
+    const std::string stem = images.images[i].path.stem().string();
+    cv::Mat& overlay = photos[i];
+    cv::Mat mask;
+    if (silhouette.enabled) {
+      // From the clean photo, before the overlay is drawn into it.
+      mask = SegmentHead(photos[i], found[i], silhouette);
+      const std::filesystem::path relative = std::filesystem::path("silhouettes") / (stem + ".png");
+      if (!mask.empty()) {
+        WritePngAtomic(out_dir / relative, mask);
+        found[i].silhouette = relative.generic_string();
+        ++num_silhouettes;
+      } else {
+        // No stale mask of an earlier run may stand for this photo.
+        std::filesystem::remove(out_dir / relative);
+      }
+    }
+    DrawMaskOutline(overlay, mask, cv::Scalar(0, 230, 255),
+                    std::max(1, std::min(overlay.cols, overlay.rows) / 700));
+    DrawLandmarksOverlay(overlay, found[i], options.overlay_point_radius);
+    WritePngAtomic(out_dir / "overlays" / (stem + ".png"), overlay);
+  });
   Json json_images = Json::object();
   std::vector<std::string> without_face;
   int with_face = 0;
-  std::filesystem::create_directories(out_dir / "overlays");
   for (int i = 0; i < n; ++i) {
     const PhotoInfo& photo = images.images[i];
     if (found[i].backend.empty()) found[i].backend = options.backend;
@@ -121,15 +160,6 @@ nlohmann::json FindLandmarks(const ImageSet& images, const LandmarksOptions& opt
     entry["height"] = photo.height;
     json_images[photo.name] = entry;
   }
-  ParallelFor(n, 0, [&](int i) {
-    cv::Mat& overlay = photos[i];
-    DrawLandmarksOverlay(overlay, found[i], options.overlay_point_radius);
-    AtomicFile file(out_dir / "overlays" / (images.images[i].path.stem().string() + ".png"));
-    if (!cv::imwrite(file.temp_path().string(), overlay)) {
-      throw StageError("cannot write " + file.final_path().string());
-    }
-    file.Commit();
-  });
   std::string missing_list;
   for (const auto& name : without_face) missing_list += (missing_list.empty() ? "" : ", ") + name;
   if (with_face < options.min_images_with_face) {
@@ -148,11 +178,13 @@ nlohmann::json FindLandmarks(const ImageSet& images, const LandmarksOptions& opt
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   LogInfo("landmarks: " + std::to_string(with_face) + "/" + std::to_string(n) +
           " photos with a face (" + options.backend + ")");
-  return Json{{"backend", options.backend},
-              {"num_images", n},
-              {"num_with_face", with_face},
-              {"images_without_face", without_face},
-              {"seconds", seconds}};
+  Json summary{{"backend", options.backend},
+               {"num_images", n},
+               {"num_with_face", with_face},
+               {"images_without_face", without_face},
+               {"seconds", seconds}};
+  summary["num_silhouettes"] = num_silhouettes.load();
+  return summary;
 }
 
 }  // namespace headfit

@@ -133,6 +133,12 @@ ImageLandmarks LandmarksFromJson(const Json& json, const std::string& source) {
     for (int k = 0; k < 4; ++k) box[k] = json.at("face_box")[k].get<double>();
     landmarks.face_box = box;
   }
+  if (json.contains("silhouette")) {
+    if (!json.at("silhouette").is_string()) {
+      throw InputError(source + ": \"silhouette\" must be a path string");
+    }
+    landmarks.silhouette = json.at("silhouette").get<std::string>();
+  }
   return landmarks;
 }
 
@@ -159,6 +165,7 @@ Json LandmarksToJson(const ImageLandmarks& landmarks) {
   } else {
     json["face_box"] = nullptr;
   }
+  if (!landmarks.silhouette.empty()) json["silhouette"] = landmarks.silhouette;
   return json;
 }
 

@@ -38,6 +38,9 @@ struct ImageLandmarks {
   // How the face was found ("frontal", "profile", "profile-flipped",
   // "neighbours", "annotation").
   std::string detector;
+  // The head mask of the photo (landmarks.json "silhouette": a PNG path
+  // relative to the landmarks stage folder), empty when none was made.
+  std::string silhouette;
 
   int NumFound() const;
   bool Empty() const { return NumFound() == 0; }

@@ -41,6 +41,7 @@ void NonrigidOptions::Check() const {
   CheckOption(point_weight >= 0, "calibrate.point_weight", "must be >= 0");
   CheckOption(landmark_weight >= 0, "calibrate.landmark_weight", "must be >= 0");
   CheckOption(ray_weight >= 0, "calibrate.ray_weight", "must be >= 0");
+  CheckOption(silhouette_weight >= 0, "calibrate.silhouette_weight", "must be >= 0");
   CheckOption(translation_stiffness > 0, "calibrate.translation_stiffness", "must be > 0");
   CheckOption(identity_weight > 0, "calibrate.identity_weight", "must be > 0");
   CheckOption(max_flipped_fraction >= 0 && max_flipped_fraction < 1,
@@ -303,6 +304,16 @@ void Evaluate(const NonrigidData& data, const std::vector<PointMatch>& matches,
     sum += (x - RayTargetFor(r, x)).squaredNorm();
   }
   report->rms_rays = data.rays.empty() ? 0.0 : std::sqrt(sum / data.rays.size());
+  if (data.silhouette_rays) {
+    const std::vector<RayTarget> rims = data.silhouette_rays(current);
+    sum = 0;
+    for (const auto& r : rims) {
+      const Eigen::Vector3d x = r.point.On(current);
+      sum += (x - RayTargetFor(r, x)).squaredNorm();
+    }
+    report->num_silhouette = static_cast<int>(rims.size());
+    report->rms_silhouette = rims.empty() ? 0.0 : std::sqrt(sum / rims.size());
+  }
 }
 
 #ifdef HEADFIT_HAVE_CHOLMOD
@@ -480,6 +491,17 @@ NonrigidResult RunLevels(const Vertices& tmpl, const Faces& faces, const Nonrigi
         sink(r.point, RayTargetFor(r, r.point.On(current)), each * r.weight);
       }
     }
+    if (data.silhouette_rays && options.silhouette_weight > 0) {
+      const std::vector<RayTarget> rims = data.silhouette_rays(current);
+      double rim_total = 0;
+      for (const auto& r : rims) rim_total += r.weight;
+      if (rim_total > 0) {
+        const double each = options.silhouette_weight * n / rim_total;
+        for (const auto& r : rims) {
+          sink(r.point, RayTargetFor(r, r.point.On(current)), each * r.weight);
+        }
+      }
+    }
   };
 
   // A membrane pays for every global stretch (a wider or taller head is a
@@ -597,8 +619,11 @@ NonrigidResult RunLevels(const Vertices& tmpl, const Faces& faces, const Nonrigi
     std::ostringstream msg;
     msg << "non-rigid " << options.deformation << " level stiffness=" << stiffness << ": points "
         << report.num_points << " rms " << report.rms_points * height << ", landmarks rms "
-        << report.rms_landmarks * height << ", rays rms " << report.rms_rays * height << " ("
-        << report.seconds << " s)";
+        << report.rms_landmarks * height << ", rays rms " << report.rms_rays * height;
+    if (data.silhouette_rays) {
+      msg << ", silhouette " << report.num_silhouette << " rms " << report.rms_silhouette * height;
+    }
+    msg << " (" << report.seconds << " s)";
     LogVerbose(msg.str());
     result.levels.push_back(report);
   }
@@ -634,6 +659,18 @@ NonrigidResult DeformNonrigid(const Mesh& mesh, const NonrigidData& data_in,
     r.origin = to_unit(r.origin);
     r.direction.normalize();
   }
+  if (data_in.silhouette_rays) {
+    // The caller finds rims in its own frame.
+    data.silhouette_rays = [&](const Vertices& unit) {
+      const Vertices caller = (unit * height).rowwise() + center;
+      std::vector<RayTarget> rims = data_in.silhouette_rays(caller);
+      for (auto& r : rims) {
+        r.origin = to_unit(r.origin);
+        r.direction.normalize();
+      }
+      return rims;
+    };
+  }
 
   NonrigidResult result =
       options.deformation == "displacement"
@@ -644,6 +681,7 @@ NonrigidResult DeformNonrigid(const Mesh& mesh, const NonrigidData& data_in,
     r.rms_points *= height;
     r.rms_landmarks *= height;
     r.rms_rays *= height;
+    r.rms_silhouette *= height;
   }
   result.vertices = (result.vertices * height).rowwise() + center;
   return result;

@@ -29,6 +29,7 @@
 #define HEADFIT_CALIBRATION_NONRIGID_H_
 
 #include <Eigen/Core>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -68,6 +69,10 @@ struct NonrigidData {
   Eigen::Matrix3Xd points;  // SfM points, already gated to the head region
   std::vector<LandmarkTarget> landmarks;
   std::vector<RayTarget> rays;
+  // Rays that follow the surface (silhouette rims): called in every
+  // correspondence round with the current vertices (caller's frame); empty =
+  // none. Weighted together by NonrigidOptions::silhouette_weight.
+  std::function<std::vector<RayTarget>(const Vertices& current)> silhouette_rays;
 };
 
 struct NonrigidOptions {
@@ -106,6 +111,8 @@ struct NonrigidOptions {
   double landmark_weight = 1.0;
   // Weight of all 2D landmark rays together, same normalisation.
   double ray_weight = 1.0;
+  // Weight of all silhouette rim rays together, same normalisation.
+  double silhouette_weight = 1.0;
   // Weight of the translation column in the stiffness term (Amberg's gamma;
   // affine only).
   double translation_stiffness = 1.0;
@@ -129,6 +136,8 @@ struct NonrigidLevelReport {
   double rms_points = 0;        // registration-frame units
   double rms_landmarks = 0;     // 3D landmark residual
   double rms_rays = 0;          // distance to the viewing rays
+  int num_silhouette = 0;       // silhouette rim rays at the level's end
+  double rms_silhouette = 0;    // their distance to the rim points
   double flipped_fraction = 0;  // faces flipped against the template
   double seconds = 0;
   bool accepted = true;

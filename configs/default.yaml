@@ -51,6 +51,14 @@ landmarks:
   min_images_with_face: 1
   # Radius of the overlay points, as a fraction of the face box size.
   overlay_point_radius: 0.012
+  # Write a head mask per photo (silhouettes/<stem>.png, GrabCut seeded by the landmarks).
+  silhouette: true
+  # Head masks: the crop around the head is scaled to this shorter side for the first cut.
+  silhouette_working_side_px: 160
+  # Head masks: GrabCut iterations at the working size.
+  silhouette_iterations: 3
+  # Head masks: half width (pixels) of the full-resolution band where the outline is refined.
+  silhouette_band_px: 3
 # ---- end landmarks ----
 
 # ---- reconstruct (owned by calibration/) ----
@@ -180,6 +188,14 @@ calibrate:
   landmark_weight: 1.0
   # Weight of all 2D landmark viewing rays together (reprojection term).
   ray_weight: 1.0
+  # Weight of all silhouette rim rays together (the head's outline in every
+  # photo with a mask from the landmarks stage); 0 = no silhouette term.
+  silhouette_weight: 1.0
+  # Rim points are matched to the mask's outline within this many pixels
+  # along their projected normal ...
+  silhouette_search_px: 20.0
+  # ... and weighted by a Cauchy kernel of this scale (pixels).
+  silhouette_robust_px: 4.0
   # A level that folds more than this fraction of faces is rejected.
   max_flipped_fraction: 0.002
 # ---- end calibrate ----

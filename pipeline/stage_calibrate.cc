@@ -14,6 +14,7 @@
 #include "core/file_util.h"
 #include "core/log.h"
 #include "core/mesh.h"
+#include "core/parallel.h"
 #include "pipeline/stage.h"
 
 namespace headfit {
@@ -78,6 +79,46 @@ void WriteOverlay(const std::filesystem::path& photo, const std::filesystem::pat
   file.Commit();
 }
 
+// The head masks the landmarks stage wrote ("silhouette" of an image's
+// entry in landmarks.json, relative to that file) into the views; returns
+// the mask files read. A mask of the wrong size is left out with a warning.
+std::vector<std::filesystem::path> LoadSilhouettes(const std::filesystem::path& landmarks_json,
+                                                   std::vector<CalibrationView>* views) {
+  std::vector<std::filesystem::path> files;
+  const Json all = ReadJsonFile(landmarks_json);
+  if (!all.contains("images") || !all["images"].is_object()) return files;
+  const Json& images = all["images"];
+  for (CalibrationView& view : *views) {
+    if (!view.registered || !images.contains(view.name)) continue;
+    const Json& entry = images[view.name];
+    if (!entry.is_object() || !entry.contains("silhouette") || !entry["silhouette"].is_string()) {
+      continue;
+    }
+    const std::filesystem::path path =
+        landmarks_json.parent_path() / entry["silhouette"].get<std::string>();
+    const cv::Mat mask = cv::imread(path.string(), cv::IMREAD_GRAYSCALE);
+    if (mask.empty()) {
+      throw InputError(path.string() + ": cannot read the silhouette mask of " + view.name);
+    }
+    if ((view.width > 0 && mask.cols != view.width) ||
+        (view.height > 0 && mask.rows != view.height)) {
+      LogWarning("calibrate: " + path.string() + " is " + std::to_string(mask.cols) + "x" +
+                 std::to_string(mask.rows) + ", the photo " + std::to_string(view.width) + "x" +
+                 std::to_string(view.height) + "; no silhouette term for this view");
+      continue;
+    }
+    view.width = mask.cols;
+    view.height = mask.rows;
+    view.silhouette.resize(static_cast<size_t>(mask.cols) * mask.rows);
+    for (int y = 0; y < mask.rows; ++y) {
+      const uint8_t* row = mask.ptr<uint8_t>(y);
+      std::copy(row, row + mask.cols, view.silhouette.begin() + static_cast<size_t>(y) * mask.cols);
+    }
+    files.push_back(path);
+  }
+  return files;
+}
+
 }  // namespace
 
 void RunCalibrateStage(StageContext& context) {
@@ -98,6 +139,9 @@ void RunCalibrateStage(StageContext& context) {
   const auto landmarks3d_path = context.UpstreamOutput("reconstruct", "landmarks3d.json");
   const auto landmarks_path = context.UpstreamOutput("landmarks", "landmarks.json");
   input.views = ReadViews(cameras_path, landmarks_path, &input.metric);
+  if (options.nonrigid.silhouette_weight > 0) {
+    for (const auto& path : LoadSilhouettes(landmarks_path, &input.views)) context.AddInput(path);
+  }
   input.points = ReadPlyPoints(points_path);
   input.landmarks3d = ReadLandmarks3d(landmarks3d_path);
   LogInfo("calibrate: " + std::to_string(input.points.cols()) + " SfM points, " +
@@ -143,15 +187,18 @@ void RunCalibrateStage(StageContext& context) {
         input.landmark_map.Position(b, world, result.calibrated.faces);
   }
   std::filesystem::create_directories(dir / "overlays");
-  int overlays = 0;
-  for (const auto& view : input.views) {
-    if (!view.registered) continue;
+  // Decoding, drawing and encoding dominate the stage after the solve.
+  std::vector<char> written(input.views.size(), 0);
+  ParallelFor(static_cast<int>(input.views.size()), 0, [&](int v) {
+    const CalibrationView& view = input.views[v];
+    if (!view.registered) return;
     const std::filesystem::path photo = context.photos_dir / view.name;
     const std::filesystem::path out =
         dir / "overlays" / (std::filesystem::path(view.name).stem().string() + ".png");
     WriteOverlay(photo, out, view, world, result.calibrated.faces, model_landmarks);
-    if (std::filesystem::exists(out)) ++overlays;
-  }
+    written[v] = std::filesystem::exists(out) ? 1 : 0;
+  });
+  const int overlays = static_cast<int>(std::count(written.begin(), written.end(), 1));
 
   double worst_rms = 0, mean_rms = 0;
   for (const auto& r : result.reprojection) {

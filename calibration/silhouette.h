@@ -1,0 +1,73 @@
+// Silhouette constraints for the non-rigid step: the head's outline in a
+// photo (a binary mask from the landmarks stage) must be the outline of C
+// seen from that camera.
+//
+// The correspondences follow the surface: for the current mesh and every
+// view with a mask, the contour generator (where the interpolated vertex
+// normal turns from facing the camera to facing away, a point on an edge) is
+// found, points that lie on the mesh's own outer outline are kept (the
+// contours of the nose or an ear inside the outline have the head behind
+// them), and each is matched to the mask's outline along its projected
+// normal. The match becomes a viewing ray through the outline pixel: the
+// rim point is pulled onto that ray, like a 2D landmark.
+#ifndef HEADFIT_CALIBRATION_SILHOUETTE_H_
+#define HEADFIT_CALIBRATION_SILHOUETTE_H_
+
+#include <vector>
+
+#include "calibration/nonrigid.h"
+#include "calibration/view.h"
+#include "core/mesh.h"
+
+namespace headfit {
+
+struct SilhouetteOptions {
+  // Search range along the projected normal for the mask's outline (pixels);
+  // rim points further from it are not matched.
+  double search_px = 20.0;
+  // Scale of the Cauchy weight on the pixel distance to the outline.
+  double robust_px = 4.0;
+
+  void Check() const;  // InputError naming "calibrate.silhouette_*" keys
+};
+
+struct SilhouetteMatchStats {
+  int views = 0;       // views with a mask
+  int rim_points = 0;  // outer contour points found
+  int matched = 0;     // of them, with an outline within search_px
+  double rms_px = 0;   // distance of the matched rim points to the outline
+};
+
+// Matches the rim of a mesh of fixed topology to the views' silhouettes;
+// built once per registration (the edge table), queried every round.
+class SilhouetteMatcher {
+ public:
+  SilhouetteMatcher(const Faces& faces, const std::vector<CalibrationView>& views,
+                    const SilhouetteOptions& options);
+
+  // The rim rays of the mesh (`vertices` in the views' world frame) for
+  // every view that has a silhouette. RayTarget::landmark is 0,
+  // RayTarget::view the index into the views, the weight the Cauchy weight
+  // of the pixel distance.
+  std::vector<RayTarget> Rays(const Vertices& vertices,
+                              SilhouetteMatchStats* stats = nullptr) const;
+
+ private:
+  // An edge with the two faces beside it.
+  struct Edge {
+    int a, b;
+    int left, right;
+  };
+  std::vector<RayTarget> ViewRays(const Vertices& vertices, const Eigen::MatrixX3d& face_normal,
+                                  const Eigen::MatrixX3d& face_center, int view,
+                                  SilhouetteMatchStats* stats) const;
+
+  Faces faces_;
+  const std::vector<CalibrationView>& views_;
+  SilhouetteOptions options_;
+  std::vector<Edge> edges_;  // interior edges only: an open neck is no contour
+};
+
+}  // namespace headfit
+
+#endif  // HEADFIT_CALIBRATION_SILHOUETTE_H_

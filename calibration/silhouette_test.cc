@@ -1,0 +1,92 @@
+#include "calibration/silhouette.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "calibration/calibrate_test_scene.h"
+#include "core/error.h"
+
+namespace headfit {
+namespace {
+
+Vertices ScaledAboutCentroid(const Vertices& v, double factor) {
+  const Eigen::RowVector3d c = v.colwise().mean();
+  return ((v.rowwise() - c) * factor).rowwise() + c;
+}
+
+TEST(SilhouetteTest, RimOfTheMeshThatMadeTheMaskLiesOnTheOutline) {
+  test_scene::Scene s = test_scene::MakeScene(/*deform=*/false, 10, 1);
+  const Vertices world = s.world_from_model.Apply(s.base.vertices);
+  for (auto& view : s.input.views)
+    view.silhouette = test_scene::RasterizeMask(world, s.base.faces, view);
+  SilhouetteMatchStats stats;
+  const std::vector<RayTarget> rays =
+      SilhouetteMatcher(s.base.faces, s.input.views, SilhouetteOptions()).Rays(world, &stats);
+  EXPECT_EQ(stats.views, 5);
+  EXPECT_GE(stats.rim_points, 5 * 80);
+  EXPECT_GE(stats.matched, 0.95 * stats.rim_points);
+  EXPECT_EQ(static_cast<int>(rays.size()), stats.matched);
+  // The mask is the polygons' outline; the rim is on the mesh's edges.
+  EXPECT_LT(stats.rms_px, 0.7) << stats.rms_px;
+}
+
+TEST(SilhouetteTest, RaysPullAShrunkMeshOutToTheOutline) {
+  test_scene::Scene s = test_scene::MakeScene(/*deform=*/false, 10, 1);
+  const Vertices world = s.world_from_model.Apply(s.base.vertices);
+  for (auto& view : s.input.views)
+    view.silhouette = test_scene::RasterizeMask(world, s.base.faces, view);
+  const Vertices shrunk = ScaledAboutCentroid(world, 0.97);
+  const Eigen::Vector3d centroid = shrunk.colwise().mean().transpose();
+  SilhouetteMatchStats stats;
+  const std::vector<RayTarget> rays =
+      SilhouetteMatcher(s.base.faces, s.input.views, SilhouetteOptions()).Rays(shrunk, &stats);
+  ASSERT_GT(rays.size(), 300u);
+  // 3% of a ~150 px wide half-head: the outline is a few pixels out.
+  EXPECT_GT(stats.rms_px, 2.0);
+  EXPECT_LT(stats.rms_px, 8.0);
+  int outward = 0;
+  for (const RayTarget& r : rays) {
+    const Eigen::Vector3d x = r.point.On(shrunk);
+    const Eigen::Vector3d on_ray =
+        r.origin + std::max(0.0, r.direction.dot(x - r.origin)) * r.direction;
+    if ((on_ray - centroid).norm() > (x - centroid).norm()) ++outward;
+    EXPECT_EQ(r.landmark, 0);
+    EXPECT_GT(r.weight, 0);
+    EXPECT_LE(r.weight, 1);
+  }
+  EXPECT_GE(outward, 0.95 * rays.size());
+}
+
+TEST(SilhouetteTest, ViewsWithoutMaskGiveNoRays) {
+  test_scene::Scene s = test_scene::MakeScene(/*deform=*/false, 10, 1);
+  const Vertices world = s.world_from_model.Apply(s.base.vertices);
+  SilhouetteMatchStats stats;
+  EXPECT_TRUE(SilhouetteMatcher(s.base.faces, s.input.views, SilhouetteOptions())
+                  .Rays(world, &stats)
+                  .empty());
+  EXPECT_EQ(stats.views, 0);
+  // A mask that is all background: rims are found, none matched.
+  s.input.views[0].silhouette.assign(1000 * 1000, 0);
+  EXPECT_TRUE(SilhouetteMatcher(s.base.faces, s.input.views, SilhouetteOptions())
+                  .Rays(world, &stats)
+                  .empty());
+  EXPECT_EQ(stats.views, 1);
+  EXPECT_GT(stats.rim_points, 0);
+  EXPECT_EQ(stats.matched, 0);
+}
+
+TEST(SilhouetteTest, OptionsCheckNamesTheKey) {
+  SilhouetteOptions options;
+  options.search_px = 0;
+  try {
+    options.Check();
+    FAIL() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("calibrate.silhouette_search_px"), std::string::npos);
+  }
+}
+
+}  // namespace
+}  // namespace headfit
