@@ -264,6 +264,9 @@ fit:
   duplicate_cosine: 0.99
   # Identifiability: alpha closer than this to 0 or 1 is flagged at_bound.
   bound_tolerance: 1.0e-6
+  # Identifiability: a standard deviation of alpha (from the fit's residual)
+  # above this fraction of the range is flagged weak (not identifiable).
+  weak_uncertainty: 0.1
 # ---- end fit ----
 
 # ---- report (owned by pipeline/) ----

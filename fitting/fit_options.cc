@@ -31,6 +31,7 @@ void FitOptions::Check() const {
   CheckOption(blackbox_max_evaluations >= 2, "fit.blackbox_max_evaluations", "must be >= 2");
   CheckOption(duplicate_cosine > 0.0 && duplicate_cosine <= 1.0, "fit.duplicate_cosine",
               "must be in (0, 1]");
+  CheckOption(weak_uncertainty > 0.0, "fit.weak_uncertainty", "must be > 0");
   CheckOption(bound_tolerance >= 0.0 && bound_tolerance < 0.5, "fit.bound_tolerance",
               "must be in [0, 0.5)");
 }
@@ -70,6 +71,7 @@ FitOptions FitOptions::FromConfig(const Config& config) {
   o.blackbox_max_evaluations = config.GetInt("fit.blackbox_max_evaluations");
   o.duplicate_cosine = config.GetDouble("fit.duplicate_cosine");
   o.bound_tolerance = config.GetDouble("fit.bound_tolerance");
+  o.weak_uncertainty = config.GetDouble("fit.weak_uncertainty");
   o.Check();
   return o;
 }

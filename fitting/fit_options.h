@@ -58,6 +58,11 @@ struct FitOptions {
   double duplicate_cosine = 0.99;
   // Identifiability: a parameter this close to 0 or 1 is flagged at_bound.
   double bound_tolerance = 1e-6;
+  // Identifiability: a parameter whose estimated standard deviation (from
+  // the fit's residual) exceeds this fraction of its range is flagged weak
+  // and not identifiable: its morph moves the vertices less than the
+  // calibration error (e.g. a 0.2 mm target against 1 mm of noise).
+  double weak_uncertainty = 0.1;
 
   // Throws InputError("option 'fit.<key>': ...").
   void Check() const;

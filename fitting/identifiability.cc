@@ -156,10 +156,11 @@ std::vector<ParamIdentifiability> AnalyseIdentifiability(
     } else {
       id.std_per_unit_noise = std::sqrt(std::max(0.0, variance[k]));
       id.uncertainty = sigma * id.std_per_unit_noise;
+      if (!no_support && id.uncertainty > options.weak_uncertainty) id.flags.push_back("weak");
     }
     id.identifiable =
         !(no_support || id.HasFlag("near_duplicate") || id.HasFlag("pose_ambiguous") ||
-          id.HasFlag("scale_ambiguous") || id.HasFlag("undetermined"));
+          id.HasFlag("scale_ambiguous") || id.HasFlag("undetermined") || id.HasFlag("weak"));
   }
   return out;
 }

@@ -14,7 +14,8 @@
 //    fit.duplicate_cosine; `duplicates` names the partners), scale_ambiguous
 //    / pose_ambiguous (a column nearly equal to the scale / a rigid motion
 //    column when the pose is free), undetermined (in the null space of G),
-//    at_bound (within fit.bound_tolerance of 0 or 1), not_fitted.
+//    weak (uncertainty above fit.weak_uncertainty: the data cannot place
+//    it), at_bound (within fit.bound_tolerance of 0 or 1), not_fitted.
 #ifndef HEADFIT_FITTING_IDENTIFIABILITY_H_
 #define HEADFIT_FITTING_IDENTIFIABILITY_H_
 

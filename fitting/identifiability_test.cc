@@ -83,5 +83,40 @@ TEST(IdentifiabilityTest, ScaleLikeParamFlaggedWhenScaleIsFree) {
   EXPECT_TRUE(without[0].identifiable);
 }
 
+TEST(IdentifiabilityTest, ParamThatMovesLessThanTheResidualIsWeak) {
+  // Two targets on the same vertices, one 1000x smaller; the residual (the
+  // calibration error the fit cannot explain) is 0.5 model units rms.
+  const auto model = MakeTestModel(TestModelSpec{});
+  const Vertices base = model->Evaluate(model->NeutralAlpha());
+  const Eigen::SparseMatrix<double> j_model = model->Jacobian(model->NeutralAlpha());
+  std::vector<Eigen::Triplet<double>> t;
+  for (Eigen::SparseMatrix<double>::InnerIterator it(j_model, 0); it; ++it) {
+    t.emplace_back(static_cast<int>(it.row()), 0, it.value());
+  }
+  for (Eigen::SparseMatrix<double>::InnerIterator it(j_model, 1); it; ++it) {
+    t.emplace_back(static_cast<int>(it.row()), 1, 1e-3 * it.value());
+  }
+  RowJacobian j(3 * base.rows(), 2);
+  j.setFromTriplets(t.begin(), t.end());
+  const Eigen::VectorXd omega = Eigen::VectorXd::Ones(base.rows());
+  Vertices residual(base.rows(), 3);
+  for (Eigen::Index i = 0; i < base.rows(); ++i) {
+    residual.row(i) = 0.5 * Eigen::RowVector3d(i % 2 ? 1 : -1, (i / 2) % 2 ? 1 : -1, 0);
+  }
+  Eigen::VectorXd alpha = Eigen::VectorXd::Constant(model->NumParams(), 0.4);
+  const auto id = AnalyseIdentifiability(*model, {0, 1}, alpha, j, omega, residual, base, false,
+                                         false, FitOptions{});
+  EXPECT_FALSE(id[0].HasFlag("weak")) << id[0].uncertainty;
+  EXPECT_TRUE(id[0].identifiable);
+  EXPECT_GT(id[1].uncertainty, 1000 * id[0].uncertainty * 0.5);
+  EXPECT_TRUE(id[1].HasFlag("weak")) << id[1].uncertainty;
+  EXPECT_FALSE(id[1].identifiable);
+  // Without residual nothing is weak.
+  const auto exact =
+      AnalyseIdentifiability(*model, {0, 1}, alpha, j, omega, Vertices::Zero(base.rows(), 3), base,
+                             false, false, FitOptions{});
+  EXPECT_TRUE(exact[1].identifiable);
+}
+
 }  // namespace
 }  // namespace headfit

@@ -53,6 +53,9 @@ int RunEvalCommand(const Args& args) {
   const std::string units = result.value("units", std::string());
   std::cout << "param_mae            " << Figure(result["param_mae"]) << "\n"
             << "param_max_err        " << Figure(result["param_max_err"]) << "\n"
+            << "param_mae_identifiable " << Figure(result["param_mae_identifiable"]) << " ("
+            << result.value("param_count_identifiable", 0) << " of "
+            << result.value("param_count", 0) << " parameters)\n"
             << "fitted_rmse          " << Figure(result["fitted_rmse"], units) << "\n"
             << "fitted_rmse_rel      " << Figure(result["fitted_rmse_rel"]) << "\n"
             << "calibrated_rmse      " << Figure(result["calibrated_rmse"], units) << "\n"

@@ -305,6 +305,27 @@ Json EvaluateAgainstTruth(const std::filesystem::path& work_dir,
       result["param_mae"] = sum / count;
       result["param_max_err"] = max_err;
     }
+    // The same over the parameters the fit itself called identifiable: the
+    // ones whose error the data could have bounded.
+    if (fitted.contains("identifiability") && fitted["identifiability"].is_object()) {
+      double identifiable_sum = 0.0;
+      int identifiable_count = 0;
+      Json weak = Json::array();
+      for (const auto& [name, error] : errors.items()) {
+        if (!error.is_number() || !fitted["identifiability"].contains(name)) continue;
+        const Json& id = fitted["identifiability"][name];
+        if (id.is_object() && id.value("identifiable", true)) {
+          identifiable_sum += error.get<double>();
+          ++identifiable_count;
+        } else {
+          weak.push_back(name);
+        }
+      }
+      result["param_count_identifiable"] = identifiable_count;
+      result["param_mae_identifiable"] =
+          identifiable_count > 0 ? Json(identifiable_sum / identifiable_count) : Json(nullptr);
+      result["params_not_identifiable"] = weak;
+    }
   }
 
   const RegionClassifier regions(truth_mesh, model);

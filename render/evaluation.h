@@ -2,7 +2,9 @@
 // ground truth written by `headfit synth`.
 //
 // eval.json: param_mae, param_max_err (normalised parameters, fitted ones
-// only), param_errors {name: |a_hat - a*|}, fitted_rmse / calibrated_rmse
+// only), param_errors {name: |a_hat - a*|}, param_mae_identifiable (over
+// the parameters fit/params.json calls identifiable; the others are listed
+// in params_not_identifiable), fitted_rmse / calibrated_rmse
 // (model units, T(a_hat) = fit/fitted.obj and C = calibrate/calibrated.obj
 // against truth.obj in the model frame), *_rmse_rel (divided by the head
 // height = extent of truth.obj along Frame().up), per-region errors

@@ -52,6 +52,18 @@ TEST(EvaluationTest, ReportsErrorsAndMissingOutputs) {
               result["regions"]["fitted"]["side"]["rmse"].get<double>() / 200.0, 1e-12);
   EXPECT_TRUE(result["calibrated_rmse"].is_null());
   EXPECT_EQ(result["missing"].size(), 1u);
+  EXPECT_FALSE(result.contains("param_mae_identifiable"));  // no identifiability given
+
+  // The fit called "nose" not identifiable: the identifiable MAE leaves it out.
+  WriteJsonFile(dir / "work" / "fit" / "params.json",
+                {{"params", {{"width", fitted[0]}, {"nose", fitted[1]}}},
+                 {"identifiability",
+                  {{"width", {{"identifiable", true}}}, {"nose", {{"identifiable", false}}}}}});
+  result = EvaluateAgainstTruth(dir / "work", truth, *model);
+  EXPECT_NEAR(result["param_mae"].get<double>(), 0.05, 1e-9);
+  EXPECT_NEAR(result["param_mae_identifiable"].get<double>(), 0.0, 1e-9);
+  EXPECT_EQ(result["param_count_identifiable"].get<int>(), 1);
+  EXPECT_EQ(result["params_not_identifiable"], Json::array({"nose"}));
   std::filesystem::remove_all(dir);
 }
 
