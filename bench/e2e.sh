@@ -8,12 +8,14 @@
 #     time and peak memory per stage, process start-up and model loading
 #     included each time.
 #
-#   bash bench/e2e.sh [RUNS]        (default 3; HEADFIT=path/to/headfit)
+#   bash bench/e2e.sh [RUNS]        (default 3; HEADFIT=path/to/headfit,
+#                                    HEADFIT_ARGS="--set k=v ..." for every call)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 runs="${1:-3}"
 headfit="${HEADFIT:-build/headfit}"
 photos="${PHOTOS:-sample_data/photos}"
+read -r -a extra <<< "${HEADFIT_ARGS:-}"
 tmp="$(mktemp -d)"
 trap 'rm -rf "$tmp"' EXIT
 stages=(ingest landmarks reconstruct calibrate fit report)
@@ -25,7 +27,7 @@ stage_duration() {  # manifest.json -> duration_s
 
 for r in $(seq "$runs"); do
   work="$tmp/run$r"
-  /usr/bin/time -f "%e %M" -o "$tmp/run_time$r.txt" "$headfit" run "$photos" -o "$work" -q > /dev/null
+  /usr/bin/time -f "%e %M" -o "$tmp/run_time$r.txt" "$headfit" run "$photos" -o "$work" -q "${extra[@]}" > /dev/null
   for s in "${stages[@]}"; do
     echo "$s $(stage_duration "$work/$s/manifest.json")" >> "$tmp/run_stages.txt"
   done
@@ -48,9 +50,9 @@ awk -v own="$own" -v total="$total" 'BEGIN {
 
 for r in $(seq "$runs"); do
   work="$tmp/work$r"
-  "$headfit" run "$photos" -o "$work" --to ingest -q > /dev/null
+  "$headfit" run "$photos" -o "$work" --to ingest -q "${extra[@]}" > /dev/null
   for s in "${stages[@]}"; do
-    /usr/bin/time -f "$s %e %M" -a -o "$tmp/times.txt" "$headfit" "$s" "$work" --force -q > /dev/null
+    /usr/bin/time -f "$s %e %M" -a -o "$tmp/times.txt" "$headfit" "$s" "$work" --force -q "${extra[@]}" > /dev/null
   done
   echo "stage by stage $r/$runs done" >&2
 done

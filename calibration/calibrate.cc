@@ -79,6 +79,7 @@ CalibrateOptions CalibrateOptions::FromConfig(const Config& config) {
   o.nonrigid.landmark_weight = config.GetDouble("calibrate.landmark_weight");
   o.nonrigid.ray_weight = config.GetDouble("calibrate.ray_weight");
   o.nonrigid.silhouette_weight = config.GetDouble("calibrate.silhouette_weight");
+  o.silhouette.region = config.GetString("calibrate.silhouette_region");
   o.silhouette.search_px = config.GetDouble("calibrate.silhouette_search_px");
   o.silhouette.robust_px = config.GetDouble("calibrate.silhouette_robust_px");
   o.nonrigid.max_flipped_fraction = config.GetDouble("calibrate.max_flipped_fraction");
@@ -283,7 +284,38 @@ CalibrationResult Calibrate(const CalibrationInput& input, const CalibrateOption
   for (const auto& view : input.views) silhouette_views += view.registered && view.HasSilhouette();
   std::optional<SilhouetteMatcher> silhouettes;
   if (silhouette_views > 0 && options.nonrigid.silhouette_weight > 0 && !few_points) {
-    silhouettes.emplace(base.faces, input.views, options.silhouette);
+    std::vector<bool> use_vertex;
+    if (options.silhouette.region == "face") {
+      // Between the chin and the brows, along the model's chin-to-brow axis.
+      const auto position = [&](int ibug) -> std::optional<Eigen::Vector3d> {
+        if (!binding_of[ibug]) return std::nullopt;
+        return bound_point(*binding_of[ibug]).On(base.vertices);
+      };
+      Eigen::Vector3d brows = Eigen::Vector3d::Zero();
+      int num_brows = 0;
+      for (int i = 18; i <= 27; ++i) {
+        if (const auto p = position(i)) {
+          brows += *p;
+          ++num_brows;
+        }
+      }
+      const auto chin = position(9);
+      if (chin && num_brows > 0) {
+        brows /= num_brows;
+        const Eigen::Vector3d up = (brows - *chin).normalized();
+        const double low = up.dot(*chin), high = up.dot(brows);
+        use_vertex.resize(base.num_vertices());
+        for (int i = 0; i < base.num_vertices(); ++i) {
+          const double h = up.dot(base.vertices.row(i).transpose());
+          use_vertex[i] = h >= low && h <= high;
+        }
+      } else {
+        warn(
+            "calibrate.silhouette_region 'face' needs the chin (iBUG 9) and brow (18-27) "
+            "landmarks in the model's landmark map; using the whole outline");
+      }
+    }
+    silhouettes.emplace(base.faces, input.views, options.silhouette, std::move(use_vertex));
     data.silhouette_rays = [&](const Vertices& current) { return silhouettes->Rays(current); };
   }
   if (dropped_2d > 0) {

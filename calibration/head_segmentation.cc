@@ -314,13 +314,27 @@ cv::Mat SegmentHead(const cv::Mat& image, const ImageLandmarks& landmarks,
     return cv::Mat();
   }
 
-  // Full resolution: the upsampled outline, then the cut again inside a band
+  // Refinement: the upsampled outline, then the cut again inside a band
   // around it (one working pixel plus band_px either side) with the colour
   // models frozen; inside the band is sure head, outside sure background.
+  // It runs at half the photo's resolution when the head is large: the cut
+  // costs per pixel of its bounding box (~0.1 s for a 430x490 px head), and
+  // the outline, upsampled linearly, stays within ~0.5 px.
+  const double refine_scale =
+      std::min(crop.width, crop.height) > 4 * options.working_side_px ? 0.5 : 1.0;
+  cv::Mat crop_image;
+  if (refine_scale < 1.0) {
+    cv::resize(bgr(crop), crop_image, cv::Size(), refine_scale, refine_scale, cv::INTER_AREA);
+  } else {
+    crop_image = bgr(crop);
+  }
+  const double rx = crop_image.cols / static_cast<double>(crop.width);
+  const double ry = crop_image.rows / static_cast<double>(crop.height);
   cv::Mat coarse;
-  cv::resize(small_head, coarse, crop.size(), 0, 0, cv::INTER_LINEAR);
+  cv::resize(small_head, coarse, crop_image.size(), 0, 0, cv::INTER_LINEAR);
   coarse = coarse > 127;
-  const int band = static_cast<int>(std::ceil(1.0 / std::min(sx, sy))) + options.band_px;
+  const int band = static_cast<int>(std::ceil(std::max(rx / sx, ry / sy))) +
+                   std::max(1, static_cast<int>(std::lround(options.band_px * std::min(rx, ry))));
   const cv::Mat kernel =
       cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * band + 1, 2 * band + 1));
   cv::Mat inner, outer;
@@ -329,20 +343,26 @@ cv::Mat SegmentHead(const cv::Mat& image, const ImageLandmarks& landmarks,
   cv::Rect refine = cv::boundingRect(outer);
   if (refine.empty()) return cv::Mat();
   refine = cv::Rect(refine.x - 1, refine.y - 1, refine.width + 2, refine.height + 2) &
-           cv::Rect(0, 0, crop.width, crop.height);
+           cv::Rect(0, 0, crop_image.cols, crop_image.rows);
   cv::Mat labels(refine.size(), CV_8U, cv::Scalar(cv::GC_BGD));
   labels.setTo(cv::Scalar(cv::GC_PR_BGD), outer(refine));
   labels.setTo(cv::Scalar(cv::GC_PR_FGD), coarse(refine));
   labels.setTo(cv::Scalar(cv::GC_FGD), inner(refine));
-  const cv::Rect refine_in_image(refine.tl() + crop.tl(), refine.size());
-  cv::grabCut(bgr(refine_in_image), labels, cv::Rect(), background_model, head_model, 1,
+  cv::grabCut(crop_image(refine), labels, cv::Rect(), background_model, head_model, 1,
               cv::GC_EVAL_FREEZE_MODEL);
-  cv::Mat fine = (labels & 1) * 255;
-
-  const cv::Point seed(static_cast<int>((small_seed.x + 0.5) / sx) - refine.x,
-                       static_cast<int>((small_seed.y + 0.5) / sy) - refine.y);
+  cv::Mat refined = cv::Mat::zeros(crop_image.size(), CV_8U);
+  refined(refine).setTo(cv::Scalar(255), labels & 1);  // GC_FGD and GC_PR_FGD are odd
+  cv::Mat fine;
+  if (refine_scale < 1.0) {
+    cv::resize(refined, fine, crop.size(), 0, 0, cv::INTER_LINEAR);
+    fine = fine > 127;
+  } else {
+    fine = refined;
+  }
+  const cv::Point seed(static_cast<int>((small_seed.x + 0.5) / sx),
+                       static_cast<int>((small_seed.y + 0.5) / sy));
   cv::Mat mask = cv::Mat::zeros(bgr.size(), CV_8U);
-  KeepSeedRegion(fine, seed).copyTo(mask(refine_in_image));
+  KeepSeedRegion(fine, seed).copyTo(mask(crop));
   return mask;
 }
 

@@ -31,9 +31,9 @@ struct HeadSegmentationOptions {
   bool enabled = true;
   // landmarks.silhouette_working_side_px: the crop around the head is scaled
   // down until its shorter side has this many pixels for the first GrabCut.
-  int working_side_px = 160;
+  int working_side_px = 120;
   // landmarks.silhouette_iterations: GrabCut iterations at that size.
-  int iterations = 3;
+  int iterations = 2;
   // landmarks.silhouette_band_px: half width of the full-resolution band
   // (pixels) in which the outline is placed, beyond one working pixel.
   int band_px = 3;

@@ -11,6 +11,8 @@
 namespace headfit {
 
 void SilhouetteOptions::Check() const {
+  CheckOption(region == "head" || region == "face", "calibrate.silhouette_region",
+              "must be 'head' or 'face', not '" + region + "'");
   CheckOption(search_px > 0, "calibrate.silhouette_search_px", "must be > 0");
   CheckOption(robust_px > 0, "calibrate.silhouette_robust_px", "must be > 0");
 }
@@ -116,10 +118,15 @@ double OutlineOffset(const CalibrationView& view, const Eigen::Vector2d& origin,
 }  // namespace
 
 SilhouetteMatcher::SilhouetteMatcher(const Faces& faces, const std::vector<CalibrationView>& views,
-                                     const SilhouetteOptions& options)
-    : faces_(faces), views_(views), options_(options) {
+                                     const SilhouetteOptions& options, std::vector<bool> use_vertex)
+    : faces_(faces), views_(views), options_(options), use_vertex_(std::move(use_vertex)) {
   options_.Check();
-  for (const auto& e : InteriorEdges(faces_)) edges_.push_back({e[0], e[1], e[2], e[3]});
+  for (const auto& e : InteriorEdges(faces_)) {
+    const bool used =
+        use_vertex_.empty() || (static_cast<size_t>(std::max(e[0], e[1])) < use_vertex_.size() &&
+                                use_vertex_[e[0]] && use_vertex_[e[1]]);
+    if (used) edges_.push_back({e[0], e[1], e[2], e[3]});
+  }
 }
 
 std::vector<RayTarget> SilhouetteMatcher::Rays(const Vertices& vertices,

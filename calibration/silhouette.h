@@ -13,6 +13,7 @@
 #ifndef HEADFIT_CALIBRATION_SILHOUETTE_H_
 #define HEADFIT_CALIBRATION_SILHOUETTE_H_
 
+#include <string>
 #include <vector>
 
 #include "calibration/nonrigid.h"
@@ -22,6 +23,10 @@
 namespace headfit {
 
 struct SilhouetteOptions {
+  // Which part of C's outline is matched: "head" (all of it: photos of a
+  // bald head or a rendered one) or "face" (between the chin and the brows:
+  // hair and shoulders make the rest of a real photo's outline).
+  std::string region = "head";
   // Search range along the projected normal for the mask's outline (pixels);
   // rim points further from it are not matched.
   double search_px = 20.0;
@@ -42,8 +47,10 @@ struct SilhouetteMatchStats {
 // built once per registration (the edge table), queried every round.
 class SilhouetteMatcher {
  public:
+  // `use_vertex` (empty = all): rim points are taken only on edges between
+  // two such vertices (e.g. the face, where real photos have no hair).
   SilhouetteMatcher(const Faces& faces, const std::vector<CalibrationView>& views,
-                    const SilhouetteOptions& options);
+                    const SilhouetteOptions& options, std::vector<bool> use_vertex = {});
 
   // The rim rays of the mesh (`vertices` in the views' world frame) for
   // every view that has a silhouette. RayTarget::landmark is 0,
@@ -66,6 +73,7 @@ class SilhouetteMatcher {
   const std::vector<CalibrationView>& views_;
   SilhouetteOptions options_;
   std::vector<Edge> edges_;  // interior edges only: an open neck is no contour
+  std::vector<bool> use_vertex_;
 };
 
 }  // namespace headfit

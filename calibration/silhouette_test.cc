@@ -77,6 +77,28 @@ TEST(SilhouetteTest, ViewsWithoutMaskGiveNoRays) {
   EXPECT_EQ(stats.matched, 0);
 }
 
+TEST(SilhouetteTest, RimPointsOnlyOnTheChosenVertices) {
+  test_scene::Scene s = test_scene::MakeScene(/*deform=*/false, 10, 1);
+  const Vertices world = s.world_from_model.Apply(s.base.vertices);
+  for (auto& view : s.input.views) {
+    view.silhouette = test_scene::RasterizeMask(world, s.base.faces, view);
+  }
+  // The lower half of the head (model frame: y up).
+  std::vector<bool> lower(s.base.num_vertices());
+  for (int i = 0; i < s.base.num_vertices(); ++i) lower[i] = s.base.vertices(i, 1) < 0;
+  SilhouetteMatchStats all_stats, lower_stats;
+  SilhouetteMatcher(s.base.faces, s.input.views, SilhouetteOptions()).Rays(world, &all_stats);
+  const std::vector<RayTarget> rays =
+      SilhouetteMatcher(s.base.faces, s.input.views, SilhouetteOptions(), lower)
+          .Rays(world, &lower_stats);
+  ASSERT_FALSE(rays.empty());
+  for (const RayTarget& r : rays) {
+    EXPECT_TRUE(lower[r.point.vertices[0]] && lower[r.point.vertices[1]]);
+  }
+  EXPECT_LT(lower_stats.rim_points, 0.7 * all_stats.rim_points);
+  EXPECT_GT(lower_stats.rim_points, 0.3 * all_stats.rim_points);
+}
+
 TEST(SilhouetteTest, OptionsCheckNamesTheKey) {
   SilhouetteOptions options;
   options.search_px = 0;
@@ -86,6 +108,9 @@ TEST(SilhouetteTest, OptionsCheckNamesTheKey) {
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("calibrate.silhouette_search_px"), std::string::npos);
   }
+  options = SilhouetteOptions();
+  options.region = "hair";
+  EXPECT_THROW(options.Check(), InputError);
 }
 
 }  // namespace

@@ -54,9 +54,9 @@ landmarks:
   # Write a head mask per photo (silhouettes/<stem>.png, GrabCut seeded by the landmarks).
   silhouette: true
   # Head masks: the crop around the head is scaled to this shorter side for the first cut.
-  silhouette_working_side_px: 160
+  silhouette_working_side_px: 120
   # Head masks: GrabCut iterations at the working size.
-  silhouette_iterations: 3
+  silhouette_iterations: 2
   # Head masks: half width (pixels) of the full-resolution band where the outline is refined.
   silhouette_band_px: 3
 # ---- end landmarks ----
@@ -191,6 +191,10 @@ calibrate:
   # Weight of all silhouette rim rays together (the head's outline in every
   # photo with a mask from the landmarks stage); 0 = no silhouette term.
   silhouette_weight: 1.0
+  # Which part of C's outline is matched: head (all of it; photos of a bald or
+  # rendered head) | face (between the chin and the brows: real photos, where
+  # hair and shoulders make the rest of the outline).
+  silhouette_region: "head"
   # Rim points are matched to the mask's outline within this many pixels
   # along their projected normal ...
   silhouette_search_px: 20.0

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "calibration/calibrate.h"
+#include "calibration/head_segmentation.h"
 #include "core/error.h"
 #include "core/file_util.h"
 #include "core/log.h"
@@ -59,6 +60,12 @@ void WriteOverlay(const std::filesystem::path& photo, const std::filesystem::pat
     line(pc, pa);
   }
   cv::addWeighted(lines, 0.45, image, 0.55, 0.0, image);
+  // The silhouette C's outline was fitted to.
+  if (view.HasSilhouette() && view.width == image.cols && view.height == image.rows) {
+    const cv::Mat mask(view.height, view.width, CV_8U,
+                       const_cast<uint8_t*>(view.silhouette.data()));
+    DrawMaskOutline(image, mask, cv::Scalar(255, 0, 255), thickness);
+  }
   const int radius = std::max(2, static_cast<int>(diag / 400.0));
   for (int i = 0; i < kNumIbugLandmarks; ++i) {
     if (i < static_cast<int>(view.landmarks.size()) && view.landmarks[i]) {
