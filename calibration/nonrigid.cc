@@ -289,8 +289,11 @@ Eigen::Vector3d RayTargetFor(const RayTarget& ray, const Eigen::Vector3d& x) {
   return ray.origin + t * ray.direction;
 }
 
+// `rims`: the silhouette rays of the level's last round (matched before its
+// solve; re-matching them costs as much as a round's rim search).
 void Evaluate(const NonrigidData& data, const std::vector<PointMatch>& matches,
-              const Vertices& current, NonrigidLevelReport* report) {
+              const std::vector<RayTarget>& rims, const Vertices& current,
+              NonrigidLevelReport* report) {
   double sum = 0;
   for (const auto& m : matches) sum += (m.point.On(current) - m.target).squaredNorm();
   report->num_points = static_cast<int>(matches.size());
@@ -305,7 +308,6 @@ void Evaluate(const NonrigidData& data, const std::vector<PointMatch>& matches,
   }
   report->rms_rays = data.rays.empty() ? 0.0 : std::sqrt(sum / data.rays.size());
   if (data.silhouette_rays) {
-    const std::vector<RayTarget> rims = data.silhouette_rays(current);
     sum = 0;
     for (const auto& r : rims) {
       const Eigen::Vector3d x = r.point.On(current);
@@ -468,6 +470,7 @@ NonrigidResult RunLevels(const Vertices& tmpl, const Faces& faces, const Nonrigi
   // Calls sink(bound point, target, weight) for every data row at the
   // current surface: gated, trimmed, Cauchy-weighted point matches, the 3D
   // landmarks and the closest points on the 2D landmarks' viewing rays.
+  std::vector<RayTarget> rims;  // the last round's silhouette rays
   const auto for_each_data_row = [&](const Vertices& current, const auto& sink) {
     const std::vector<PointMatch> matches = MatchPoints(data.points, current, faces, options);
     if (!matches.empty()) {
@@ -492,7 +495,7 @@ NonrigidResult RunLevels(const Vertices& tmpl, const Faces& faces, const Nonrigi
       }
     }
     if (data.silhouette_rays && options.silhouette_weight > 0) {
-      const std::vector<RayTarget> rims = data.silhouette_rays(current);
+      rims = data.silhouette_rays(current);
       double rim_total = 0;
       for (const auto& r : rims) rim_total += r.weight;
       if (rim_total > 0) {
@@ -600,7 +603,7 @@ NonrigidResult RunLevels(const Vertices& tmpl, const Faces& faces, const Nonrigi
       // Converged within the level: nothing moved 0.01% of the height.
       if (change < 1e-4) break;
     }
-    Evaluate(data, MatchPoints(data.points, current, faces, options), current, &report);
+    Evaluate(data, MatchPoints(data.points, current, faces, options), rims, current, &report);
     report.flipped_fraction = FlippedFaceFraction(tmpl, current, faces);
     report.seconds = std::chrono::duration<double>(Clock::now() - start).count();
     if (report.flipped_fraction > options.max_flipped_fraction) {
