@@ -70,7 +70,6 @@ CalibrateOptions CalibrateOptions::FromConfig(const Config& config) {
   o.nonrigid.stiffness_schedule = config.GetDoubleList("calibrate.stiffness_schedule");
   o.nonrigid.displacement_stiffness_schedule =
       config.GetDoubleList("calibrate.displacement_stiffness_schedule");
-  o.nonrigid.bending_weight = config.GetDouble("calibrate.bending_weight");
   o.nonrigid.iterations_per_level = config.GetInt("calibrate.iterations_per_level");
   o.nonrigid.gate_fraction_of_height = config.GetDouble("calibrate.nonrigid_gate_fraction");
   o.nonrigid.trim_fraction = config.GetDouble("calibrate.trim_fraction");

@@ -32,7 +32,6 @@ void NonrigidOptions::Check() const {
   for (double stiffness : schedule) {
     CheckOption(stiffness > 0, schedule_key, "every stiffness must be > 0");
   }
-  CheckOption(bending_weight >= 0, "calibrate.bending_weight", "must be >= 0");
   CheckOption(iterations_per_level >= 1, "calibrate.iterations_per_level", "must be >= 1");
   CheckOption(gate_fraction_of_height > 0, "calibrate.nonrigid_gate_fraction", "must be > 0");
   CheckOption(trim_fraction > 0 && trim_fraction <= 1, "calibrate.trim_fraction",
@@ -69,7 +68,7 @@ using Clock = std::chrono::steady_clock;
 // The normal equations of the per-vertex problem with B unknowns per vertex
 // and coordinate (B = 4: affine map, B = 1: displacement): BxB blocks on the
 // vertex graph and Bx3 right-hand-side blocks. Data rows only couple the
-// vertices of one face, i.e. edges (the bending term also 2-ring pairs). The
+// vertices of one face, i.e. edges. The
 // matrix is symmetric and CHOLMOD reads only its lower triangle, so only
 // blocks (i, j) with i >= j are stored, in a compressed-column pattern built
 // once: every solve then adds into the values in place (no triplets, no
@@ -380,43 +379,6 @@ bool RefineWithFactor(const Eigen::SparseMatrix<double>& lower, const Eigen::Mat
   return converged();
 }
 
-// The uniform Laplacian rows (e_i - mean of the neighbours' e_j) of every
-// vertex with neighbours, as (vertex, coefficient) lists.
-std::vector<std::vector<std::pair<int, double>>> LaplacianRows(
-    int num_vertices, const std::vector<std::pair<int, int>>& edges) {
-  std::vector<std::vector<int>> neighbours(num_vertices);
-  for (const auto& [a, b] : edges) {
-    neighbours[a].push_back(b);
-    neighbours[b].push_back(a);
-  }
-  std::vector<std::vector<std::pair<int, double>>> rows;
-  for (int i = 0; i < num_vertices; ++i) {
-    if (neighbours[i].empty()) continue;
-    std::vector<std::pair<int, double>> row = {{i, 1.0}};
-    for (int j : neighbours[i]) row.emplace_back(j, -1.0 / neighbours[i].size());
-    rows.push_back(std::move(row));
-  }
-  return rows;
-}
-
-// The vertex pairs coupled by the edges and, with bending, by every
-// Laplacian row (2-ring neighbours).
-std::vector<std::pair<int, int>> CoupledPairs(
-    const std::vector<std::pair<int, int>>& edges,
-    const std::vector<std::vector<std::pair<int, double>>>& laplacian_rows) {
-  std::vector<std::pair<int, int>> pairs = edges;
-  for (const auto& row : laplacian_rows) {
-    for (const auto& [a, unused_a] : row) {
-      for (const auto& [b, unused_b] : row) {
-        if (a < b) pairs.emplace_back(a, b);
-      }
-    }
-  }
-  std::sort(pairs.begin(), pairs.end());
-  pairs.erase(std::unique(pairs.begin(), pairs.end()), pairs.end());
-  return pairs;
-}
-
 // The stiff-to-soft levels on the unit-height template `tmpl`, for one
 // parametrisation; residuals in the unit frame (`height` only scales the
 // per-level log line to the caller's units).
@@ -430,10 +392,7 @@ NonrigidResult RunLevels(const Vertices& tmpl, const Faces& faces, const Nonrigi
   NonrigidResult result;
 
   const std::vector<std::pair<int, int>> edges = UniqueEdges(faces);
-  const auto laplacian_rows = options.bending_weight > 0
-                                  ? LaplacianRows(n, edges)
-                                  : std::vector<std::vector<std::pair<int, double>>>();
-  Equations equations(n, CoupledPairs(edges, laplacian_rows));
+  Equations equations(n, edges);
   std::vector<int> edge_blocks(edges.size());
   for (size_t e = 0; e < edges.size(); ++e) {
     edge_blocks[e] = equations.PairBlock(edges[e].first, edges[e].second);
@@ -454,9 +413,6 @@ NonrigidResult RunLevels(const Vertices& tmpl, const Faces& faces, const Nonrigi
   for (const auto& [a, b] : edges) mean_squared_edge += (tmpl.row(a) - tmpl.row(b)).squaredNorm();
   if (!edges.empty()) mean_squared_edge /= edges.size();
   if (B == 1 && mean_squared_edge > 0) edge_scale = 1.0 / mean_squared_edge;
-  // A Laplacian row is ~ an edge length times a membrane difference.
-  const double bending_scale =
-      mean_squared_edge > 0 ? options.bending_weight * edge_scale / mean_squared_edge : 0.0;
   const Block edge_stiffness = Deformation::EdgeStiffness(options);
   const Eigen::Matrix<double, B, 3> prior = Deformation::Prior();
 
@@ -547,7 +503,7 @@ NonrigidResult RunLevels(const Vertices& tmpl, const Faces& faces, const Nonrigi
     NonrigidLevelReport report;
     report.stiffness = stiffness;
     const Vertices before_level = current;
-    // Stiffness, bending and identity prior do not change within a level.
+    // Stiffness and identity prior do not change within a level.
     equations.Clear();
     {
       const Block s = stiffness * edge_scale * edge_stiffness;
@@ -555,15 +511,6 @@ NonrigidResult RunLevels(const Vertices& tmpl, const Faces& faces, const Nonrigi
         equations.AddDiagonal(edges[e].first, s);
         equations.AddDiagonal(edges[e].second, s);
         equations.AddPair(edge_blocks[e], -s);
-      }
-      const Block bend = stiffness * bending_scale * edge_stiffness;
-      for (const auto& row : laplacian_rows) {
-        for (const auto& [a, ca] : row) {
-          for (const auto& [b, cb] : row) {
-            if (a < b) continue;  // the lower block (a, b) holds both halves
-            equations.AddLowerBlock(a, b, ca * cb * bend);
-          }
-        }
       }
       for (int i = 0; i < n; ++i) {
         equations.AddDiagonal(i, options.identity_weight * Block::Identity());

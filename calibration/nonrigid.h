@@ -7,8 +7,8 @@
 //  - "displacement": one affine map A of the whole template is fitted to the
 //    same data first (a membrane would pay for every global stretch), then
 //    every vertex gets a displacement d_i (C_i = A(V_i) + d_i); the stiffness
-//    term is the membrane energy sum over edges of ||d_i - d_j||^2
-//    (optionally plus a uniform-Laplacian bending term). As all data terms
+//    term is the membrane energy sum over edges of ||d_i - d_j||^2 (a
+//    uniform-Laplacian bending term was tried and never helped). As all data terms
 //    are point-to-point with scalar weights, the system is N x N and the
 //    same for x, y and z: a ~30-60x cheaper factorisation.
 // Regions without data follow their neighbours smoothly. The stiffness is
@@ -91,10 +91,6 @@ struct NonrigidOptions {
   // displacements).
   std::vector<double> displacement_stiffness_schedule = {0.3,   0.12,   0.045,  0.018,
                                                          0.009, 0.0045, 0.0021, 0.0009};
-  // Weight of a uniform-Laplacian bending term relative to the level's
-  // stiffness (0 = membrane only). Couples 2-ring neighbours, so the factor
-  // gets denser.
-  double bending_weight = 0.0;
   // Correspondence/solve rounds per stiffness level.
   int iterations_per_level = 4;
   // Points further than this fraction of the height from the current surface

@@ -225,7 +225,7 @@ TEST(NonrigidOptionsTest, RejectsBadOptions) {
   options.displacement_stiffness_schedule = {1.0, -1.0};
   EXPECT_THROW(options.Check(), InputError);
   options = NonrigidOptions();
-  options.bending_weight = -1;
+  options.silhouette_weight = -1;
   EXPECT_THROW(options.Check(), InputError);
 }
 

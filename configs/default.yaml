@@ -170,9 +170,6 @@ calibrate:
   # Tuned on the synthetic sample photo sets (3x stiffer or softer: within
   # noise; a bending term did not help).
   displacement_stiffness_schedule: [0.3, 0.12, 0.045, 0.018, 0.009, 0.0045, 0.0021, 0.0009]
-  # Displacement/affine: weight of a uniform-Laplacian bending term relative
-  # to the stiffness (0 = off; couples 2-ring neighbours, denser factor).
-  bending_weight: 0.0
   # Correspondence + solve rounds per stiffness level.
   iterations_per_level: 4
   # Non-rigid step ignores points further than this fraction of the height.
