@@ -9,6 +9,7 @@ add_library(headfit_calibration
   colmap_model.cc
   colmap_runner.cc
   face_mask.cc
+  image_io.cc
   head_segmentation.cc
   image_set.cc
   landmark_finder.cc

@@ -7,6 +7,7 @@
 #include <memory>
 #include <opencv2/imgcodecs.hpp>
 
+#include "calibration/image_io.h"
 #include "calibration/landmark_detector.h"
 #include "core/error.h"
 #include "core/file_util.h"
@@ -19,14 +20,6 @@ namespace {
 
 // Landmarks found inside a box predicted from neighbouring views are guesses.
 constexpr double kNeighbourConfidence = 0.25;
-
-void WritePngAtomic(const std::filesystem::path& path, const cv::Mat& image) {
-  AtomicFile file(path);
-  if (!cv::imwrite(file.temp_path().string(), image)) {
-    throw StageError("cannot write " + file.final_path().string());
-  }
-  file.Commit();
-}
 
 cv::Mat ReadPhoto(const PhotoInfo& photo) {
   cv::Mat image = cv::imread(photo.path.string(), cv::IMREAD_COLOR);
@@ -131,7 +124,7 @@ nlohmann::json FindLandmarks(const ImageSet& images, const LandmarksOptions& opt
       mask = SegmentHead(photos[i], found[i], silhouette);
       const std::filesystem::path relative = std::filesystem::path("silhouettes") / (stem + ".png");
       if (!mask.empty()) {
-        WritePngAtomic(out_dir / relative, mask);
+        WriteImageAtomic(out_dir / relative, mask);
         found[i].silhouette = relative.generic_string();
         ++num_silhouettes;
       } else {
@@ -142,7 +135,7 @@ nlohmann::json FindLandmarks(const ImageSet& images, const LandmarksOptions& opt
     DrawMaskOutline(overlay, mask, cv::Scalar(0, 230, 255),
                     std::max(1, std::min(overlay.cols, overlay.rows) / 700));
     DrawLandmarksOverlay(overlay, found[i], options.overlay_point_radius);
-    WritePngAtomic(out_dir / "overlays" / (stem + ".png"), overlay);
+    WriteImageAtomic(out_dir / "overlays" / (stem + ".png"), overlay);
   });
   Json json_images = Json::object();
   std::vector<std::string> without_face;

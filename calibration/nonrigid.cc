@@ -68,12 +68,11 @@ using Clock = std::chrono::steady_clock;
 // The normal equations of the per-vertex problem with B unknowns per vertex
 // and coordinate (B = 4: affine map, B = 1: displacement): BxB blocks on the
 // vertex graph and Bx3 right-hand-side blocks. Data rows only couple the
-// vertices of one face, i.e. edges. The
-// matrix is symmetric and CHOLMOD reads only its lower triangle, so only
-// blocks (i, j) with i >= j are stored, in a compressed-column pattern built
-// once: every solve then adds into the values in place (no triplets, no
-// re-sorting, no allocation), which is what made the assembly cost as much
-// as the factorisation.
+// vertices of one face, i.e. edges. The matrix is symmetric and CHOLMOD reads
+// only its lower triangle, so only blocks (i, j) with i >= j are stored, in a
+// compressed-column pattern built once: every solve then adds into the values in place (no
+// triplets, no re-sorting, no allocation), which is what made the assembly cost as much as the
+// factorisation.
 template <int B>
 class NormalEquations {
  public:
@@ -288,6 +287,16 @@ Eigen::Vector3d RayTargetFor(const RayTarget& ray, const Eigen::Vector3d& x) {
   return ray.origin + t * ray.direction;
 }
 
+// RMS distance of the rays' bound points to their rays (0 without rays).
+double RmsRayDistance(const std::vector<RayTarget>& rays, const Vertices& current) {
+  double sum = 0;
+  for (const auto& r : rays) {
+    const Eigen::Vector3d x = r.point.On(current);
+    sum += (x - RayTargetFor(r, x)).squaredNorm();
+  }
+  return rays.empty() ? 0.0 : std::sqrt(sum / rays.size());
+}
+
 // `rims`: the silhouette rays of the level's last round (matched before its
 // solve; re-matching them costs as much as a round's rim search).
 void Evaluate(const NonrigidData& data, const std::vector<PointMatch>& matches,
@@ -300,20 +309,10 @@ void Evaluate(const NonrigidData& data, const std::vector<PointMatch>& matches,
   sum = 0;
   for (const auto& l : data.landmarks) sum += (l.point.On(current) - l.target).squaredNorm();
   report->rms_landmarks = data.landmarks.empty() ? 0.0 : std::sqrt(sum / data.landmarks.size());
-  sum = 0;
-  for (const auto& r : data.rays) {
-    const Eigen::Vector3d x = r.point.On(current);
-    sum += (x - RayTargetFor(r, x)).squaredNorm();
-  }
-  report->rms_rays = data.rays.empty() ? 0.0 : std::sqrt(sum / data.rays.size());
+  report->rms_rays = RmsRayDistance(data.rays, current);
   if (data.silhouette_rays) {
-    sum = 0;
-    for (const auto& r : rims) {
-      const Eigen::Vector3d x = r.point.On(current);
-      sum += (x - RayTargetFor(r, x)).squaredNorm();
-    }
     report->num_silhouette = static_cast<int>(rims.size());
-    report->rms_silhouette = rims.empty() ? 0.0 : std::sqrt(sum / rims.size());
+    report->rms_silhouette = RmsRayDistance(rims, current);
   }
 }
 
@@ -420,9 +419,18 @@ NonrigidResult RunLevels(const Vertices& tmpl, const Faces& faces, const Nonrigi
   bool pattern_known = false;
   Eigen::MatrixXd x;  // the unknowns, B rows per vertex
 
-  double landmark_total = 0, ray_total = 0;
+  double landmark_total = 0;
   for (const auto& l : data.landmarks) landmark_total += l.weight;
-  for (const auto& r : data.rays) ray_total += r.weight;
+  // Rays weighted together by `weight` (normalised to one row per vertex),
+  // each to the closest point of its ray to the current bound point.
+  const auto sink_rays = [n](const std::vector<RayTarget>& rays, double weight,
+                             const Vertices& current, const auto& sink) {
+    double total = 0;
+    for (const auto& r : rays) total += r.weight;
+    if (!(total > 0)) return;
+    const double each = weight * n / total;
+    for (const auto& r : rays) sink(r.point, RayTargetFor(r, r.point.On(current)), each * r.weight);
+  };
   // Calls sink(bound point, target, weight) for every data row at the
   // current surface: gated, trimmed, Cauchy-weighted point matches, the 3D
   // landmarks and the closest points on the 2D landmarks' viewing rays.
@@ -444,22 +452,10 @@ NonrigidResult RunLevels(const Vertices& tmpl, const Faces& faces, const Nonrigi
       const double each = options.landmark_weight * n / landmark_total;
       for (const auto& l : data.landmarks) sink(l.point, l.target, each * l.weight);
     }
-    if (ray_total > 0) {
-      const double each = options.ray_weight * n / ray_total;
-      for (const auto& r : data.rays) {
-        sink(r.point, RayTargetFor(r, r.point.On(current)), each * r.weight);
-      }
-    }
+    sink_rays(data.rays, options.ray_weight, current, sink);
     if (data.silhouette_rays && options.silhouette_weight > 0) {
       rims = data.silhouette_rays(current);
-      double rim_total = 0;
-      for (const auto& r : rims) rim_total += r.weight;
-      if (rim_total > 0) {
-        const double each = options.silhouette_weight * n / rim_total;
-        for (const auto& r : rims) {
-          sink(r.point, RayTargetFor(r, r.point.On(current)), each * r.weight);
-        }
-      }
+      sink_rays(rims, options.silhouette_weight, current, sink);
     }
   };
 

@@ -13,6 +13,7 @@
 #include "calibration/colmap_model.h"
 #include "calibration/colmap_runner.h"
 #include "calibration/face_mask.h"
+#include "calibration/image_io.h"
 #include "core/config.h"
 #include "core/error.h"
 #include "core/file_util.h"
@@ -291,11 +292,7 @@ nlohmann::json Reconstruct(const ImageSet& images,
       }
       const auto path = colmap_dir / "masks" / (colmap_name_of[photo.name] + ".png");
       std::filesystem::create_directories(path.parent_path());
-      AtomicFile file(path);
-      if (!cv::imwrite(file.temp_path().string(), mask)) {
-        throw StageError("cannot write " + path.string());
-      }
-      file.Commit();
+      WriteImageAtomic(path, mask);
     }
     if (!unmasked.empty()) {
       LogWarning("no landmarks, so no face mask, for: " + JoinNames(unmasked));

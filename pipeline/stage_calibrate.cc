@@ -4,6 +4,7 @@
 // reprojection.json and one overlay PNG per registered view.
 #include <algorithm>
 #include <cmath>
+#include <map>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <string>
@@ -11,6 +12,8 @@
 
 #include "calibration/calibrate.h"
 #include "calibration/head_segmentation.h"
+#include "calibration/image_io.h"
+#include "calibration/landmarks.h"
 #include "core/error.h"
 #include "core/file_util.h"
 #include "core/log.h"
@@ -79,11 +82,7 @@ void WriteOverlay(const std::filesystem::path& photo, const std::filesystem::pat
                      cv::LINE_AA);
     }
   }
-  AtomicFile file(out);
-  if (!cv::imwrite(file.temp_path().string(), image)) {
-    throw StageError("calibrate: cannot write " + out.string());
-  }
-  file.Commit();
+  WriteImageAtomic(out, image);
 }
 
 // The head masks the landmarks stage wrote ("silhouette" of an image's
@@ -92,17 +91,11 @@ void WriteOverlay(const std::filesystem::path& photo, const std::filesystem::pat
 std::vector<std::filesystem::path> LoadSilhouettes(const std::filesystem::path& landmarks_json,
                                                    std::vector<CalibrationView>* views) {
   std::vector<std::filesystem::path> files;
-  const Json all = ReadJsonFile(landmarks_json);
-  if (!all.contains("images") || !all["images"].is_object()) return files;
-  const Json& images = all["images"];
+  const std::map<std::string, ImageLandmarks> images = ReadLandmarksFile(landmarks_json);
   for (CalibrationView& view : *views) {
-    if (!view.registered || !images.contains(view.name)) continue;
-    const Json& entry = images[view.name];
-    if (!entry.is_object() || !entry.contains("silhouette") || !entry["silhouette"].is_string()) {
-      continue;
-    }
-    const std::filesystem::path path =
-        landmarks_json.parent_path() / entry["silhouette"].get<std::string>();
+    const auto it = images.find(view.name);
+    if (!view.registered || it == images.end() || it->second.silhouette.empty()) continue;
+    const std::filesystem::path path = landmarks_json.parent_path() / it->second.silhouette;
     const cv::Mat mask = cv::imread(path.string(), cv::IMREAD_GRAYSCALE);
     if (mask.empty()) {
       throw InputError(path.string() + ": cannot read the silhouette mask of " + view.name);

@@ -16,6 +16,7 @@
 #include <optional>
 #include <sstream>
 
+#include "calibration/image_io.h"
 #include "core/error.h"
 #include "core/log.h"
 #include "core/markup.h"
@@ -58,14 +59,6 @@ std::string Format(const char* format, double value) {
   char buffer[64];
   std::snprintf(buffer, sizeof(buffer), format, value);
   return buffer;
-}
-
-void WriteImageAtomic(const fs::path& path, const cv::Mat& image) {
-  AtomicFile file(path);
-  if (!cv::imwrite(file.temp_path().string(), image)) {
-    throw StageError(path.string() + ": cannot write image");
-  }
-  file.Commit();
 }
 
 // Optional JSON output of a stage: null when the stage did not complete.
