@@ -236,6 +236,13 @@ fit:
   # ... then a smooth fade to weight 1 over this further fraction (back: the
   # fade-in depth behind its plane).
   region_falloff: 0.04
+  # Residual metric: C's vertices are placed across the surface by the data
+  # but along it only near the landmarks, so after the Euclidean fit a second
+  # pass (pose held) measures each residual's component along the surface
+  # with this weight, rising to 1 within tangential_radius x head height of
+  # a landmark (fitting/tangential_metric.h). 1 = the plain Euclidean loss.
+  tangential_weight: 0.3
+  tangential_radius: 0.03
   # Estimate rotation + translation of C jointly with alpha. On by default:
   # C comes from photos and is only placed in O's frame by a similarity.
   estimate_pose: true

@@ -9,6 +9,7 @@ add_library(headfit_fitting
   normal_equations.cc
   region_weights.cc
   solvers.cc
+  tangential_metric.cc
   weights.cc
 )
 target_include_directories(headfit_fitting PUBLIC ${PROJECT_SOURCE_DIR})
@@ -23,7 +24,7 @@ target_link_libraries(headfit_fitting_test_models PUBLIC headfit_models)
 headfit_add_test(NAME fitting_test
   SOURCES box_qp_test.cc loss_test.cc fit_test.cc identifiability_test.cc
           fit_outputs_test.cc real_models_test.cc region_weights_test.cc
-          normal_equations_test.cc
+          normal_equations_test.cc tangential_metric_test.cc
   LIBS headfit_fitting headfit_fitting_test_models)
 
 headfit_add_test(NAME fitting_slow_test

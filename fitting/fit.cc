@@ -6,6 +6,7 @@
 #include "core/error.h"
 #include "core/log.h"
 #include "fitting/solvers.h"
+#include "fitting/tangential_metric.h"
 
 namespace headfit {
 FitResult FitModel(const HeadModel& model, const Vertices& calibrated, const FitOptions& options) {
@@ -84,12 +85,57 @@ FitResult FitModel(const HeadModel& model, const Vertices& calibrated, const Fit
         WeightedUmeyama(calibrated, problem.start_vertices, problem.omega, options.estimate_scale);
   }
 
+  auto solve = [&](const FitProblem& p) {
+    if (options.solver == "gd") return SolveGradientDescent(p, options);
+    if (p.model->HasJacobian()) return SolveIrls(p, options, options.solver == "ceres");
+    return SolveBlackBox(p, options, options.solver == "ceres");
+  };
   // Initialised from the solver's prvalue (no copy of its Jacobian).
-  SolverResult solved = [&]() {
-    if (options.solver == "gd") return SolveGradientDescent(problem, options);
-    if (model.HasJacobian()) return SolveIrls(problem, options, options.solver == "ceres");
-    return SolveBlackBox(problem, options, options.solver == "ceres");
-  }();
+  SolverResult solved = solve(problem);
+
+  // Second pass in the tangential metric, from the Euclidean optimum with
+  // its pose held: the pose needs the tangential components (they fix
+  // rotation and scale), alpha is better off without the untrusted ones.
+  const TangentialMetric metric = MakeTangentialMetric(
+      model, problem.start_vertices, options.tangential_weight, options.tangential_radius);
+  if (!metric.IsIdentity()) {
+    const MetricModel seen(model, metric);
+    FitProblem second;
+    second.model = &seen;
+    second.target = metric.Apply(solved.pose.Apply(calibrated));
+    second.omega = problem.omega;
+    second.free_params = problem.free_params;
+    second.start_alpha = solved.alpha;
+    second.start_vertices = metric.Apply(solved.vertices);
+    second.diagonal = problem.diagonal;
+    second.jacobian_constant = problem.jacobian_constant;
+    const Eigen::SparseMatrix<double> euclidean_jacobian = solved.jacobian;
+    if (model.HasJacobian()) {
+      second.start_jacobian = metric.Apply(euclidean_jacobian);
+    } else {
+      second.start_dense_jacobian = metric.Apply(Eigen::MatrixXd(euclidean_jacobian));
+    }
+    SolverResult refined = solve(second);
+    LogVerbose("fit: tangential metric pass: " + std::to_string(refined.iterations) +
+               " iterations, loss " + std::to_string(refined.loss));
+    refined.pose = solved.pose;
+    refined.vertices = model.Evaluate(refined.alpha);
+    refined.iterations += solved.iterations;
+    refined.jacobian_evaluations += solved.jacobian_evaluations;
+    refined.loss_history.insert(refined.loss_history.begin(), solved.loss_history.begin(),
+                                solved.loss_history.end());
+    // The identifiability analysis works in the Euclidean metric (its pose
+    // columns need it): the model's own Jacobian at the final alpha.
+    if (model.HasJacobian()) {
+      RowJacobian j = FreeColumns(model.Jacobian(refined.alpha), problem.free_params);
+      refined.jacobian.swap(j);
+      ++refined.jacobian_evaluations;
+    } else {
+      refined.jacobian.swap(solved.jacobian);
+    }
+    refined.normal.reset();
+    solved = std::move(refined);
+  }
   const auto solved_at = std::chrono::steady_clock::now();
 
   result.alpha = solved.alpha;
@@ -98,6 +144,7 @@ FitResult FitModel(const HeadModel& model, const Vertices& calibrated, const Fit
   result.fitted = solved.vertices;
   result.target = solved.pose.Apply(calibrated);
   result.loss = WeightedLoss(result.fitted, result.target, problem.omega, &result.residuals);
+  if (!metric.IsIdentity()) result.loss = solved.loss;
   result.solver = options.solver;
   result.termination = solved.termination;
   result.iterations = solved.iterations;

@@ -26,7 +26,7 @@ struct FitResult {
   Vertices target;            // C' (C in the model frame)
   Eigen::VectorXd residuals;  // |C'_i - T_i(alpha)|
   VertexWeights weights;
-  double loss = 0.0;
+  double loss = 0.0;  // F at alpha, in the tangential metric when that is on
   std::string solver;
   std::string termination;
   int iterations = 0;

@@ -17,6 +17,10 @@ void FitOptions::Check() const {
               "must be in [0, 1)");
   CheckOption(region_falloff >= 0.0 && region_falloff < 1.0, "fit.region_falloff",
               "must be in [0, 1)");
+  CheckOption(tangential_weight >= 0.0 && tangential_weight <= 1.0, "fit.tangential_weight",
+              "must be in [0, 1]");
+  CheckOption(tangential_radius > 0.0 && tangential_radius < 1.0, "fit.tangential_radius",
+              "must be in (0, 1)");
   CheckOption(!estimate_scale || estimate_pose, "fit.estimate_scale",
               "needs fit.estimate_pose: true");
   CheckOption(max_iterations >= 1, "fit.max_iterations", "must be >= 1");
@@ -58,6 +62,8 @@ FitOptions FitOptions::FromConfig(const Config& config) {
   }
   o.region_radius = config.GetDouble("fit.region_radius");
   o.region_falloff = config.GetDouble("fit.region_falloff");
+  o.tangential_weight = config.GetDouble("fit.tangential_weight");
+  o.tangential_radius = config.GetDouble("fit.tangential_radius");
   o.estimate_pose = config.GetBool("fit.estimate_pose");
   o.estimate_scale = config.GetBool("fit.estimate_scale");
   o.max_iterations = config.GetInt("fit.max_iterations");

@@ -31,6 +31,12 @@ struct FitOptions {
   // landmarks, then a smooth fade to 1 over region_falloff x head height.
   double region_radius = 0.06;
   double region_falloff = 0.04;
+  // Residual metric (tangential_metric.h): the weight of a residual's
+  // component along the surface far from the landmarks (1 = the plain
+  // Euclidean loss; then no second pass), and the radius (fraction of the
+  // head height) within which the landmarks make it trusted.
+  double tangential_weight = 1.0;
+  double tangential_radius = 0.03;
   // Estimate rotation and translation of C jointly with alpha.
   bool estimate_pose = false;
   // With estimate_pose: also estimate a uniform scale.
