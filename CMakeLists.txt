@@ -26,7 +26,13 @@ endif()
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Ceres REQUIRED)
-find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d features2d objdetect)
+# Not imgcodecs: its Debian build loads ~120 libraries (GDAL, GDCM, poppler,
+# ...) into every process, 0.2 s before main(); images go through
+# render/image_codec.h. Targets link the components they use, not
+# ${OpenCV_LIBS} (which names them all).
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc calib3d features2d objdetect)
+# Face landmarks (calibration/) and an independent JPEG encoder for tests.
+find_package(dlib REQUIRED)
 find_package(OpenMesh REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(yaml-cpp REQUIRED)

@@ -1,15 +1,13 @@
 # calibration module: landmarks (dlib, annotations), COLMAP reconstruction,
 # landmark triangulation and metric scale; later the calibrate stage.
-find_package(dlib REQUIRED)
 find_package(SQLite3 REQUIRED)
 # ArUco markers for the metric scale (OpenCV contrib, Debian libopencv-contrib-dev).
-find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs objdetect aruco)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc objdetect aruco)
 
 add_library(headfit_calibration
   colmap_model.cc
   colmap_runner.cc
   face_mask.cc
-  image_io.cc
   head_segmentation.cc
   image_set.cc
   landmark_finder.cc
@@ -21,7 +19,7 @@ add_library(headfit_calibration
 )
 target_include_directories(headfit_calibration PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(headfit_calibration
-  PUBLIC headfit_core headfit_models opencv_core opencv_imgproc opencv_imgcodecs
+  PUBLIC headfit_core headfit_models headfit_image_codec opencv_core opencv_imgproc
   PRIVATE opencv_objdetect opencv_aruco
           Ceres::ceres dlib::dlib SQLite::SQLite3)
 

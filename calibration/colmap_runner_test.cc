@@ -8,7 +8,6 @@
 #include <Eigen/Geometry>
 #include <chrono>
 #include <cmath>
-#include <opencv2/imgcodecs.hpp>
 #include <random>
 
 #include "calibration/reconstruction.h"
@@ -16,6 +15,7 @@
 #include "core/file_util.h"
 #include "core/mesh.h"
 #include "core/testing.h"
+#include "render/image_codec.h"
 
 namespace headfit {
 namespace {
@@ -130,7 +130,7 @@ Scene RenderScene(const std::string& name, int num_views, double arc_deg) {
     }
     char file_name[32];
     std::snprintf(file_name, sizeof(file_name), "view_%03d.png", v);
-    cv::imwrite((scene.dir / file_name).string(), image);
+    WriteImageAtomic(scene.dir / file_name, image);
     PhotoInfo photo;
     photo.name = file_name;
     photo.path = scene.dir / file_name;
@@ -287,7 +287,7 @@ TEST(ReconstructTest, TooFewRegisteredIsAClearError) {
   set.photos_dir = dir;
   for (int v = 0; v < 3; ++v) {
     const std::string name = "blank_" + std::to_string(v) + ".png";
-    cv::imwrite((dir / name).string(), cv::Mat(120, 160, CV_8UC3, cv::Scalar(90, 90, 90)));
+    WriteImageAtomic(dir / name, cv::Mat(120, 160, CV_8UC3, cv::Scalar(90, 90, 90)));
     PhotoInfo photo;
     photo.name = name;
     photo.path = dir / name;

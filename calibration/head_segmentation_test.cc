@@ -5,7 +5,6 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "core/config.h"
@@ -15,6 +14,7 @@
 #include "core/testing.h"
 #include "models/model.h"
 #include "render/camera.h"
+#include "render/image_codec.h"
 #include "render/rasterizer.h"
 #include "render/renderer.h"
 #include "render/rig.h"
@@ -158,8 +158,7 @@ TEST(HeadSegmentationTest, SamplePhotosMatchTheTruthMesh) {
     const PinholeCamera camera = PinholeCamera::FromJson(camera_json, name);
     RasterOptions raster;
     const cv::Mat truth_mask = CoverageMask(Rasterize(camera, mesh.vertices, mesh.faces, raster));
-    const cv::Mat photo = cv::imread((photos / name).string(), cv::IMREAD_COLOR);
-    ASSERT_FALSE(photo.empty()) << name;
+    const cv::Mat photo = ReadBgrImage(photos / name);
     const auto start = std::chrono::steady_clock::now();
     const cv::Mat mask = SegmentHead(photo, landmarks.at(name), HeadSegmentationOptions{});
     total_seconds += SecondsSince(start);

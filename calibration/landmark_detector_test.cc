@@ -3,13 +3,13 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
-#include <opencv2/imgcodecs.hpp>
 
 #include "calibration/image_set.h"
 #include "calibration/landmark_finder.h"
 #include "core/error.h"
 #include "core/file_util.h"
 #include "core/testing.h"
+#include "render/image_codec.h"
 
 namespace headfit {
 namespace {
@@ -20,8 +20,7 @@ constexpr double kMaxNormalizedError = 0.05;
 TEST(LandmarkDetectorTest, DlibMatchesTheAnnotatedPhoto) {
   HEADFIT_REQUIRE_SHARED("faces/takeo.ppm");
   const auto dir = testing::SharedDataDir() / "faces";
-  const cv::Mat photo = cv::imread((dir / "takeo.ppm").string(), cv::IMREAD_COLOR);
-  ASSERT_FALSE(photo.empty());
+  const cv::Mat photo = ReadBgrImage(dir / "takeo.ppm");
   const ImageLandmarks reference = ReadPtsFile(dir / "takeo.pts");
   FaceLandmarkDetector detector{LandmarksOptions{}};
   const auto start = std::chrono::steady_clock::now();
@@ -99,7 +98,7 @@ TEST(FindLandmarksTest, AutoUsesAnnotationDlibDetects) {
 TEST(FindLandmarksTest, PhotosWithoutFaceAreNamedInTheError) {
   const auto dir = testing::MakeTempDir("no-face");
   cv::Mat grey(240, 320, CV_8UC3, cv::Scalar(128, 128, 128));
-  ASSERT_TRUE(cv::imwrite((dir / "wall.png").string(), grey));
+  WriteImageAtomic(dir / "wall.png", grey);
   LandmarksOptions options;
   options.backend = "dlib";
   std::vector<std::filesystem::path> inputs;

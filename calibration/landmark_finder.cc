@@ -5,14 +5,13 @@
 #include <chrono>
 #include <map>
 #include <memory>
-#include <opencv2/imgcodecs.hpp>
 
-#include "calibration/image_io.h"
 #include "calibration/landmark_detector.h"
 #include "core/error.h"
 #include "core/file_util.h"
 #include "core/log.h"
 #include "core/parallel.h"
+#include "render/image_codec.h"
 
 namespace headfit {
 
@@ -20,12 +19,6 @@ namespace {
 
 // Landmarks found inside a box predicted from neighbouring views are guesses.
 constexpr double kNeighbourConfidence = 0.25;
-
-cv::Mat ReadPhoto(const PhotoInfo& photo) {
-  cv::Mat image = cv::imread(photo.path.string(), cv::IMREAD_COLOR);
-  if (image.empty()) throw InputError(photo.path.string() + ": cannot read the photo");
-  return image;
-}
 
 }  // namespace
 
@@ -56,7 +49,7 @@ nlohmann::json FindLandmarks(const ImageSet& images, const LandmarksOptions& opt
   std::vector<cv::Mat> photos(n);
   // Decoding is independent per photo (and most of the time with
   // annotations); the detector below is one shared object, so it runs in order.
-  ParallelFor(n, 0, [&](int i) { photos[i] = ReadPhoto(images.images[i]); });
+  ParallelFor(n, 0, [&](int i) { photos[i] = ReadBgrImage(images.images[i].path); });
   Progress progress("landmarks", n);
   for (int i = 0; i < n; ++i) {
     const PhotoInfo& photo = images.images[i];

@@ -6,19 +6,18 @@
 #include <cstdint>
 #include <cstdio>
 #include <fstream>
-#include <opencv2/imgcodecs.hpp>
 #include <optional>
 #include <set>
 
 #include "calibration/colmap_model.h"
 #include "calibration/colmap_runner.h"
 #include "calibration/face_mask.h"
-#include "calibration/image_io.h"
 #include "core/config.h"
 #include "core/error.h"
 #include "core/file_util.h"
 #include "core/log.h"
 #include "core/mesh.h"
+#include "render/image_codec.h"
 
 namespace headfit {
 
@@ -545,8 +544,7 @@ nlohmann::json Reconstruct(const ImageSet& images,
     std::vector<MarkerObservation> markers;
     for (const auto& [name, camera] : registered) {
       const PhotoInfo* photo = images.Find(name);
-      const cv::Mat image = cv::imread(photo->path.string(), cv::IMREAD_GRAYSCALE);
-      if (image.empty()) throw InputError(photo->path.string() + ": cannot read the photo");
+      const cv::Mat image = ReadGrayImage(photo->path);
       const auto found = DetectArucoMarkers(image, static_cast<int>(marker_views.size()),
                                             options.scale.marker_dictionary);
       markers.insert(markers.end(), found.begin(), found.end());

@@ -19,7 +19,7 @@ std::string ReadFileToString(const fs::path& path);
 // followed by a rename, so readers never see a half-written file.
 void WriteFileAtomic(const fs::path& path, std::string_view content);
 
-// For writers that need a path (OpenCV, OpenMesh, external tools): write to
+// For writers that need a path (OpenMesh, external tools): write to
 // temp_path(), then Commit() renames it onto the final path. A destroyed,
 // uncommitted AtomicFile removes its temporary file.
 class AtomicFile {
@@ -41,7 +41,7 @@ class AtomicFile {
 };
 
 // A temporary file name beside `path` that keeps its extension (writers such
-// as cv::imwrite pick the format from it): "a.png" -> "a.tmp-<pid>-<n>.png".
+// as OpenMesh pick the format from it): "a.obj" -> "a.tmp-<pid>-<n>.obj".
 fs::path TemporaryPathFor(const fs::path& path);
 
 // True for names made by TemporaryPathFor (left over by a killed process).

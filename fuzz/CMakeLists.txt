@@ -36,6 +36,8 @@ add_library(headfit_fuzz_morph STATIC
 target_link_libraries(headfit_fuzz_morph PUBLIC headfit_core)
 headfit_add_fuzzer(fuzz_target fuzz_target.cc headfit_fuzz_morph)
 headfit_add_fuzzer(fuzz_model_json fuzz_model_json.cc headfit_fuzz_morph)
+# The photo decoders (render/image_codec.cc: libpng, libjpeg, libtiff).
+headfit_add_fuzzer(fuzz_image_decode fuzz_image_decode.cc headfit_image_codec)
 # The TGA reader of the LAD textures (render/), alone.
 add_library(headfit_fuzz_tga STATIC ${PROJECT_SOURCE_DIR}/render/tga.cc)
 target_link_libraries(headfit_fuzz_tga PUBLIC headfit_core)

@@ -29,7 +29,9 @@ set_target_properties(headfit_blackbox_example PROPERTIES
 
 # Shaded front/side preview with the landmark overlay (a visual check).
 add_executable(headfit_model_preview tools/model_preview.cc)
-target_link_libraries(headfit_model_preview PRIVATE headfit_models ${OpenCV_LIBS})
+# headfit_image_codec is defined in render/ (resolved at generate time).
+target_link_libraries(headfit_model_preview PRIVATE headfit_models headfit_image_codec opencv_core
+                      opencv_imgproc)
 
 headfit_add_test(NAME models_test
   SOURCES linear_morphs_test.cc morph_model_test.cc sample_model_test.cc lad_test.cc

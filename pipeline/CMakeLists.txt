@@ -20,7 +20,7 @@ target_include_directories(headfit_pipeline PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(headfit_pipeline
   PUBLIC headfit_core headfit_models
   PRIVATE headfit_fitting headfit_render headfit_calibration headfit_calibrate
-          CLI11::CLI11 ${OpenCV_LIBS} Threads::Threads)
+          CLI11::CLI11 headfit_image_codec opencv_core opencv_imgproc Threads::Threads)
 
 add_executable(headfit main.cc)
 target_link_libraries(headfit PRIVATE headfit_pipeline CLI11::CLI11)
@@ -28,4 +28,4 @@ set_target_properties(headfit PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINA
 
 headfit_add_test(NAME pipeline_test
   SOURCES workspace_test.cc
-  LIBS headfit_pipeline ${OpenCV_LIBS})
+  LIBS headfit_pipeline headfit_image_codec opencv_core dlib::dlib)  # dlib: JPEG test photos

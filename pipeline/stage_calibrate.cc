@@ -5,14 +5,12 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <string>
 #include <vector>
 
 #include "calibration/calibrate.h"
 #include "calibration/head_segmentation.h"
-#include "calibration/image_io.h"
 #include "calibration/landmarks.h"
 #include "core/error.h"
 #include "core/file_util.h"
@@ -20,6 +18,7 @@
 #include "core/mesh.h"
 #include "core/parallel.h"
 #include "pipeline/stage.h"
+#include "render/image_codec.h"
 
 namespace headfit {
 
@@ -29,9 +28,11 @@ namespace {
 void WriteOverlay(const std::filesystem::path& photo, const std::filesystem::path& out,
                   const CalibrationView& view, const Vertices& world, const Faces& faces,
                   const std::vector<std::optional<Eigen::Vector3d>>& model_landmarks) {
-  cv::Mat image = cv::imread(photo.string(), cv::IMREAD_COLOR);
-  if (image.empty()) {
-    LogWarning("calibrate: cannot read " + photo.string() + "; no overlay for it");
+  cv::Mat image;
+  try {
+    image = ReadBgrImage(photo);
+  } catch (const InputError& e) {
+    LogWarning(std::string("calibrate: ") + e.what() + "; no overlay for it");
     return;
   }
   const Eigen::Vector3d center = view.Center();
@@ -96,9 +97,11 @@ std::vector<std::filesystem::path> LoadSilhouettes(const std::filesystem::path& 
     const auto it = images.find(view.name);
     if (!view.registered || it == images.end() || it->second.silhouette.empty()) continue;
     const std::filesystem::path path = landmarks_json.parent_path() / it->second.silhouette;
-    const cv::Mat mask = cv::imread(path.string(), cv::IMREAD_GRAYSCALE);
-    if (mask.empty()) {
-      throw InputError(path.string() + ": cannot read the silhouette mask of " + view.name);
+    cv::Mat mask;
+    try {
+      mask = ReadGrayImage(path);
+    } catch (const InputError& e) {
+      throw InputError(std::string(e.what()) + ": the silhouette mask of " + view.name);
     }
     if ((view.width > 0 && mask.cols != view.width) ||
         (view.height > 0 && mask.rows != view.height)) {

@@ -10,20 +10,16 @@
 // PHOTOS_DIR/intrinsics.json, {"images": {name: {"fx","fy","cx","cy",
 // ["camera_from_world": 4x4 row-major]}}}, which `headfit synth` writes
 // because PNG has no EXIF.
-#include <unistd.h>
-
 #include <algorithm>
 #include <cctype>
-#include <cstdio>
-#include <iostream>
 #include <map>
-#include <opencv2/imgcodecs.hpp>
 
 #include "core/error.h"
 #include "core/log.h"
 #include "pipeline/image_info.h"
 #include "pipeline/stage.h"
 #include "pipeline/workspace.h"
+#include "render/image_codec.h"
 
 namespace headfit {
 namespace {
@@ -74,53 +70,25 @@ void CheckComplete(const std::string& bytes, const ImageHeader& header, const st
   }
 }
 
-// Decodes a photo. libjpeg decodes damaged data anyway (filling in grey) and
-// says so only on stderr ("Corrupt JPEG data: ..."), libpng prints its errors
-// there too: what the codecs print is captured, damage makes the photo
-// unusable (InputError), anything else becomes a warning naming the photo.
-cv::Mat DecodePhoto(const std::string& bytes, const std::string& source) {
-  const std::vector<uchar> buffer(bytes.begin(), bytes.end());
-  std::FILE* capture = std::tmpfile();
-  int saved_stderr = -1;
-  if (capture != nullptr) {
-    std::cerr.flush();
-    std::fflush(stderr);
-    saved_stderr = ::dup(STDERR_FILENO);
-    if (saved_stderr >= 0) ::dup2(::fileno(capture), STDERR_FILENO);
+// Decodes a photo. libjpeg decodes damaged data anyway (filling in grey)
+// and says so only in a warning ("Corrupt JPEG data: ..."); the codec catches
+// what libjpeg and libpng report (nothing reaches stderr): damage makes the
+// photo unusable (InputError), any other message becomes a warning naming
+// the photo. The pixels are used as stored (no EXIF rotation).
+cv::Mat DecodePhoto(const std::string& bytes, const std::string& source, long long max_pixels) {
+  const auto first_line = [](const std::string& message) {
+    std::string line = message.substr(0, message.find('\n'));
+    if (line.size() > 200) line = line.substr(0, 200) + "...";
+    return line;
+  };
+  DecodedImage decoded = DecodeImage(bytes, source, PixelFormat::kBgr, max_pixels);
+  if (!decoded.damage.empty()) {
+    throw InputError(source + ": corrupt image data (" + first_line(decoded.damage) + ")");
   }
-  cv::Mat image;
-  std::string codec_error;
-  try {
-    image = cv::imdecode(buffer, cv::IMREAD_COLOR);
-  } catch (const cv::Exception& e) {
-    codec_error = e.what();
+  if (!decoded.warnings.empty()) {
+    LogWarning(source + ": the image decoder says: " + first_line(decoded.warnings.front()));
   }
-  std::string printed;
-  if (saved_stderr >= 0) {
-    std::fflush(stderr);
-    ::dup2(saved_stderr, STDERR_FILENO);
-    ::close(saved_stderr);
-    std::rewind(capture);
-    char chunk[512];
-    size_t n = 0;
-    while ((n = std::fread(chunk, 1, sizeof(chunk), capture)) > 0) printed.append(chunk, n);
-  }
-  if (capture != nullptr) std::fclose(capture);
-  std::string first_line = printed.substr(0, printed.find('\n'));
-  if (first_line.size() > 200) first_line = first_line.substr(0, 200) + "...";
-  const bool damaged = printed.find("Corrupt JPEG data") != std::string::npos ||
-                       printed.find("Premature end of JPEG") != std::string::npos ||
-                       printed.find("libpng error") != std::string::npos;
-  if (damaged) throw InputError(source + ": corrupt image data (" + first_line + ")");
-  if (image.empty()) {
-    throw InputError(source + ": cannot decode image (corrupt?" +
-                     (codec_error.empty() && first_line.empty()
-                          ? std::string()
-                          : ": " + (first_line.empty() ? codec_error : first_line)) +
-                     ")");
-  }
-  if (!first_line.empty()) LogWarning(source + ": the image decoder says: " + first_line);
-  return image;
+  return decoded.pixels;
 }
 
 Json ReadSidecar(const fs::path& photos_dir) {
@@ -213,7 +181,7 @@ void RunIngestStage(StageContext& context) {
                          std::to_string(header.height) + " pixels, more than ingest.max_pixels");
       }
       CheckComplete(bytes, header, file.string());
-      const cv::Mat image = DecodePhoto(bytes, file.string());
+      const cv::Mat image = DecodePhoto(bytes, file.string(), options.max_pixels);
       if (image.cols != header.width || image.rows != header.height) {
         throw InputError(file.string() + ": decoded size differs from its header");
       }

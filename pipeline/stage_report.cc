@@ -11,12 +11,10 @@
 #include <cmath>
 #include <cstdio>
 #include <mutex>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <optional>
 #include <sstream>
 
-#include "calibration/image_io.h"
 #include "core/error.h"
 #include "core/log.h"
 #include "core/markup.h"
@@ -25,6 +23,7 @@
 #include "pipeline/stage.h"
 #include "pipeline/workspace.h"
 #include "render/camera.h"
+#include "render/image_codec.h"
 #include "render/rasterizer.h"
 
 namespace headfit {
@@ -327,7 +326,12 @@ void RunReportStage(StageContext& context) {
       const Json& record = records[i];
       const std::string name = record.value("name", "");
       const fs::path path = record.value("path", "");
-      cv::Mat photo = cv::imread(path.string(), cv::IMREAD_COLOR);
+      cv::Mat photo;
+      try {
+        photo = ReadBgrImage(path);
+      } catch (const InputError&) {
+        // Left out of the report (was_read stays 0).
+      }
       {
         std::lock_guard<std::mutex> lock(progress_mutex);
         progress.Step();

@@ -1,13 +1,15 @@
 #include "pipeline/workspace.h"
 
+#include <dlib/image_io.h>
+#include <dlib/opencv/cv_image.h>
 #include <gtest/gtest.h>
 
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
+#include <opencv2/core.hpp>
 
 #include "core/error.h"
 #include "core/testing.h"
 #include "pipeline/image_info.h"
+#include "render/image_codec.h"
 
 namespace headfit {
 namespace {
@@ -15,7 +17,11 @@ namespace {
 void WritePhoto(const fs::path& path, int seed) {
   cv::Mat image(48, 64, CV_8UC3);
   cv::randu(image, cv::Scalar::all(seed), cv::Scalar::all(seed + 100));
-  ASSERT_TRUE(cv::imwrite(path.string(), image));
+  if (path.extension() == ".png") {
+    WriteImageAtomic(path, image);
+  } else {  // headfit writes PNG only; dlib encodes the JPEGs (b.JPG)
+    dlib::save_jpeg(dlib::cv_image<dlib::bgr_pixel>(image), path.string(), 95);
+  }
 }
 
 class WorkspaceTest : public ::testing::Test {

@@ -1,36 +1,37 @@
 #include "render/image.h"
 
 #include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
 
-#include "core/error.h"
-#include "core/file_util.h"
+#include "render/image_codec.h"
 
 namespace headfit {
 
 void WritePng(const std::filesystem::path& path, const Image& image) {
-  cv::Mat rgb(image.height, image.width, CV_8UC3, const_cast<uint8_t*>(image.rgb.data()));
-  cv::Mat bgr;
-  cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
-  AtomicFile file(path);
-  // Level 9 keeps the sample photos small; the default strategy is
-  // deterministic for a given zlib.
-  const std::vector<int> params = {cv::IMWRITE_PNG_COMPRESSION, 9};
-  if (!cv::imwrite(file.temp_path().string(), bgr, params)) {
-    throw StageError(path.string() + ": cannot write PNG");
+  cv::Mat bgr(image.height, image.width, CV_8UC3);
+  for (int y = 0; y < image.height; ++y) {
+    uint8_t* out = bgr.ptr<uint8_t>(y);
+    for (int x = 0; x < image.width; ++x, out += 3) {
+      const uint8_t* rgb = image.At(x, y);
+      out[0] = rgb[2];
+      out[1] = rgb[1];
+      out[2] = rgb[0];
+    }
   }
-  file.Commit();
+  // Level 9 keeps the sample photos small.
+  WriteImageAtomic(path, bgr, PngCompression::kSmall);
 }
 
 Image ReadImage(const std::filesystem::path& path) {
-  const cv::Mat bgr = cv::imread(path.string(), cv::IMREAD_COLOR);
-  if (bgr.empty()) throw InputError(path.string() + ": cannot read as an image");
-  cv::Mat rgb;
-  cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
-  Image image(rgb.cols, rgb.rows);
-  for (int y = 0; y < rgb.rows; ++y) {
-    std::copy(rgb.ptr<uint8_t>(y), rgb.ptr<uint8_t>(y) + rgb.cols * 3, image.At(0, y));
+  const cv::Mat bgr = ReadBgrImage(path);
+  Image image(bgr.cols, bgr.rows);
+  for (int y = 0; y < bgr.rows; ++y) {
+    const uint8_t* in = bgr.ptr<uint8_t>(y);
+    for (int x = 0; x < bgr.cols; ++x, in += 3) {
+      uint8_t* rgb = image.At(x, y);
+      rgb[0] = in[2];
+      rgb[1] = in[1];
+      rgb[2] = in[0];
+    }
   }
   return image;
 }

@@ -1,5 +1,5 @@
 // An 8-bit RGB image owned by the renderer, so public headers stay free of
-// OpenCV; PNG reading and writing go through OpenCV in image.cc.
+// OpenCV; PNG reading and writing go through render/image_codec.h.
 #ifndef HEADFIT_RENDER_IMAGE_H_
 #define HEADFIT_RENDER_IMAGE_H_
 
@@ -22,9 +22,11 @@ struct Image {
 };
 
 // Writes a PNG atomically. The encoder settings are fixed so that the same
-// pixels always give the same bytes with the same libpng/zlib.
+// pixels always give the same bytes with the same libpng/zlib; StageError
+// "PATH: cannot write the image".
 void WritePng(const std::filesystem::path& path, const Image& image);
-// Reads any image OpenCV can decode as RGB; throws InputError naming the file.
+// Reads a PNG, JPEG, PPM or TIFF as RGB, pixels as stored (no EXIF
+// rotation); throws InputError naming the file.
 Image ReadImage(const std::filesystem::path& path);
 
 }  // namespace headfit

@@ -1,7 +1,7 @@
 # End-to-end tests that drive the `headfit` executable.
 headfit_add_test(NAME cli_test
   SOURCES cli_test.cc test_util.cc
-  LIBS headfit_core ${OpenCV_LIBS}
+  LIBS headfit_core headfit_image_codec opencv_core
   LABELS e2e)
 target_compile_definitions(cli_test PRIVATE HEADFIT_EXECUTABLE="$<TARGET_FILE:headfit>")
 add_dependencies(cli_test headfit)
@@ -9,7 +9,8 @@ add_dependencies(cli_test headfit)
 # The bad-input catalogue of issue 9 (tests/robustness_test.cc).
 headfit_add_test(NAME robustness_test
   SOURCES robustness_test.cc test_util.cc
-  LIBS headfit_core ${OpenCV_LIBS}
+  # dlib: an encoder independent of headfit's for the JPEG test photos.
+  LIBS headfit_core headfit_image_codec opencv_core dlib::dlib
   LABELS e2e)
 target_compile_definitions(robustness_test PRIVATE HEADFIT_EXECUTABLE="$<TARGET_FILE:headfit>")
 add_dependencies(robustness_test headfit)
@@ -49,7 +50,7 @@ endif()
 # The report in headless Chromium (Debian's chromium package).
 headfit_add_test(NAME report_test
   SOURCES report_test.cc test_util.cc
-  LIBS headfit_core ${OpenCV_LIBS}
+  LIBS headfit_core headfit_image_codec opencv_core
   LABELS e2e)
 target_compile_definitions(report_test PRIVATE HEADFIT_EXECUTABLE="$<TARGET_FILE:headfit>")
 add_dependencies(report_test headfit)

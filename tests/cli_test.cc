@@ -4,10 +4,10 @@
 
 #include <algorithm>
 #include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
 
 #include "core/file_util.h"
 #include "core/testing.h"
+#include "render/image_codec.h"
 #include "tests/test_util.h"
 
 namespace headfit {
@@ -21,7 +21,7 @@ fs::path MakePhotoFolder(const std::string& name) {
   for (int i = 0; i < 3; ++i) {
     cv::Mat image(60, 80, CV_8UC3);
     cv::randu(image, cv::Scalar::all(0), cv::Scalar::all(255));
-    cv::imwrite((dir / ("img_" + std::to_string(i) + ".png")).string(), image);
+    WriteImageAtomic(dir / ("img_" + std::to_string(i) + ".png"), image);
   }
   return dir;
 }

@@ -5,10 +5,10 @@
 
 #include <cstdlib>
 #include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
 
 #include "core/file_util.h"
 #include "core/testing.h"
+#include "render/image_codec.h"
 #include "tests/test_util.h"
 
 namespace headfit {
@@ -31,7 +31,7 @@ TEST(ReportTest, RendersInHeadlessChromiumWithItsImages) {
   for (int i = 0; i < 2; ++i) {
     cv::Mat image(300, 400, CV_8UC3);
     cv::randu(image, cv::Scalar::all(0), cv::Scalar::all(255));
-    cv::imwrite((photos / ("p" + std::to_string(i) + ".png")).string(), image);
+    WriteImageAtomic(photos / ("p" + std::to_string(i) + ".png"), image);
   }
   ASSERT_EQ(RunHeadfit("run '" + photos.string() + "' -o '" + work.string() + "' --to ingest -q")
                 .exit_code,
@@ -56,8 +56,8 @@ TEST(ReportTest, RendersInHeadlessChromiumWithItsImages) {
       screenshot.string() + "' 'file://" + index.string() + "' > '" +
       (root / "chromium.log").string() + "' 2>&1";
   ASSERT_EQ(std::system(command.c_str()), 0) << ReadFileToString(root / "chromium.log");
-  const cv::Mat shot = cv::imread(screenshot.string(), cv::IMREAD_COLOR);
-  ASSERT_FALSE(shot.empty()) << ReadFileToString(root / "chromium.log");
+  ASSERT_TRUE(fs::exists(screenshot)) << ReadFileToString(root / "chromium.log");
+  const cv::Mat shot = ReadBgrImage(screenshot);
   // Pixels far from grey (|R-G| + |G-B| large) come only from the photos.
   int colourful = 0;
   for (int y = 0; y < shot.rows; ++y) {

@@ -9,6 +9,8 @@
 //   - the outputs of earlier, good stages are byte-identical afterwards.
 // Inputs are small: subsets of sample_data/photos copied into a temporary
 // folder, tiny models written by the test, fake `colmap` shell scripts.
+#include <dlib/image_io.h>
+#include <dlib/opencv/cv_image.h>
 #include <gtest/gtest.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -18,11 +20,11 @@
 #include <cstdlib>
 #include <fstream>
 #include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <thread>
 
 #include "core/file_util.h"
 #include "core/testing.h"
+#include "render/image_codec.h"
 #include "tests/test_util.h"
 
 namespace headfit {
@@ -213,11 +215,12 @@ bool Contains(const std::vector<std::string>& list, const std::string& item) {
 
 std::string ReadBytes(const fs::path& path) { return ReadFileToString(path); }
 
+// Encoded by dlib, independently of headfit's own decoder.
 std::string JpegOfSampleView(int index) {
-  const cv::Mat image = cv::imread((SamplePhotos() / (ViewName(index) + ".png")).string());
-  std::vector<uchar> bytes;
-  cv::imencode(".jpg", image, bytes);
-  return std::string(bytes.begin(), bytes.end());
+  const cv::Mat image = ReadBgrImage(SamplePhotos() / (ViewName(index) + ".png"));
+  const fs::path path = testing::MakeTempDir("robust-jpeg") / (ViewName(index) + ".jpg");
+  dlib::save_jpeg(dlib::cv_image<dlib::bgr_pixel>(image), path.string(), 95);
+  return ReadBytes(path);
 }
 
 // ---------------------------------------------------------------- photos --
@@ -269,15 +272,24 @@ TEST(RobustnessTest, TruncatedAndCorruptJpegAndPng) {
     std::string bad_marker = jpeg;
     bad_marker[2] = 0x12;  // the first segment no longer starts with 0xFF
     WriteText(dir / "corrupt.jpg", bad_marker);
-    // Damaged entropy-coded data: libjpeg decodes it anyway, with a warning.
+    // Damaged entropy-coded data: libjpeg warns "Corrupt JPEG data" and
+    // decodes it anyway (filling in grey) or stops at a bogus marker.
     std::string damaged = jpeg;
     for (size_t k = damaged.size() / 2; k < damaged.size() / 2 + 64; ++k) damaged[k] ^= 0x5a;
     WriteText(dir / "damaged.jpg", damaged);
     const std::string png = ReadBytes(SamplePhotos() / "view_009.png");
     WriteText(dir / "truncated.png", png.substr(0, png.size() / 2));
+    // The first IDAT chunk's CRC damaged (flipping bytes inside the data
+    // would make the error depend on the photo's content).
     std::string flipped = png;
-    for (size_t k = flipped.size() / 2; k < flipped.size() / 2 + 64; ++k) flipped[k] ^= 0x5a;
-    WriteText(dir / "corrupt.png", flipped);  // IDAT data and CRC damaged
+    const size_t idat = flipped.find("IDAT");
+    ASSERT_NE(idat, std::string::npos);
+    ASSERT_GE(idat, 4u);
+    size_t length = 0;
+    for (size_t k = idat - 4; k < idat; ++k) length = length << 8 | static_cast<uint8_t>(flipped[k]);
+    ASSERT_LE(idat + 8 + length, flipped.size());
+    for (size_t k = idat + 4 + length; k < idat + 8 + length; ++k) flipped[k] ^= 0x5a;
+    WriteText(dir / "corrupt.png", flipped);
   });
   ExpectWarnings(run.result, {"truncated.jpg", "truncated JPEG", "corrupt.jpg", "damaged.jpg",
                               "Corrupt JPEG data", "truncated.png", "truncated PNG", "corrupt.png",
@@ -330,7 +342,7 @@ TEST(RobustnessTest, PhotosWithNoFace) {
   for (int i = 0; i < 3; ++i) {
     cv::Mat image(240, 320, CV_8UC3);
     rng.fill(image, cv::RNG::UNIFORM, 0, 255);
-    cv::imwrite((photos / ("noise_" + std::to_string(i) + ".png")).string(), image);
+    WriteImageAtomic(photos / ("noise_" + std::to_string(i) + ".png"), image);
   }
   const fs::path work = root / "work";
   ASSERT_EQ(
@@ -360,7 +372,7 @@ TEST(RobustnessTest, AllPhotosFromOneViewpoint) {
   const fs::path root = testing::MakeTempDir("robust-one-viewpoint");
   const fs::path photos = root / "photos";
   fs::create_directories(photos);
-  const cv::Mat view = cv::imread((SamplePhotos() / "view_005.png").string());
+  const cv::Mat view = ReadBgrImage(SamplePhotos() / "view_005.png");
   Json sidecar = ReadJsonFile(SamplePhotos() / "intrinsics.json");
   Json images = Json::object();
   cv::RNG rng(5);
@@ -371,7 +383,7 @@ TEST(RobustnessTest, AllPhotosFromOneViewpoint) {
     view.convertTo(shot, CV_16SC3);
     shot += noise;
     shot.convertTo(shot, CV_8UC3);
-    cv::imwrite((photos / (name + ".png")).string(), shot);
+    WriteImageAtomic(photos / (name + ".png"), shot);
     fs::copy_file(SamplePhotos() / "view_005.pts", photos / (name + ".pts"));
     images[name + ".png"] = sidecar["images"]["view_005.png"];
   }

@@ -4,11 +4,11 @@
 #include <algorithm>
 #include <cmath>
 #include <iostream>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <random>
 
 #include "models/model.h"
+#include "render/image_codec.h"
 
 namespace {
 
@@ -107,7 +107,7 @@ int main(int argc, char** argv) {
     // (the subject's left). Side view: from the subject's right.
     RenderView(*model, v, up.cross(fwd), up, &image, 0, size);
     RenderView(*model, v, fwd, up, &image, size, size);
-    cv::imwrite(argv[2], image);
+    headfit::WriteImageAtomic(argv[2], image);
   } catch (const std::exception& e) {
     std::cerr << "error: " << e.what() << "\n";
     return 1;
