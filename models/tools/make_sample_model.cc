@@ -311,9 +311,11 @@ std::vector<ParamSpec> Params() {
   add("mouth-corners", {Region({26, -56, 85}, {10, 9, 25}, {0, 3.5, 0}, true)},
       {Region({26, -56, 85}, {10, 9, 25}, {0, -3.5, 0}, true)});
   // Chin and jaw.
-  add("chin-height", {Region({0, -98, 80}, {30, 22, 45}, {0, -7, 0})});
-  add("chin-width", {Scale({0, -92, 85}, {30, 20, 45}, Diag(0.25, 0, 0))});
-  add("chin-depth", {Region({0, -92, 85}, {28, 20, 45}, {0, 0, 7})});
+  // Centred inside the chin (its front is at about (0, -88, 58)): centred
+  // 30 mm in front of it, as they once were, they moved it by 0.2-1.6 mm.
+  add("chin-height", {Region({0, -94, 50}, {30, 22, 32}, {0, -5, 0})});
+  add("chin-width", {Scale({0, -90, 50}, {30, 20, 32}, Diag(0.45, 0, 0))});
+  add("chin-depth", {Region({0, -90, 50}, {28, 20, 32}, {0, 0, 5})});
   add("jaw-width", {Region({55, -70, 30}, {30, 35, 60}, {7, 0, 0}, true)});
   add("jaw-angle", {Region({56, -82, 10}, {25, 25, 45}, {4, -5, 0}, true)});
   // Ears.
