@@ -60,7 +60,9 @@ int RunEvalCommand(const Args& args) {
             << "fitted_rmse_rel      " << Figure(result["fitted_rmse_rel"]) << "\n"
             << "calibrated_rmse      " << Figure(result["calibrated_rmse"], units) << "\n"
             << "calibrated_rmse_rel  " << Figure(result["calibrated_rmse_rel"]) << "\n"
-            << "calibrated_rmse_rel_face " << Figure(result["calibrated_rmse_rel_face"]) << "\n";
+            << "calibrated_rmse_rel_face " << Figure(result["calibrated_rmse_rel_face"]) << "\n"
+            << "calibrated_surface_rmse_rel_face " << Figure(result["calibrated_surface_rmse_rel_face"])
+            << " (distance to the truth's surface)\n";
   for (const char* mesh : {"fitted", "calibrated"}) {
     if (!result["regions"].contains(mesh)) continue;
     std::cout << mesh << " rmse by region:";

@@ -210,6 +210,28 @@ void EvaluateMesh(const std::filesystem::path& path, const std::string& prefix,
   result["regions"][prefix] = region_json;
   // Issue 7 measures C on the face, where the photos carry the most data.
   result[prefix + "_rmse_rel_face"] = region_json["face"]["rmse_rel"];
+
+  // The same mesh against the truth's surface: how far its vertices lie
+  // from it, whatever their placement along it. The per-vertex figure above
+  // also counts vertices slid along the surface, which photos only pin at
+  // the landmarks; the gap between the two is that sliding.
+  if (per_vertex && head_height > 0.0 && truth.num_faces() > 0) {
+    const TriangleGrid grid(truth);
+    double all = 0.0, all_count = 0.0, face = 0.0, face_count = 0.0;
+    for (int v = 0; v < mesh.num_vertices(); ++v) {
+      if (static_cast<size_t>(v) < weld.size() && weld[v] != v) continue;
+      const double d = grid.Distance(mesh.vertices.row(v).transpose());
+      all += d * d;
+      all_count += 1.0;
+      if (std::string(regions.Region(truth.vertices.row(v).transpose())) == "face") {
+        face += d * d;
+        face_count += 1.0;
+      }
+    }
+    result[prefix + "_surface_rmse_rel"] = std::sqrt(all / all_count) / head_height;
+    result[prefix + "_surface_rmse_rel_face"] =
+        face_count > 0 ? Json(std::sqrt(face / face_count) / head_height) : Json(nullptr);
+  }
 }
 
 }  // namespace

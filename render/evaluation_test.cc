@@ -67,6 +67,40 @@ TEST(EvaluationTest, ReportsErrorsAndMissingOutputs) {
   std::filesystem::remove_all(dir);
 }
 
+// Vertices slid along the surface (each onto the midpoint of one of its
+// edges, which lies on the surface): far from their own truth vertex, on the
+// truth's surface.
+TEST(EvaluationTest, SurfaceFigureIgnoresSlidingAlongTheSurface) {
+  const auto model = MakeTestHeadModel(24);
+  const auto dir = testing::MakeTempDir("eval-slide");
+  const Eigen::VectorXd alpha = RandomAlpha(*model, 4, 0.2, 0.8);
+  SynthOptions options;
+  options.rig.width = 64;
+  options.rig.height = 48;
+  options.rig.views = 1;
+  SynthesizePhotos(*model, "memory:test-head", alpha, options, dir / "photos");
+  Mesh slid = model->EvaluateMesh(alpha);
+  const Mesh truth = slid;
+  std::vector<int> neighbour(truth.num_vertices(), -1);
+  for (int f = 0; f < truth.num_faces(); ++f) {
+    for (int k = 0; k < 3; ++k) neighbour[truth.faces(f, k)] = truth.faces(f, (k + 1) % 3);
+  }
+  for (int v = 0; v < truth.num_vertices(); ++v) {
+    if (neighbour[v] >= 0) {
+      slid.vertices.row(v) = 0.5 * (truth.vertices.row(v) + truth.vertices.row(neighbour[v]));
+    }
+  }
+  std::filesystem::create_directories(dir / "work" / "calibrate");
+  WriteMesh(dir / "work" / "calibrate" / "calibrated.obj", slid);
+  const Json result = EvaluateAgainstTruth(dir / "work", dir / "photos" / "truth.json", *model);
+  ASSERT_TRUE(result["calibrated_rmse_rel_face"].is_number()) << result.dump(1);
+  ASSERT_TRUE(result["calibrated_surface_rmse_rel_face"].is_number()) << result.dump(1);
+  EXPECT_GT(result["calibrated_rmse_rel_face"].get<double>(), 1e-3);
+  EXPECT_LT(result["calibrated_surface_rmse_rel_face"].get<double>(), 1e-9);
+  EXPECT_LT(result["calibrated_surface_rmse_rel"].get<double>(), 1e-9);
+  std::filesystem::remove_all(dir);
+}
+
 TEST(EvaluationTest, PointToSurfaceDistanceForOtherTopologies) {
   // Truth: the unit square z = 0; query points at known heights above it.
   Mesh truth;
