@@ -5,6 +5,9 @@
 //   1 invalid input or failed stage, 2 bad usage, 3 not implemented yet,
 //   128 + signal when interrupted by SIGINT/SIGTERM (core/interrupt.h).
 #include <cstring>
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
 #include <exception>
 #include <iostream>
 #include <string>
@@ -124,7 +127,24 @@ void PrintUsage(std::ostream& out) {
 
 }  // namespace
 
+// The stages allocate and free many large buffers (photos, masks, z-buffers,
+// PNG rows). glibc serves every block above its mmap threshold (128 KiB until
+// a mapped block is freed) with a fresh mmap whose pages fault in zeroed, and
+// trims freed heap above 128 KiB: a one-stage process never warms up, and the
+// kernel's page faults were a fifth of `headfit report`. Blocks up to 32 MiB
+// from the heap, kept up to 256 MiB free: report 1.11 -> 0.76 s, ingest
+// 0.45 -> 0.31 s, peak RSS +2 MiB (bench/e2e.sh, stage by stage).
+namespace {
+void TuneAllocator() {
+#if defined(__GLIBC__)
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);
+  mallopt(M_TRIM_THRESHOLD, 256 << 20);
+#endif
+}
+}  // namespace
+
 int main(int argc, char** argv) {
+  TuneAllocator();
   if (argc < 2) {
     PrintUsage(std::cerr);
     return 2;
