@@ -9,15 +9,22 @@
 namespace headfit {
 namespace {
 
-TEST(EvaluationTest, ReportsErrorsAndMissingOutputs) {
-  const auto model = MakeTestHeadModel(24);
-  const auto dir = testing::MakeTempDir("eval");
-  const Eigen::VectorXd alpha = RandomAlpha(*model, 9, 0.2, 0.8);
+// One tiny synthetic photo of `model` at alpha in dir/photos (for its
+// truth.json and truth.obj).
+void SynthesizeTruth(const HeadModel& model, const Eigen::VectorXd& alpha,
+                     const std::filesystem::path& dir) {
   SynthOptions options;
   options.rig.width = 64;
   options.rig.height = 48;
   options.rig.views = 1;
-  SynthesizePhotos(*model, "memory:test-head", alpha, options, dir / "photos");
+  SynthesizePhotos(model, "memory:test-head", alpha, options, dir / "photos");
+}
+
+TEST(EvaluationTest, ReportsErrorsAndMissingOutputs) {
+  const auto model = MakeTestHeadModel(24);
+  const auto dir = testing::MakeTempDir("eval");
+  const Eigen::VectorXd alpha = RandomAlpha(*model, 9, 0.2, 0.8);
+  SynthesizeTruth(*model, alpha, dir);
   const auto truth = dir / "photos" / "truth.json";
 
   // Nothing run yet: every figure is null and each absence is named.
@@ -74,11 +81,7 @@ TEST(EvaluationTest, SurfaceFigureIgnoresSlidingAlongTheSurface) {
   const auto model = MakeTestHeadModel(24);
   const auto dir = testing::MakeTempDir("eval-slide");
   const Eigen::VectorXd alpha = RandomAlpha(*model, 4, 0.2, 0.8);
-  SynthOptions options;
-  options.rig.width = 64;
-  options.rig.height = 48;
-  options.rig.views = 1;
-  SynthesizePhotos(*model, "memory:test-head", alpha, options, dir / "photos");
+  SynthesizeTruth(*model, alpha, dir);
   Mesh slid = model->EvaluateMesh(alpha);
   const Mesh truth = slid;
   std::vector<int> neighbour(truth.num_vertices(), -1);
