@@ -143,8 +143,10 @@ FitResult FitModel(const HeadModel& model, const Vertices& calibrated, const Fit
   result.pose_estimated = options.estimate_pose;
   result.fitted = solved.vertices;
   result.target = solved.pose.Apply(calibrated);
-  result.loss = WeightedLoss(result.fitted, result.target, problem.omega, &result.residuals);
-  if (!metric.IsIdentity()) result.loss = solved.loss;
+  // residuals.ply stays Euclidean; the loss is the one the last pass minimised.
+  const double euclidean_loss =
+      WeightedLoss(result.fitted, result.target, problem.omega, &result.residuals);
+  result.loss = metric.IsIdentity() ? euclidean_loss : solved.loss;
   result.solver = options.solver;
   result.termination = solved.termination;
   result.iterations = solved.iterations;

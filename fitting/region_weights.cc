@@ -29,8 +29,14 @@ double SmoothFall(double t) {
   return 1.0 - t * t * (3.0 - 2.0 * t);
 }
 
-// Landmark positions on the base mesh, by iBUG index (1-based); missing
-// bindings are absent.
+std::string KnownList() {
+  std::string s;
+  for (const std::string& name : RegionNames()) s += (s.empty() ? "" : ", ") + name;
+  return s;
+}
+
+}  // namespace
+
 std::map<int, Eigen::Vector3d> LandmarkPositions(const HeadModel& model,
                                                  const Vertices& base_vertices) {
   std::map<int, Eigen::Vector3d> out;
@@ -45,13 +51,11 @@ std::map<int, Eigen::Vector3d> LandmarkPositions(const HeadModel& model,
   return out;
 }
 
-std::string KnownList() {
-  std::string s;
-  for (const std::string& name : RegionNames()) s += (s.empty() ? "" : ", ") + name;
-  return s;
+double HeadHeight(const HeadModel& model, const Vertices& base_vertices) {
+  if (base_vertices.rows() == 0) return 0.0;
+  const Eigen::VectorXd height_coord = base_vertices * model.Frame().up.normalized();
+  return height_coord.maxCoeff() - height_coord.minCoeff();
 }
-
-}  // namespace
 
 const std::vector<std::string>& RegionNames() {
   static const std::vector<std::string> names = [] {
@@ -90,9 +94,7 @@ Eigen::VectorXd RegionWeightFactors(const HeadModel& model, const Vertices& base
   if (!RegionWeightsActive(region_weights) || n == 0) return factor;
 
   const ModelFrame& frame = model.Frame();
-  const Eigen::Vector3d up = frame.up.normalized();
-  const Eigen::VectorXd height_coord = base_vertices * up;
-  const double head_height = height_coord.maxCoeff() - height_coord.minCoeff();
+  const double head_height = HeadHeight(model, base_vertices);
   if (!(head_height > 0.0)) {
     throw InputError("option 'fit.region_weights': model " + model.Name() +
                      " has no extent along its up axis");

@@ -36,6 +36,15 @@
 
 namespace headfit {
 
+// Landmark positions on the base mesh, by iBUG index (1-based); bindings
+// outside the mesh are absent. (Also what the tangential metric measures
+// its distances from.)
+std::map<int, Eigen::Vector3d> LandmarkPositions(const HeadModel& model,
+                                                 const Vertices& base_vertices);
+
+// Extent of the base mesh along the model's up axis (0 for no vertices).
+double HeadHeight(const HeadModel& model, const Vertices& base_vertices);
+
 // The known region names, in the order of the header comment.
 const std::vector<std::string>& RegionNames();
 

@@ -53,11 +53,6 @@ Eigen::VectorXd DistanceToLandmarks(const HeadModel& model, const Vertices& base
   return d;
 }
 
-double HeadHeight(const HeadModel& model, const Vertices& base) {
-  const Eigen::VectorXd h = base * model.Frame().up.normalized();
-  return h.maxCoeff() - h.minCoeff();
-}
-
 TEST(RegionWeightsTest, DefaultConfigDeclaresEveryRegionAtWeightOne) {
   const FitOptions options = OptionsFromOverrides({});
   EXPECT_EQ(options.region_weights.size(), RegionNames().size());

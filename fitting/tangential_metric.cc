@@ -4,6 +4,8 @@
 #include <cmath>
 #include <limits>
 
+#include "fitting/region_weights.h"
+
 namespace headfit {
 
 Vertices TangentialMetric::Apply(const Vertices& vertices) const {
@@ -53,16 +55,10 @@ TangentialMetric MakeTangentialMetric(const HeadModel& model, const Vertices& ba
 
   const Faces& faces = model.GetFaces();
   std::vector<Eigen::Vector3d> landmarks;
-  for (const LandmarkBinding& b : model.Landmarks().bindings) {
-    const bool vertex_ok = b.vertex >= 0 && b.vertex < n;
-    const bool face_ok = b.face >= 0 && b.face < faces.rows();
-    if (vertex_ok || face_ok) {
-      landmarks.push_back(model.Landmarks().Position(b, base_vertices, faces));
-    }
+  for (const auto& [ibug, position] : LandmarkPositions(model, base_vertices)) {
+    landmarks.push_back(position);
   }
-  const Eigen::Vector3d up = model.Frame().up.normalized();
-  const Eigen::VectorXd height_coord = base_vertices * up;
-  const double head_height = height_coord.maxCoeff() - height_coord.minCoeff();
+  const double head_height = HeadHeight(model, base_vertices);
   if (landmarks.empty() || !(head_height > 0.0) || !(radius > 0.0)) return metric;
 
   // Seam copies share one normal: split normals would weigh the same point's
@@ -80,8 +76,7 @@ TangentialMetric MakeTangentialMetric(const HeadModel& model, const Vertices& ba
     const Eigen::Vector3d p = base_vertices.row(i).transpose();
     double nearest = std::numeric_limits<double>::infinity();
     for (const Eigen::Vector3d& l : landmarks) nearest = std::min(nearest, (p - l).squaredNorm());
-    const double w =
-        std::max(tangential_weight, std::exp(-nearest / (length * length)));
+    const double w = std::max(tangential_weight, std::exp(-nearest / (length * length)));
     metric.tangential_weight[i] = w;
     const Eigen::Vector3d normal = normals.row(i).transpose();
     const double norm = normal.norm();

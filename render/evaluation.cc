@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <map>
+#include <optional>
 #include <unordered_map>
 
 #include "core/error.h"
@@ -169,6 +170,13 @@ void EvaluateMesh(const std::filesystem::path& path, const std::string& prefix,
   if (per_vertex) weld = model.WeldMap();
   const Eigen::VectorXd& importance = model.Importance();
   const bool weighted = per_vertex && importance.size() == mesh.num_vertices();
+  // The same mesh against the truth's surface: how far its vertices lie
+  // from it, whatever their placement along it. The per-vertex figure also
+  // counts vertices slid along the surface, which photos only pin at the
+  // landmarks; the gap between the two is that sliding.
+  std::optional<TriangleGrid> surface;
+  if (per_vertex && truth.num_faces() > 0) surface.emplace(truth);
+  double surface_sum = 0.0, surface_face_sum = 0.0, surface_face_count = 0.0;
   double sum = 0.0, count = 0.0, wsum = 0.0, wtotal = 0.0, max_err = 0.0;
   std::map<std::string, std::pair<double, double>> by_region;
   for (int v = 0; v < mesh.num_vertices(); ++v) {
@@ -183,9 +191,18 @@ void EvaluateMesh(const std::filesystem::path& path, const std::string& prefix,
     }
     const Vector3d at = per_vertex ? Vector3d(truth.vertices.row(v).transpose())
                                    : Vector3d(mesh.vertices.row(v).transpose());
-    auto& region = by_region[regions.Region(at)];
+    const std::string region_name = regions.Region(at);
+    auto& region = by_region[region_name];
     region.first += d * d;
     region.second += 1.0;
+    if (surface) {
+      const double to_surface = surface->Distance(mesh.vertices.row(v).transpose());
+      surface_sum += to_surface * to_surface;
+      if (region_name == "face") {
+        surface_face_sum += to_surface * to_surface;
+        surface_face_count += 1.0;
+      }
+    }
   }
   result[prefix + "_rmse"] = Rmse(sum, count);
   result[prefix + "_max_err"] = max_err;
@@ -210,27 +227,12 @@ void EvaluateMesh(const std::filesystem::path& path, const std::string& prefix,
   result["regions"][prefix] = region_json;
   // Issue 7 measures C on the face, where the photos carry the most data.
   result[prefix + "_rmse_rel_face"] = region_json["face"]["rmse_rel"];
-
-  // The same mesh against the truth's surface: how far its vertices lie
-  // from it, whatever their placement along it. The per-vertex figure above
-  // also counts vertices slid along the surface, which photos only pin at
-  // the landmarks; the gap between the two is that sliding.
-  if (per_vertex && head_height > 0.0 && truth.num_faces() > 0) {
-    const TriangleGrid grid(truth);
-    double all = 0.0, all_count = 0.0, face = 0.0, face_count = 0.0;
-    for (int v = 0; v < mesh.num_vertices(); ++v) {
-      if (static_cast<size_t>(v) < weld.size() && weld[v] != v) continue;
-      const double d = grid.Distance(mesh.vertices.row(v).transpose());
-      all += d * d;
-      all_count += 1.0;
-      if (std::string(regions.Region(truth.vertices.row(v).transpose())) == "face") {
-        face += d * d;
-        face_count += 1.0;
-      }
-    }
-    result[prefix + "_surface_rmse_rel"] = std::sqrt(all / all_count) / head_height;
+  if (surface && head_height > 0.0 && count > 0) {
+    result[prefix + "_surface_rmse_rel"] = std::sqrt(surface_sum / count) / head_height;
     result[prefix + "_surface_rmse_rel_face"] =
-        face_count > 0 ? Json(std::sqrt(face / face_count) / head_height) : Json(nullptr);
+        surface_face_count > 0
+            ? Json(std::sqrt(surface_face_sum / surface_face_count) / head_height)
+            : Json(nullptr);
   }
 }
 
