@@ -241,8 +241,21 @@ fit:
   # pass (pose held) measures each residual's component along the surface
   # with this weight, rising to 1 within tangential_radius x head height of
   # a landmark (fitting/tangential_metric.h). 1 = the plain Euclidean loss.
-  tangential_weight: 0.3
+  # 0.05 with the landmark term below (0.3 without it; fitting/README.md).
+  tangential_weight: 0.05
   tangential_radius: 0.03
+  # Landmark term: the model's landmark points (bound vertices, or a face's
+  # vertices by their barycentric weights) get this multiple of the total
+  # vertex weight, split evenly between the landmarks, on top of their own.
+  # Calibration pins C best there (2D landmarks in every view); in between,
+  # C's vertices may slide along the surface (fitting/README.md). 0 = off.
+  landmark_share: 10.0
+  # Each landmark's share is scaled by exp(-(e / landmark_reprojection_px)^2),
+  # e = the larger of its multi-view reprojection error in pixels and the
+  # median over all landmarks (reconstruct/landmarks3d.json): exact landmarks (~0.4 px) keep most of
+  # it, detected ones (2-5 px) almost none, since the detector's bias would
+  # be fitted instead of C's surface.
+  landmark_reprojection_px: 1.0
   # Estimate rotation + translation of C jointly with alpha. On by default:
   # C comes from photos and is only placed in O's frame by a similarity.
   estimate_pose: true

@@ -9,7 +9,8 @@
 #include "fitting/tangential_metric.h"
 
 namespace headfit {
-FitResult FitModel(const HeadModel& model, const Vertices& calibrated, const FitOptions& options) {
+FitResult FitModel(const HeadModel& model, const Vertices& calibrated, const FitOptions& options,
+                   const LandmarkConfidence* landmark_confidence) {
   options.Check();
   if (calibrated.rows() != model.NumVertices()) {
     throw InputError("calibrated model has " + std::to_string(calibrated.rows()) +
@@ -72,8 +73,8 @@ FitResult FitModel(const HeadModel& model, const Vertices& calibrated, const Fit
     movement = VertexMovement({&j}, nv);
   }
   FitResult result;
-  result.weights =
-      ComputeVertexWeights(model, movement, problem.diagonal, options, &problem.start_vertices);
+  result.weights = ComputeVertexWeights(model, movement, problem.diagonal, options,
+                                        &problem.start_vertices, landmark_confidence);
   problem.omega = result.weights.omega;
   if (!(problem.omega.sum() > 0.0)) {
     throw InputError("model " + model.Name() +

@@ -40,7 +40,10 @@ struct FitResult {
 
 // Throws InputError when C does not match the model's vertex count or is not
 // finite.
-FitResult FitModel(const HeadModel& model, const Vertices& calibrated, const FitOptions& options);
+// `landmark_confidence` scales the landmark term per landmark (weights.h);
+// nullptr trusts every landmark fully.
+FitResult FitModel(const HeadModel& model, const Vertices& calibrated, const FitOptions& options,
+                   const LandmarkConfidence* landmark_confidence = nullptr);
 
 }  // namespace headfit
 

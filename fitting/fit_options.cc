@@ -1,5 +1,7 @@
 #include "fitting/fit_options.h"
 
+#include <cmath>
+
 #include "core/error.h"
 #include "fitting/region_weights.h"
 
@@ -21,6 +23,10 @@ void FitOptions::Check() const {
               "must be in [0, 1]");
   CheckOption(tangential_radius > 0.0 && tangential_radius < 1.0, "fit.tangential_radius",
               "must be in (0, 1)");
+  CheckOption(std::isfinite(landmark_share) && landmark_share >= 0.0 && landmark_share <= 1e6,
+              "fit.landmark_share", "must be a number in [0, 1e6]");
+  CheckOption(std::isfinite(landmark_reprojection_px) && landmark_reprojection_px > 0.0,
+              "fit.landmark_reprojection_px", "must be > 0");
   CheckOption(!estimate_scale || estimate_pose, "fit.estimate_scale",
               "needs fit.estimate_pose: true");
   CheckOption(max_iterations >= 1, "fit.max_iterations", "must be >= 1");
@@ -64,6 +70,8 @@ FitOptions FitOptions::FromConfig(const Config& config) {
   o.region_falloff = config.GetDouble("fit.region_falloff");
   o.tangential_weight = config.GetDouble("fit.tangential_weight");
   o.tangential_radius = config.GetDouble("fit.tangential_radius");
+  o.landmark_share = config.GetDouble("fit.landmark_share");
+  o.landmark_reprojection_px = config.GetDouble("fit.landmark_reprojection_px");
   o.estimate_pose = config.GetBool("fit.estimate_pose");
   o.estimate_scale = config.GetBool("fit.estimate_scale");
   o.max_iterations = config.GetInt("fit.max_iterations");

@@ -37,6 +37,12 @@ struct FitOptions {
   // head height) within which the landmarks make it trusted.
   double tangential_weight = 1.0;
   double tangential_radius = 0.03;
+  // Weight of the model's landmark points, all together, as a multiple of
+  // the total vertex weight sum_i omega_i (weights.h); 0 = no landmark term.
+  double landmark_share = 0.0;
+  // The pixel scale of a landmark's confidence exp(-(e / this)^2), e = its
+  // multi-view reprojection error (reconstruct/landmarks3d.json).
+  double landmark_reprojection_px = 1.0;
   // Estimate rotation and translation of C jointly with alpha.
   bool estimate_pose = false;
   // With estimate_pose: also estimate a uniform scale.

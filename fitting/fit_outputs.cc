@@ -90,12 +90,20 @@ void WriteFitOutputs(const std::filesystem::path& dir, const HeadModel& model,
     weight_attr.scalars.emplace_back("region", result.weights.region);
   }
   weight_attr.scalars.emplace_back("phi", result.weights.phi);
-  weight_attr.scalars.emplace_back("omega", result.weights.omega);
-  const double omega_max = result.weights.omega.size() > 0 ? result.weights.omega.maxCoeff() : 1.0;
-  weight_attr.colors.resize(result.weights.omega.size(), 3);
-  for (Eigen::Index i = 0; i < result.weights.omega.size(); ++i) {
+  const Eigen::VectorXd& omega = result.weights.omega;
+  weight_attr.scalars.emplace_back("omega", omega);
+  // Coloured by the vertex part nu * phi: the few landmark vertices' extra
+  // weight would leave every other vertex at the bottom of the scale.
+  Eigen::VectorXd vertex_part = omega;
+  if (result.weights.landmark.size() == omega.size()) {
+    weight_attr.scalars.emplace_back("landmark", result.weights.landmark);
+    vertex_part -= result.weights.landmark;
+  }
+  const double shown_max = vertex_part.size() > 0 ? vertex_part.maxCoeff() : 1.0;
+  weight_attr.colors.resize(omega.size(), 3);
+  for (Eigen::Index i = 0; i < omega.size(); ++i) {
     weight_attr.colors.row(i) =
-        HeatmapColor(result.weights.omega[i], 0.0, omega_max > 0.0 ? omega_max : 1.0);
+        HeatmapColor(vertex_part[i], 0.0, shown_max > 0.0 ? shown_max : 1.0);
   }
   WritePlyWithAttributes(dir / "weights.ply", base, weight_attr);
 

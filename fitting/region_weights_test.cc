@@ -86,7 +86,7 @@ TEST(RegionWeightsTest, WeightsFollowTheConfigAndMultiplyImportance) {
   for (int i = 0; i < model->NumVertices(); ++i) {
     EXPECT_NEAR(b.nu[i], a.nu[i] * b.region[i], 1e-12 * (1.0 + a.nu[i])) << i;
     EXPECT_EQ(b.phi[i], a.phi[i]);
-    EXPECT_DOUBLE_EQ(b.omega[i], b.nu[i] * b.phi[i]);
+    EXPECT_DOUBLE_EQ(b.omega[i], b.nu[i] * b.phi[i] + b.landmark[i]);
   }
   int in_nose = 0, faded = 0, untouched = 0;
   for (int i = 0; i < model->NumVertices(); ++i) {

@@ -44,9 +44,50 @@ Eigen::SparseMatrix<double> VertexMovement(const std::vector<const RowJacobian*>
   return result;
 }
 
+namespace {
+
+// `total` spread evenly over the model's landmark bindings, each binding's
+// share over its vertices (barycentric weights); vertices with nu = 0 and
+// their share are left out.
+Eigen::VectorXd LandmarkTermWeights(const HeadModel& model, const Eigen::VectorXd& nu, double total,
+                                    const LandmarkConfidence* confidence) {
+  const int n = model.NumVertices();
+  Eigen::VectorXd weight = Eigen::VectorXd::Zero(n);
+  const auto& bindings = model.Landmarks().bindings;
+  if (!(total > 0.0) || bindings.empty()) return weight;
+  const double per_landmark = total / static_cast<double>(bindings.size());
+  const Faces& faces = model.GetFaces();
+  auto add = [&](int v, double share) {
+    if (v >= 0 && v < n && nu[v] > 0.0) weight[v] += share * per_landmark;
+  };
+  for (const LandmarkBinding& b : bindings) {
+    double trust = 1.0;
+    if (confidence != nullptr) {
+      const auto it = confidence->find(b.ibug_index);
+      trust = it == confidence->end() ? 0.0 : std::clamp(it->second, 0.0, 1.0);
+    }
+    if (!(trust > 0.0)) continue;
+    if (b.vertex >= 0) {
+      add(b.vertex, trust);
+    } else if (b.face >= 0 && b.face < faces.rows()) {
+      for (int c = 0; c < 3; ++c) add(faces(b.face, c), trust * b.barycentric[c]);
+    }
+  }
+  return weight;
+}
+
+}  // namespace
+
+double LandmarkConfidenceFromReprojection(double reprojection_error_px, double sigma_px) {
+  if (!std::isfinite(reprojection_error_px) || !(sigma_px > 0.0)) return 0.0;
+  const double r = reprojection_error_px / sigma_px;
+  return std::exp(-r * r);
+}
+
 VertexWeights ComputeVertexWeights(const HeadModel& model,
                                    const Eigen::SparseMatrix<double>& movement, double diagonal,
-                                   const FitOptions& options, const Vertices* base_vertices) {
+                                   const FitOptions& options, const Vertices* base_vertices,
+                                   const LandmarkConfidence* landmark_confidence) {
   const int n = model.NumVertices();
   VertexWeights w;
   const Eigen::VectorXd& importance = model.Importance();
@@ -135,6 +176,9 @@ VertexWeights ComputeVertexWeights(const HeadModel& model,
     }
   }
   w.omega = w.nu.cwiseProduct(w.phi);
+  w.landmark =
+      LandmarkTermWeights(model, w.nu, options.landmark_share * w.omega.sum(), landmark_confidence);
+  w.omega += w.landmark;
   return w;
 }
 

@@ -7,11 +7,21 @@
 // number of fitted parameters whose targets move vertex i by more than a
 // threshold, so vertices moved by many parameters do not dominate; m_i = 0
 // gives phi_i = 0 (the vertex says nothing about alpha).
+//
+// The landmark term adds to omega: the model's landmark points together
+// weigh fit.landmark_share x sum_i nu_i phi_i, each landmark the same,
+// spread over its bound vertex (or its face's vertices by the barycentric
+// weights). Landmark points are where calibration pins C along the surface
+// too, so they carry the along-surface information the rest of C lacks.
+// Vertices with nu = 0 get none (the model marked them unimportant).
+// `landmark_confidence` (iBUG index -> factor in [0, 1]) scales each
+// landmark's share; landmarks it does not list get 0. nullptr: 1 for all.
 #ifndef HEADFIT_FITTING_WEIGHTS_H_
 #define HEADFIT_FITTING_WEIGHTS_H_
 
 #include <Eigen/Core>
 #include <Eigen/SparseCore>
+#include <map>
 #include <vector>
 
 #include "core/mesh.h"
@@ -23,11 +33,22 @@ namespace headfit {
 // dT/dalpha restricted to the fitted parameters, row 3*i+c = vertex i coord c.
 using RowJacobian = Eigen::SparseMatrix<double, Eigen::RowMajor>;
 
+// iBUG landmark index (1-based) -> how far C's landmark point is trusted, in
+// [0, 1] (fit.landmark_share).
+using LandmarkConfidence = std::map<int, double>;
+
+// The confidence of a landmark triangulated with this multi-view
+// reprojection error: exp(-(error / sigma)^2), sigma =
+// fit.landmark_reprojection_px. Detected landmarks (a few pixels) get
+// almost none: their bias would be fitted, not C's surface.
+double LandmarkConfidenceFromReprojection(double reprojection_error_px, double sigma_px);
+
 struct VertexWeights {
   Eigen::VectorXd region;         // region-weight factor (fit.region_weights; 1 = none)
   Eigen::VectorXd nu;             // importance x region factor, after the seam split
   Eigen::VectorXd phi;            // information weight
-  Eigen::VectorXd omega;          // nu .* phi, the loss weight
+  Eigen::VectorXd landmark;       // the landmark term's weight (fit.landmark_share)
+  Eigen::VectorXd omega;          // nu .* phi + landmark, the loss weight
   Eigen::VectorXi moving_params;  // m_i
 };
 
@@ -40,7 +61,8 @@ struct VertexWeights {
 VertexWeights ComputeVertexWeights(const HeadModel& model,
                                    const Eigen::SparseMatrix<double>& movement, double diagonal,
                                    const FitOptions& options,
-                                   const Vertices* base_vertices = nullptr);
+                                   const Vertices* base_vertices = nullptr,
+                                   const LandmarkConfidence* landmark_confidence = nullptr);
 
 // Per-vertex, per-parameter displacement norms |J_{i,k}| of a Jacobian
 // (#V x K, sparse); the entry-wise maximum over several Jacobians is taken.

@@ -1,6 +1,12 @@
 // The fit stage: WORK_DIR/calibrate/calibrated.obj + the workspace's model
 // -> WORK_DIR/fit/{params.json, fitted.obj, residuals.ply, weights.ply}.
+#include <algorithm>
+#include <filesystem>
+#include <map>
+#include <vector>
+
 #include "core/error.h"
+#include "core/file_util.h"
 #include "core/log.h"
 #include "core/mesh.h"
 #include "fitting/fit.h"
@@ -9,6 +15,59 @@
 
 namespace headfit {
 
+namespace {
+
+// How far each of C's landmark points is trusted, from the reconstruct
+// stage's multi-view reprojection errors; empty (every landmark trusted) when
+// the workspace has no completed reconstruct stage (a C brought from
+// elsewhere).
+LandmarkConfidence ReadLandmarkConfidence(StageContext& context, const FitOptions& options) {
+  LandmarkConfidence confidence;
+  if (!(options.landmark_share > 0.0)) return confidence;
+  const auto manifest = context.work_dir / "reconstruct" / "manifest.json";
+  const auto path = context.work_dir / "reconstruct" / "landmarks3d.json";
+  if (!std::filesystem::exists(manifest) || !std::filesystem::exists(path)) {
+    LogInfo("fit: no reconstruct/landmarks3d.json; every landmark point of C trusted");
+    return confidence;
+  }
+  context.UpstreamOutput("reconstruct", "landmarks3d.json");
+  const Json landmarks = ReadJsonFile(path);
+  if (!landmarks.contains("landmarks") || !landmarks["landmarks"].is_array()) {
+    throw InputError(path.string() + ": no \"landmarks\" array");
+  }
+  std::map<int, double> errors;  // triangulated landmarks only
+  for (const Json& entry : landmarks["landmarks"]) {
+    const Json ibug = entry.value("ibug", Json());
+    const Json error = entry.value("reprojection_error_px", Json());
+    if (!ibug.is_number_integer()) throw InputError(path.string() + ": landmark without \"ibug\"");
+    // Not triangulated: C's point there rests on no landmark data.
+    confidence[ibug.get<int>()] = 0.0;
+    if (error.is_number()) errors[ibug.get<int>()] = error.get<double>();
+  }
+  // A landmark is trusted no more than the set's median error says: a
+  // detector's landmark that happens to triangulate well is still biased
+  // like its neighbours (and the median is the detector's noise level).
+  std::vector<double> sorted;
+  for (const auto& [ibug, error] : errors) sorted.push_back(error);
+  std::sort(sorted.begin(), sorted.end());
+  const double median = sorted.empty() ? 0.0 : sorted[sorted.size() / 2];
+  double sum = 0.0;
+  for (const auto& [ibug, error] : errors) {
+    confidence[ibug] = LandmarkConfidenceFromReprojection(std::max(error, median),
+                                                          options.landmark_reprojection_px);
+    sum += confidence[ibug];
+  }
+  // An entry keeps the map non-empty, so "none trusted" is not "all trusted".
+  if (confidence.empty()) confidence[0] = 0.0;
+  LogInfo("fit: landmark term: median reprojection error " + std::to_string(median) +
+          " px, mean confidence " + std::to_string(sum / std::max<size_t>(1, confidence.size())) +
+          " over " + std::to_string(confidence.size()) + " landmarks (reprojection scale " +
+          std::to_string(options.landmark_reprojection_px) + " px)");
+  return confidence;
+}
+
+}  // namespace
+
 void RunFitStage(StageContext& context) {
   const FitOptions options = FitOptions::FromConfig(*context.config);
   const auto calibrated_path = context.UpstreamOutput("calibrate", "calibrated.obj");
@@ -16,7 +75,9 @@ void RunFitStage(StageContext& context) {
   const HeadModel& model = context.Model();
   CheckCalibratedTopology(calibrated, model, calibrated_path.string());
   LogInfo("fit: " + std::to_string(model.NumParams()) + " parameters, solver " + options.solver);
-  const FitResult result = FitModel(model, calibrated.vertices, options);
+  const LandmarkConfidence confidence = ReadLandmarkConfidence(context, options);
+  const FitResult result =
+      FitModel(model, calibrated.vertices, options, confidence.empty() ? nullptr : &confidence);
   WriteFitOutputs(context.stage_dir, model, result);
   context.summary = FitSummaryJson(model, result);
   LogInfo("fit: loss " + std::to_string(result.loss) + " after " +

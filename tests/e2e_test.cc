@@ -61,8 +61,7 @@ void RunCase(const E2eCase& c) {
       "[%s] param_mae %.4f  param_mae_identifiable %s  param_max_err %.4f  "
       "fitted_rmse_rel %.5f  calibrated_rmse_rel %s  calibrated_rmse_rel_face %s\n",
       c.name.c_str(), mae, result.value("param_mae_identifiable", Json()).dump().c_str(),
-      result.value("param_max_err", -1.0), rmse_rel,
-      result["calibrated_rmse_rel"].dump().c_str(),
+      result.value("param_max_err", -1.0), rmse_rel, result["calibrated_rmse_rel"].dump().c_str(),
       result["calibrated_rmse_rel_face"].dump().c_str());
   EXPECT_LE(mae, c.max_param_mae) << result.dump(2);
   EXPECT_LE(rmse_rel, c.max_fitted_rmse_rel) << result.dump(2);
@@ -84,12 +83,14 @@ void RunCase(const E2eCase& c) {
 
 // The default run's end-to-end case: the sample model, a 12-view ring.
 TEST(E2eTest, SampleModelRing) {
-  // Regression bound, not the issue-8 target: measured param_mae 0.10 with
-  // fitted_rmse_rel 0.17 % and C 0.28 % on the face (silhouettes on; 0.12,
-  // 0.25 %, 0.32 % without): the calibration error of ~0.7 mm dominates the
-  // weakly determined parameters; the target 0.03 is not reached yet.
-  RunCase(
-      {"sample-ring", "sample_data/model", 11, "--views 12 --rig ring --size 800x600", 0.2, 0.005});
+  // Regression bound, not the issue-8 target: measured param_mae 0.048 with
+  // fitted_rmse_rel 0.13 % and C 0.29 % on the face (0.083 before the fit's
+  // landmark term, 0.10 before its tangential metric); COLMAP's matching moves
+  // param_mae by ~0.005 run to run. C slides along the surface between the
+  // landmarks, which bounds the weakly determined parameters; the target
+  // 0.03 is not reached on this case yet.
+  RunCase({"sample-ring", "sample_data/model", 11, "--views 12 --rig ring --size 800x600", 0.08,
+           0.005});
 }
 
 class E2eSlowTest : public ::testing::TestWithParam<E2eCase> {};
