@@ -159,8 +159,15 @@ FitResult FitModel(const HeadModel& model, const Vertices& calibrated, const Fit
   // The solvers return the Jacobian at their final alpha (for kinked models
   // possibly the one-sided piece chosen there, which is the informative one).
   const RowJacobian& jacobian = solved.jacobian;
+  // Analysed with the vertex weights alone: the analysis' noise model (the
+  // same noise at every vertex) fits C's vertices, and with the landmark
+  // term's weight in it the uncertainties came out 2-5x too large (median
+  // |error / uncertainty| 0.16-0.44 on five synthetic sets, 43 of 57 LAD
+  // parameters flagged); read as the landmarks' precision instead, 3-11x too
+  // small. Without it: median 0.6-2.3.
+  const Eigen::VectorXd vertex_omega = problem.omega - result.weights.landmark;
   result.identifiability =
-      AnalyseIdentifiability(model, problem.free_params, result.alpha, jacobian, problem.omega,
+      AnalyseIdentifiability(model, problem.free_params, result.alpha, jacobian, vertex_omega,
                              result.fitted - result.target, result.target, options.estimate_pose,
                              options.estimate_scale, options, solved.normal.get());
   result.identifiability_ms =

@@ -61,8 +61,14 @@ int RunEvalCommand(const Args& args) {
             << "calibrated_rmse      " << Figure(result["calibrated_rmse"], units) << "\n"
             << "calibrated_rmse_rel  " << Figure(result["calibrated_rmse_rel"]) << "\n"
             << "calibrated_rmse_rel_face " << Figure(result["calibrated_rmse_rel_face"]) << "\n"
-            << "calibrated_surface_rmse_rel_face " << Figure(result["calibrated_surface_rmse_rel_face"])
+            << "calibrated_surface_rmse_rel_face "
+            << Figure(result["calibrated_surface_rmse_rel_face"])
             << " (distance to the truth's surface)\n";
+  if (result.contains("calibrated_posed_rmse_rel_face")) {
+    std::cout << "calibrated_posed_rmse_rel_face "
+              << Figure(result["calibrated_posed_rmse_rel_face"])
+              << " (C placed by the fit's pose)\n";
+  }
   for (const char* mesh : {"fitted", "calibrated"}) {
     if (!result["regions"].contains(mesh)) continue;
     std::cout << mesh << " rmse by region:";

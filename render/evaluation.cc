@@ -151,17 +151,10 @@ Json Rmse(double sum_sq, double count) {
   return count > 0 ? Json(std::sqrt(sum_sq / count)) : Json(nullptr);
 }
 
-// Fills result[prefix + "_rmse"] etc. for one mesh output.
-void EvaluateMesh(const std::filesystem::path& path, const std::string& prefix,
-                  const std::string& stage, const Mesh& truth, const HeadModel& model,
-                  const RegionClassifier& regions, double head_height, Json& result) {
-  result[prefix + "_rmse"] = nullptr;
-  result[prefix + "_rmse_rel"] = nullptr;
-  if (!std::filesystem::exists(path)) {
-    result["missing"].push_back(path.string() + " not found: run `headfit " + stage + "` first");
-    return;
-  }
-  const Mesh mesh = ReadMesh(path);
+// Fills result[prefix + "_rmse"] etc. for one mesh.
+void EvaluateMesh(const Mesh& mesh, const std::string& prefix, const Mesh& truth,
+                  const HeadModel& model, const RegionClassifier& regions, double head_height,
+                  Json& result) {
   std::string method;
   const std::vector<double> distances = DistancesToTruth(mesh, truth, &method);
   const bool per_vertex = method == "per-vertex";
@@ -234,6 +227,58 @@ void EvaluateMesh(const std::filesystem::path& path, const std::string& prefix,
             ? Json(std::sqrt(surface_face_sum / surface_face_count) / head_height)
             : Json(nullptr);
   }
+}
+
+// The same for a stage's output file; a missing file leaves null figures and
+// a message in result["missing"]. Returns the mesh read, if any.
+std::optional<Mesh> EvaluateMeshFile(const std::filesystem::path& path, const std::string& prefix,
+                                     const std::string& stage, const Mesh& truth,
+                                     const HeadModel& model, const RegionClassifier& regions,
+                                     double head_height, Json& result) {
+  result[prefix + "_rmse"] = nullptr;
+  result[prefix + "_rmse_rel"] = nullptr;
+  if (!std::filesystem::exists(path)) {
+    result["missing"].push_back(path.string() + " not found: run `headfit " + stage + "` first");
+    return std::nullopt;
+  }
+  Mesh mesh = ReadMesh(path);
+  EvaluateMesh(mesh, prefix, truth, model, regions, head_height, result);
+  return mesh;
+}
+
+// fit/pose.json's similarity (C_model_frame = scale * rotation * C +
+// translation) applied to C, or nullopt without a pose file.
+std::optional<Mesh> PoseCalibrated(const std::filesystem::path& pose_path, Mesh calibrated) {
+  if (!std::filesystem::exists(pose_path)) return std::nullopt;
+  const Json pose = ReadJsonFile(pose_path);
+  const auto bad = [&](const std::string& what) {
+    return InputError(pose_path.string() + ": " + what);
+  };
+  if (!pose.contains("scale") || !pose["scale"].is_number()) throw bad("no numeric \"scale\"");
+  if (!pose.contains("rotation") || !pose["rotation"].is_array() || pose["rotation"].size() != 3) {
+    throw bad("\"rotation\" must be 3 rows");
+  }
+  if (!pose.contains("translation") || !pose["translation"].is_array() ||
+      pose["translation"].size() != 3) {
+    throw bad("\"translation\" must have 3 numbers");
+  }
+  Eigen::Matrix3d rotation;
+  Eigen::Vector3d translation;
+  for (int r = 0; r < 3; ++r) {
+    const Json& row = pose["rotation"][r];
+    if (!row.is_array() || row.size() != 3) throw bad("\"rotation\" must be 3 x 3 numbers");
+    for (int c = 0; c < 3; ++c) {
+      if (!row[c].is_number()) throw bad("\"rotation\" must be 3 x 3 numbers");
+      rotation(r, c) = row[c].get<double>();
+    }
+    if (!pose["translation"][r].is_number()) throw bad("\"translation\" must have 3 numbers");
+    translation[r] = pose["translation"][r].get<double>();
+  }
+  const double scale = pose["scale"].get<double>();
+  calibrated.vertices =
+      ((scale * (calibrated.vertices * rotation.transpose())).rowwise() + translation.transpose())
+          .eval();
+  return calibrated;
 }
 
 }  // namespace
@@ -354,10 +399,20 @@ Json EvaluateAgainstTruth(const std::filesystem::path& work_dir,
 
   const RegionClassifier regions(truth_mesh, model);
   result["regions"] = Json::object();
-  EvaluateMesh(work_dir / "fit" / "fitted.obj", "fitted", "fit", truth_mesh, model, regions,
-               head_height, result);
-  EvaluateMesh(work_dir / "calibrate" / "calibrated.obj", "calibrated", "calibrate", truth_mesh,
-               model, regions, head_height, result);
+  EvaluateMeshFile(work_dir / "fit" / "fitted.obj", "fitted", "fit", truth_mesh, model, regions,
+                   head_height, result);
+  const std::optional<Mesh> calibrated =
+      EvaluateMeshFile(work_dir / "calibrate" / "calibrated.obj", "calibrated", "calibrate",
+                       truth_mesh, model, regions, head_height, result);
+  // C in the frame the fit found for it: calibrate places C by a Procrustes
+  // fit to O, whose unseen regions stay in C, so when the morphs move the face
+  // against the rest of the head C's frame is off by a similarity that only
+  // the model can tell; this separates that from C's shape error.
+  if (calibrated) {
+    if (auto posed = PoseCalibrated(work_dir / "fit" / "pose.json", *calibrated)) {
+      EvaluateMesh(*posed, "calibrated_posed", truth_mesh, model, regions, head_height, result);
+    }
+  }
   return result;
 }
 

@@ -9,7 +9,10 @@
 // against truth.obj in the model frame), *_rmse_rel (divided by the head
 // height = extent of truth.obj along Frame().up), per-region errors
 // (face / side / back: rmse, rmse_rel, points; fitted_rmse_rel_face and
-// calibrated_rmse_rel_face repeat the face's rmse_rel), and "missing": messages for absent stage
+// calibrated_rmse_rel_face repeat the face's rmse_rel), calibrated_posed_*
+// (the same for C placed in the model frame by the fit's fit/pose.json, when
+// there is one: it separates C's shape error from the frame calibrate's
+// Procrustes fit to O gives it), and "missing": messages for absent stage
 // outputs, whose figures are null rather than guessed.
 #ifndef HEADFIT_RENDER_EVALUATION_H_
 #define HEADFIT_RENDER_EVALUATION_H_

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include "core/error.h"
+#include "core/file_util.h"
 #include "core/testing.h"
 #include "render/synth.h"
 #include "render/test_head_model.h"
@@ -101,6 +103,45 @@ TEST(EvaluationTest, SurfaceFigureIgnoresSlidingAlongTheSurface) {
   EXPECT_GT(result["calibrated_rmse_rel_face"].get<double>(), 1e-3);
   EXPECT_LT(result["calibrated_surface_rmse_rel_face"].get<double>(), 1e-9);
   EXPECT_LT(result["calibrated_surface_rmse_rel"].get<double>(), 1e-9);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(EvaluationTest, PosedFigurePlacesCByTheFitsPose) {
+  const auto model = MakeTestHeadModel(24);
+  const auto dir = testing::MakeTempDir("eval-posed");
+  const Eigen::VectorXd alpha = RandomAlpha(*model, 6, 0.2, 0.8);
+  SynthesizeTruth(*model, alpha, dir);
+  // C = the truth in another frame; pose.json maps it back.
+  const double scale = 1.05;
+  const Eigen::Matrix3d rotation =
+      Eigen::AngleAxisd(0.1, Eigen::Vector3d(0.2, 1.0, 0.3).normalized()).toRotationMatrix();
+  const Eigen::Vector3d translation(0.5, -0.2, 0.1);
+  Mesh calibrated = model->EvaluateMesh(alpha);
+  calibrated.vertices =
+      ((calibrated.vertices.rowwise() - translation.transpose()) * rotation / scale).eval();
+  std::filesystem::create_directories(dir / "work" / "calibrate");
+  std::filesystem::create_directories(dir / "work" / "fit");
+  WriteMesh(dir / "work" / "calibrate" / "calibrated.obj", calibrated);
+  Json rows = Json::array();
+  for (int r = 0; r < 3; ++r) rows.push_back({rotation(r, 0), rotation(r, 1), rotation(r, 2)});
+  WriteJsonFile(dir / "work" / "fit" / "pose.json",
+                {{"scale", scale},
+                 {"rotation", rows},
+                 {"translation", {translation[0], translation[1], translation[2]}}});
+  const Json result = EvaluateAgainstTruth(dir / "work", dir / "photos" / "truth.json", *model);
+  ASSERT_TRUE(result["calibrated_posed_rmse"].is_number()) << result.dump(1);
+  EXPECT_GT(result["calibrated_rmse"].get<double>(), 1e-2);
+  EXPECT_LT(result["calibrated_posed_rmse"].get<double>(), 1e-9);
+  EXPECT_LT(result["calibrated_posed_rmse_rel_face"].get<double>(), 1e-9);
+
+  // A damaged pose file is named.
+  WriteJsonFile(dir / "work" / "fit" / "pose.json", {{"scale", 1.0}, {"rotation", {1, 2}}});
+  try {
+    EvaluateAgainstTruth(dir / "work", dir / "photos" / "truth.json", *model);
+    ADD_FAILURE() << "damaged pose.json accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("pose.json"), std::string::npos) << e.what();
+  }
   std::filesystem::remove_all(dir);
 }
 
