@@ -83,14 +83,14 @@ void RunCase(const E2eCase& c) {
 
 // The default run's end-to-end case: the sample model, a 12-view ring.
 TEST(E2eTest, SampleModelRing) {
-  // Regression bound, not the issue-8 target: measured param_mae 0.048 with
-  // fitted_rmse_rel 0.13 % and C 0.29 % on the face (0.083 before the fit's
-  // landmark term, 0.10 before its tangential metric); COLMAP's matching moves
-  // param_mae by ~0.005 run to run. C slides along the surface between the
-  // landmarks, which bounds the weakly determined parameters; the target
-  // 0.03 is not reached on this case yet.
-  RunCase({"sample-ring", "sample_data/model", 11, "--views 12 --rig ring --size 800x600", 0.08,
-           0.005});
+  // Regression bound, not the issue-8 target: measured param_mae 0.048,
+  // 0.071 and 0.068 in three runs (COLMAP's matching differs run to run),
+  // fitted_rmse_rel 0.13-0.16 % and C 0.28-0.29 % on the face (0.083 before
+  // the fit's landmark term, 0.10 before its tangential metric). C slides
+  // along the surface between the landmarks, which bounds the weakly
+  // determined parameters; the target 0.03 is not reached on this case yet.
+  RunCase(
+      {"sample-ring", "sample_data/model", 11, "--views 12 --rig ring --size 800x600", 0.1, 0.005});
 }
 
 class E2eSlowTest : public ::testing::TestWithParam<E2eCase> {};
