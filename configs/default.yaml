@@ -270,11 +270,10 @@ fit:
   # ... and the largest parameter change falls below this.
   parameter_tolerance: 1.0e-9
   # Floor of |r_i| in the IRLS weights, fraction of the bounding-box diagonal.
-  # 1e-6 rather than 1e-9 since the landmark term: its heavily weighted points
-  # are fitted to (nearly) zero residual, the kink of the norm where IRLS
-  # crawls. On the LAD seed-6 set 173 iterations / 3.4 s -> 91 / 0.19 s, loss
-  # 4e-5 higher (relative), param_mae the same to 1e-5; sample sets unchanged.
-  irls_delta: 1.0e-6
+  # (1e-6 would make the LAD fit with the landmark term 18x faster, 3.4 ->
+  # 0.19 s, at the same result, but stopped a kinked test model at a kink
+  # in the sanitizer build: kept at 1e-9.)
+  irls_delta: 1.0e-9
   # gd: maximum number of iterations.
   gd_max_iterations: 20000
   # gd: stop when the relative loss decrease stays below this for 20 iterations.

@@ -54,7 +54,7 @@ struct FitOptions {
   // ... and the largest parameter change is below this.
   double parameter_tolerance = 1e-9;
   // Floor of |r_i| in the IRLS weights, fraction of the bounding-box diagonal.
-  double irls_delta = 1e-6;
+  double irls_delta = 1e-9;
   // gd: iteration limit, and the relative decrease below which 20
   // consecutive iterations stop it.
   int gd_max_iterations = 20000;

@@ -84,7 +84,7 @@ void RunCase(const E2eCase& c) {
 // The default run's end-to-end case: the sample model, a 12-view ring.
 TEST(E2eTest, SampleModelRing) {
   // Regression bound, not the issue-8 target: measured param_mae 0.048,
-  // 0.071 and 0.068 in three runs (COLMAP's matching differs run to run),
+  // 0.071, 0.068 and 0.056 in four runs (COLMAP's matching differs run to run),
   // fitted_rmse_rel 0.13-0.16 % and C 0.28-0.29 % on the face (0.083 before
   // the fit's landmark term, 0.10 before its tangential metric). C slides
   // along the surface between the landmarks, which bounds the weakly
