@@ -19,16 +19,15 @@ std::unique_ptr<HeadModel> SampleModel() {
   return LoadModel(testing::SourceDir() / "sample_data/model");
 }
 
-VertexWeights WeightsWithShare(const HeadModel& model, double share) {
+VertexWeights WeightsWithShare(const HeadModel& model, double share,
+                               const LandmarkConfidence* confidence = nullptr) {
   FitOptions options;
   options.landmark_share = share;
-  std::vector<int> all(static_cast<size_t>(model.NumParams()));
-  for (int k = 0; k < model.NumParams(); ++k) all[k] = k;
   const Eigen::VectorXd neutral = model.NeutralAlpha();
   const RowJacobian j = model.Jacobian(neutral);
   const Vertices base = model.Evaluate(neutral);
   return ComputeVertexWeights(model, VertexMovement({&j}, model.NumVertices()),
-                              BoundingBoxSize(base).norm(), options, &base);
+                              BoundingBoxSize(base).norm(), options, &base, confidence);
 }
 
 std::set<int> LandmarkVertices(const HeadModel& model) {
@@ -85,17 +84,9 @@ TEST(LandmarkTermTest, ConfidenceScalesEachLandmarkAndUnlistedOnesGetNone) {
     if (b.vertex >= 0 && vertex_bound == nullptr) vertex_bound = &b;
   }
   ASSERT_NE(vertex_bound, nullptr);
-  FitOptions options;
-  options.landmark_share = 10.0;
-  const Eigen::VectorXd neutral = model->NeutralAlpha();
-  const RowJacobian j = model->Jacobian(neutral);
-  const Vertices base = model->Evaluate(neutral);
-  const auto movement = VertexMovement({&j}, model->NumVertices());
-  const double diagonal = BoundingBoxSize(base).norm();
-  const VertexWeights full = ComputeVertexWeights(*model, movement, diagonal, options, &base);
+  const VertexWeights full = WeightsWithShare(*model, 10.0);
   const LandmarkConfidence half = {{vertex_bound->ibug_index, 0.5}};
-  const VertexWeights scaled =
-      ComputeVertexWeights(*model, movement, diagonal, options, &base, &half);
+  const VertexWeights scaled = WeightsWithShare(*model, 10.0, &half);
   // Only the listed landmark keeps (half) its share.
   EXPECT_NEAR(scaled.landmark.sum(), 0.5 * full.landmark.sum() / model->Landmarks().bindings.size(),
               1e-9 * full.landmark.sum());

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <filesystem>
 #include <map>
+#include <optional>
 #include <vector>
 
 #include "core/error.h"
@@ -18,23 +19,24 @@ namespace headfit {
 namespace {
 
 // How far each of C's landmark points is trusted, from the reconstruct
-// stage's multi-view reprojection errors; empty (every landmark trusted) when
-// the workspace has no completed reconstruct stage (a C brought from
-// elsewhere).
-LandmarkConfidence ReadLandmarkConfidence(StageContext& context, const FitOptions& options) {
-  LandmarkConfidence confidence;
-  if (!(options.landmark_share > 0.0)) return confidence;
+// stage's multi-view reprojection errors; nullopt (every landmark trusted)
+// when the term is off or the workspace has no completed reconstruct stage
+// (a C brought from elsewhere).
+std::optional<LandmarkConfidence> ReadLandmarkConfidence(StageContext& context,
+                                                         const FitOptions& options) {
+  if (!(options.landmark_share > 0.0)) return std::nullopt;
   const auto manifest = context.work_dir / "reconstruct" / "manifest.json";
   const auto path = context.work_dir / "reconstruct" / "landmarks3d.json";
   if (!std::filesystem::exists(manifest) || !std::filesystem::exists(path)) {
     LogInfo("fit: no reconstruct/landmarks3d.json; every landmark point of C trusted");
-    return confidence;
+    return std::nullopt;
   }
   context.UpstreamOutput("reconstruct", "landmarks3d.json");
   const Json landmarks = ReadJsonFile(path);
   if (!landmarks.contains("landmarks") || !landmarks["landmarks"].is_array()) {
     throw InputError(path.string() + ": no \"landmarks\" array");
   }
+  LandmarkConfidence confidence;
   std::map<int, double> errors;  // triangulated landmarks only
   for (const Json& entry : landmarks["landmarks"]) {
     const Json ibug = entry.value("ibug", Json());
@@ -57,8 +59,6 @@ LandmarkConfidence ReadLandmarkConfidence(StageContext& context, const FitOption
                                                           options.landmark_reprojection_px);
     sum += confidence[ibug];
   }
-  // An entry keeps the map non-empty, so "none trusted" is not "all trusted".
-  if (confidence.empty()) confidence[0] = 0.0;
   LogInfo("fit: landmark term: median reprojection error " + std::to_string(median) +
           " px, mean confidence " + std::to_string(sum / std::max<size_t>(1, confidence.size())) +
           " over " + std::to_string(confidence.size()) + " landmarks (reprojection scale " +
@@ -75,9 +75,9 @@ void RunFitStage(StageContext& context) {
   const HeadModel& model = context.Model();
   CheckCalibratedTopology(calibrated, model, calibrated_path.string());
   LogInfo("fit: " + std::to_string(model.NumParams()) + " parameters, solver " + options.solver);
-  const LandmarkConfidence confidence = ReadLandmarkConfidence(context, options);
+  const std::optional<LandmarkConfidence> confidence = ReadLandmarkConfidence(context, options);
   const FitResult result =
-      FitModel(model, calibrated.vertices, options, confidence.empty() ? nullptr : &confidence);
+      FitModel(model, calibrated.vertices, options, confidence ? &*confidence : nullptr);
   WriteFitOutputs(context.stage_dir, model, result);
   context.summary = FitSummaryJson(model, result);
   LogInfo("fit: loss " + std::to_string(result.loss) + " after " +
