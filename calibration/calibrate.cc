@@ -40,6 +40,8 @@ void CalibrateOptions::Check() const {
   CheckOption(min_points >= 0, "calibrate.min_points", "must be >= 0");
   CheckOption(head_gate_fraction > 0, "calibrate.head_gate_fraction", "must be > 0");
   CheckOption(contour_landmark_weight >= 0, "calibrate.contour_landmark_weight", "must be >= 0");
+  CheckOption(ray_noise_px >= 0 && std::isfinite(ray_noise_px), "calibrate.ray_noise_px",
+              "must be a finite number >= 0");
   CheckOption(frame == "procrustes" || frame == "data", "calibrate.frame",
               "must be 'procrustes' or 'data', not '" + frame + "'");
   CheckOption(max_landmark_error_px > 0, "calibrate.max_landmark_error_px", "must be > 0");
@@ -56,6 +58,7 @@ CalibrateOptions CalibrateOptions::FromConfig(const Config& config) {
   o.min_points = config.GetInt("calibrate.min_points");
   o.head_gate_fraction = config.GetDouble("calibrate.head_gate_fraction");
   o.contour_landmark_weight = config.GetDouble("calibrate.contour_landmark_weight");
+  o.ray_noise_px = config.GetDouble("calibrate.ray_noise_px");
   o.max_landmark_error_px = config.GetDouble("calibrate.max_landmark_error_px");
   o.rigid_only = config.GetBool("calibrate.rigid_only");
   o.frame = config.GetString("calibrate.frame");
@@ -87,6 +90,26 @@ CalibrateOptions CalibrateOptions::FromConfig(const Config& config) {
 }
 
 // ---- the calibration ------------------------------------------------------
+
+std::optional<double> MedianLandmarkReprojectionPx(
+    const std::vector<std::optional<Eigen::Vector3d>>& landmarks3d,
+    const std::vector<CalibrationView>& views, double max_error_px) {
+  std::vector<double> errors;
+  for (size_t l = 0; l < landmarks3d.size(); ++l) {
+    if (!landmarks3d[l]) continue;
+    std::vector<double> seen;
+    for (const CalibrationView& view : views) {
+      if (!view.registered || view.landmarks.size() <= l || !view.landmarks[l]) continue;
+      if (view.ToCamera(*landmarks3d[l]).z() <= 0) continue;
+      const double e = (view.Project(*landmarks3d[l]) - view.landmarks[l]->head<2>()).norm();
+      if (e <= max_error_px) seen.push_back(e);
+    }
+    if (seen.size() >= 2) errors.insert(errors.end(), seen.begin(), seen.end());
+  }
+  if (errors.empty()) return std::nullopt;
+  std::nth_element(errors.begin(), errors.begin() + errors.size() / 2, errors.end());
+  return errors[errors.size() / 2];
+}
 
 CalibrationResult Calibrate(const CalibrationInput& input, const CalibrateOptions& options) {
   options.Check();
@@ -331,6 +354,18 @@ CalibrationResult Calibrate(const CalibrationInput& input, const CalibrateOption
     diag_nonrigid["skipped"] = "calibrate.rigid_only";
   } else {
     NonrigidOptions nonrigid = options.nonrigid;
+    if (options.ray_noise_px > 0) {
+      const std::optional<double> noise =
+          MedianLandmarkReprojectionPx(input.landmarks3d, input.views, options.max_landmark_error_px);
+      if (noise) {
+        const double e = *noise / options.ray_noise_px;
+        nonrigid.ray_weight *= std::exp(-e * e);
+        diag_nonrigid["landmark_reprojection_median_px"] = *noise;
+        LogVerbose("calibrate: landmarks reproject to a median of " + Fmt(*noise) +
+                   " px across views: ray weight " + Fmt(nonrigid.ray_weight));
+      }
+    }
+    diag_nonrigid["ray_weight"] = nonrigid.ray_weight;
     if (few_points) {
       nonrigid.stiffness_schedule.resize(1);
       nonrigid.displacement_stiffness_schedule.resize(1);

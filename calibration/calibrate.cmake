@@ -30,8 +30,9 @@ headfit_add_test(NAME calibrate_test
           ${CMAKE_CURRENT_LIST_DIR}/silhouette_test.cc
   LIBS headfit_calibrate)
 
-# Non-rigid accuracy on a synthetic head: several seconds.
+# Non-rigid accuracy on a synthetic head: several seconds. (headfit_calibration,
+# test only: its triangulation makes the 3D landmarks from noisy 2D ones.)
 headfit_add_test(NAME calibrate_slow_test
   SOURCES ${CMAKE_CURRENT_LIST_DIR}/calibrate_slow_test.cc
-  LIBS headfit_calibrate
+  LIBS headfit_calibrate headfit_calibration
   LABELS slow)

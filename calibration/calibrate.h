@@ -60,6 +60,13 @@ struct CalibrateOptions {
   // 2D landmarks further than this (pixels) from the rigidly aligned model's
   // projection are treated as detector failures and ignored.
   double max_landmark_error_px = 40.0;
+  // The 2D landmark rays are weighted by their trust: nonrigid.ray_weight x
+  // exp(-(e / ray_noise_px)^2), e = the landmarks' median multi-view
+  // reprojection error (MedianLandmarkReprojectionPx). Exact landmarks
+  // (~0.4 px) pin C hard; a detector's (2-5 px) hardly at all: its errors
+  // are biased alike in every view, so more rays would build the bias into
+  // C. 0 = off: nonrigid.ray_weight as given.
+  double ray_noise_px = 0.0;
   // Which similarity places C in the model frame: "procrustes" (the one that
   // best maps O onto the deformed mesh, so C differs from O as little as
   // possible: the natural "same frame as O") or "data" (the rigid alignment
@@ -110,6 +117,16 @@ Eigen::Matrix3Xd ReadPlyPoints(const std::filesystem::path& path);
 // order of cameras.json. `metric` is set from cameras.json's "scale".
 std::vector<CalibrationView> ReadViews(const std::filesystem::path& cameras_json,
                                        const std::filesystem::path& landmarks_json, bool* metric);
+
+// The landmarks' noise in pixels: the median distance between a 2D
+// observation and the projection of its triangulated landmark, over the
+// landmarks seen in two or more registered views. Observations further than
+// `max_error_px` are detector failures the rays leave out, so they are left
+// out here too. nullopt when no landmark qualifies. Index of `landmarks3d` =
+// iBUG - 1, as in ReadLandmarks3d.
+std::optional<double> MedianLandmarkReprojectionPx(
+    const std::vector<std::optional<Eigen::Vector3d>>& landmarks3d,
+    const std::vector<CalibrationView>& views, double max_error_px);
 
 // landmarks3d.json: 68 entries (index = iBUG - 1), nullopt where missing.
 std::vector<std::optional<Eigen::Vector3d>> ReadLandmarks3d(const std::filesystem::path& path);

@@ -60,6 +60,72 @@ TEST(CalibrateTest, VeryFewPointsWarnsAndStaysCloseToTheRigidModel) {
   EXPECT_LT(RmseRel(s, r), 0.02);
 }
 
+// Every landmark exactly triangulated; its observation in view k is
+// offset by `offset_px(k)` (x only).
+template <class Offset>
+void SetObservations(Scene* s, Offset offset_px) {
+  const Vertices truth_world = s->world_from_model.Apply(s->truth_model.vertices);
+  for (const auto& b : s->input.landmark_map.bindings) {
+    const Eigen::Vector3d p = truth_world.row(b.vertex);
+    s->input.landmarks3d[b.ibug_index - 1] = p;
+    for (size_t k = 0; k < s->input.views.size(); ++k) {
+      CalibrationView& view = s->input.views[k];
+      const Eigen::Vector2d px = view.Project(p) + Eigen::Vector2d(offset_px(k), 0);
+      view.landmarks[b.ibug_index - 1] = Eigen::Vector3d(px.x(), px.y(), 1.0);
+    }
+  }
+}
+
+TEST(LandmarkNoiseTest, IsTheMedianOverObservationsThatAreNotDetectorFailures) {
+  Scene s = MakeScene(/*deform=*/false, 100, 31);
+  // Views 0-2 see every landmark 100 px off (failed detections), views 3-4
+  // 5 px off: only the 5 px are the landmarks' noise.
+  SetObservations(&s, [](size_t k) { return k < 3 ? 100.0 : 5.0; });
+  const auto noise = MedianLandmarkReprojectionPx(s.input.landmarks3d, s.input.views, 40.0);
+  ASSERT_TRUE(noise.has_value());
+  EXPECT_NEAR(*noise, 5.0, 1e-6);
+  // With a gate beyond the failures they count (and dominate the median).
+  EXPECT_NEAR(*MedianLandmarkReprojectionPx(s.input.landmarks3d, s.input.views, 200.0), 100.0,
+              1e-6);
+  // Views that are not registered do not count.
+  for (size_t k = 3; k < s.input.views.size(); ++k) s.input.views[k].registered = false;
+  EXPECT_NEAR(*MedianLandmarkReprojectionPx(s.input.landmarks3d, s.input.views, 200.0), 100.0,
+              1e-6);
+}
+
+TEST(LandmarkNoiseTest, LandmarksSeenInOneViewOnlyDoNotMeasureIt) {
+  Scene s = MakeScene(/*deform=*/false, 100, 32);
+  SetObservations(&s, [](size_t) { return 3.0; });
+  for (size_t k = 1; k < s.input.views.size(); ++k) {
+    s.input.views[k].landmarks.assign(kNumIbugLandmarks, std::nullopt);
+  }
+  EXPECT_FALSE(MedianLandmarkReprojectionPx(s.input.landmarks3d, s.input.views, 40.0));
+  s.input.landmarks3d.assign(kNumIbugLandmarks, std::nullopt);
+  EXPECT_FALSE(MedianLandmarkReprojectionPx(s.input.landmarks3d, s.input.views, 40.0));
+}
+
+TEST(CalibrateTest, RayWeightIsScaledByTheLandmarksNoise) {
+  Scene s = MakeScene(/*deform=*/false, 3000, 33);
+  SetObservations(&s, [](size_t k) { return k % 2 == 0 ? 2.0 : -2.0; });
+  CalibrateOptions options;
+  options.nonrigid.ray_weight = 20.0;
+  options.ray_noise_px = 1.0;
+  options.nonrigid.displacement_stiffness_schedule = {0.3};
+  const CalibrationResult r = Calibrate(s.input, options);
+  const auto& nonrigid = r.diagnostics["nonrigid"];
+  EXPECT_NEAR(nonrigid["landmark_reprojection_median_px"].get<double>(), 2.0, 1e-6);
+  EXPECT_NEAR(nonrigid["ray_weight"].get<double>(), 20.0 * std::exp(-4.0), 1e-9);
+  options.ray_noise_px = 0.0;
+  EXPECT_NEAR(Calibrate(s.input, options).diagnostics["nonrigid"]["ray_weight"].get<double>(),
+              20.0, 1e-12);
+  EXPECT_THROW(
+      {
+        options.ray_noise_px = -1.0;
+        options.Check();
+      },
+      InputError);
+}
+
 TEST(ReadPlyPointsTest, ReadsAsciiAndBinary) {
   const auto dir = testing::MakeTempDir("calibrate_ply");
   WriteFileAtomic(dir / "a.ply",

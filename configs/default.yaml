@@ -167,9 +167,11 @@ calibrate:
   stiffness_schedule: [100.0, 40.0, 15.0, 6.0, 3.0, 1.5, 0.7, 0.3]
   # The same for the displacement deformation (membrane term per edge divided
   # by the mean squared edge length; not comparable with the affine values).
-  # Tuned on the synthetic sample photo sets (3x stiffer or softer: within
-  # noise; a bending term did not help).
-  displacement_stiffness_schedule: [0.3, 0.12, 0.045, 0.018, 0.009, 0.0045, 0.0021, 0.0009]
+  # Tuned on the synthetic photo sets: ending at 0.0004 instead of 0.0009
+  # improved param_mae on all five (e.g. LAD 0.096 -> 0.075, sample
+  # 0.045 -> 0.039); softer still helps LAD but fits the sample's noise
+  # (calibration/README.md). A bending term did not help.
+  displacement_stiffness_schedule: [0.3, 0.12, 0.045, 0.018, 0.009, 0.0045, 0.0021, 0.0009, 0.0004]
   # Correspondence + solve rounds per stiffness level.
   iterations_per_level: 4
   # Non-rigid step ignores points further than this fraction of the height.
@@ -183,8 +185,17 @@ calibrate:
   point_weight: 1.0
   # Weight of all triangulated 3D landmarks together.
   landmark_weight: 1.0
-  # Weight of all 2D landmark viewing rays together (reprojection term).
-  ray_weight: 1.0
+  # Weight of all 2D landmark viewing rays together (reprojection term) for
+  # exact landmarks ...
+  ray_weight: 20.0
+  # ... scaled by their trust exp(-(e / ray_noise_px)^2), e = the median
+  # distance of a 2D landmark to the projection of its triangulated 3D
+  # landmark (observations seen in 2+ views, detector failures beyond
+  # max_landmark_error_px left out). Annotated landmarks (0.2-0.8 px) keep
+  # 50-95 % of it; a detector's (dlib on rendered heads: 2.4-3.2 px) under
+  # 0.3 %, since its bias, not the head, would be built into C
+  # (calibration/README.md). 0 = off: ray_weight as given.
+  ray_noise_px: 1.0
   # Weight of all silhouette rim rays together (the head's outline in every
   # photo with a mask from the landmarks stage); 0 = no silhouette term.
   silhouette_weight: 1.0
