@@ -260,7 +260,9 @@ fit:
   # vertex weight, split evenly between the landmarks, on top of their own.
   # Calibration pins C best there (2D landmarks in every view); in between,
   # C's vertices may slide along the surface (fitting/README.md). 0 = off.
-  landmark_share: 10.0
+  # 30 since calibrate weighs exact landmark rays 20x (10 before; on nine
+  # synthetic sets mean param_mae 0.050 at 10, 0.040 at 30, 0.042 at 50).
+  landmark_share: 30.0
   # Each landmark's share is scaled by exp(-(e / landmark_reprojection_px)^2),
   # e = the larger of its multi-view reprojection error in pixels and the
   # median over all landmarks (reconstruct/landmarks3d.json): exact landmarks (~0.4 px) keep most of

@@ -83,12 +83,13 @@ void RunCase(const E2eCase& c) {
 
 // The default run's end-to-end case: the sample model, a 12-view ring.
 TEST(E2eTest, SampleModelRing) {
-  // Regression bound, not the issue-8 target: measured param_mae 0.048,
-  // 0.071, 0.068 and 0.056 in four runs (COLMAP's matching differs run to run),
-  // fitted_rmse_rel 0.13-0.16 % and C 0.28-0.29 % on the face (0.083 before
-  // the fit's landmark term, 0.10 before its tangential metric). C slides
-  // along the surface between the landmarks, which bounds the weakly
-  // determined parameters; the target 0.03 is not reached on this case yet.
+  // Regression bound, not the issue-8 target: measured param_mae 0.056,
+  // 0.049 and 0.049 in three runs (COLMAP's matching differs run to run; 0.048-0.071
+  // before calibrate weighed exact landmark rays 20x and the fit's landmark
+  // share went to 30), fitted_rmse_rel 0.16-0.20 % and C 0.30 % on the face.
+  // C slides along the surface between the landmarks, which bounds the
+  // weakly determined parameters (cheek-fullness, nostril-width,
+  // nose-tip-angle); the target 0.03 is not reached on this case yet.
   RunCase(
       {"sample-ring", "sample_data/model", 11, "--views 12 --rig ring --size 800x600", 0.1, 0.005});
 }
