@@ -355,8 +355,8 @@ CalibrationResult Calibrate(const CalibrationInput& input, const CalibrateOption
   } else {
     NonrigidOptions nonrigid = options.nonrigid;
     if (options.ray_noise_px > 0) {
-      const std::optional<double> noise =
-          MedianLandmarkReprojectionPx(input.landmarks3d, input.views, options.max_landmark_error_px);
+      const std::optional<double> noise = MedianLandmarkReprojectionPx(
+          input.landmarks3d, input.views, options.max_landmark_error_px);
       if (noise) {
         const double e = *noise / options.ray_noise_px;
         nonrigid.ray_weight *= std::exp(-e * e);

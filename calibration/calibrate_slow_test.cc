@@ -71,8 +71,7 @@ double LandmarkRmseRel(const Scene& s, const CalibrationResult& r) {
   for (const auto& binding : s.input.landmark_map.bindings) {
     sum += (c.row(binding.vertex) - t.row(binding.vertex)).squaredNorm();
   }
-  return std::sqrt(sum / s.input.landmark_map.bindings.size()) /
-         (210.0 * s.world_from_model.scale);
+  return std::sqrt(sum / s.input.landmark_map.bindings.size()) / (210.0 * s.world_from_model.scale);
 }
 
 // The 2D landmarks with Gaussian noise of `sigma_px` per axis, and the 3D
@@ -130,11 +129,11 @@ TEST(CalibrateTest, RayWeightFollowsTheLandmarksPrecision) {
     const CalibrationResult c = Calibrate(s.input, trusted);
     const double weight = b.diagnostics["nonrigid"]["ray_weight"].get<double>();
     std::cout << "2D landmark noise " << sigma << " px (median reprojection "
-              << b.diagnostics["nonrigid"]["landmark_reprojection_median_px"]
-              << " px, ray weight " << weight << "): landmark vertices' rmse/height: weight 1 "
-              << LandmarkRmseRel(s, a) << ", weighed " << LandmarkRmseRel(s, b) << ", 20 "
-              << LandmarkRmseRel(s, c) << "; face " << RmseRel(s, a) << " / " << RmseRel(s, b)
-              << " / " << RmseRel(s, c) << "\n";
+              << b.diagnostics["nonrigid"]["landmark_reprojection_median_px"] << " px, ray weight "
+              << weight << "): landmark vertices' rmse/height: weight 1 " << LandmarkRmseRel(s, a)
+              << ", weighed " << LandmarkRmseRel(s, b) << ", 20 " << LandmarkRmseRel(s, c)
+              << "; face " << RmseRel(s, a) << " / " << RmseRel(s, b) << " / " << RmseRel(s, c)
+              << "\n";
     EXPECT_LT(RmseRel(s, b), kCalibratedRmseRel);
     if (sigma < 1.0) {
       EXPECT_GT(weight, 15.0);

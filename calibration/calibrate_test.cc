@@ -116,8 +116,8 @@ TEST(CalibrateTest, RayWeightIsScaledByTheLandmarksNoise) {
   EXPECT_NEAR(nonrigid["landmark_reprojection_median_px"].get<double>(), 2.0, 1e-6);
   EXPECT_NEAR(nonrigid["ray_weight"].get<double>(), 20.0 * std::exp(-4.0), 1e-9);
   options.ray_noise_px = 0.0;
-  EXPECT_NEAR(Calibrate(s.input, options).diagnostics["nonrigid"]["ray_weight"].get<double>(),
-              20.0, 1e-12);
+  EXPECT_NEAR(Calibrate(s.input, options).diagnostics["nonrigid"]["ray_weight"].get<double>(), 20.0,
+              1e-12);
   EXPECT_THROW(
       {
         options.ray_noise_px = -1.0;
