@@ -283,9 +283,10 @@ fit:
   # ... and the largest parameter change falls below this.
   parameter_tolerance: 1.0e-9
   # Floor of |r_i| in the IRLS weights, fraction of the bounding-box diagonal.
-  # (1e-6 would make the LAD fit with the landmark term 18x faster, 3.4 ->
-  # 0.19 s, at the same result, but stopped a kinked test model at a kink
-  # in the sanitizer build: kept at 1e-9.)
+  # (1e-6 made the LAD fit with the landmark term at share 10 18x faster,
+  # 3.4 -> 0.19 s, at the same result, but stopped a kinked test model at a
+  # kink in the sanitizer build: kept at 1e-9. At share 30 that fit takes
+  # 0.46 s with ceres, 0.08 s with irls; fitting/README.md.)
   irls_delta: 1.0e-9
   # gd: maximum number of iterations.
   gd_max_iterations: 20000
