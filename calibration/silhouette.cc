@@ -100,16 +100,25 @@ std::vector<std::array<int, 4>> InteriorEdges(const Faces& faces) {
 
 // Signed distance (pixels, along `direction` from `origin`) of the nearest
 // head-to-background transition of the mask within +-range; NaN if none.
+// Scanned in 2 px steps, nearest first, then bisected to half a pixel: a
+// wide range costs a quarter of a half-pixel scan. (A part of the mask
+// thinner than the step can be missed; a head's outline has none.)
 double OutlineOffset(const CalibrationView& view, const Eigen::Vector2d& origin,
                      const Eigen::Vector2d& direction, double range) {
-  constexpr double kStep = 0.5;
-  const int steps = static_cast<int>(std::ceil(range / kStep));
-  const auto inside = [&](int k) { return view.InSilhouette(origin + (k * kStep) * direction); };
+  constexpr double kScanStep = 2.0, kResolution = 0.5;
+  const int steps = static_cast<int>(std::ceil(range / kScanStep));
+  const auto inside = [&](double t) { return view.InSilhouette(origin + t * direction); };
   // Transition between samples k and k + 1, nearest to 0 first.
   for (int d = 0; d <= steps; ++d) {
     for (const int k : {d, -d - 1}) {
       if (k < -steps || k + 1 > steps) continue;
-      if (inside(k) && !inside(k + 1)) return (k + 0.5) * kStep;
+      double in = k * kScanStep, out = (k + 1) * kScanStep;
+      if (!inside(in) || inside(out)) continue;
+      while (out - in > kResolution) {
+        const double mid = 0.5 * (in + out);
+        (inside(mid) ? in : out) = mid;
+      }
+      return 0.5 * (in + out);
     }
   }
   return std::nan("");

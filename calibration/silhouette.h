@@ -29,9 +29,12 @@ struct SilhouetteOptions {
   std::string region = "head";
   // Search range along the projected normal for the mask's outline (pixels);
   // rim points further from it are not matched.
-  double search_px = 20.0;
-  // Scale of the Cauchy weight on the pixel distance to the outline.
-  double robust_px = 4.0;
+  double search_px = 60.0;
+  // Scale of the Cauchy weight on the pixel distance to the outline. Wide:
+  // parts of the head far outside O's outline (the LAD head's pointed ears,
+  // 60 px beyond it in a 1024 x 768 photo) must pull, or C never reaches
+  // them (calibration/README.md).
+  double robust_px = 30.0;
 
   void Check() const;  // InputError naming "calibrate.silhouette_*" keys
 };

@@ -59,6 +59,32 @@ TEST(SilhouetteTest, RaysPullAShrunkMeshOutToTheOutline) {
   EXPECT_GE(outward, 0.95 * rays.size());
 }
 
+TEST(SilhouetteTest, AnOutlineFarOutsideTheMeshIsReachedByTheWideSearch) {
+  test_scene::Scene s = test_scene::MakeScene(/*deform=*/false, 10, 1);
+  const Vertices world = s.world_from_model.Apply(s.base.vertices);
+  for (auto& view : s.input.views)
+    view.silhouette = test_scene::RasterizeMask(world, s.base.faces, view);
+  // 15 % smaller: the outline lies tens of pixels outside the mesh's, as
+  // the LAD head's pointed ear tips lie outside O's.
+  const Vertices shrunk = ScaledAboutCentroid(world, 0.85);
+  SilhouetteMatchStats wide, narrow;
+  const std::vector<RayTarget> rays =
+      SilhouetteMatcher(s.base.faces, s.input.views, SilhouetteOptions()).Rays(shrunk, &wide);
+  EXPECT_GE(wide.matched, 0.95 * wide.rim_points);
+  EXPECT_GT(wide.rms_px, 20.0) << wide.rms_px;
+  EXPECT_LT(wide.rms_px, 50.0);
+  // The Cauchy weights at such distances stay comparable with a near match.
+  double mean_weight = 0;
+  for (const RayTarget& r : rays) mean_weight += r.weight / rays.size();
+  EXPECT_GT(mean_weight, 0.3);
+  // The former range (20 px) reaches almost none of them.
+  SilhouetteOptions former;
+  former.search_px = 20.0;
+  former.robust_px = 4.0;
+  SilhouetteMatcher(s.base.faces, s.input.views, former).Rays(shrunk, &narrow);
+  EXPECT_LT(narrow.matched, 0.05 * narrow.rim_points);
+}
+
 TEST(SilhouetteTest, ViewsWithoutMaskGiveNoRays) {
   test_scene::Scene s = test_scene::MakeScene(/*deform=*/false, 10, 1);
   const Vertices world = s.world_from_model.Apply(s.base.vertices);

@@ -205,9 +205,11 @@ calibrate:
   silhouette_region: "head"
   # Rim points are matched to the mask's outline within this many pixels
   # along their projected normal ...
-  silhouette_search_px: 20.0
-  # ... and weighted by a Cauchy kernel of this scale (pixels).
-  silhouette_robust_px: 4.0
+  silhouette_search_px: 60.0
+  # ... and weighted by a Cauchy kernel of this scale (pixels). Wide, so that
+  # what lies far outside O's outline pulls (the LAD head's pointed ears:
+  # fitted_rmse_rel 2.4 % -> 1.4 %); 20 / 4 px before (calibration/README.md).
+  silhouette_robust_px: 30.0
   # A level that folds more than this fraction of faces is rejected.
   max_flipped_fraction: 0.002
 # ---- end calibrate ----
