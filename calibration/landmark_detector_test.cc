@@ -76,11 +76,15 @@ TEST(FindLandmarksTest, AutoUsesAnnotationDlibDetects) {
   const auto out = testing::MakeTempDir("find-landmarks");
   std::vector<std::filesystem::path> inputs;
   LandmarksOptions options;
+  // An overlay of an earlier run (older versions wrote PNGs) does not stay.
+  std::filesystem::create_directories(out / "auto" / "overlays");
+  WriteFileAtomic(out / "auto" / "overlays" / "takeo.png", "stale");
   Json summary = FindLandmarks(set, options, out / "auto", &inputs);
   EXPECT_EQ(summary["num_with_face"], 1);
+  EXPECT_FALSE(std::filesystem::exists(out / "auto" / "overlays" / "takeo.png"));
   auto result = ReadLandmarksFile(out / "auto" / "landmarks.json");
   EXPECT_EQ(result.at("takeo.ppm").backend, "file");  // takeo.pts lies beside it
-  EXPECT_TRUE(std::filesystem::exists(out / "auto" / "overlays" / "takeo.png"));
+  EXPECT_TRUE(std::filesystem::exists(out / "auto" / "overlays" / "takeo.jpg"));
   ASSERT_EQ(inputs.size(), 1u);
 
   options.backend = "dlib";

@@ -101,6 +101,9 @@ nlohmann::json FindLandmarks(const ImageSet& images, const LandmarksOptions& opt
     }
   }
 
+  // Every overlay is drawn again: none of an earlier run (a photo since
+  // removed, the PNGs of older versions) may stay beside them.
+  std::filesystem::remove_all(out_dir / "overlays");
   std::filesystem::create_directories(out_dir / "overlays");
   if (silhouette.enabled) {
     std::filesystem::create_directories(out_dir / "silhouettes");
@@ -128,7 +131,7 @@ nlohmann::json FindLandmarks(const ImageSet& images, const LandmarksOptions& opt
     DrawMaskOutline(overlay, mask, cv::Scalar(0, 230, 255),
                     std::max(1, std::min(overlay.cols, overlay.rows) / 700));
     DrawLandmarksOverlay(overlay, found[i], options.overlay_point_radius);
-    WriteImageAtomic(out_dir / "overlays" / (stem + ".png"), overlay);
+    WriteImageAtomic(out_dir / "overlays" / (stem + ".jpg"), overlay);
   });
   Json json_images = Json::object();
   std::vector<std::string> without_face;

@@ -1,6 +1,6 @@
 // The work of the `landmarks` stage, independent of the pipeline runner:
 // 68 landmarks for every photo of an image set by the configured backend,
-// written as landmarks.json with one overlay PNG per photo.
+// written as landmarks.json with one overlay JPEG per photo.
 #ifndef HEADFIT_CALIBRATION_LANDMARK_FINDER_H_
 #define HEADFIT_CALIBRATION_LANDMARK_FINDER_H_
 
@@ -14,7 +14,7 @@
 
 namespace headfit {
 
-// Writes out_dir/landmarks.json and out_dir/overlays/<stem>.png, and with
+// Writes out_dir/landmarks.json and out_dir/overlays/<stem>.jpg, and with
 // silhouette.enabled a head mask out_dir/silhouettes/<stem>.png per photo
 // with enough landmarks (its outline drawn on the overlay, its path in the
 // image's "silhouette" entry). Files read (annotations, truth.json, the

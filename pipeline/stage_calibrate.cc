@@ -1,7 +1,7 @@
 // The `calibrate` stage: O -> C (calibration/calibrate.h) from the files of
 // the landmarks and reconstruct stages, plus its diagnostics: alignment.json,
 // distance.ply (per-vertex distance to the data as a heat map),
-// reprojection.json and one overlay PNG per registered view.
+// reprojection.json and one overlay JPEG per registered view.
 #include <algorithm>
 #include <cmath>
 #include <map>
@@ -189,6 +189,9 @@ void RunCalibrateStage(StageContext& context) {
     model_landmarks[b.ibug_index - 1] =
         input.landmark_map.Position(b, world, result.calibrated.faces);
   }
+  // Every overlay is drawn again: none of an earlier run (a view no longer
+  // registered, the PNGs of older versions) may stay beside them.
+  std::filesystem::remove_all(dir / "overlays");
   std::filesystem::create_directories(dir / "overlays");
   // Decoding, drawing and encoding dominate the stage after the solve.
   std::vector<char> written(input.views.size(), 0);
@@ -197,7 +200,7 @@ void RunCalibrateStage(StageContext& context) {
     if (!view.registered) return;
     const std::filesystem::path photo = context.photos_dir / view.name;
     const std::filesystem::path out =
-        dir / "overlays" / (std::filesystem::path(view.name).stem().string() + ".png");
+        dir / "overlays" / (std::filesystem::path(view.name).stem().string() + ".jpg");
     WriteOverlay(photo, out, view, world, result.calibrated.faces, model_landmarks);
     written[v] = std::filesystem::exists(out) ? 1 : 0;
   });

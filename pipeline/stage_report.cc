@@ -202,6 +202,12 @@ void CheckReportOptions(const Config& config) { ReportOptions::FromConfig(config
 void RunReportStage(StageContext& context) {
   const ReportOptions options = ReportOptions::FromConfig(*context.config);
   const fs::path& out = context.stage_dir;
+  // The pictures are all drawn again; none of an earlier run (a photo since
+  // removed, the PNG overlays of older versions) may stay in the folder.
+  for (const auto& entry : fs::directory_iterator(out)) {
+    const std::string ext = entry.path().extension().string();
+    if (entry.is_regular_file() && (ext == ".png" || ext == ".jpg")) fs::remove(entry.path());
+  }
   const Json images = StageJson(context.work_dir, "ingest", "images.json", &context);
   const Json landmarks = StageJson(context.work_dir, "landmarks", "landmarks.json", &context);
   const Json cameras = StageJson(context.work_dir, "reconstruct", "cameras.json", &context);
@@ -376,15 +382,15 @@ void RunReportStage(StageContext& context) {
         }
       }
       const std::string stem = fs::path(name).stem().string();
-      WriteImageAtomic(out / (stem + "_landmarks.png"), marked);
-      figure << "<figure><img src='" << EscapeMarkup(stem) << "_landmarks.png' width='"
+      WriteImageAtomic(out / (stem + "_landmarks.jpg"), marked);
+      figure << "<figure><img src='" << EscapeMarkup(stem) << "_landmarks.jpg' width='"
              << small.cols << "'><figcaption>" << EscapeMarkup(name) << "</figcaption></figure>\n";
       if (camera && fitted && world_from_model) {
         cv::Mat overlay = small.clone();
         DrawShadedMesh(*camera, Transform(*world_from_model, fitted->vertices), fitted->faces, {},
                        0.55, &overlay);
-        WriteImageAtomic(out / (stem + "_fitted.png"), overlay);
-        figure << "<figure><img src='" << EscapeMarkup(stem) << "_fitted.png' width='" << small.cols
+        WriteImageAtomic(out / (stem + "_fitted.jpg"), overlay);
+        figure << "<figure><img src='" << EscapeMarkup(stem) << "_fitted.jpg' width='" << small.cols
                << "'><figcaption>" << EscapeMarkup(name)
                << ": fitted model</figcaption></figure>\n";
       }

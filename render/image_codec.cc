@@ -15,6 +15,7 @@
 #include <csetjmp>
 #include <cstdarg>
 #include <cstdint>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
 
@@ -305,6 +306,37 @@ DecodedImage DecodeJpeg(std::string_view bytes, const std::string& source, Pixel
   return decoded;
 }
 
+// Encoder warnings are not data damage; none is expected from pixels in memory.
+void JpegIgnoreMessage(j_common_ptr, int) {}
+
+// Baseline JPEG with 4:4:4 chroma at `quality`.
+// `*buffer` is allocated by libjpeg (jpeg_mem_dest); the caller frees it.
+bool EncodeJpegInto(jpeg_compress_struct* cinfo, JpegErrors* errors, const cv::Mat& image,
+                    int quality, unsigned char** buffer, unsigned long* size) {
+  if (setjmp(errors->jump)) return false;
+  jpeg_create_compress(cinfo);
+  jpeg_mem_dest(cinfo, buffer, size);
+  cinfo->image_width = static_cast<JDIMENSION>(image.cols);
+  cinfo->image_height = static_cast<JDIMENSION>(image.rows);
+  cinfo->input_components = image.channels();
+  cinfo->in_color_space = image.channels() == 3 ? JCS_EXT_BGR : JCS_GRAYSCALE;
+  jpeg_set_defaults(cinfo);
+  jpeg_set_quality(cinfo, quality, TRUE);
+  // Full-resolution chroma (4:4:4): the overlays are thin saturated lines on
+  // photos, which libjpeg's default 4:2:0 smears into grey.
+  for (int c = 0; c < cinfo->num_components; ++c) {
+    cinfo->comp_info[c].h_samp_factor = 1;
+    cinfo->comp_info[c].v_samp_factor = 1;
+  }
+  jpeg_start_compress(cinfo, TRUE);
+  while (cinfo->next_scanline < cinfo->image_height) {
+    JSAMPROW row = const_cast<JSAMPROW>(image.ptr<uint8_t>(static_cast<int>(cinfo->next_scanline)));
+    jpeg_write_scanlines(cinfo, &row, 1);
+  }
+  jpeg_finish_compress(cinfo);
+  return true;
+}
+
 // --------------------------------------------------------------- PPM/PGM --
 
 // Netpbm P2/P5 (grey) and P3/P6 (RGB), maxval 1..65535 (16-bit binary
@@ -561,17 +593,48 @@ std::string EncodePng(const cv::Mat& image, PngCompression compression) {
   return output;
 }
 
+std::string EncodeJpeg(const cv::Mat& image, int quality) {
+  const int channels = image.channels();
+  if (image.depth() != CV_8U || (channels != 1 && channels != 3) || image.empty()) {
+    throw StageError("EncodeJpeg: expected a non-empty 8-bit image with 1 or 3 channels");
+  }
+  if (quality < 1 || quality > 100) {
+    throw StageError("EncodeJpeg: quality " + std::to_string(quality) + " is not in 1..100");
+  }
+  JpegErrors errors;
+  jpeg_compress_struct cinfo{};
+  cinfo.err = jpeg_std_error(&errors.manager);
+  errors.manager.error_exit = JpegErrorExit;
+  errors.manager.emit_message = JpegIgnoreMessage;
+  errors.manager.output_message = JpegOutputMessage;
+  unsigned char* buffer = nullptr;
+  unsigned long size = 0;
+  struct Guard {
+    jpeg_compress_struct* cinfo;
+    unsigned char** buffer;
+    ~Guard() {
+      jpeg_destroy_compress(cinfo);
+      std::free(*buffer);
+    }
+  } guard{&cinfo, &buffer};
+  if (!EncodeJpegInto(&cinfo, &errors, image, quality, &buffer, &size)) {
+    throw StageError(std::string("EncodeJpeg: ") + errors.error);
+  }
+  return std::string(reinterpret_cast<const char*>(buffer), size);
+}
+
 void WriteImageAtomic(const std::filesystem::path& path, const cv::Mat& image,
                       PngCompression compression) {
   std::string extension = path.extension().string();
   std::transform(extension.begin(), extension.end(), extension.begin(),
                  [](unsigned char c) { return std::tolower(c); });
-  if (extension != ".png") {
-    throw StageError(path.string() + ": cannot write the image (only .png is supported)");
+  const bool jpeg = extension == ".jpg" || extension == ".jpeg";
+  if (extension != ".png" && !jpeg) {
+    throw StageError(path.string() + ": cannot write the image (only .png and .jpg are supported)");
   }
   std::string bytes;
   try {
-    bytes = EncodePng(image, compression);
+    bytes = jpeg ? EncodeJpeg(image) : EncodePng(image, compression);
   } catch (const StageError& e) {
     throw StageError(path.string() + ": cannot write the image (" + e.what() + ")");
   }

@@ -1,5 +1,6 @@
 // Image files for every module that holds pixels in a cv::Mat: PNG, JPEG,
-// PPM/PGM and TIFF decoding, PNG encoding and the atomic image write.
+// PPM/PGM and TIFF decoding, PNG and JPEG encoding and the atomic image
+// write.
 //
 // Built on libpng, libjpeg and libtiff directly rather than on OpenCV's
 // imgcodecs, whose Debian build loads ~120 shared libraries (GDAL, GDCM,
@@ -64,9 +65,19 @@ enum class PngCompression { kFast, kSmall };
 // StageError for any other type.
 std::string EncodePng(const cv::Mat& image, PngCompression compression);
 
-// Encodes `image` as PNG (the only format written; `path` must end in .png)
-// under a temporary name beside `path` and renames it, so that no
-// half-written image is left; StageError "PATH: cannot write the image".
+// JPEG bytes (baseline, 4:4:4 chroma: no smeared colour lines) of an 8-bit image
+// with 1 (grey) or 3 (BGR) channels; StageError for any other type or a
+// quality outside 1..100. For what is drawn over photos (the stages'
+// overlays): at 92 a 1024 x 768 overlay encodes in ~3 ms to ~100 kB, against
+// ~30 ms and ~1.1 MB as a kFast PNG. Masks, heat maps and anything read
+// back as data stay PNG (lossless).
+constexpr int kOverlayJpegQuality = 92;
+std::string EncodeJpeg(const cv::Mat& image, int quality = kOverlayJpegQuality);
+
+// Encodes `image` by `path`'s extension, as PNG (.png, with `compression`)
+// or JPEG (.jpg / .jpeg, at kOverlayJpegQuality), under a temporary name
+// beside `path` and renames it, so that no half-written image is left;
+// StageError "PATH: cannot write the image" (also for other extensions).
 void WriteImageAtomic(const std::filesystem::path& path, const cv::Mat& image,
                       PngCompression compression = PngCompression::kFast);
 

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <zlib.h>
 
+#include <cmath>
 #include <cstdint>
 #include <opencv2/core.hpp>
 #include <string>
@@ -371,7 +372,8 @@ TEST(ImageCodecTest, WriteErrorsNameTheFile) {
   const fs::path dir = testing::MakeTempDir("codec-write");
   WriteFileAtomic(dir / "a_file", "x");
   const cv::Mat image = RandomImage(4, 4, CV_8UC3, 5);
-  const std::vector<fs::path> bad = {dir / "a_file" / "below_a_file.png", dir / "x.jpg"};
+  const std::vector<fs::path> bad = {dir / "a_file" / "below_a_file.png",
+                                     dir / "a_file" / "below_a_file.jpg", dir / "x.tif"};
   for (const fs::path& path : bad) {
     try {
       WriteImageAtomic(path, image);
@@ -382,6 +384,78 @@ TEST(ImageCodecTest, WriteErrorsNameTheFile) {
     }
   }
   EXPECT_THROW(EncodePng(cv::Mat(2, 2, CV_32FC1), PngCompression::kFast), StageError);
+  EXPECT_THROW(EncodeJpeg(cv::Mat(2, 2, CV_32FC1)), StageError);
+  EXPECT_THROW(EncodeJpeg(RandomImage(4, 4, CV_8UC4, 6)), StageError) << "no alpha in JPEG";
+  EXPECT_THROW(EncodeJpeg(image, 0), StageError);
+  EXPECT_THROW(EncodeJpeg(image, 101), StageError);
+  try {
+    WriteImageAtomic(dir / "bgra.jpg", RandomImage(4, 4, CV_8UC4, 6));
+    ADD_FAILURE() << "a BGRA JPEG was written";
+  } catch (const StageError& e) {
+    EXPECT_NE(std::string(e.what()).find("bgra.jpg: cannot write the image"), std::string::npos)
+        << e.what();
+  }
+  EXPECT_FALSE(fs::exists(dir / "bgra.jpg"));
+}
+
+// A smooth colour image with a drawn line, like an overlay on a photo.
+cv::Mat OverlayLikeImage() {
+  cv::Mat image(96, 128, CV_8UC3);
+  for (int y = 0; y < image.rows; ++y) {
+    for (int x = 0; x < image.cols; ++x) {
+      image.at<cv::Vec3b>(y, x) =
+          cv::Vec3b(static_cast<uint8_t>(40 + x), static_cast<uint8_t>(60 + y),
+                    static_cast<uint8_t>(200 - x / 2));
+    }
+  }
+  // A 3 px wide line from (10, 10) to (110, 80): a sharp edge across the gradient.
+  const double dx = 100, dy = 70, length = std::hypot(dx, dy);
+  for (int y = 0; y < image.rows; ++y) {
+    for (int x = 0; x < image.cols; ++x) {
+      const double t = ((x - 10) * dx + (y - 10) * dy) / (length * length);
+      const double across = std::abs((x - 10) * dy - (y - 10) * dx) / length;
+      if (t >= 0 && t <= 1 && across <= 1.5) image.at<cv::Vec3b>(y, x) = cv::Vec3b(255, 220, 0);
+    }
+  }
+  return image;
+}
+
+TEST(ImageCodecTest, JpegRoundTripIsCloseDeterministicAndSmall) {
+  const fs::path dir = testing::MakeTempDir("codec-jpeg");
+  const cv::Mat bgr = OverlayLikeImage();
+  const std::string bytes = EncodeJpeg(bgr);
+  EXPECT_EQ(bytes, EncodeJpeg(bgr.clone())) << "same pixels, same bytes";
+  EXPECT_EQ(bytes.substr(0, 3), std::string("\xFF\xD8\xFF")) << "a JPEG stream";
+  const cv::Mat decoded = DecodeImage(bytes, "c.jpg", PixelFormat::kBgr).pixels;
+  ASSERT_EQ(decoded.type(), CV_8UC3);
+  ASSERT_EQ(decoded.size(), bgr.size());
+  // Lossy, but close where the eye looks: the mean error is below one grey
+  // level per channel on the smooth part and a few levels at the line.
+  cv::Mat difference;
+  cv::absdiff(decoded, bgr, difference);
+  EXPECT_LT(cv::mean(difference)[0] + cv::mean(difference)[1] + cv::mean(difference)[2], 6.0)
+      << cv::mean(difference);
+  EXPECT_LT(MaxAbsDifference(decoded, bgr), 80) << MaxAbsDifference(decoded, bgr);
+  // A lower quality gives fewer bytes than the overlay default.
+  EXPECT_LT(EncodeJpeg(bgr, 50).size(), bytes.size());
+  EXPECT_LT(bytes.size(), EncodePng(bgr, PngCompression::kFast).size());
+
+  // Grey, through a file; a region of interest (rows not contiguous).
+  cv::Mat gray;
+  cv::extractChannel(bgr, gray, 1);
+  WriteImageAtomic(dir / "gray.jpeg", gray);
+  const cv::Mat gray_back = ReadGrayImage(dir / "gray.jpeg");
+  ASSERT_EQ(gray_back.size(), gray.size());
+  cv::absdiff(gray_back, gray, difference);
+  EXPECT_LT(cv::mean(difference)[0], 2.0);
+  const cv::Mat roi = bgr(cv::Rect(5, 3, 40, 30));
+  WriteImageAtomic(dir / "roi.JPG", roi);
+  const cv::Mat roi_back = ReadBgrImage(dir / "roi.JPG");
+  ASSERT_EQ(roi_back.size(), roi.size());
+  cv::absdiff(roi_back, roi, difference);
+  // The line is a larger part of the crop: up to 3 levels per channel.
+  EXPECT_LT(cv::mean(difference)[0] + cv::mean(difference)[1] + cv::mean(difference)[2], 9.0)
+      << cv::mean(difference);
 }
 
 }  // namespace

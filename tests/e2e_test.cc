@@ -75,7 +75,7 @@ void RunCase(const E2eCase& c) {
   for (const auto& [name, camera] : cameras["images"].items()) {
     if (!camera.value("registered", false)) continue;
     ++registered;
-    const fs::path overlay = work / "report" / (fs::path(name).stem().string() + "_fitted.png");
+    const fs::path overlay = work / "report" / (fs::path(name).stem().string() + "_fitted.jpg");
     EXPECT_TRUE(fs::exists(overlay)) << overlay;
   }
   EXPECT_GT(registered, 0);
