@@ -76,35 +76,18 @@ Json StageJson(const fs::path& work_dir, const std::string& stage, const std::st
   }
 }
 
-// world_from_model of alignment.json (at `path`): a 4x4 "matrix", or
-// scale/rotation/translation. Null, with a warning for a matrix that is not a
-// similarity, when the fitted model cannot be placed in the photos.
+// world_from_model of alignment.json (at `path`). Null, with a warning for
+// one that is not a similarity, when the fitted model cannot be placed in
+// the photos.
 std::optional<Eigen::Matrix4d> WorldFromModel(const Json& alignment, const fs::path& path) {
   if (alignment.is_null()) return std::nullopt;
   try {
-    const bool nested = alignment.contains("world_from_model");
-    const Json& s = nested ? alignment["world_from_model"] : alignment;
-    // A similarity, not a rigid transform: MatrixFromJson (which insists on
-    // a rotation block) would refuse any reconstruction whose scale is not 1.
-    const bool has_matrix = s.contains("matrix");
-    const Json& rows = has_matrix ? s["matrix"] : s;
-    if (rows.is_array() && rows.size() == 4) {
-      const std::string key = !has_matrix ? "world_from_model"
-                              : nested    ? "world_from_model.matrix"
-                                          : "matrix";
-      return SimilarityFromJson(rows, path.string(), key);
+    if (!alignment.contains("world_from_model")) {
+      throw InputError(path.string() + ": no world_from_model");
     }
-    Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
-    const double scale = s.value("scale", 1.0);
-    for (int r = 0; r < 3; ++r) {
-      for (int c = 0; c < 3; ++c) m(r, c) = scale * s.at("rotation").at(r).at(c).get<double>();
-      m(r, 3) = s.at("translation").at(r).get<double>();
-    }
-    return m;
+    return SimilarityFromObject(alignment["world_from_model"], path.string(), "world_from_model");
   } catch (const InputError& e) {
     LogWarning(std::string(e.what()) + "; the fitted model is left out of the photos");
-    return std::nullopt;
-  } catch (const std::exception&) {
     return std::nullopt;
   }
 }

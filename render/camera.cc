@@ -91,6 +91,39 @@ Eigen::Matrix4d SimilarityFromJson(const nlohmann::json& json, const std::string
   return matrix;
 }
 
+Eigen::Matrix4d SimilarityFromObject(const nlohmann::json& json, const std::string& source,
+                                     const std::string& key) {
+  if (!json.is_object()) throw InputError(source + ": " + key + " must be an object");
+  if (json.contains("matrix")) return SimilarityFromJson(json["matrix"], source, key + ".matrix");
+  const auto bad = [&](const std::string& what) {
+    return InputError(source + ": " + key + "." + what);
+  };
+  if (!json.contains("scale") || !json["scale"].is_number()) throw bad("scale must be a number");
+  const nlohmann::json& rotation = json.value("rotation", nlohmann::json());
+  const nlohmann::json& translation = json.value("translation", nlohmann::json());
+  if (!rotation.is_array() || rotation.size() != 3) throw bad("rotation must be 3 rows");
+  if (!translation.is_array() || translation.size() != 3) {
+    throw bad("translation must have 3 numbers");
+  }
+  const double scale = json["scale"].get<double>();
+  nlohmann::json rows = nlohmann::json::array();
+  for (int r = 0; r < 3; ++r) {
+    if (!rotation[r].is_array() || rotation[r].size() != 3) {
+      throw bad("rotation must be 3 x 3 numbers");
+    }
+    nlohmann::json row = nlohmann::json::array();
+    for (int c = 0; c < 3; ++c) {
+      if (!rotation[r][c].is_number()) throw bad("rotation must be 3 x 3 numbers");
+      row.push_back(scale * rotation[r][c].get<double>());
+    }
+    if (!translation[r].is_number()) throw bad("translation must have 3 numbers");
+    row.push_back(translation[r].get<double>());
+    rows.push_back(row);
+  }
+  rows.push_back({0.0, 0.0, 0.0, 1.0});
+  return SimilarityFromJson(rows, source, key);
+}
+
 nlohmann::json PinholeCamera::ToJson() const {
   return {{"width", width},
           {"height", height},

@@ -55,6 +55,13 @@ Eigen::Matrix4d MatrixFromJson(const nlohmann::json& json, const std::string& so
 // 0 0 0 1. Throws InputError naming `source` and `key` otherwise.
 Eigen::Matrix4d SimilarityFromJson(const nlohmann::json& json, const std::string& source,
                                    const std::string& key);
+// A similarity as headfit writes one (Similarity::ToJson in alignment.json,
+// fit/pose.json): an object with "scale" (> 0), "rotation" (3 rows of 3) and
+// "translation" (3 numbers), or with a 4x4 "matrix", which is then used.
+// Checked as SimilarityFromJson; InputError naming `source` and `key` (the
+// object's key, for the message) otherwise.
+Eigen::Matrix4d SimilarityFromObject(const nlohmann::json& json, const std::string& source,
+                                     const std::string& key);
 
 }  // namespace headfit
 

@@ -61,6 +61,58 @@ TEST(SimilarityFromJsonTest, RejectsShearNegativeScaleAndAProjectiveRow) {
   EXPECT_NE(SimilarityError(MatrixToJson(projective)).find("last row 0 0 0 1"), std::string::npos);
 }
 
+// What Similarity::ToJson writes, without the matrix.
+nlohmann::json SimilarityParts(double scale, const Eigen::Matrix4d& m) {
+  const Eigen::Matrix3d rotation = m.topLeftCorner<3, 3>() / scale;
+  nlohmann::json rows = nlohmann::json::array();
+  for (int r = 0; r < 3; ++r) rows.push_back({rotation(r, 0), rotation(r, 1), rotation(r, 2)});
+  return {{"scale", scale}, {"rotation", rows}, {"translation", {m(0, 3), m(1, 3), m(2, 3)}}};
+}
+
+std::string ObjectError(const nlohmann::json& json) {
+  try {
+    SimilarityFromObject(json, "work/fit/pose.json", "pose");
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(SimilarityFromObjectTest, ReadsScaleRotationTranslationOrTheMatrix) {
+  const Eigen::Matrix4d m = MakeSimilarity(2.5);
+  const nlohmann::json parts = SimilarityParts(2.5, m);
+  EXPECT_LT((SimilarityFromObject(parts, "pose.json", "pose") - m).norm(), 1e-12);
+  // With a matrix beside the parts (alignment.json), the matrix is read.
+  nlohmann::json both = SimilarityParts(1.0, MakeSimilarity(1.0));
+  both["matrix"] = MatrixToJson(m);
+  EXPECT_EQ(SimilarityFromObject(both, "alignment.json", "world_from_model"), m);
+}
+
+TEST(SimilarityFromObjectTest, RejectsMissingPartsAndNonSimilaritiesNamingFileAndKey) {
+  const Eigen::Matrix4d m = MakeSimilarity(2.0);
+  nlohmann::json no_scale = SimilarityParts(2.0, m);
+  no_scale.erase("scale");
+  EXPECT_EQ(ObjectError(no_scale), "work/fit/pose.json: pose.scale must be a number");
+  nlohmann::json short_rotation = SimilarityParts(2.0, m);
+  short_rotation["rotation"].erase(2);
+  EXPECT_EQ(ObjectError(short_rotation), "work/fit/pose.json: pose.rotation must be 3 rows");
+  nlohmann::json text = SimilarityParts(2.0, m);
+  text["rotation"][1][2] = "0";
+  EXPECT_EQ(ObjectError(text), "work/fit/pose.json: pose.rotation must be 3 x 3 numbers");
+  nlohmann::json no_translation = SimilarityParts(2.0, m);
+  no_translation["translation"] = {1.0, 2.0};
+  EXPECT_EQ(ObjectError(no_translation),
+            "work/fit/pose.json: pose.translation must have 3 numbers");
+  EXPECT_EQ(ObjectError(nlohmann::json::array()), "work/fit/pose.json: pose must be an object");
+  // A negative scale mirrors; a sheared "rotation" is no rotation.
+  nlohmann::json negative = SimilarityParts(2.0, m);
+  negative["scale"] = -2.0;
+  EXPECT_NE(ObjectError(negative).find("pose is not a similarity transform"), std::string::npos);
+  nlohmann::json sheared = SimilarityParts(2.0, m);
+  sheared["rotation"][0][1] = sheared["rotation"][0][1].get<double>() + 0.05;
+  EXPECT_NE(ObjectError(sheared).find("pose is not a similarity transform"), std::string::npos);
+}
+
 TEST(SimilarityFromJsonTest, RejectsABadShapeNamingFileAndKey) {
   const std::string prefix = "work/calibrate/alignment.json: world_from_model.matrix";
   nlohmann::json rows = MatrixToJson(MakeSimilarity(2.0));

@@ -8,6 +8,7 @@
 #include <unordered_map>
 
 #include "core/error.h"
+#include "render/camera.h"
 
 namespace headfit {
 namespace {
@@ -250,34 +251,11 @@ std::optional<Mesh> EvaluateMeshFile(const std::filesystem::path& path, const st
 // translation) applied to C, or nullopt without a pose file.
 std::optional<Mesh> PoseCalibrated(const std::filesystem::path& pose_path, Mesh calibrated) {
   if (!std::filesystem::exists(pose_path)) return std::nullopt;
-  const Json pose = ReadJsonFile(pose_path);
-  const auto bad = [&](const std::string& what) {
-    return InputError(pose_path.string() + ": " + what);
-  };
-  if (!pose.contains("scale") || !pose["scale"].is_number()) throw bad("no numeric \"scale\"");
-  if (!pose.contains("rotation") || !pose["rotation"].is_array() || pose["rotation"].size() != 3) {
-    throw bad("\"rotation\" must be 3 rows");
-  }
-  if (!pose.contains("translation") || !pose["translation"].is_array() ||
-      pose["translation"].size() != 3) {
-    throw bad("\"translation\" must have 3 numbers");
-  }
-  Eigen::Matrix3d rotation;
-  Eigen::Vector3d translation;
-  for (int r = 0; r < 3; ++r) {
-    const Json& row = pose["rotation"][r];
-    if (!row.is_array() || row.size() != 3) throw bad("\"rotation\" must be 3 x 3 numbers");
-    for (int c = 0; c < 3; ++c) {
-      if (!row[c].is_number()) throw bad("\"rotation\" must be 3 x 3 numbers");
-      rotation(r, c) = row[c].get<double>();
-    }
-    if (!pose["translation"][r].is_number()) throw bad("\"translation\" must have 3 numbers");
-    translation[r] = pose["translation"][r].get<double>();
-  }
-  const double scale = pose["scale"].get<double>();
-  calibrated.vertices =
-      ((scale * (calibrated.vertices * rotation.transpose())).rowwise() + translation.transpose())
-          .eval();
+  const Eigen::Matrix4d m =
+      SimilarityFromObject(ReadJsonFile(pose_path), pose_path.string(), "pose");
+  calibrated.vertices = ((calibrated.vertices * m.topLeftCorner<3, 3>().transpose()).rowwise() +
+                         m.topRightCorner<3, 1>().transpose())
+                            .eval();
   return calibrated;
 }
 
