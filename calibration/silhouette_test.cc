@@ -16,11 +16,18 @@ Vertices ScaledAboutCentroid(const Vertices& v, double factor) {
   return ((v.rowwise() - c) * factor).rowwise() + c;
 }
 
+// Every view's mask of the scene's base mesh; returns that mesh in the world.
+Vertices MaskEveryView(test_scene::Scene* s) {
+  const Vertices world = s->world_from_model.Apply(s->base.vertices);
+  for (auto& view : s->input.views) {
+    view.silhouette = test_scene::RasterizeMask(world, s->base.faces, view);
+  }
+  return world;
+}
+
 TEST(SilhouetteTest, RimOfTheMeshThatMadeTheMaskLiesOnTheOutline) {
   test_scene::Scene s = test_scene::MakeScene(/*deform=*/false, 10, 1);
-  const Vertices world = s.world_from_model.Apply(s.base.vertices);
-  for (auto& view : s.input.views)
-    view.silhouette = test_scene::RasterizeMask(world, s.base.faces, view);
+  const Vertices world = MaskEveryView(&s);
   SilhouetteMatchStats stats;
   const std::vector<RayTarget> rays =
       SilhouetteMatcher(s.base.faces, s.input.views, SilhouetteOptions()).Rays(world, &stats);
@@ -34,9 +41,7 @@ TEST(SilhouetteTest, RimOfTheMeshThatMadeTheMaskLiesOnTheOutline) {
 
 TEST(SilhouetteTest, RaysPullAShrunkMeshOutToTheOutline) {
   test_scene::Scene s = test_scene::MakeScene(/*deform=*/false, 10, 1);
-  const Vertices world = s.world_from_model.Apply(s.base.vertices);
-  for (auto& view : s.input.views)
-    view.silhouette = test_scene::RasterizeMask(world, s.base.faces, view);
+  const Vertices world = MaskEveryView(&s);
   const Vertices shrunk = ScaledAboutCentroid(world, 0.97);
   const Eigen::Vector3d centroid = shrunk.colwise().mean().transpose();
   SilhouetteMatchStats stats;
@@ -61,9 +66,7 @@ TEST(SilhouetteTest, RaysPullAShrunkMeshOutToTheOutline) {
 
 TEST(SilhouetteTest, AnOutlineFarOutsideTheMeshIsReachedByTheWideSearch) {
   test_scene::Scene s = test_scene::MakeScene(/*deform=*/false, 10, 1);
-  const Vertices world = s.world_from_model.Apply(s.base.vertices);
-  for (auto& view : s.input.views)
-    view.silhouette = test_scene::RasterizeMask(world, s.base.faces, view);
+  const Vertices world = MaskEveryView(&s);
   // 15 % smaller: the outline lies tens of pixels outside the mesh's, as
   // the LAD head's pointed ear tips lie outside O's.
   const Vertices shrunk = ScaledAboutCentroid(world, 0.85);
@@ -105,10 +108,7 @@ TEST(SilhouetteTest, ViewsWithoutMaskGiveNoRays) {
 
 TEST(SilhouetteTest, RimPointsOnlyOnTheChosenVertices) {
   test_scene::Scene s = test_scene::MakeScene(/*deform=*/false, 10, 1);
-  const Vertices world = s.world_from_model.Apply(s.base.vertices);
-  for (auto& view : s.input.views) {
-    view.silhouette = test_scene::RasterizeMask(world, s.base.faces, view);
-  }
+  const Vertices world = MaskEveryView(&s);
   // The lower half of the head (model frame: y up).
   std::vector<bool> lower(s.base.num_vertices());
   for (int i = 0; i < s.base.num_vertices(); ++i) lower[i] = s.base.vertices(i, 1) < 0;
