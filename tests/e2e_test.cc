@@ -84,9 +84,10 @@ void RunCase(const E2eCase& c) {
 // The default run's end-to-end case: the sample model, a 12-view ring.
 TEST(E2eTest, SampleModelRing) {
   // Regression bound, not the issue-8 target: measured param_mae 0.056,
-  // 0.049 and 0.049 in three runs (COLMAP's matching differs run to run; 0.048-0.071
-  // before calibrate weighed exact landmark rays 20x and the fit's landmark
-  // share went to 30), fitted_rmse_rel 0.16-0.20 % and C 0.30 % on the face.
+  // 0.049 and 0.049 in three runs, 0.053 with the wider silhouette search
+  // (COLMAP's matching differs run to run; 0.048-0.071 before calibrate
+  // weighed exact landmark rays 20x and the fit's landmark share went to 30),
+  // fitted_rmse_rel 0.16-0.20 % and C 0.30-0.31 % on the face.
   // C slides along the surface between the landmarks, which bounds the
   // weakly determined parameters (cheek-fullness, nostril-width,
   // nose-tip-angle); the target 0.03 is not reached on this case yet.
