@@ -69,9 +69,13 @@ Eigen::Matrix4d MatrixFromJson(const nlohmann::json& json, const std::string& so
   return matrix;
 }
 
-Eigen::Matrix4d SimilarityFromJson(const nlohmann::json& json, const std::string& source,
-                                   const std::string& key) {
-  const Eigen::Matrix4d matrix = ReadMatrixRows(json, source, key);
+namespace {
+
+// `matrix` if it is a similarity: finite, last row 0 0 0 1, the upper 3x3 a
+// positive scale times a rotation; the messages name `source` and `key`.
+Eigen::Matrix4d CheckSimilarity(const Eigen::Matrix4d& matrix, const std::string& source,
+                                const std::string& key) {
+  if (!matrix.allFinite()) throw InputError(source + ": " + key + " is not finite");
   if ((matrix.row(3) - Eigen::RowVector4d(0.0, 0.0, 0.0, 1.0)).cwiseAbs().maxCoeff() > 1e-9) {
     throw InputError(source + ": " + key + " must have the last row 0 0 0 1");
   }
@@ -91,6 +95,13 @@ Eigen::Matrix4d SimilarityFromJson(const nlohmann::json& json, const std::string
   return matrix;
 }
 
+}  // namespace
+
+Eigen::Matrix4d SimilarityFromJson(const nlohmann::json& json, const std::string& source,
+                                   const std::string& key) {
+  return CheckSimilarity(ReadMatrixRows(json, source, key), source, key);
+}
+
 Eigen::Matrix4d SimilarityFromObject(const nlohmann::json& json, const std::string& source,
                                      const std::string& key) {
   if (!json.is_object()) throw InputError(source + ": " + key + " must be an object");
@@ -106,22 +117,19 @@ Eigen::Matrix4d SimilarityFromObject(const nlohmann::json& json, const std::stri
     throw bad("translation must have 3 numbers");
   }
   const double scale = json["scale"].get<double>();
-  nlohmann::json rows = nlohmann::json::array();
+  Eigen::Matrix4d matrix = Eigen::Matrix4d::Identity();
   for (int r = 0; r < 3; ++r) {
     if (!rotation[r].is_array() || rotation[r].size() != 3) {
       throw bad("rotation must be 3 x 3 numbers");
     }
-    nlohmann::json row = nlohmann::json::array();
     for (int c = 0; c < 3; ++c) {
       if (!rotation[r][c].is_number()) throw bad("rotation must be 3 x 3 numbers");
-      row.push_back(scale * rotation[r][c].get<double>());
+      matrix(r, c) = scale * rotation[r][c].get<double>();
     }
     if (!translation[r].is_number()) throw bad("translation must have 3 numbers");
-    row.push_back(translation[r].get<double>());
-    rows.push_back(row);
+    matrix(r, 3) = translation[r].get<double>();
   }
-  rows.push_back({0.0, 0.0, 0.0, 1.0});
-  return SimilarityFromJson(rows, source, key);
+  return CheckSimilarity(matrix, source, key);
 }
 
 nlohmann::json PinholeCamera::ToJson() const {
