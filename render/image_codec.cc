@@ -227,6 +227,19 @@ void JpegEmitMessage(j_common_ptr cinfo, int level) {
 
 void JpegOutputMessage(j_common_ptr) {}
 
+// Encoder warnings are not data damage; none is expected from pixels in memory.
+void JpegIgnoreMessage(j_common_ptr, int) {}
+
+// libjpeg's error manager for a (de)compressor: fatal errors longjmp to
+// `errors->jump`, nothing is printed, warnings go to `emit_message`.
+jpeg_error_mgr* JpegErrorManager(JpegErrors* errors, void (*emit_message)(j_common_ptr, int)) {
+  jpeg_error_mgr* manager = jpeg_std_error(&errors->manager);
+  manager->error_exit = JpegErrorExit;
+  manager->emit_message = emit_message;
+  manager->output_message = JpegOutputMessage;
+  return manager;
+}
+
 // As OpenCV's JPEG decoder: libjpeg converts to BGR or grey itself; CMYK
 // (4 components) is read as CMYK and converted after.
 bool DecodeJpegInto(jpeg_decompress_struct* cinfo, JpegErrors* errors, std::string_view bytes,
@@ -284,10 +297,7 @@ DecodedImage DecodeJpeg(std::string_view bytes, const std::string& source, Pixel
   JpegErrors errors;
   errors.decoded = &decoded;
   jpeg_decompress_struct cinfo{};
-  cinfo.err = jpeg_std_error(&errors.manager);
-  errors.manager.error_exit = JpegErrorExit;
-  errors.manager.emit_message = JpegEmitMessage;
-  errors.manager.output_message = JpegOutputMessage;
+  cinfo.err = JpegErrorManager(&errors, JpegEmitMessage);
   struct Guard {
     jpeg_decompress_struct* cinfo;
     ~Guard() { jpeg_destroy_decompress(cinfo); }
@@ -305,9 +315,6 @@ DecodedImage DecodeJpeg(std::string_view bytes, const std::string& source, Pixel
   }
   return decoded;
 }
-
-// Encoder warnings are not data damage; none is expected from pixels in memory.
-void JpegIgnoreMessage(j_common_ptr, int) {}
 
 // Baseline JPEG with 4:4:4 chroma at `quality`.
 // `*buffer` is allocated by libjpeg (jpeg_mem_dest); the caller frees it.
@@ -603,10 +610,7 @@ std::string EncodeJpeg(const cv::Mat& image, int quality) {
   }
   JpegErrors errors;
   jpeg_compress_struct cinfo{};
-  cinfo.err = jpeg_std_error(&errors.manager);
-  errors.manager.error_exit = JpegErrorExit;
-  errors.manager.emit_message = JpegIgnoreMessage;
-  errors.manager.output_message = JpegOutputMessage;
+  cinfo.err = JpegErrorManager(&errors, JpegIgnoreMessage);
   unsigned char* buffer = nullptr;
   unsigned long size = 0;
   struct Guard {
