@@ -19,14 +19,21 @@ Eigen::Matrix4d MakeSimilarity(double scale) {
   return m;
 }
 
-// The InputError message of SimilarityFromJson, or "" when it accepts.
-std::string SimilarityError(const nlohmann::json& json) {
+// The InputError message `read` throws, or "" when it accepts.
+template <class Read>
+std::string InputErrorOf(Read read) {
   try {
-    SimilarityFromJson(json, "work/calibrate/alignment.json", "world_from_model.matrix");
+    read();
   } catch (const InputError& e) {
     return e.what();
   }
   return "";
+}
+
+std::string SimilarityError(const nlohmann::json& json) {
+  return InputErrorOf([&] {
+    SimilarityFromJson(json, "work/calibrate/alignment.json", "world_from_model.matrix");
+  });
 }
 
 TEST(SimilarityFromJsonTest, AcceptsAScaledRotationAndTranslation) {
@@ -70,12 +77,7 @@ nlohmann::json SimilarityParts(double scale, const Eigen::Matrix4d& m) {
 }
 
 std::string ObjectError(const nlohmann::json& json) {
-  try {
-    SimilarityFromObject(json, "work/fit/pose.json", "pose");
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  return "";
+  return InputErrorOf([&] { SimilarityFromObject(json, "work/fit/pose.json", "pose"); });
 }
 
 TEST(SimilarityFromObjectTest, ReadsScaleRotationTranslationOrTheMatrix) {
