@@ -84,6 +84,7 @@ CalibrateOptions CalibrateOptions::FromConfig(const Config& config) {
   o.silhouette.region = config.GetString("calibrate.silhouette_region");
   o.silhouette.search_px = config.GetDouble("calibrate.silhouette_search_px");
   o.silhouette.robust_px = config.GetDouble("calibrate.silhouette_robust_px");
+  o.silhouette.outline_weight = config.GetDouble("calibrate.silhouette_outline_weight");
   o.nonrigid.max_flipped_fraction = config.GetDouble("calibrate.max_flipped_fraction");
   o.Check();
   return o;
@@ -400,8 +401,12 @@ CalibrationResult Calibrate(const CalibrationInput& input, const CalibrateOption
             {"calibrated", &calibrated_world}}) {
         SilhouetteMatchStats stats;
         silhouettes->Rays(*mesh_vertices, &stats);
-        silhouette[key] = {
-            {"rim_points", stats.rim_points}, {"matched", stats.matched}, {"rms_px", stats.rms_px}};
+        silhouette[key] = {{"rim_points", stats.rim_points},
+                           {"matched", stats.matched},
+                           {"rms_px", stats.rms_px},
+                           {"outline_samples", stats.outline_samples},
+                           {"outline_matched", stats.outline_matched},
+                           {"outline_rms_px", stats.outline_rms_px}};
       }
       diag_nonrigid["silhouette"] = silhouette;
     }

@@ -15,6 +15,7 @@ void SilhouetteOptions::Check() const {
               "must be 'head' or 'face', not '" + region + "'");
   CheckOption(search_px > 0, "calibrate.silhouette_search_px", "must be > 0");
   CheckOption(robust_px > 0, "calibrate.silhouette_robust_px", "must be > 0");
+  CheckOption(outline_weight >= 0, "calibrate.silhouette_outline_weight", "must be >= 0");
 }
 
 namespace {
@@ -124,6 +125,36 @@ double OutlineOffset(const CalibrationView& view, const Eigen::Vector2d& origin,
   return std::nan("");
 }
 
+// Samples of the mask's outline, at most one per kSpacing x kSpacing cell:
+// each half a pixel from a head pixel towards a background 4-neighbour. The
+// image's border is no outline (the head leaves the picture there).
+std::vector<Eigen::Vector2d> OutlineSamples(const CalibrationView& view) {
+  constexpr int kSpacing = 4;
+  std::vector<Eigen::Vector2d> samples;
+  if (!view.HasSilhouette()) return samples;
+  const int width = view.width, height = view.height;
+  const int cols = (width + kSpacing - 1) / kSpacing;
+  std::vector<uint8_t> taken(static_cast<size_t>(cols) * ((height + kSpacing - 1) / kSpacing), 0);
+  const auto head = [&](int x, int y) {
+    return view.silhouette[static_cast<size_t>(y) * width + x] != 0;
+  };
+  constexpr std::array<std::array<int, 2>, 4> kNeighbours = {{{1, 0}, {-1, 0}, {0, 1}, {0, -1}}};
+  for (int y = 1; y + 1 < height; ++y) {
+    for (int x = 1; x + 1 < width; ++x) {
+      if (!head(x, y)) continue;
+      uint8_t& cell = taken[static_cast<size_t>(y / kSpacing) * cols + x / kSpacing];
+      if (cell) continue;
+      for (const auto& [dx, dy] : kNeighbours) {
+        if (head(x + dx, y + dy)) continue;
+        cell = 1;
+        samples.emplace_back(x + 0.5 * dx, y + 0.5 * dy);
+        break;
+      }
+    }
+  }
+  return samples;
+}
+
 }  // namespace
 
 SilhouetteMatcher::SilhouetteMatcher(const Faces& faces, const std::vector<CalibrationView>& views,
@@ -135,6 +166,11 @@ SilhouetteMatcher::SilhouetteMatcher(const Faces& faces, const std::vector<Calib
         use_vertex_.empty() || (static_cast<size_t>(std::max(e[0], e[1])) < use_vertex_.size() &&
                                 use_vertex_[e[0]] && use_vertex_[e[1]]);
     if (used) edges_.push_back({e[0], e[1], e[2], e[3]});
+  }
+  outline_.resize(views_.size());
+  if (options_.outline_weight > 0 && options_.region == "head") {
+    ParallelFor(static_cast<int>(views_.size()), 0,
+                [&](int v) { outline_[v] = OutlineSamples(views_[v]); });
   }
 }
 
@@ -159,16 +195,22 @@ std::vector<RayTarget> SilhouetteMatcher::Rays(const Vertices& vertices,
   ParallelFor(n, 0, [&](int v) {
     per_view[v] = ViewRays(vertices, face_normal, face_center, v, &per_view_stats[v]);
   });
-  double squared_error_sum = 0;
+  double squared_error_sum = 0, outline_squared_error_sum = 0;
   for (int v = 0; v < n; ++v) {
     const SilhouetteMatchStats& s = per_view_stats[v];
     total.views += s.views;
     total.rim_points += s.rim_points;
     total.matched += s.matched;
     squared_error_sum += s.rms_px * s.rms_px * s.matched;
+    total.outline_samples += s.outline_samples;
+    total.outline_matched += s.outline_matched;
+    outline_squared_error_sum += s.outline_rms_px * s.outline_rms_px * s.outline_matched;
     rays.insert(rays.end(), per_view[v].begin(), per_view[v].end());
   }
   if (total.matched > 0) total.rms_px = std::sqrt(squared_error_sum / total.matched);
+  if (total.outline_matched > 0) {
+    total.outline_rms_px = std::sqrt(outline_squared_error_sum / total.outline_matched);
+  }
   if (stats) *stats = total;
   return rays;
 }
@@ -210,6 +252,7 @@ std::vector<RayTarget> SilhouetteMatcher::ViewRays(const Vertices& vertices,
   };
 
   double squared_error_sum = 0;
+  std::vector<RimPoint> rim;  // for the outline-to-rim matches
   // The occluding contour of the polygons: edges between a face turned
   // towards the camera and one turned away. On the outer outline, the
   // rendered mask's boundary runs exactly along them.
@@ -228,6 +271,7 @@ std::vector<RayTarget> SilhouetteMatcher::ViewRays(const Vertices& vertices,
     if ((view.Project(x + step * n.normalized()) - p).dot(outward) < 0) outward = -outward;
     if (!outer(p, outward)) continue;
     ++s.rim_points;
+    rim.push_back({p, outward, along.norm(), e.a, e.b});
     const double offset = OutlineOffset(view, p, outward, options_.search_px);
     if (!std::isfinite(offset)) continue;
     ++s.matched;
@@ -244,7 +288,62 @@ std::vector<RayTarget> SilhouetteMatcher::ViewRays(const Vertices& vertices,
     rays.push_back(r);
   }
   if (s.matched > 0) s.rms_px = std::sqrt(squared_error_sum / s.matched);
+  AppendOutlineRays(rim, v, &rays, &s);
   return rays;
+}
+
+void SilhouetteMatcher::AppendOutlineRays(const std::vector<RimPoint>& rim, int v,
+                                          std::vector<RayTarget>* rays,
+                                          SilhouetteMatchStats* stats) const {
+  const std::vector<Eigen::Vector2d>& outline = outline_[v];
+  if (outline.empty() || rim.empty()) return;
+  const CalibrationView& view = views_[v];
+  const Eigen::Vector3d center = view.Center();
+  const double max_squared = options_.search_px * options_.search_px;
+  std::vector<RayTarget> reverse;
+  double squared_error_sum = 0;
+  for (const Eigen::Vector2d& q : outline) {
+    ++stats->outline_samples;
+    int nearest = -1;
+    double nearest_squared = max_squared;
+    for (size_t j = 0; j < rim.size(); ++j) {
+      const double d2 = (rim[j].pixel - q).squaredNorm();
+      if (d2 <= nearest_squared) nearest_squared = d2, nearest = static_cast<int>(j);
+    }
+    if (nearest < 0) continue;
+    // Only across the rim, within 60 degrees of its normal (plus the
+    // spacing of rim points, about an edge): along it, the outline belongs
+    // to something the rim does not bound (the open neck). The pull is across the rim only,
+    // as for the rim-to-outline matches; along it, it would drag C's
+    // vertices over the surface.
+    const RimPoint& p = rim[nearest];
+    const Eigen::Vector2d offset = q - p.pixel;
+    const double across = offset.dot(p.outward);
+    const double along = std::abs(offset.x() * p.outward.y() - offset.y() * p.outward.x());
+    if (along > p.edge_px + std::sqrt(3.0) * std::abs(across)) continue;
+    ++stats->outline_matched;
+    squared_error_sum += across * across;
+    RayTarget r;
+    r.landmark = 0;
+    r.view = v;
+    r.point.vertices = Eigen::Vector3i(p.a, p.b, p.a);
+    r.point.weights = Eigen::Vector3d(0.5, 0.5, 0);
+    r.origin = center;
+    r.direction = view.RayDirection(p.pixel + across * p.outward);
+    const double u = across / options_.robust_px;
+    r.weight = 1.0 / (1.0 + u * u);
+    reverse.push_back(r);
+  }
+  if (reverse.empty()) return;
+  stats->outline_rms_px = std::sqrt(squared_error_sum / reverse.size());
+  // Together as much as the rim-to-outline matches of the view, times
+  // outline_weight, whatever the outline's sampling and the mesh's density.
+  const double scale =
+      options_.outline_weight * std::max(1, stats->matched) / static_cast<double>(reverse.size());
+  for (RayTarget& r : reverse) {
+    r.weight *= scale;
+    rays->push_back(r);
+  }
 }
 
 }  // namespace headfit

@@ -34,9 +34,13 @@ TEST(SilhouetteTest, RimOfTheMeshThatMadeTheMaskLiesOnTheOutline) {
   EXPECT_EQ(stats.views, 5);
   EXPECT_GE(stats.rim_points, 5 * 80);
   EXPECT_GE(stats.matched, 0.95 * stats.rim_points);
-  EXPECT_EQ(static_cast<int>(rays.size()), stats.matched);
+  // Every outline sample across the rim finds it: the neck is closed in
+  // this scene.
+  EXPECT_GE(stats.outline_matched, 0.95 * stats.outline_samples);
+  EXPECT_EQ(static_cast<int>(rays.size()), stats.matched + stats.outline_matched);
   // The mask is the polygons' outline; the rim is on the mesh's edges.
   EXPECT_LT(stats.rms_px, 0.7) << stats.rms_px;
+  EXPECT_LT(stats.outline_rms_px, 0.7) << stats.outline_rms_px;
 }
 
 TEST(SilhouetteTest, RaysPullAShrunkMeshOutToTheOutline) {
@@ -59,9 +63,61 @@ TEST(SilhouetteTest, RaysPullAShrunkMeshOutToTheOutline) {
     if ((on_ray - centroid).norm() > (x - centroid).norm()) ++outward;
     EXPECT_EQ(r.landmark, 0);
     EXPECT_GT(r.weight, 0);
-    EXPECT_LE(r.weight, 1);
   }
   EXPECT_GE(outward, 0.95 * rays.size());
+}
+
+// Pixel distance between where a ray pulls its rim point and where that
+// point is seen now.
+double PullPx(const RayTarget& r, const Vertices& vertices, const CalibrationView& view) {
+  return (view.Project(r.origin + r.direction) - view.Project(r.point.On(vertices))).norm();
+}
+
+TEST(SilhouetteTest, AThinObliqueSpikeOfTheOutlineIsReachedFromItsTip) {
+  test_scene::Scene s = test_scene::MakeScene(/*deform=*/false, 10, 1);
+  const Vertices world = MaskEveryView(&s);
+  // A spike leaning 45 degrees from the top of view 0's outline, 40 px long
+  // and tapering from 6 px: a pointed ear tip that O's round ear lacks.
+  CalibrationView& view = s.input.views[0];
+  int top_x = -1, top_y = view.height;
+  for (int y = 0; y < view.height && top_x < 0; ++y) {
+    for (int x = 0; x < view.width; ++x) {
+      if (view.silhouette[static_cast<size_t>(y) * view.width + x]) {
+        top_x = x, top_y = y;
+        break;
+      }
+    }
+  }
+  ASSERT_GE(top_x, 0);
+  constexpr int kLength = 40;
+  for (int t = -4; t <= kLength; ++t) {
+    const int half_width = std::max(0, 3 * (kLength - t) / kLength);
+    for (int w = -half_width; w <= half_width; ++w) {
+      const int x = top_x + t + w, y = top_y + 2 - t + w;
+      view.silhouette[static_cast<size_t>(y) * view.width + x] = 1;
+    }
+  }
+  const Eigen::Vector2d tip(top_x + kLength, top_y + 2 - kLength);
+  // The largest pull in view 0 towards the tip (within 10 px of it).
+  const auto pull_to_tip = [&](const SilhouetteOptions& options, SilhouetteMatchStats* stats) {
+    double largest = 0;
+    for (const RayTarget& r :
+         SilhouetteMatcher(s.base.faces, s.input.views, options).Rays(world, stats)) {
+      if (r.view != 0) continue;
+      const Eigen::Vector2d target = view.Project(r.origin + r.direction);
+      if ((target - tip).norm() < 10) largest = std::max(largest, PullPx(r, world, view));
+    }
+    return largest;
+  };
+  SilhouetteMatchStats stats;
+  EXPECT_GT(pull_to_tip(SilhouetteOptions(), &stats), 25.0);
+  EXPECT_GT(stats.outline_matched, 0);
+  // The rim's normals pass the leaning spike by: from the rim alone, nothing
+  // pulls towards its tip.
+  SilhouetteOptions rim_to_outline_only;
+  rim_to_outline_only.outline_weight = 0;
+  EXPECT_EQ(pull_to_tip(rim_to_outline_only, &stats), 0.0);
+  EXPECT_EQ(stats.outline_samples, 0);
 }
 
 TEST(SilhouetteTest, AnOutlineFarOutsideTheMeshIsReachedByTheWideSearch) {
@@ -71,8 +127,10 @@ TEST(SilhouetteTest, AnOutlineFarOutsideTheMeshIsReachedByTheWideSearch) {
   // the LAD head's pointed ear tips lie outside O's.
   const Vertices shrunk = ScaledAboutCentroid(world, 0.85);
   SilhouetteMatchStats wide, narrow;
+  SilhouetteOptions rim_to_outline;
+  rim_to_outline.outline_weight = 0;
   const std::vector<RayTarget> rays =
-      SilhouetteMatcher(s.base.faces, s.input.views, SilhouetteOptions()).Rays(shrunk, &wide);
+      SilhouetteMatcher(s.base.faces, s.input.views, rim_to_outline).Rays(shrunk, &wide);
   EXPECT_GE(wide.matched, 0.95 * wide.rim_points);
   EXPECT_GT(wide.rms_px, 20.0) << wide.rms_px;
   EXPECT_LT(wide.rms_px, 50.0);
@@ -81,7 +139,7 @@ TEST(SilhouetteTest, AnOutlineFarOutsideTheMeshIsReachedByTheWideSearch) {
   for (const RayTarget& r : rays) mean_weight += r.weight / rays.size();
   EXPECT_GT(mean_weight, 0.3);
   // The former range (20 px) reaches almost none of them.
-  SilhouetteOptions former;
+  SilhouetteOptions former = rim_to_outline;
   former.search_px = 20.0;
   former.robust_px = 4.0;
   SilhouetteMatcher(s.base.faces, s.input.views, former).Rays(shrunk, &narrow);
@@ -136,6 +194,9 @@ TEST(SilhouetteTest, OptionsCheckNamesTheKey) {
   }
   options = SilhouetteOptions();
   options.region = "hair";
+  EXPECT_THROW(options.Check(), InputError);
+  options = SilhouetteOptions();
+  options.outline_weight = -1;
   EXPECT_THROW(options.Check(), InputError);
 }
 

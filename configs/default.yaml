@@ -210,6 +210,12 @@ calibrate:
   # what lies far outside O's outline pulls (the LAD head's pointed ears:
   # fitted_rmse_rel 2.4 % -> 1.4 %); 20 / 4 px before (calibration/README.md).
   silhouette_robust_px: 30.0
+  # Weight of the reverse matches (each sample of a mask's outline pulls the
+  # rim point nearest to it, across the rim) against the rim-to-outline ones;
+  # 0 = none. They reach thin parts of the outline no rim normal meets (LAD's
+  # ear tips: fitted_rmse_rel 1.44 -> 1.19 % on seed 6). Only with
+  # silhouette_region head (calibration/README.md).
+  silhouette_outline_weight: 2.0
   # A level that folds more than this fraction of faces is rejected.
   max_flipped_fraction: 0.002
 # ---- end calibrate ----
