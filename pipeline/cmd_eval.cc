@@ -4,6 +4,8 @@
 #include <cstdio>
 #include <iostream>
 
+#include "calibration/calibrate.h"
+#include "calibration/oracle.h"
 #include "core/error.h"
 #include "core/log.h"
 #include "pipeline/cli_util.h"
@@ -40,6 +42,12 @@ int RunEvalCommand(const Args& args) {
   CommonOptions common;
   app.add_option("WORK_DIR", work_dir, "Workspace folder")->required();
   app.add_option("--truth", truth_path, "truth.json written by headfit synth")->required();
+  bool oracle = false;
+  app.add_flag("--oracle", oracle,
+               "Also deform O onto the truth itself (its whole surface and its landmark "
+               "points, exactly) by calibrate's non-rigid registration, and report that "
+               "mesh as oracle_* (and WORK_DIR/oracle_calibrated.obj): the floor of C's "
+               "error for this method, whatever the photos");
   AddCommonOptions(app, &common);
   if (auto code = ParseArgs(app, args)) return *code;
   ApplyVerbosity(common);
@@ -47,7 +55,18 @@ int RunEvalCommand(const Args& args) {
   const Config config = LoadConfig(common);
   const fs::path model_path = ResolveTruthModel(truth_path);
   const auto model = LoadModel(model_path, ModelOptionsFromConfig(config));
-  const Json result = EvaluateAgainstTruth(work_dir, truth_path, *model);
+  Json result = EvaluateAgainstTruth(work_dir, truth_path, *model);
+  if (oracle) {
+    const fs::path truth_mesh_path =
+        fs::path(truth_path).parent_path() /
+        ReadJsonFile(truth_path).value("mesh", std::string("truth.obj"));
+    const Mesh truth_mesh = ReadMesh(truth_mesh_path);
+    const Mesh base{model->Evaluate(model->NeutralAlpha()), model->GetFaces()};
+    const Mesh oracle_mesh = OracleCalibration(base, model->Landmarks(), truth_mesh,
+                                               CalibrateOptions::FromConfig(config).nonrigid);
+    EvaluateMeshAgainstTruth(oracle_mesh, "oracle", truth_mesh, *model, &result);
+    WriteMesh(fs::path(work_dir) / "oracle_calibrated.obj", oracle_mesh);
+  }
   WriteJsonFile(fs::path(work_dir) / "eval.json", result);
 
   const std::string units = result.value("units", std::string());
@@ -64,6 +83,20 @@ int RunEvalCommand(const Args& args) {
             << "calibrated_surface_rmse_rel_face "
             << Figure(result["calibrated_surface_rmse_rel_face"])
             << " (distance to the truth's surface)\n";
+  if (result.contains("calibrated_aligned_rmse_rel_face")) {
+    std::cout << "calibrated_aligned_rmse_rel_face "
+              << Figure(result["calibrated_aligned_rmse_rel_face"]) << " (across "
+              << Figure(result["calibrated_aligned_across_rmse_rel_face"]) << ", along "
+              << Figure(result["calibrated_aligned_along_rmse_rel_face"])
+              << "; C's face after a similarity onto the truth's)\n";
+  }
+  if (result.contains("oracle_rmse_rel_face")) {
+    std::cout << "oracle_rmse_rel_face " << Figure(result["oracle_rmse_rel_face"]) << " (aligned "
+              << Figure(result["oracle_aligned_rmse_rel_face"]) << ": across "
+              << Figure(result["oracle_aligned_across_rmse_rel_face"]) << ", along "
+              << Figure(result["oracle_aligned_along_rmse_rel_face"])
+              << "; O deformed onto the truth itself)\n";
+  }
   if (result.contains("calibrated_posed_rmse_rel_face")) {
     std::cout << "calibrated_posed_rmse_rel_face "
               << Figure(result["calibrated_posed_rmse_rel_face"])

@@ -1,5 +1,6 @@
 #include "render/evaluation.h"
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -152,10 +153,41 @@ Json Rmse(double sum_sq, double count) {
   return count > 0 ? Json(std::sqrt(sum_sq / count)) : Json(nullptr);
 }
 
-// Fills result[prefix + "_rmse"] etc. for one mesh.
+// The face once more after the similarity that maps it best onto the
+// truth's face: the shape alone, without the frame (which no photo fixes for
+// a model-free C), split into the distance to the truth's surface ("across")
+// and the rest ("along": vertices slid over the surface, which photos pin
+// only at the landmarks). Fills result[prefix + "_aligned_rmse_rel_face"]
+// and its "_across" / "_along" parts.
+void EvaluateAlignedFace(const Mesh& mesh, const Mesh& truth, const TriangleGrid& truth_surface,
+                         const std::vector<int>& face_vertices, double head_height,
+                         const std::string& prefix, Json& result) {
+  const int n = static_cast<int>(face_vertices.size());
+  Eigen::Matrix3Xd source(3, n), target(3, n);
+  for (int k = 0; k < n; ++k) {
+    source.col(k) = mesh.vertices.row(face_vertices[k]).transpose();
+    target.col(k) = truth.vertices.row(face_vertices[k]).transpose();
+  }
+  const Eigen::Matrix4d truth_from_mesh = Eigen::umeyama(source, target, /*with_scaling=*/true);
+  double sum = 0.0, across_sum = 0.0;
+  for (int k = 0; k < n; ++k) {
+    const Vector3d aligned = truth_from_mesh.topLeftCorner<3, 3>() * source.col(k) +
+                             truth_from_mesh.topRightCorner<3, 1>();
+    const double across = truth_surface.Distance(aligned);
+    sum += (aligned - target.col(k)).squaredNorm();
+    across_sum += across * across;
+  }
+  const double along_sum = std::max(0.0, sum - across_sum);
+  result[prefix + "_aligned_rmse_rel_face"] = std::sqrt(sum / n) / head_height;
+  result[prefix + "_aligned_across_rmse_rel_face"] = std::sqrt(across_sum / n) / head_height;
+  result[prefix + "_aligned_along_rmse_rel_face"] = std::sqrt(along_sum / n) / head_height;
+}
+
+// Fills result[prefix + "_rmse"] etc. for one mesh; the aligned face figures
+// unless `aligned` is false (a mesh only moved by a similarity has C's).
 void EvaluateMesh(const Mesh& mesh, const std::string& prefix, const Mesh& truth,
                   const HeadModel& model, const RegionClassifier& regions, double head_height,
-                  Json& result) {
+                  Json& result, bool aligned = true) {
   std::string method;
   const std::vector<double> distances = DistancesToTruth(mesh, truth, &method);
   const bool per_vertex = method == "per-vertex";
@@ -173,6 +205,7 @@ void EvaluateMesh(const Mesh& mesh, const std::string& prefix, const Mesh& truth
   double surface_sum = 0.0, surface_face_sum = 0.0, surface_face_count = 0.0;
   double sum = 0.0, count = 0.0, wsum = 0.0, wtotal = 0.0, max_err = 0.0;
   std::map<std::string, std::pair<double, double>> by_region;
+  std::vector<int> face_vertices;
   for (int v = 0; v < mesh.num_vertices(); ++v) {
     if (per_vertex && static_cast<size_t>(v) < weld.size() && weld[v] != v) continue;
     const double d = distances[v];
@@ -186,6 +219,7 @@ void EvaluateMesh(const Mesh& mesh, const std::string& prefix, const Mesh& truth
     const Vector3d at = per_vertex ? Vector3d(truth.vertices.row(v).transpose())
                                    : Vector3d(mesh.vertices.row(v).transpose());
     const std::string region_name = regions.Region(at);
+    if (region_name == "face") face_vertices.push_back(v);
     auto& region = by_region[region_name];
     region.first += d * d;
     region.second += 1.0;
@@ -221,6 +255,9 @@ void EvaluateMesh(const Mesh& mesh, const std::string& prefix, const Mesh& truth
   result["regions"][prefix] = region_json;
   // Issue 7 measures C on the face, where the photos carry the most data.
   result[prefix + "_rmse_rel_face"] = region_json["face"]["rmse_rel"];
+  if (aligned && surface && head_height > 0.0 && face_vertices.size() >= 3) {
+    EvaluateAlignedFace(mesh, truth, *surface, face_vertices, head_height, prefix, result);
+  }
   if (surface && head_height > 0.0 && count > 0) {
     result[prefix + "_surface_rmse_rel"] = std::sqrt(surface_sum / count) / head_height;
     result[prefix + "_surface_rmse_rel_face"] =
@@ -259,7 +296,20 @@ std::optional<Mesh> PoseCalibrated(const std::filesystem::path& pose_path, Mesh 
   return calibrated;
 }
 
+// Extent of the truth mesh along the model's up axis.
+double HeadHeight(const Mesh& truth, const HeadModel& model) {
+  const Eigen::VectorXd heights = truth.vertices * model.Frame().up.normalized();
+  return heights.size() > 0 ? heights.maxCoeff() - heights.minCoeff() : 0.0;
+}
+
 }  // namespace
+
+void EvaluateMeshAgainstTruth(const Mesh& mesh, const std::string& prefix, const Mesh& truth,
+                              const HeadModel& model, Json* result) {
+  if (!result->contains("regions")) (*result)["regions"] = Json::object();
+  EvaluateMesh(mesh, prefix, truth, model, RegionClassifier(truth, model), HeadHeight(truth, model),
+               *result);
+}
 
 std::vector<double> DistancesToTruth(const Mesh& query, const Mesh& truth, std::string* method) {
   std::vector<double> distances(static_cast<size_t>(query.num_vertices()));
@@ -310,10 +360,7 @@ Json EvaluateAgainstTruth(const std::filesystem::path& work_dir,
                  {"model", model.Name()},
                  {"missing", Json::array()}};
 
-  // Head height: extent of the truth mesh along the model's up axis.
-  const Vector3d up = model.Frame().up.normalized();
-  const Eigen::VectorXd heights = truth_mesh.vertices * up;
-  const double head_height = heights.size() > 0 ? heights.maxCoeff() - heights.minCoeff() : 0.0;
+  const double head_height = HeadHeight(truth_mesh, model);
   result["head_height"] = head_height;
   result["units"] = model.Frame().units;
 
@@ -388,7 +435,8 @@ Json EvaluateAgainstTruth(const std::filesystem::path& work_dir,
   // the model can tell; this separates that from C's shape error.
   if (calibrated) {
     if (auto posed = PoseCalibrated(work_dir / "fit" / "pose.json", *calibrated)) {
-      EvaluateMesh(*posed, "calibrated_posed", truth_mesh, model, regions, head_height, result);
+      EvaluateMesh(*posed, "calibrated_posed", truth_mesh, model, regions, head_height, result,
+                   /*aligned=*/false);
     }
   }
   return result;

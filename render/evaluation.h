@@ -12,8 +12,11 @@
 // calibrated_rmse_rel_face repeat the face's rmse_rel), calibrated_posed_*
 // (the same for C placed in the model frame by the fit's fit/pose.json, when
 // there is one: it separates C's shape error from the frame calibrate's
-// Procrustes fit to O gives it), and "missing": messages for absent stage
-// outputs, whose figures are null rather than guessed.
+// Procrustes fit to O gives it), *_aligned_rmse_rel_face (the face after
+// the similarity that best maps it onto the truth's: the shape alone; split
+// into *_aligned_across_* along the truth's normals and *_aligned_along_*
+// over its surface), and "missing": messages for absent stage outputs, whose
+// figures are null rather than guessed.
 #ifndef HEADFIT_RENDER_EVALUATION_H_
 #define HEADFIT_RENDER_EVALUATION_H_
 
@@ -36,6 +39,12 @@ std::vector<double> DistancesToTruth(const Mesh& query, const Mesh& truth,
 // the truth file). Does not write anything.
 Json EvaluateAgainstTruth(const std::filesystem::path& work_dir,
                           const std::filesystem::path& truth_json, const HeadModel& model);
+
+// The figures EvaluateAgainstTruth gives C, for another mesh (e.g. an
+// oracle calibration), added to `result` under `prefix` (prefix + "_rmse",
+// "_rmse_rel_face", "_aligned_rmse_rel_face", ..., result["regions"][prefix]).
+void EvaluateMeshAgainstTruth(const Mesh& mesh, const std::string& prefix, const Mesh& truth,
+                              const HeadModel& model, Json* result);
 
 // The model named in truth.json: its "model" path as given, else
 // "model_from_truth_dir" or "model" relative to the truth file's folder. Throws

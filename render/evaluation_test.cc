@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include "core/error.h"
 #include "core/file_util.h"
 #include "core/testing.h"
@@ -106,6 +108,54 @@ TEST(EvaluationTest, SurfaceFigureIgnoresSlidingAlongTheSurface) {
   std::filesystem::remove_all(dir);
 }
 
+// C = the truth in another frame, with every fourth vertex either slid along
+// the surface (to an edge midpoint) or lifted off it along its normal: the
+// aligned figure drops the frame and tells the two apart.
+TEST(EvaluationTest, AlignedFigureDropsTheFrameAndSplitsSlideFromLift) {
+  const auto model = MakeTestHeadModel(24);
+  const auto dir = testing::MakeTempDir("eval-aligned");
+  const Eigen::VectorXd alpha = RandomAlpha(*model, 5, 0.2, 0.8);
+  SynthesizeTruth(*model, alpha, dir);
+  const Mesh truth = model->EvaluateMesh(alpha);
+  std::vector<int> neighbour(truth.num_vertices(), -1);
+  for (int f = 0; f < truth.num_faces(); ++f) {
+    for (int k = 0; k < 3; ++k) neighbour[truth.faces(f, k)] = truth.faces(f, (k + 1) % 3);
+  }
+  const Vertices normals = VertexNormals(truth.vertices, truth.faces);
+  const Eigen::Matrix3d rotation =
+      Eigen::AngleAxisd(0.2, Eigen::Vector3d(1.0, 0.3, 0.1).normalized()).toRotationMatrix();
+  const auto aligned_figures = [&](bool slide) {
+    Mesh c = truth;
+    for (int v = 0; v < c.num_vertices(); v += 4) {
+      if (slide && neighbour[v] >= 0) {
+        c.vertices.row(v) = 0.5 * (truth.vertices.row(v) + truth.vertices.row(neighbour[v]));
+      } else if (!slide) {
+        c.vertices.row(v) += 2.0 * normals.row(v);  // 1 % of the 200 mm height
+      }
+    }
+    c.vertices =
+        ((1.1 * c.vertices * rotation.transpose()).rowwise() + Eigen::RowVector3d(5, 0, 2)).eval();
+    std::filesystem::create_directories(dir / "work" / "calibrate");
+    WriteMesh(dir / "work" / "calibrate" / "calibrated.obj", c);
+    const Json r = EvaluateAgainstTruth(dir / "work", dir / "photos" / "truth.json", *model);
+    EXPECT_GT(r["calibrated_rmse_rel_face"].get<double>(), 0.02);  // the frame
+    EXPECT_NEAR(std::hypot(r["calibrated_aligned_across_rmse_rel_face"].get<double>(),
+                           r["calibrated_aligned_along_rmse_rel_face"].get<double>()),
+                r["calibrated_aligned_rmse_rel_face"].get<double>(), 1e-12);
+    return std::make_pair(r["calibrated_aligned_across_rmse_rel_face"].get<double>(),
+                          r["calibrated_aligned_along_rmse_rel_face"].get<double>());
+  };
+  const auto [slid_across, slid_along] = aligned_figures(/*slide=*/true);
+  EXPECT_GT(slid_along, 1e-3);
+  EXPECT_LT(slid_across, 0.3 * slid_along) << slid_across << " " << slid_along;
+  const auto [lifted_across, lifted_along] = aligned_figures(/*slide=*/false);
+  // A quarter of the vertices 1 % off: about 0.5 % rms.
+  EXPECT_GT(lifted_across, 0.003);
+  EXPECT_LT(lifted_across, 0.006);
+  EXPECT_LT(lifted_along, 0.3 * lifted_across) << lifted_across << " " << lifted_along;
+  std::filesystem::remove_all(dir);
+}
+
 TEST(EvaluationTest, PosedFigurePlacesCByTheFitsPose) {
   const auto model = MakeTestHeadModel(24);
   const auto dir = testing::MakeTempDir("eval-posed");
@@ -133,6 +183,16 @@ TEST(EvaluationTest, PosedFigurePlacesCByTheFitsPose) {
   EXPECT_GT(result["calibrated_rmse"].get<double>(), 1e-2);
   EXPECT_LT(result["calibrated_posed_rmse"].get<double>(), 1e-9);
   EXPECT_LT(result["calibrated_posed_rmse_rel_face"].get<double>(), 1e-9);
+  // The aligned figure needs no pose: the frame is all that is wrong.
+  EXPECT_LT(result["calibrated_aligned_rmse_rel_face"].get<double>(), 1e-9);
+  // Any other mesh of the model's topology gets the same figures.
+  Json extra;
+  EvaluateMeshAgainstTruth(calibrated, "other", ReadMesh(dir / "photos" / "truth.obj"), *model,
+                           &extra);
+  EXPECT_NEAR(extra["other_rmse"].get<double>(), result["calibrated_rmse"].get<double>(), 1e-9);
+  EXPECT_NEAR(extra["other_rmse_rel_face"].get<double>(),
+              result["calibrated_rmse_rel_face"].get<double>(), 1e-9);
+  EXPECT_TRUE(extra["regions"]["other"]["face"]["rmse"].is_number());
 
   // A damaged pose file is named.
   WriteJsonFile(dir / "work" / "fit" / "pose.json", {{"scale", 1.0}, {"rotation", {1, 2}}});
