@@ -256,6 +256,7 @@ TEST(ReconstructTest, KnownRigTriangulatesMetricPoints) {
   const Json summary = Reconstruct(scene.images, scene.landmarks, options, scene.dir / "out");
   std::printf("rig: %s\n total %.1f s\n", summary.dump().c_str(),
               std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+  EXPECT_TRUE(summary["two_view_tracks"].get<bool>());  // 6 photos
   const Json cameras = ReadJsonFile(scene.dir / "out" / "cameras.json");
   EXPECT_EQ(cameras["mode"], "known-rig");
   EXPECT_EQ(cameras["scale"]["method"], "rig");
@@ -279,6 +280,13 @@ TEST(ReconstructTest, KnownRigTriangulatesMetricPoints) {
     const Eigen::Vector3d p(xyz[0].get<double>(), xyz[1].get<double>(), xyz[2].get<double>());
     EXPECT_NEAR((p - scene.landmarks3d[i]).norm(), 0, 0.01) << i;
   }
+  // Without the points seen in only two photos, a 6-view ring has far fewer.
+  options.two_view_tracks_max_photos = 0;
+  const Json without = Reconstruct(scene.images, scene.landmarks, options, scene.dir / "out3");
+  EXPECT_FALSE(without["two_view_tracks"].get<bool>());
+  const int fewer = ReadMesh(scene.dir / "out3" / "points.ply").num_vertices();
+  std::printf("rig: %d points with two-view tracks, %d without\n", cloud.num_vertices(), fewer);
+  EXPECT_LT(fewer, 0.9 * cloud.num_vertices());
 }
 
 TEST(ReconstructTest, TooFewRegisteredIsAClearError) {

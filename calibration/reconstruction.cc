@@ -202,6 +202,8 @@ void ReconstructOptions::Check() const {
   CheckOption(num_threads == -1 || num_threads >= 1, "reconstruct.num_threads",
               "must be -1 (all cores) or >= 1");
   CheckOption(min_registered >= 2, "reconstruct.min_registered", "must be >= 2");
+  CheckOption(two_view_tracks_max_photos >= 0, "reconstruct.two_view_tracks_max_photos",
+              "must be >= 0");
   triangulation.Check();
   scale.Check();
 }
@@ -220,6 +222,7 @@ ReconstructOptions ReconstructOptions::FromConfig(const Config& config) {
   o.num_threads = config.GetInt("reconstruct.num_threads");
   o.random_seed = config.GetInt("reconstruct.random_seed");
   o.min_registered = config.GetInt("reconstruct.min_registered");
+  o.two_view_tracks_max_photos = config.GetInt("reconstruct.two_view_tracks_max_photos");
   o.feature_extractor_args = config.GetStringList("reconstruct.feature_extractor_args");
   o.matcher_args = config.GetStringList("reconstruct.matcher_args");
   o.mapper_args = config.GetStringList("reconstruct.mapper_args");
@@ -402,6 +405,9 @@ nlohmann::json Reconstruct(const ImageSet& images,
     SetArg(&map, "Mapper.ba_refine_focal_length", "0");
     SetArg(&map, "Mapper.ba_refine_principal_point", "0");
     SetArg(&map, "Mapper.ba_refine_extra_params", "0");
+  }
+  if (n <= options.two_view_tracks_max_photos) {
+    SetArg(&map, "Mapper.tri_ignore_two_view_tracks", "0");
   }
   if (known_rig) {
     ColmapModel rig;
@@ -646,6 +652,7 @@ nlohmann::json Reconstruct(const ImageSet& images,
   return Json{{"mode", known_rig ? "known-rig" : "sfm"},
               {"preset", options.preset},
               {"num_images", n},
+              {"two_view_tracks", n <= options.two_view_tracks_max_photos},
               {"num_registered", num_registered},
               {"unregistered", unregistered},
               {"num_points", model.points.size()},

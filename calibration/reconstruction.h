@@ -45,6 +45,11 @@ struct ReconstructOptions {
   int random_seed = 0;
   // Fewer registered photos than this is an error.
   int min_registered = 3;
+  // With this many photos or fewer, points seen in only two of them are
+  // triangulated too (COLMAP's Mapper.tri_ignore_two_view_tracks 0): a ring
+  // of 6 leaves the face with ~350 points otherwise. With more photos they
+  // only add noise. 0 = never.
+  int two_view_tracks_max_photos = 8;
   // Extra COLMAP options "Section.key=value" per command; they override the
   // preset and the options above.
   std::vector<std::string> feature_extractor_args;

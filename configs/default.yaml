@@ -91,6 +91,11 @@ reconstruct:
   random_seed: 0
   # Fewer registered photos than this is an error.
   min_registered: 3
+  # With this many photos or fewer, points seen in only two of them are
+  # triangulated too (COLMAP ignores two-view tracks): 6 views 345 -> 650
+  # points, param_mae 0.045 -> 0.032 over three runs. With 12 they only add
+  # noise (shipped set 0.026 -> 0.044). 0 = never (calibration/README.md).
+  two_view_tracks_max_photos: 8
   # Extra feature_extractor options "Section.option=value"; they override the
   # preset and the options above.
   feature_extractor_args: []
