@@ -276,20 +276,25 @@ std::vector<RayTarget> SilhouetteMatcher::ViewRays(const Vertices& vertices,
     if (!std::isfinite(offset)) continue;
     ++s.matched;
     squared_error_sum += offset * offset;
-    RayTarget r;
-    r.landmark = 0;
-    r.view = v;
-    r.point.vertices = Eigen::Vector3i(e.a, e.b, e.a);
-    r.point.weights = Eigen::Vector3d(0.5, 0.5, 0);
-    r.origin = center;
-    r.direction = view.RayDirection(p + offset * outward);
-    const double u = offset / options_.robust_px;
-    r.weight = 1.0 / (1.0 + u * u);
-    rays.push_back(r);
+    rays.push_back(RimRay(v, rim.back(), offset));
   }
   if (s.matched > 0) s.rms_px = std::sqrt(squared_error_sum / s.matched);
   AppendOutlineRays(rim, v, &rays, &s);
   return rays;
+}
+
+RayTarget SilhouetteMatcher::RimRay(int v, const RimPoint& rim, double offset_px) const {
+  const CalibrationView& view = views_[v];
+  RayTarget r;
+  r.landmark = 0;
+  r.view = v;
+  r.point.vertices = Eigen::Vector3i(rim.a, rim.b, rim.a);
+  r.point.weights = Eigen::Vector3d(0.5, 0.5, 0);
+  r.origin = view.Center();
+  r.direction = view.RayDirection(rim.pixel + offset_px * rim.outward);
+  const double u = offset_px / options_.robust_px;
+  r.weight = 1.0 / (1.0 + u * u);
+  return r;
 }
 
 void SilhouetteMatcher::AppendOutlineRays(const std::vector<RimPoint>& rim, int v,
@@ -297,8 +302,6 @@ void SilhouetteMatcher::AppendOutlineRays(const std::vector<RimPoint>& rim, int 
                                           SilhouetteMatchStats* stats) const {
   const std::vector<Eigen::Vector2d>& outline = outline_[v];
   if (outline.empty() || rim.empty()) return;
-  const CalibrationView& view = views_[v];
-  const Eigen::Vector3d center = view.Center();
   const double max_squared = options_.search_px * options_.search_px;
   std::vector<RayTarget> reverse;
   double squared_error_sum = 0;
@@ -323,16 +326,7 @@ void SilhouetteMatcher::AppendOutlineRays(const std::vector<RimPoint>& rim, int 
     if (along > p.edge_px + std::sqrt(3.0) * std::abs(across)) continue;
     ++stats->outline_matched;
     squared_error_sum += across * across;
-    RayTarget r;
-    r.landmark = 0;
-    r.view = v;
-    r.point.vertices = Eigen::Vector3i(p.a, p.b, p.a);
-    r.point.weights = Eigen::Vector3d(0.5, 0.5, 0);
-    r.origin = center;
-    r.direction = view.RayDirection(p.pixel + across * p.outward);
-    const double u = across / options_.robust_px;
-    r.weight = 1.0 / (1.0 + u * u);
-    reverse.push_back(r);
+    reverse.push_back(RimRay(v, p, across));
   }
   if (reverse.empty()) return;
   stats->outline_rms_px = std::sqrt(squared_error_sum / reverse.size());

@@ -87,6 +87,9 @@ class SilhouetteMatcher {
     double edge_px;
     int a, b;
   };
+  // The ray of view `v` that pulls `rim` offset_px along its outward
+  // direction, Cauchy-weighted by that distance.
+  RayTarget RimRay(int v, const RimPoint& rim, double offset_px) const;
   // Appends the outline-to-rim rays of view `v` for its outer rim points.
   void AppendOutlineRays(const std::vector<RimPoint>& rim, int v, std::vector<RayTarget>* rays,
                          SilhouetteMatchStats* stats) const;
