@@ -316,9 +316,9 @@ void SilhouetteMatcher::AppendOutlineRays(const std::vector<RimPoint>& rim, int 
     if (nearest < 0) continue;
     // Only across the rim, within 60 degrees of its normal (plus the
     // spacing of rim points, about an edge): along it, the outline belongs
-    // to something the rim does not bound (the open neck). The pull is across the rim only,
-    // as for the rim-to-outline matches; along it, it would drag C's
-    // vertices over the surface.
+    // to something the rim does not bound (the open neck). The pull, too, is
+    // across the rim only, as for the rim-to-outline matches: along it, it
+    // would drag C's vertices over the surface.
     const RimPoint& p = rim[nearest];
     const Eigen::Vector2d offset = q - p.pixel;
     const double across = offset.dot(p.outward);

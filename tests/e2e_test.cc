@@ -49,8 +49,8 @@ void RunCase(const E2eCase& c) {
   const auto run = RunHeadfit("run '" + photos.string() + "' -o '" + work.string() + "' --model '" +
                               model + "'");
   ASSERT_EQ(run.exit_code, 0) << run.output;
-  const auto eval =
-      RunHeadfit("eval '" + work.string() + "' --truth '" + (photos / "truth.json").string() + "'");
+  const auto eval = RunHeadfit("eval '" + work.string() + "' --truth '" +
+                               (photos / "truth.json").string() + "' --oracle");
   ASSERT_EQ(eval.exit_code, 0) << eval.output;
   const Json result = ReadJsonFile(work / "eval.json");
   ASSERT_TRUE(result["param_mae"].is_number()) << result.dump(2);
@@ -59,15 +59,24 @@ void RunCase(const E2eCase& c) {
   const double rmse_rel = result["fitted_rmse_rel"].get<double>();
   std::printf(
       "[%s] param_mae %.4f  param_mae_identifiable %s  param_max_err %.4f  "
-      "fitted_rmse_rel %.5f  calibrated_rmse_rel %s  calibrated_rmse_rel_face %s\n",
+      "fitted_rmse_rel %.5f  calibrated_rmse_rel %s  calibrated_rmse_rel_face %s  "
+      "calibrated_aligned_rmse_rel_face %s  oracle_rmse_rel_face %s\n",
       c.name.c_str(), mae, result.value("param_mae_identifiable", Json()).dump().c_str(),
       result.value("param_max_err", -1.0), rmse_rel, result["calibrated_rmse_rel"].dump().c_str(),
-      result["calibrated_rmse_rel_face"].dump().c_str());
+      result["calibrated_rmse_rel_face"].dump().c_str(),
+      result.value("calibrated_aligned_rmse_rel_face", Json()).dump().c_str(),
+      result.value("oracle_rmse_rel_face", Json()).dump().c_str());
   EXPECT_LE(mae, c.max_param_mae) << result.dump(2);
   EXPECT_LE(rmse_rel, c.max_fitted_rmse_rel) << result.dump(2);
   ASSERT_TRUE(result["calibrated_rmse_rel_face"].is_number()) << result.dump(2);
   EXPECT_LE(result["calibrated_rmse_rel_face"].get<double>(), c.max_calibrated_rmse_rel)
       << result.dump(2);
+  // The oracle (O deformed onto the truth itself, in the truth's frame) is
+  // the floor of C's per-vertex error: no photo set gives C more than it.
+  ASSERT_TRUE(result["oracle_rmse_rel_face"].is_number()) << result.dump(2);
+  EXPECT_LT(result["oracle_rmse_rel_face"].get<double>(),
+            result["calibrated_rmse_rel_face"].get<double>());
+  EXPECT_TRUE(fs::exists(work / "oracle_calibrated.obj"));
   // The report shows the fitted model over every registered photo.
   EXPECT_TRUE(fs::exists(work / "report" / "index.html"));
   const Json cameras = ReadJsonFile(work / "reconstruct" / "cameras.json");
@@ -83,11 +92,10 @@ void RunCase(const E2eCase& c) {
 
 // The default run's end-to-end case: the sample model, a 12-view ring.
 TEST(E2eTest, SampleModelRing) {
-  // Regression bound, not the issue-8 target: measured param_mae 0.056,
-  // 0.049 and 0.049 in three runs, 0.053 with the wider silhouette search
-  // (COLMAP's matching differs run to run; 0.048-0.071 before calibrate
-  // weighed exact landmark rays 20x and the fit's landmark share went to 30),
-  // fitted_rmse_rel 0.16-0.20 % and C 0.30-0.31 % on the face.
+  // Regression bound, not the issue-8 target: measured param_mae 0.051 and
+  // 0.050 with the outline-to-rim silhouette matches (0.053 before, 0.049-
+  // 0.056 before the wider search; COLMAP's matching differs run to run),
+  // fitted_rmse_rel 0.17-0.20 % and C 0.29 % on the face.
   // C slides along the surface between the landmarks, which bounds the
   // weakly determined parameters (cheek-fullness, nostril-width,
   // nose-tip-angle); the target 0.03 is not reached on this case yet.
