@@ -112,6 +112,18 @@ std::optional<double> MedianLandmarkReprojectionPx(
   return errors[errors.size() / 2];
 }
 
+BoundPoint BoundPointOf(const LandmarkBinding& binding, const Faces& faces) {
+  BoundPoint p;
+  if (binding.vertex >= 0) {
+    p.vertices.setConstant(binding.vertex);
+    p.weights = {1, 0, 0};
+  } else {
+    p.vertices = faces.row(binding.face).transpose();
+    p.weights = binding.barycentric;
+  }
+  return p;
+}
+
 CalibrationResult Calibrate(const CalibrationInput& input, const CalibrateOptions& options) {
   options.Check();
   const auto start = Clock::now();
@@ -140,17 +152,7 @@ CalibrationResult Calibrate(const CalibrationInput& input, const CalibrateOption
     if (b.ibug_index < 1 || b.ibug_index > kNumIbugLandmarks) continue;
     binding_of[b.ibug_index] = &b;
   }
-  auto bound_point = [&](const LandmarkBinding& b) {
-    BoundPoint p;
-    if (b.vertex >= 0) {
-      p.vertices.setConstant(b.vertex);
-      p.weights = {1, 0, 0};
-    } else {
-      p.vertices = base.faces.row(b.face).transpose();
-      p.weights = b.barycentric;
-    }
-    return p;
-  };
+  auto bound_point = [&](const LandmarkBinding& b) { return BoundPointOf(b, base.faces); };
   for (int i = 1; i <= kNumIbugLandmarks; ++i) {
     if (!binding_of[i] || static_cast<int>(input.landmarks3d.size()) < i ||
         !input.landmarks3d[i - 1]) {

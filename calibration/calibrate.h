@@ -108,6 +108,10 @@ struct CalibrationResult {
 // triangulated landmarks, no registered view, inconsistent landmarks).
 CalibrationResult Calibrate(const CalibrationInput& input, const CalibrateOptions& options);
 
+// The point of a mesh with `faces` that a landmark binding names (a vertex,
+// or barycentric weights on a face), as the registration's data terms take it.
+BoundPoint BoundPointOf(const LandmarkBinding& binding, const Faces& faces);
+
 // ---- readers of the upstream stages' files (InputError naming the file) ----
 
 // Vertex x, y, z of an ASCII or binary (little/big endian) PLY.

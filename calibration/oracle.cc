@@ -3,6 +3,7 @@
 #include <string>
 #include <vector>
 
+#include "calibration/calibrate.h"
 #include "calibration/rigid_alignment.h"
 #include "core/error.h"
 
@@ -19,16 +20,12 @@ Mesh OracleCalibration(const Mesh& base, const LandmarkMap& landmarks, const Mes
   NonrigidData data;
   std::vector<Eigen::Vector3d> model_points, truth_points;
   for (const LandmarkBinding& b : landmarks.bindings) {
+    const bool bound = (b.vertex >= 0 && b.vertex < base.num_vertices()) ||
+                       (b.vertex < 0 && b.face >= 0 && b.face < base.num_faces());
+    if (!bound) continue;
     LandmarkTarget t;
     t.landmark = b.ibug_index;
-    if (b.vertex >= 0 && b.vertex < base.num_vertices()) {
-      t.point.vertices = Eigen::Vector3i::Constant(b.vertex);
-    } else if (b.face >= 0 && b.face < base.num_faces()) {
-      t.point.vertices = base.faces.row(b.face).transpose();
-      t.point.weights = b.barycentric;
-    } else {
-      continue;
-    }
+    t.point = BoundPointOf(b, base.faces);
     t.target = t.point.On(truth.vertices);
     model_points.push_back(t.point.On(base.vertices));
     truth_points.push_back(t.target);
