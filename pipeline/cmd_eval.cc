@@ -57,13 +57,10 @@ int RunEvalCommand(const Args& args) {
   const auto model = LoadModel(model_path, ModelOptionsFromConfig(config));
   Json result = EvaluateAgainstTruth(work_dir, truth_path, *model);
   if (oracle) {
-    const fs::path truth_mesh_path =
-        fs::path(truth_path).parent_path() /
-        ReadJsonFile(truth_path).value("mesh", std::string("truth.obj"));
-    const Mesh truth_mesh = ReadMesh(truth_mesh_path);
-    const Mesh base{model->Evaluate(model->NeutralAlpha()), model->GetFaces()};
-    const Mesh oracle_mesh = OracleCalibration(base, model->Landmarks(), truth_mesh,
-                                               CalibrateOptions::FromConfig(config).nonrigid);
+    const Mesh truth_mesh = ReadTruthMesh(truth_path, ReadJsonFile(truth_path));
+    const Mesh oracle_mesh =
+        OracleCalibration(model->EvaluateMesh(model->NeutralAlpha()), model->Landmarks(),
+                          truth_mesh, CalibrateOptions::FromConfig(config).nonrigid);
     EvaluateMeshAgainstTruth(oracle_mesh, "oracle", truth_mesh, *model, &result);
     WriteMesh(fs::path(work_dir) / "oracle_calibrated.obj", oracle_mesh);
   }

@@ -311,6 +311,10 @@ void EvaluateMeshAgainstTruth(const Mesh& mesh, const std::string& prefix, const
                *result);
 }
 
+Mesh ReadTruthMesh(const std::filesystem::path& truth_json, const Json& truth) {
+  return ReadMesh(truth_json.parent_path() / truth.value("mesh", std::string("truth.obj")));
+}
+
 std::vector<double> DistancesToTruth(const Mesh& query, const Mesh& truth, std::string* method) {
   std::vector<double> distances(static_cast<size_t>(query.num_vertices()));
   if (query.num_vertices() == truth.num_vertices()) {
@@ -353,8 +357,7 @@ Json EvaluateAgainstTruth(const std::filesystem::path& work_dir,
   if (!truth.contains("params") || !truth["params"].is_object()) {
     throw InputError(truth_json.string() + ": no \"params\" object");
   }
-  const std::string mesh_name = truth.value("mesh", std::string("truth.obj"));
-  const Mesh truth_mesh = ReadMesh(truth_json.parent_path() / mesh_name);
+  const Mesh truth_mesh = ReadTruthMesh(truth_json, truth);
   Json result = {{"truth", truth_json.string()},
                  {"work_dir", work_dir.string()},
                  {"model", model.Name()},

@@ -40,6 +40,10 @@ std::vector<double> DistancesToTruth(const Mesh& query, const Mesh& truth,
 Json EvaluateAgainstTruth(const std::filesystem::path& work_dir,
                           const std::filesystem::path& truth_json, const HeadModel& model);
 
+// The truth mesh of truth.json (its "mesh", truth.obj by default, beside the
+// file); `truth` is that file's contents.
+Mesh ReadTruthMesh(const std::filesystem::path& truth_json, const Json& truth);
+
 // The figures EvaluateAgainstTruth gives C, for another mesh (e.g. an
 // oracle calibration), added to `result` under `prefix` (prefix + "_rmse",
 // "_rmse_rel_face", "_aligned_rmse_rel_face", ..., result["regions"][prefix]).
