@@ -40,8 +40,8 @@ void CalibrateOptions::Check() const {
   CheckOption(min_points >= 0, "calibrate.min_points", "must be >= 0");
   CheckOption(head_gate_fraction > 0, "calibrate.head_gate_fraction", "must be > 0");
   CheckOption(contour_landmark_weight >= 0, "calibrate.contour_landmark_weight", "must be >= 0");
-  CheckOption(ray_noise_px >= 0 && std::isfinite(ray_noise_px), "calibrate.ray_noise_px",
-              "must be a finite number >= 0");
+  CheckOption(landmark_noise_px >= 0 && std::isfinite(landmark_noise_px),
+              "calibrate.landmark_noise_px", "must be a finite number >= 0");
   CheckOption(frame == "procrustes" || frame == "data", "calibrate.frame",
               "must be 'procrustes' or 'data', not '" + frame + "'");
   CheckOption(max_landmark_error_px > 0, "calibrate.max_landmark_error_px", "must be > 0");
@@ -58,7 +58,7 @@ CalibrateOptions CalibrateOptions::FromConfig(const Config& config) {
   o.min_points = config.GetInt("calibrate.min_points");
   o.head_gate_fraction = config.GetDouble("calibrate.head_gate_fraction");
   o.contour_landmark_weight = config.GetDouble("calibrate.contour_landmark_weight");
-  o.ray_noise_px = config.GetDouble("calibrate.ray_noise_px");
+  o.landmark_noise_px = config.GetDouble("calibrate.landmark_noise_px");
   o.max_landmark_error_px = config.GetDouble("calibrate.max_landmark_error_px");
   o.rigid_only = config.GetBool("calibrate.rigid_only");
   o.frame = config.GetString("calibrate.frame");
@@ -357,18 +357,24 @@ CalibrationResult Calibrate(const CalibrationInput& input, const CalibrateOption
     diag_nonrigid["skipped"] = "calibrate.rigid_only";
   } else {
     NonrigidOptions nonrigid = options.nonrigid;
-    if (options.ray_noise_px > 0) {
+    if (options.landmark_noise_px > 0) {
       const std::optional<double> noise = MedianLandmarkReprojectionPx(
           input.landmarks3d, input.views, options.max_landmark_error_px);
       if (noise) {
-        const double e = *noise / options.ray_noise_px;
-        nonrigid.ray_weight *= std::exp(-e * e);
+        const double e = *noise / options.landmark_noise_px;
+        const double trust = std::exp(-e * e);
+        nonrigid.ray_weight *= trust;
+        nonrigid.landmark_weight *= trust;
         diag_nonrigid["landmark_reprojection_median_px"] = *noise;
+        diag_nonrigid["landmark_trust"] = trust;
         LogVerbose("calibrate: landmarks reproject to a median of " + Fmt(*noise) +
-                   " px across views: ray weight " + Fmt(nonrigid.ray_weight));
+                   " px across views: trust " + Fmt(trust) + ", ray weight " +
+                   Fmt(nonrigid.ray_weight) + ", 3D landmark weight " +
+                   Fmt(nonrigid.landmark_weight));
       }
     }
     diag_nonrigid["ray_weight"] = nonrigid.ray_weight;
+    diag_nonrigid["landmark_weight"] = nonrigid.landmark_weight;
     if (few_points) {
       nonrigid.stiffness_schedule.resize(1);
       nonrigid.displacement_stiffness_schedule.resize(1);

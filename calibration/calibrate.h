@@ -60,13 +60,15 @@ struct CalibrateOptions {
   // 2D landmarks further than this (pixels) from the rigidly aligned model's
   // projection are treated as detector failures and ignored.
   double max_landmark_error_px = 40.0;
-  // The 2D landmark rays are weighted by their trust: nonrigid.ray_weight x
-  // exp(-(e / ray_noise_px)^2), e = the landmarks' median multi-view
-  // reprojection error (MedianLandmarkReprojectionPx). Exact landmarks
-  // (~0.4 px) pin C hard; a detector's (2-5 px) hardly at all: its errors
-  // are biased alike in every view, so more rays would build the bias into
-  // C. 0 = off: nonrigid.ray_weight as given.
-  double ray_noise_px = 0.0;
+  // The landmark terms of the non-rigid step (the 2D landmark rays and the
+  // triangulated 3D landmarks) are weighted by the landmarks' trust
+  // exp(-(e / landmark_noise_px)^2), e = their median multi-view
+  // reprojection error (MedianLandmarkReprojectionPx): nonrigid.ray_weight
+  // and nonrigid.landmark_weight are multiplied by it. Exact landmarks
+  // (~0.4 px) pin C hard; a detector's (2-5 px) not at all: its errors are
+  // biased alike in every view, so its rays and the 3D points triangulated
+  // from them would build the bias into C. 0 = off: the weights as given.
+  double landmark_noise_px = 0.0;
   // Which similarity places C in the model frame: "procrustes" (the one that
   // best maps O onto the deformed mesh, so C differs from O as little as
   // possible: the natural "same frame as O") or "data" (the rigid alignment

@@ -104,23 +104,28 @@ TEST(LandmarkNoiseTest, LandmarksSeenInOneViewOnlyDoNotMeasureIt) {
   EXPECT_FALSE(MedianLandmarkReprojectionPx(s.input.landmarks3d, s.input.views, 40.0));
 }
 
-TEST(CalibrateTest, RayWeightIsScaledByTheLandmarksNoise) {
+TEST(CalibrateTest, LandmarkTermsAreScaledByTheLandmarksNoise) {
   Scene s = MakeScene(/*deform=*/false, 3000, 33);
   SetObservations(&s, [](size_t k) { return k % 2 == 0 ? 2.0 : -2.0; });
   CalibrateOptions options;
   options.nonrigid.ray_weight = 20.0;
-  options.ray_noise_px = 1.0;
+  options.nonrigid.landmark_weight = 3.0;
+  options.landmark_noise_px = 1.0;
   options.nonrigid.displacement_stiffness_schedule = {0.3};
   const CalibrationResult r = Calibrate(s.input, options);
   const auto& nonrigid = r.diagnostics["nonrigid"];
   EXPECT_NEAR(nonrigid["landmark_reprojection_median_px"].get<double>(), 2.0, 1e-6);
+  // The rays and the triangulated landmarks come from the same detections.
+  EXPECT_NEAR(nonrigid["landmark_trust"].get<double>(), std::exp(-4.0), 1e-9);
   EXPECT_NEAR(nonrigid["ray_weight"].get<double>(), 20.0 * std::exp(-4.0), 1e-9);
-  options.ray_noise_px = 0.0;
-  EXPECT_NEAR(Calibrate(s.input, options).diagnostics["nonrigid"]["ray_weight"].get<double>(), 20.0,
-              1e-12);
+  EXPECT_NEAR(nonrigid["landmark_weight"].get<double>(), 3.0 * std::exp(-4.0), 1e-9);
+  options.landmark_noise_px = 0.0;
+  const CalibrationResult as_given = Calibrate(s.input, options);
+  EXPECT_NEAR(as_given.diagnostics["nonrigid"]["ray_weight"].get<double>(), 20.0, 1e-12);
+  EXPECT_NEAR(as_given.diagnostics["nonrigid"]["landmark_weight"].get<double>(), 3.0, 1e-12);
   EXPECT_THROW(
       {
-        options.ray_noise_px = -1.0;
+        options.landmark_noise_px = -1.0;
         options.Check();
       },
       InputError);

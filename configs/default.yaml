@@ -188,19 +188,19 @@ calibrate:
   robust_scale_fraction: 0.005
   # Weight of all SfM points together.
   point_weight: 1.0
-  # Weight of all triangulated 3D landmarks together.
+  # Weight of all triangulated 3D landmarks together ...
   landmark_weight: 1.0
-  # Weight of all 2D landmark viewing rays together (reprojection term) for
-  # exact landmarks ...
+  # ... and of all 2D landmark viewing rays together (reprojection term),
+  # for exact landmarks ...
   ray_weight: 20.0
-  # ... scaled by their trust exp(-(e / ray_noise_px)^2), e = the median
-  # distance of a 2D landmark to the projection of its triangulated 3D
-  # landmark (observations seen in 2+ views, detector failures beyond
-  # max_landmark_error_px left out). Annotated landmarks (0.2-0.8 px) keep
-  # 50-95 % of it; a detector's (dlib on rendered heads: 2.4-3.2 px) under
-  # 0.3 %, since its bias, not the head, would be built into C
-  # (calibration/README.md). 0 = off: ray_weight as given.
-  ray_noise_px: 1.0
+  # ... both scaled by the landmarks' trust exp(-(e / landmark_noise_px)^2),
+  # e = the median distance of a 2D landmark to the projection of its
+  # triangulated 3D landmark (observations seen in 2+ views, detector
+  # failures beyond max_landmark_error_px left out). Exact landmarks of the
+  # synthetic sets (0.15-0.44 px) keep 67-95 % of them; a detector's (dlib on
+  # rendered heads: 2.0-3.2 px) under 0.03 %, since its bias, not the head,
+  # would be built into C (calibration/README.md). 0 = off: as given.
+  landmark_noise_px: 0.7
   # Weight of all silhouette rim rays together (the head's outline in every
   # photo with a mask from the landmarks stage); 0 = no silhouette term.
   silhouette_weight: 1.0

@@ -30,6 +30,9 @@ struct E2eCase {
   // height (the whole-mesh figure is printed, not asserted: the back of the
   // head is seen by no photo of a frontal ring).
   double max_calibrated_rmse_rel = 0.005;
+  // false: no .pts files beside the photos, so the landmarks stage detects
+  // the landmarks (dlib), as for real photos.
+  bool annotations = true;
 };
 
 std::string ModelPath(const std::string& model) {
@@ -42,13 +45,17 @@ void RunCase(const E2eCase& c) {
   const fs::path photos = root / "photos";
   const fs::path work = root / "work";
   const std::string model = ModelPath(c.model);
-  const auto synth =
-      RunHeadfit("synth --model '" + model + "' -o '" + photos.string() +
-                 "' --annotations --random " + std::to_string(c.seed) + " " + c.synth_flags);
+  const auto synth = RunHeadfit("synth --model '" + model + "' -o '" + photos.string() + "' " +
+                                (c.annotations ? "--annotations " : "") + "--random " +
+                                std::to_string(c.seed) + " " + c.synth_flags);
   ASSERT_EQ(synth.exit_code, 0) << synth.output;
   const auto run = RunHeadfit("run '" + photos.string() + "' -o '" + work.string() + "' --model '" +
                               model + "'");
   ASSERT_EQ(run.exit_code, 0) << run.output;
+  const Json landmarks = ReadJsonFile(work / "landmarks" / "landmarks.json");
+  for (const auto& [name, photo] : landmarks["images"].items()) {
+    EXPECT_EQ(photo.value("backend", ""), c.annotations ? "file" : "dlib") << name;
+  }
   const auto eval = RunHeadfit("eval '" + work.string() + "' --truth '" +
                                (photos / "truth.json").string() + "' --oracle");
   ASSERT_EQ(eval.exit_code, 0) << eval.output;
@@ -101,6 +108,21 @@ TEST(E2eTest, SampleModelRing) {
   // nose-tip-angle); the target 0.03 is not reached on this case yet.
   RunCase(
       {"sample-ring", "sample_data/model", 11, "--views 12 --rig ring --size 800x600", 0.1, 0.005});
+}
+
+// Detected landmarks, the real photos' case: dlib's landmarks on the
+// rendered head lie 2-3 px from where the views agree (0.15-0.44 px for the
+// renderer's exact ones), and their bias is the same in every view, so the
+// calibrate stage gives their terms no weight (calibrate.landmark_noise_px)
+// and C comes from the points and the outline.
+TEST(E2eTest, SampleModelDetectedLandmarks) {
+  // Regression bound: measured param_mae 0.101 / 0.097 / 0.095, fitted_rmse_rel
+  // 0.17 %, C 0.45 % on the face (7 of the 12 views have no dlib face and
+  // take their neighbours' face box). With the landmark terms weighted as
+  // before (rays 20 x exp(-(e / 1 px)^2), the 3D landmarks at 1): 0.195,
+  // 0.39 %, 0.80 %.
+  RunCase({"sample-detected", "sample_data/model", 12, "--views 12 --rig ring --size 800x600", 0.15,
+           0.005, 0.006, /*annotations=*/false});
 }
 
 class E2eSlowTest : public ::testing::TestWithParam<E2eCase> {};
