@@ -265,8 +265,10 @@ fit:
   # pass (pose held) measures each residual's component along the surface
   # with this weight, rising to 1 within tangential_radius x head height of
   # a landmark (fitting/tangential_metric.h). 1 = the plain Euclidean loss.
-  # 0.05 with the landmark term below (0.3 without it; fitting/README.md).
-  tangential_weight: 0.05
+  # 0.01 since C follows the outline and exact landmarks harder (mean
+  # param_mae on nine synthetic sets 0.039 at 0.05, 0.037 at 0.01; six dlib
+  # sets 0.126 / 0.125; fitting/README.md).
+  tangential_weight: 0.01
   tangential_radius: 0.03
   # Landmark term: the model's landmark points (bound vertices, or a face's
   # vertices by their barycentric weights) get this multiple of the total
