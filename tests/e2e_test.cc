@@ -99,10 +99,10 @@ void RunCase(const E2eCase& c) {
 
 // The default run's end-to-end case: the sample model, a 12-view ring.
 TEST(E2eTest, SampleModelRing) {
-  // Regression bound, not the issue-8 target: measured param_mae 0.051 and
-  // 0.050 with the outline-to-rim silhouette matches (0.053 before, 0.049-
-  // 0.056 before the wider search; COLMAP's matching differs run to run),
-  // fitted_rmse_rel 0.17-0.20 % and C 0.29 % on the face.
+  // Regression bound, not the issue-8 target: measured param_mae 0.055-0.070
+  // in four runs with fit.tangential_weight 0.01 (0.050-0.051 in the last
+  // release at 0.05, which suits this set a little better; COLMAP's matching
+  // differs run to run), fitted_rmse_rel 0.19-0.24 % and C 0.29 % on the face.
   // C slides along the surface between the landmarks, which bounds the
   // weakly determined parameters (cheek-fullness, nostril-width,
   // nose-tip-angle); the target 0.03 is not reached on this case yet.
@@ -116,8 +116,9 @@ TEST(E2eTest, SampleModelRing) {
 // calibrate stage gives their terms no weight (calibrate.landmark_noise_px)
 // and C comes from the points and the outline.
 TEST(E2eTest, SampleModelDetectedLandmarks) {
-  // Regression bound: measured param_mae 0.101 / 0.097 / 0.095, fitted_rmse_rel
-  // 0.17 %, C 0.45 % on the face (7 of the 12 views have no dlib face and
+  // Regression bound: measured param_mae 0.099-0.109 in three runs (0.095-
+  // 0.101 at fit.tangential_weight 0.05), fitted_rmse_rel 0.18 %, C 0.45-0.46 %
+  // on the face (7 of the 12 views have no dlib face and
   // take their neighbours' face box). With the landmark terms weighted as
   // before (rays 20 x exp(-(e / 1 px)^2), the 3D landmarks at 1): 0.195,
   // 0.39 %, 0.80 %.
