@@ -118,10 +118,9 @@ TEST(E2eTest, SampleModelRing) {
 TEST(E2eTest, SampleModelDetectedLandmarks) {
   // Regression bound: measured param_mae 0.099-0.109 in three runs (0.095-
   // 0.101 at fit.tangential_weight 0.05), fitted_rmse_rel 0.18 %, C 0.45-0.46 %
-  // on the face (7 of the 12 views have no dlib face and
-  // take their neighbours' face box). With the landmark terms weighted as
-  // before (rays 20 x exp(-(e / 1 px)^2), the 3D landmarks at 1): 0.195,
-  // 0.39 %, 0.80 %.
+  // on the face; 7 of the 12 views have no dlib face and take their
+  // neighbours' face box. With the landmark terms weighted as before (rays 20
+  // x exp(-(e / 1 px)^2), the 3D landmarks at 1): 0.195, 0.39 %, 0.80 %.
   RunCase({"sample-detected", "sample_data/model", 12, "--views 12 --rig ring --size 800x600", 0.15,
            0.005, 0.006, /*annotations=*/false});
 }
