@@ -167,6 +167,8 @@ SilhouetteMatcher::SilhouetteMatcher(const Faces& faces, const std::vector<Calib
                                 use_vertex_[e[0]] && use_vertex_[e[1]]);
     if (used) edges_.push_back({e[0], e[1], e[2], e[3]});
   }
+  centers_.reserve(views_.size());
+  for (const CalibrationView& view : views_) centers_.push_back(view.Center());
   outline_.resize(views_.size());
   if (options_.outline_weight > 0 && options_.region == "head") {
     ParallelFor(static_cast<int>(views_.size()), 0,
@@ -224,7 +226,7 @@ std::vector<RayTarget> SilhouetteMatcher::ViewRays(const Vertices& vertices,
   const CalibrationView& view = views_[v];
   if (!view.registered || !view.HasSilhouette()) return rays;
   s.views = 1;
-  const Eigen::Vector3d center = view.Center();
+  const Eigen::Vector3d& center = centers_[v];
   // Projection of every vertex; a vertex behind the camera disables the
   // view (a head photo never has one).
   std::vector<Eigen::Vector2d> pixel(vertices.rows());
@@ -290,7 +292,7 @@ RayTarget SilhouetteMatcher::RimRay(int v, const RimPoint& rim, double offset_px
   r.view = v;
   r.point.vertices = Eigen::Vector3i(rim.a, rim.b, rim.a);
   r.point.weights = Eigen::Vector3d(0.5, 0.5, 0);
-  r.origin = view.Center();
+  r.origin = centers_[v];
   r.direction = view.RayDirection(rim.pixel + offset_px * rim.outward);
   const double u = offset_px / options_.robust_px;
   r.weight = 1.0 / (1.0 + u * u);

@@ -99,6 +99,7 @@ class SilhouetteMatcher {
 
   Faces faces_;
   const std::vector<CalibrationView>& views_;
+  std::vector<Eigen::Vector3d> centers_;  // per view: the camera centre, world frame
   // Per view: samples of the mask's outline (pixel coordinates, on the
   // boundary between a head pixel and a background one).
   std::vector<std::vector<Eigen::Vector2d>> outline_;
