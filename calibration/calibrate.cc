@@ -124,6 +124,15 @@ BoundPoint BoundPointOf(const LandmarkBinding& binding, const Faces& faces) {
   return p;
 }
 
+double LandmarkTrust(const CalibrationInput& input, const CalibrateOptions& options) {
+  if (!(options.landmark_noise_px > 0)) return 1.0;
+  const std::optional<double> noise =
+      MedianLandmarkReprojectionPx(input.landmarks3d, input.views, options.max_landmark_error_px);
+  if (!noise) return 1.0;
+  const double e = *noise / options.landmark_noise_px;
+  return std::exp(-e * e);
+}
+
 CalibrationResult Calibrate(const CalibrationInput& input, const CalibrateOptions& options) {
   options.Check();
   const auto start = Clock::now();
@@ -361,8 +370,7 @@ CalibrationResult Calibrate(const CalibrationInput& input, const CalibrateOption
       const std::optional<double> noise = MedianLandmarkReprojectionPx(
           input.landmarks3d, input.views, options.max_landmark_error_px);
       if (noise) {
-        const double e = *noise / options.landmark_noise_px;
-        const double trust = std::exp(-e * e);
+        const double trust = LandmarkTrust(input, options);
         nonrigid.ray_weight *= trust;
         nonrigid.landmark_weight *= trust;
         diag_nonrigid["landmark_reprojection_median_px"] = *noise;

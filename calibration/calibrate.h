@@ -134,6 +134,12 @@ std::optional<double> MedianLandmarkReprojectionPx(
     const std::vector<std::optional<Eigen::Vector3d>>& landmarks3d,
     const std::vector<CalibrationView>& views, double max_error_px);
 
+// The weight the registration gives the landmark terms:
+// exp(-(e / options.landmark_noise_px)^2), e = MedianLandmarkReprojectionPx
+// (with options.max_landmark_error_px); 1 when landmark_noise_px is 0 or no
+// landmark is seen in two views.
+double LandmarkTrust(const CalibrationInput& input, const CalibrateOptions& options);
+
 // landmarks3d.json: 68 entries (index = iBUG - 1), nullopt where missing.
 std::vector<std::optional<Eigen::Vector3d>> ReadLandmarks3d(const std::filesystem::path& path);
 

@@ -313,6 +313,29 @@ fit:
   blackbox_inner_iterations: 30
   # Black box: maximum number of model evaluations (calls of the generator).
   blackbox_max_evaluations: 5000
+  # Refinement: after the fit to C, calibrate's registration runs again from
+  # the fitted model T(alpha) instead of O, onto the same photo data, and the
+  # fit is repeated on that mesh; this many rounds (0 = off; only in a
+  # workspace with a reconstruct stage; writes fit/refined.obj and
+  # fit/refine.json). C itself stays model-free: along the surface its
+  # vertices sit where O's were, where the model's morphs (LAD's most) slide
+  # them. One round on nine synthetic sets with exact landmarks: mean
+  # param_mae 0.037 -> 0.034, LAD fitted_rmse_rel 1.28 / 0.66 / 1.01 % ->
+  # 0.79 / 0.56 / 0.86 % (fitting/README.md).
+  refine_rounds: 1
+  # A round's registration runs the last this many levels of calibrate's
+  # stiffness schedule (the template is already close) ...
+  refine_levels: 4
+  # ... with this many correspondence + solve rounds per level (calibrate's
+  # other options apply as they are). Mean param_mae on the nine sets:
+  # 0.0338 at 4 levels x 1, 0.0340 at 4 x 2, 0.0339 at 9 x 4 (in 5x the
+  # time); LAD's fitted error 0.1 % lower at 9 x 4.
+  refine_iterations_per_level: 1
+  # Rounds run only when calibrate trusts the landmarks at least this much
+  # (exp(-(e / calibrate.landmark_noise_px)^2); exact ones 0.67-0.95). With
+  # detected landmarks (trust < 0.03) one round was level at best (six dlib
+  # sets: mean 0.125 -> 0.125 with all levels, 0.142 with four).
+  refine_min_landmark_trust: 0.5
   # Identifiability: |cosine| of weighted target columns above this is flagged.
   duplicate_cosine: 0.99
   # Identifiability: alpha closer than this to 0 or 1 is flagged at_bound.

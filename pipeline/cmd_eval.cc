@@ -80,6 +80,10 @@ int RunEvalCommand(const Args& args) {
             << "calibrated_surface_rmse_rel_face "
             << Figure(result["calibrated_surface_rmse_rel_face"])
             << " (distance to the truth's surface)\n";
+  if (result.contains("refined_rmse_rel_face")) {
+    std::cout << "refined_rmse_rel_face " << Figure(result["refined_rmse_rel_face"])
+              << " (fit/refined.obj: the refinement's registration from T(alpha))\n";
+  }
   if (result.contains("calibrated_aligned_rmse_rel_face")) {
     std::cout << "calibrated_aligned_rmse_rel_face "
               << Figure(result["calibrated_aligned_rmse_rel_face"]) << " (across "

@@ -23,6 +23,9 @@
 
 namespace headfit {
 
+struct CalibrationInput;
+struct CalibrateOptions;
+
 struct StageContext {
   std::string stage;                 // "ingest", "landmarks", ...
   std::filesystem::path work_dir;    // WORK_DIR
@@ -63,11 +66,19 @@ std::vector<std::filesystem::path> ModelInputFiles(const std::filesystem::path& 
 void CheckAllStageOptions(const Config& config);
 void CheckIngestOptions(const Config& config);  // in stage_ingest.cc
 void CheckReportOptions(const Config& config);  // in stage_report.cc
+void CheckRefineOptions(const Config& config);  // in stage_fit.cc
 
 // Throws InputError (naming `source`) unless C has O's vertex count and, if
 // it has faces, O's faces: C must keep the model's vertex order.
 void CheckCalibratedTopology(const Mesh& calibrated, const HeadModel& model,
                              const std::string& source);
+
+// The calibrate stage's inputs from the workspace: the reconstruct and
+// landmarks stages' files (registered as the context's inputs) and the
+// template the registration deforms, O (alpha == nullptr) or the model at
+// *alpha (the fit stage's refinement). In stage_calibrate.cc.
+CalibrationInput ReadCalibrationInput(StageContext& context, const CalibrateOptions& options,
+                                      const Eigen::VectorXd* alpha);
 
 // The stages, in pipeline order; each is defined in pipeline/stage_<name>.cc.
 void RunIngestStage(StageContext& context);

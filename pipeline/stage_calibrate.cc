@@ -124,17 +124,18 @@ std::vector<std::filesystem::path> LoadSilhouettes(const std::filesystem::path& 
 
 }  // namespace
 
-void RunCalibrateStage(StageContext& context) {
-  const CalibrateOptions options = CalibrateOptions::FromConfig(*context.config);
+CalibrationInput ReadCalibrationInput(StageContext& context, const CalibrateOptions& options,
+                                      const Eigen::VectorXd* alpha) {
   const HeadModel& model = context.Model();
-
   CalibrationInput input;
-  input.base = model.EvaluateMesh(model.NeutralAlpha());
+  const Mesh neutral = model.EvaluateMesh(model.NeutralAlpha());
+  input.base = alpha ? model.EvaluateMesh(*alpha) : neutral;
   input.landmark_map = model.Landmarks();
   const ModelFrame& frame = model.Frame();
   input.model_meters_per_unit = frame.meters_per_unit;
-  // Head height as the evaluation measures it: extent along the model's up.
-  const Eigen::VectorXd along_up = input.base.vertices * frame.up.normalized();
+  // Head height as the evaluation measures it: extent along the model's up
+  // (of O, so that every fraction of it means the same for any template).
+  const Eigen::VectorXd along_up = neutral.vertices * frame.up.normalized();
   input.model_height = along_up.maxCoeff() - along_up.minCoeff();
 
   const auto cameras_path = context.UpstreamOutput("reconstruct", "cameras.json");
@@ -147,6 +148,13 @@ void RunCalibrateStage(StageContext& context) {
   }
   input.points = ReadPlyPoints(points_path);
   input.landmarks3d = ReadLandmarks3d(landmarks3d_path);
+  return input;
+}
+
+void RunCalibrateStage(StageContext& context) {
+  const CalibrateOptions options = CalibrateOptions::FromConfig(*context.config);
+  const CalibrationInput input = ReadCalibrationInput(context, options, nullptr);
+  const ModelFrame& frame = context.Model().Frame();
   LogInfo("calibrate: " + std::to_string(input.points.cols()) + " SfM points, " +
           std::to_string(input.views.size()) + " views, world " +
           (input.metric ? "metric (mm)" : "in arbitrary units"));

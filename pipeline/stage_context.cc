@@ -70,6 +70,7 @@ void CheckAllStageOptions(const Config& config) {
   ReconstructOptions::FromConfig(config);
   CalibrateOptions::FromConfig(config);
   FitOptions::FromConfig(config);
+  CheckRefineOptions(config);
   CheckReportOptions(config);
 }
 

@@ -6,6 +6,7 @@
 #include <optional>
 #include <vector>
 
+#include "calibration/calibrate.h"
 #include "core/error.h"
 #include "core/file_util.h"
 #include "core/log.h"
@@ -66,7 +67,131 @@ std::optional<LandmarkConfidence> ReadLandmarkConfidence(StageContext& context,
   return confidence;
 }
 
+// The refinement: calibrate's registration run again from the fitted model
+// T(alpha) instead of O, onto the same photo data, and the fit repeated on
+// the result. Calibrate's C is model-free, so along the surface (where no
+// photo pins them) its vertices stay where O's were; LAD's morphs slide the
+// face's vertices between the landmarks, and C's vertex i is then not the
+// model's vertex i. Starting from T(alpha) puts them where the model says,
+// and the registration only corrects what the data show (fitting/README.md).
+struct RefineOptions {
+  int rounds = 1;
+  // The registration of a round runs the last `levels` of calibrate's
+  // stiffness schedule (the template is already close), ...
+  int levels = 4;
+  // ... with this many correspondence + solve rounds per level.
+  int iterations_per_level = 1;
+  // Rounds run only when the registration trusts the landmarks at least this
+  // much (LandmarkTrust): they pin the template's face in place.
+  double min_landmark_trust = 0.5;
+
+  void Check() const {
+    CheckOption(rounds >= 0 && rounds <= 10, "fit.refine_rounds", "must be in [0, 10]");
+    CheckOption(levels >= 1, "fit.refine_levels", "must be >= 1");
+    CheckOption(iterations_per_level >= 1, "fit.refine_iterations_per_level", "must be >= 1");
+    CheckOption(min_landmark_trust >= 0 && min_landmark_trust <= 1,
+                "fit.refine_min_landmark_trust", "must be in [0, 1]");
+  }
+  static RefineOptions FromConfig(const Config& config) {
+    RefineOptions o;
+    o.rounds = config.GetInt("fit.refine_rounds");
+    o.levels = config.GetInt("fit.refine_levels");
+    o.iterations_per_level = config.GetInt("fit.refine_iterations_per_level");
+    o.min_landmark_trust = config.GetDouble("fit.refine_min_landmark_trust");
+    o.Check();
+    return o;
+  }
+};
+
+// calibrate's options with the refinement's shorter schedule.
+CalibrateOptions RefineCalibrateOptions(const Config& config, const RefineOptions& refine) {
+  CalibrateOptions options = CalibrateOptions::FromConfig(config);
+  std::vector<double>& schedule = options.nonrigid.deformation == "displacement"
+                                      ? options.nonrigid.displacement_stiffness_schedule
+                                      : options.nonrigid.stiffness_schedule;
+  if (static_cast<int>(schedule.size()) > refine.levels) {
+    schedule.erase(schedule.begin(), schedule.end() - refine.levels);
+  }
+  options.nonrigid.iterations_per_level = refine.iterations_per_level;
+  options.Check();
+  return options;
+}
+
+// Alpha as a JSON array.
+Json AlphaJson(const Eigen::VectorXd& alpha) {
+  return std::vector<double>(alpha.data(), alpha.data() + alpha.size());
+}
+
+// Runs the refinement's rounds after the fit `result` to C, replacing it by
+// the last round's; writes the last round's mesh to refined.obj. Returns the
+// record of refine.json, with the reason in "skipped" when no round ran.
+Json Refine(StageContext& context, const HeadModel& model, const FitOptions& options,
+            const LandmarkConfidence* confidence, const RefineOptions& refine,
+            FitResult* result) {
+  std::vector<std::string> names;
+  for (const ParamInfo& p : model.Params()) names.push_back(p.name);
+  Json record = {{"format", "headfit-refine/1"},
+                 {"description",
+                  "round 0: the fit to calibrate/calibrated.obj; round r: calibrate's "
+                  "registration from T(alpha of round r - 1) onto the photo data, then the fit "
+                  "to it (refined.obj: the last round's mesh)"},
+                 {"parameter_names", names},
+                 {"landmark_trust", nullptr},
+                 {"skipped", nullptr},
+                 {"rounds", Json::array({{{"round", 0},
+                                          {"alpha", AlphaJson(result->alpha)},
+                                          {"loss", result->loss}}})}};
+  if (refine.rounds == 0) {
+    record["skipped"] = "fit.refine_rounds is 0";
+    return record;
+  }
+  // A C brought into a workspace without photo data cannot be refined.
+  if (!std::filesystem::exists(context.work_dir / "reconstruct" / "manifest.json")) {
+    record["skipped"] = "no reconstruct stage in this workspace";
+    LogInfo("fit: " + record["skipped"].get<std::string>() + "; no refinement");
+    return record;
+  }
+  const CalibrateOptions calibrate_options = RefineCalibrateOptions(*context.config, refine);
+  CalibrationInput input = ReadCalibrationInput(context, calibrate_options, &result->alpha);
+  const double trust = LandmarkTrust(input, calibrate_options);
+  record["landmark_trust"] = trust;
+  if (trust < refine.min_landmark_trust) {
+    record["skipped"] = "landmark trust " + std::to_string(trust) +
+                        " < fit.refine_min_landmark_trust " +
+                        std::to_string(refine.min_landmark_trust);
+    LogInfo("fit: " + record["skipped"].get<std::string>() +
+            ": no refinement (measured no better with detected landmarks; fitting/README.md)");
+    return record;
+  }
+  Mesh refined;
+  for (int round = 1; round <= refine.rounds; ++round) {
+    if (round > 1) input.base = model.EvaluateMesh(result->alpha);
+    const CalibrationResult registration = Calibrate(input, calibrate_options);
+    FitResult next = FitModel(model, registration.calibrated.vertices, options, confidence);
+    const double change = (next.alpha - result->alpha).cwiseAbs().maxCoeff();
+    const double seconds = registration.diagnostics.value("seconds", 0.0);
+    LogInfo("fit: refinement round " + std::to_string(round) + ": registration from T(alpha) in " +
+            std::to_string(seconds) + " s, loss " + std::to_string(next.loss) +
+            ", largest parameter change " + std::to_string(change));
+    record["rounds"].push_back({{"round", round},
+                                {"alpha", AlphaJson(next.alpha)},
+                                {"loss", next.loss},
+                                {"largest_parameter_change", change},
+                                {"registration_seconds", seconds},
+                                {"fit_ms", next.time_ms},
+                                {"warnings", registration.warnings}});
+    *result = std::move(next);
+    refined = registration.calibrated;
+  }
+  WriteMesh(context.stage_dir / "refined.obj", refined);
+  return record;
+}
+
 }  // namespace
+
+void CheckRefineOptions(const Config& config) {
+  RefineCalibrateOptions(config, RefineOptions::FromConfig(config));
+}
 
 void RunFitStage(StageContext& context) {
   const FitOptions options = FitOptions::FromConfig(*context.config);
@@ -76,10 +201,19 @@ void RunFitStage(StageContext& context) {
   CheckCalibratedTopology(calibrated, model, calibrated_path.string());
   LogInfo("fit: " + std::to_string(model.NumParams()) + " parameters, solver " + options.solver);
   const std::optional<LandmarkConfidence> confidence = ReadLandmarkConfidence(context, options);
-  const FitResult result =
+  FitResult result =
       FitModel(model, calibrated.vertices, options, confidence ? &*confidence : nullptr);
+
+  // The previous run's refinement must not outlive this one.
+  std::filesystem::remove(context.stage_dir / "refined.obj");
+  const Json refinement = Refine(context, model, options, confidence ? &*confidence : nullptr,
+                                 RefineOptions::FromConfig(*context.config), &result);
+  WriteJsonFile(context.stage_dir / "refine.json", refinement);
   WriteFitOutputs(context.stage_dir, model, result);
   context.summary = FitSummaryJson(model, result);
+  context.summary["refine"] = {{"rounds", refinement["rounds"].size() - 1},
+                               {"landmark_trust", refinement["landmark_trust"]},
+                               {"skipped", refinement["skipped"]}};
   LogInfo("fit: loss " + std::to_string(result.loss) + " after " +
           std::to_string(result.iterations) + " iterations, " +
           std::to_string(result.model_evaluations) + " model evaluations, " +

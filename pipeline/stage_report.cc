@@ -202,9 +202,13 @@ void RunReportStage(StageContext& context) {
     fitted = ReadMesh(context.work_dir / "fit" / "fitted.obj");
     context.AddInput(context.work_dir / "fit" / "fitted.obj");
   }
-  if (!alignment.is_null() && fs::exists(context.work_dir / "calibrate" / "calibrated.obj")) {
-    calibrated = ReadMesh(context.work_dir / "calibrate" / "calibrated.obj");
-    context.AddInput(context.work_dir / "calibrate" / "calibrated.obj");
+  // The mesh the final fit was made to: the refinement's, when it ran.
+  const fs::path fitted_to = fs::exists(context.work_dir / "fit" / "refined.obj")
+                                 ? context.work_dir / "fit" / "refined.obj"
+                                 : context.work_dir / "calibrate" / "calibrated.obj";
+  if (!alignment.is_null() && fs::exists(fitted_to)) {
+    calibrated = ReadMesh(fitted_to);
+    context.AddInput(fitted_to);
   }
   const std::optional<Eigen::Matrix4d> world_from_model =
       WorldFromModel(alignment, context.work_dir / "calibrate" / "alignment.json");

@@ -67,17 +67,35 @@ void RunCase(const E2eCase& c) {
   std::printf(
       "[%s] param_mae %.4f  param_mae_identifiable %s  param_max_err %.4f  "
       "fitted_rmse_rel %.5f  calibrated_rmse_rel %s  calibrated_rmse_rel_face %s  "
-      "calibrated_aligned_rmse_rel_face %s  oracle_rmse_rel_face %s\n",
+      "calibrated_aligned_rmse_rel_face %s  oracle_rmse_rel_face %s  refined_rmse_rel_face %s\n",
       c.name.c_str(), mae, result.value("param_mae_identifiable", Json()).dump().c_str(),
       result.value("param_max_err", -1.0), rmse_rel, result["calibrated_rmse_rel"].dump().c_str(),
       result["calibrated_rmse_rel_face"].dump().c_str(),
       result.value("calibrated_aligned_rmse_rel_face", Json()).dump().c_str(),
-      result.value("oracle_rmse_rel_face", Json()).dump().c_str());
+      result.value("oracle_rmse_rel_face", Json()).dump().c_str(),
+      result.value("refined_rmse_rel_face", Json()).dump().c_str());
   EXPECT_LE(mae, c.max_param_mae) << result.dump(2);
   EXPECT_LE(rmse_rel, c.max_fitted_rmse_rel) << result.dump(2);
   ASSERT_TRUE(result["calibrated_rmse_rel_face"].is_number()) << result.dump(2);
   EXPECT_LE(result["calibrated_rmse_rel_face"].get<double>(), c.max_calibrated_rmse_rel)
       << result.dump(2);
+  // The refinement (fit.refine_*) runs with exact landmarks only; its
+  // registration from T(alpha) places the face's vertices where the model
+  // does, which model-free C cannot.
+  const Json refine = ReadJsonFile(work / "fit" / "refine.json");
+  if (c.annotations) {
+    EXPECT_TRUE(refine["skipped"].is_null()) << refine["skipped"];
+    EXPECT_EQ(refine["rounds"].size(), 2u);
+    EXPECT_GT(refine["landmark_trust"].get<double>(), 0.5);
+    ASSERT_TRUE(result["refined_rmse_rel_face"].is_number()) << result.dump(2);
+    EXPECT_LT(result["refined_rmse_rel_face"].get<double>(),
+              result["calibrated_rmse_rel_face"].get<double>());
+  } else {
+    EXPECT_LT(refine["landmark_trust"].get<double>(), 0.5);
+    EXPECT_NE(refine["skipped"].get<std::string>().find("landmark trust"), std::string::npos);
+    EXPECT_EQ(refine["rounds"].size(), 1u);
+    EXPECT_FALSE(fs::exists(work / "fit" / "refined.obj"));
+  }
   // The oracle (O deformed onto the truth itself, in the truth's frame) is
   // the floor of C's per-vertex error: no photo set gives C more than it.
   ASSERT_TRUE(result["oracle_rmse_rel_face"].is_number()) << result.dump(2);

@@ -682,6 +682,9 @@ TEST_F(BadConfigTest, OutOfRange) {
   ExpectRejected({"--set", "report.image_width=10"}, {"report.image_width", "[64, 4096]"});
   ExpectRejected({"--set", "fit.solver=magic"}, {"fit.solver"});
   ExpectRejected({"--set", "model.command_timeout_s=-1"}, {"model.command_timeout_s"});
+  ExpectRejected({"--set", "fit.refine_min_landmark_trust=1.5"},
+                 {"fit.refine_min_landmark_trust", "[0, 1]"});
+  ExpectRejected({"--set", "fit.refine_levels=0"}, {"fit.refine_levels", ">= 1"});
 }
 
 // ---------------------------------------------------------------- COLMAP --
