@@ -322,7 +322,10 @@ fit:
   # them. One round on nine synthetic sets with exact landmarks: mean
   # param_mae 0.037 -> 0.034, LAD fitted_rmse_rel 1.28 / 0.66 / 1.01 % ->
   # 0.79 / 0.56 / 0.86 % (fitting/README.md).
-  refine_rounds: 1
+  refine_rounds: 3
+  # A next round runs only while the last one moved T(alpha) by more than
+  # this fraction of the head height (RMS over the vertices).
+  refine_tolerance: 0.002
   # A round's registration runs the last this many levels of calibrate's
   # stiffness schedule (the template is already close) ...
   refine_levels: 4

@@ -1,6 +1,7 @@
 // The fit stage: WORK_DIR/calibrate/calibrated.obj + the workspace's model
 // -> WORK_DIR/fit/{params.json, fitted.obj, residuals.ply, weights.ply}.
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <map>
 #include <optional>
@@ -75,7 +76,12 @@ std::optional<LandmarkConfidence> ReadLandmarkConfidence(StageContext& context,
 // model's vertex i. Starting from T(alpha) puts them where the model says,
 // and the registration only corrects what the data show (fitting/README.md).
 struct RefineOptions {
-  int rounds = 1;
+  // At most this many rounds; ...
+  int rounds = 3;
+  // ... the next runs only while the last one moved T(alpha) by more than
+  // this fraction of the head height (RMS over the vertices): the rounds
+  // are a fixed-point iteration, stopped when the template settles.
+  double tolerance = 0.002;
   // The registration of a round runs the last `levels` of calibrate's
   // stiffness schedule (the template is already close), ...
   int levels = 4;
@@ -88,6 +94,7 @@ struct RefineOptions {
   void Check() const {
     CheckOption(rounds >= 0 && rounds <= 10, "fit.refine_rounds", "must be in [0, 10]");
     CheckOption(levels >= 1, "fit.refine_levels", "must be >= 1");
+    CheckOption(tolerance >= 0, "fit.refine_tolerance", "must be >= 0");
     CheckOption(iterations_per_level >= 1, "fit.refine_iterations_per_level", "must be >= 1");
     CheckOption(min_landmark_trust >= 0 && min_landmark_trust <= 1,
                 "fit.refine_min_landmark_trust", "must be in [0, 1]");
@@ -95,6 +102,7 @@ struct RefineOptions {
   static RefineOptions FromConfig(const Config& config) {
     RefineOptions o;
     o.rounds = config.GetInt("fit.refine_rounds");
+    o.tolerance = config.GetDouble("fit.refine_tolerance");
     o.levels = config.GetInt("fit.refine_levels");
     o.iterations_per_level = config.GetInt("fit.refine_iterations_per_level");
     o.min_landmark_trust = config.GetDouble("fit.refine_min_landmark_trust");
@@ -165,23 +173,29 @@ Json Refine(StageContext& context, const HeadModel& model, const FitOptions& opt
   }
   Mesh refined;
   for (int round = 1; round <= refine.rounds; ++round) {
-    if (round > 1) input.base = model.EvaluateMesh(result->alpha);
+    if (round > 1) input.base.vertices = result->fitted;
     const CalibrationResult registration = Calibrate(input, calibrate_options);
     FitResult next = FitModel(model, registration.calibrated.vertices, options, confidence);
     const double change = (next.alpha - result->alpha).cwiseAbs().maxCoeff();
+    const double moved =
+        std::sqrt((next.fitted - result->fitted).rowwise().squaredNorm().mean()) /
+        input.model_height;
     const double seconds = registration.diagnostics.value("seconds", 0.0);
     LogInfo("fit: refinement round " + std::to_string(round) + ": registration from T(alpha) in " +
             std::to_string(seconds) + " s, loss " + std::to_string(next.loss) +
-            ", largest parameter change " + std::to_string(change));
+            ", largest parameter change " + std::to_string(change) + ", T(alpha) moved " +
+            std::to_string(100.0 * moved) + " % of the head height (RMS)");
     record["rounds"].push_back({{"round", round},
                                 {"alpha", AlphaJson(next.alpha)},
                                 {"loss", next.loss},
                                 {"largest_parameter_change", change},
+                                {"fitted_rms_change_rel_height", moved},
                                 {"registration_seconds", seconds},
                                 {"fit_ms", next.time_ms},
                                 {"warnings", registration.warnings}});
     *result = std::move(next);
     refined = registration.calibrated;
+    if (moved <= refine.tolerance) break;
   }
   WriteMesh(context.stage_dir / "refined.obj", refined);
   return record;

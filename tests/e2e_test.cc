@@ -85,7 +85,17 @@ void RunCase(const E2eCase& c) {
   const Json refine = ReadJsonFile(work / "fit" / "refine.json");
   if (c.annotations) {
     EXPECT_TRUE(refine["skipped"].is_null()) << refine["skipped"];
-    EXPECT_EQ(refine["rounds"].size(), 2u);
+    // Rounds go on while T(alpha) still moves (fit.refine_tolerance, 0.2 %
+    // of the head height), up to fit.refine_rounds (3).
+    const Json& rounds = refine["rounds"];
+    ASSERT_GE(rounds.size(), 2u);
+    ASSERT_LE(rounds.size(), 4u);
+    for (size_t r = 1; r + 1 < rounds.size(); ++r) {
+      EXPECT_GT(rounds[r]["fitted_rms_change_rel_height"].get<double>(), 0.002) << r;
+    }
+    if (rounds.size() < 4) {
+      EXPECT_LE(rounds.back()["fitted_rms_change_rel_height"].get<double>(), 0.002);
+    }
     EXPECT_GT(refine["landmark_trust"].get<double>(), 0.5);
     ASSERT_TRUE(result["refined_rmse_rel_face"].is_number()) << result.dump(2);
     EXPECT_LT(result["refined_rmse_rel_face"].get<double>(),
