@@ -31,6 +31,12 @@ std::string Fmt(double value) {
   return out.str();
 }
 
+// The landmark terms' weight for landmarks of this multi-view noise.
+double TrustOfLandmarkNoise(double noise_px, double landmark_noise_px) {
+  const double e = noise_px / landmark_noise_px;
+  return std::exp(-e * e);
+}
+
 }  // namespace
 
 // ---- options ----------------------------------------------------------------
@@ -128,9 +134,7 @@ double LandmarkTrust(const CalibrationInput& input, const CalibrateOptions& opti
   if (!(options.landmark_noise_px > 0)) return 1.0;
   const std::optional<double> noise =
       MedianLandmarkReprojectionPx(input.landmarks3d, input.views, options.max_landmark_error_px);
-  if (!noise) return 1.0;
-  const double e = *noise / options.landmark_noise_px;
-  return std::exp(-e * e);
+  return noise ? TrustOfLandmarkNoise(*noise, options.landmark_noise_px) : 1.0;
 }
 
 CalibrationResult Calibrate(const CalibrationInput& input, const CalibrateOptions& options) {
@@ -370,7 +374,7 @@ CalibrationResult Calibrate(const CalibrationInput& input, const CalibrateOption
       const std::optional<double> noise = MedianLandmarkReprojectionPx(
           input.landmarks3d, input.views, options.max_landmark_error_px);
       if (noise) {
-        const double trust = LandmarkTrust(input, options);
+        const double trust = TrustOfLandmarkNoise(*noise, options.landmark_noise_px);
         nonrigid.ray_weight *= trust;
         nonrigid.landmark_weight *= trust;
         diag_nonrigid["landmark_reprojection_median_px"] = *noise;

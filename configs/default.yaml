@@ -315,24 +315,25 @@ fit:
   blackbox_max_evaluations: 5000
   # Refinement: after the fit to C, calibrate's registration runs again from
   # the fitted model T(alpha) instead of O, onto the same photo data, and the
-  # fit is repeated on that mesh; this many rounds (0 = off; only in a
-  # workspace with a reconstruct stage; writes fit/refined.obj and
-  # fit/refine.json). C itself stays model-free: along the surface its
-  # vertices sit where O's were, where the model's morphs (LAD's most) slide
-  # them. One round on nine synthetic sets with exact landmarks: mean
-  # param_mae 0.037 -> 0.034, LAD fitted_rmse_rel 1.28 / 0.66 / 1.01 % ->
-  # 0.79 / 0.56 / 0.86 % (fitting/README.md).
+  # fit is repeated on that mesh (only in a workspace with a reconstruct
+  # stage; writes fit/refined.obj and fit/refine.json). C itself stays
+  # model-free: along the surface its vertices sit where O's were, where the
+  # model's morphs (LAD's most) slide them. On 23 kept synthetic workspaces
+  # mean param_mae 0.0344 -> 0.0324, fitted_rmse_rel 0.36 -> 0.26 %; LAD ring
+  # fitted 1.29 -> 0.46 %; but the shipped photos' fresh runs 0.0293 ->
+  # 0.0344 (fitting/README.md). At most this many rounds (0 = off) ...
   refine_rounds: 3
-  # A next round runs only while the last one moved T(alpha) by more than
-  # this fraction of the head height (RMS over the vertices).
+  # ... a next one only while the last moved T(alpha) by more than this
+  # fraction of the head height (RMS over the vertices): the sample sets
+  # stop after one round (0.08-0.14 %), LAD's go on (0.25-0.55 %).
   refine_tolerance: 0.002
   # A round's registration runs the last this many levels of calibrate's
   # stiffness schedule (the template is already close) ...
   refine_levels: 4
   # ... with this many correspondence + solve rounds per level (calibrate's
-  # other options apply as they are). Mean param_mae on the nine sets:
-  # 0.0338 at 4 levels x 1, 0.0340 at 4 x 2, 0.0339 at 9 x 4 (in 5x the
-  # time); LAD's fitted error 0.1 % lower at 9 x 4.
+  # other options apply as they are). Mean param_mae on nine kept sets, one
+  # round: 0.0338 at 4 levels x 1, 0.0340 at 4 x 2, 0.0339 at 9 x 4 (5x the
+  # time; LAD's fitted error lower).
   refine_iterations_per_level: 1
   # Rounds run only when calibrate trusts the landmarks at least this much
   # (exp(-(e / calibrate.landmark_noise_px)^2); exact ones 0.67-0.95). With

@@ -1,5 +1,7 @@
 // The fit stage: WORK_DIR/calibrate/calibrated.obj + the workspace's model
-// -> WORK_DIR/fit/{params.json, fitted.obj, residuals.ply, weights.ply}.
+// -> WORK_DIR/fit/{params.json, fitted.obj, residuals.ply, weights.ply}, and
+// its refinement (below), which also reads the reconstruct and landmarks
+// stages' files -> fit/{refine.json, refined.obj}.
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
