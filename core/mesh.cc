@@ -167,20 +167,49 @@ Mesh ReadMesh(const std::filesystem::path& path) {
 
 namespace {
 
+// Number formatting for the text meshes with std::to_chars: printf's %.17g
+// was most of the time of writing a mesh (mesh files are written by three
+// stages, the fit stage four of them).
+// The shortest text that reads back as exactly `value`.
+void AppendExact(double value, std::string* out) {
+  char buffer[32];
+  const auto result = std::to_chars(buffer, buffer + sizeof(buffer), value);
+  out->append(buffer, result.ptr);
+}
+
+// As printf's %.<digits>g.
+void AppendGeneral(double value, int digits, std::string* out) {
+  char buffer[40];
+  const auto result =
+      std::to_chars(buffer, buffer + sizeof(buffer), value, std::chars_format::general, digits);
+  out->append(buffer, result.ptr);
+}
+
+void AppendInt(int value, std::string* out) {
+  char buffer[16];
+  const auto result = std::to_chars(buffer, buffer + sizeof(buffer), value);
+  out->append(buffer, result.ptr);
+}
+
 std::string FormatObj(const Mesh& mesh) {
   std::string out;
   out.reserve(static_cast<size_t>(mesh.num_vertices()) * 64 + mesh.num_faces() * 24);
-  char buffer[128];
   out += "# written by headfit\n";
   for (int i = 0; i < mesh.num_vertices(); ++i) {
-    std::snprintf(buffer, sizeof(buffer), "v %.17g %.17g %.17g\n", mesh.vertices(i, 0),
-                  mesh.vertices(i, 1), mesh.vertices(i, 2));
-    out += buffer;
+    out += 'v';
+    for (int k = 0; k < 3; ++k) {
+      out += ' ';
+      AppendExact(mesh.vertices(i, k), &out);
+    }
+    out += '\n';
   }
   for (int f = 0; f < mesh.num_faces(); ++f) {
-    std::snprintf(buffer, sizeof(buffer), "f %d %d %d\n", mesh.faces(f, 0) + 1,
-                  mesh.faces(f, 1) + 1, mesh.faces(f, 2) + 1);
-    out += buffer;
+    out += 'f';
+    for (int k = 0; k < 3; ++k) {
+      out += ' ';
+      AppendInt(mesh.faces(f, k) + 1, &out);
+    }
+    out += '\n';
   }
   return out;
 }
@@ -237,26 +266,32 @@ void WritePlyWithAttributes(const std::filesystem::path& path, const Mesh& mesh,
   if (has_colors) out += "property uchar red\nproperty uchar green\nproperty uchar blue\n";
   out += "element face " + std::to_string(mesh.num_faces()) + "\n";
   out += "property list uchar int vertex_indices\nend_header\n";
-  char buffer[96];
+  out.reserve(out.size() + static_cast<size_t>(n) * (36 + 12 * attributes.scalars.size()) +
+              static_cast<size_t>(mesh.num_faces()) * 24);
   for (int i = 0; i < n; ++i) {
-    std::snprintf(buffer, sizeof(buffer), "%.10g %.10g %.10g", mesh.vertices(i, 0),
-                  mesh.vertices(i, 1), mesh.vertices(i, 2));
-    out += buffer;
+    for (int k = 0; k < 3; ++k) {
+      if (k > 0) out += ' ';
+      AppendGeneral(mesh.vertices(i, k), 10, &out);
+    }
     for (const auto& [name, values] : attributes.scalars) {
-      std::snprintf(buffer, sizeof(buffer), " %.10g", values[i]);
-      out += buffer;
+      out += ' ';
+      AppendGeneral(values[i], 10, &out);
     }
     if (has_colors) {
-      std::snprintf(buffer, sizeof(buffer), " %d %d %d", attributes.colors(i, 0),
-                    attributes.colors(i, 1), attributes.colors(i, 2));
-      out += buffer;
+      for (int k = 0; k < 3; ++k) {
+        out += ' ';
+        AppendInt(attributes.colors(i, k), &out);
+      }
     }
     out += '\n';
   }
   for (int f = 0; f < mesh.num_faces(); ++f) {
-    std::snprintf(buffer, sizeof(buffer), "3 %d %d %d\n", mesh.faces(f, 0), mesh.faces(f, 1),
-                  mesh.faces(f, 2));
-    out += buffer;
+    out += '3';
+    for (int k = 0; k < 3; ++k) {
+      out += ' ';
+      AppendInt(mesh.faces(f, k), &out);
+    }
+    out += '\n';
   }
   WriteFileAtomic(path, out);
 }
