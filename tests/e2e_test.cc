@@ -130,13 +130,13 @@ void RunCase(const E2eCase& c) {
 
 // The default run's end-to-end case: the sample model, a 12-view ring.
 TEST(E2eTest, SampleModelRing) {
-  // Regression bound, not the issue-8 target: measured param_mae 0.055-0.070
-  // in four runs with fit.tangential_weight 0.01 (0.050-0.051 in the last
-  // release at 0.05, which suits this set a little better; COLMAP's matching
-  // differs run to run), fitted_rmse_rel 0.19-0.24 % and C 0.29 % on the face.
-  // C slides along the surface between the landmarks, which bounds the
-  // weakly determined parameters (cheek-fullness, nostril-width,
-  // nose-tip-angle); the target 0.03 is not reached on this case yet.
+  // Regression bound, not the issue-8 target: measured param_mae 0.042 /
+  // 0.061 / 0.044 / 0.055 in four runs with the fit's refinement (0.055-0.070
+  // without it in the last release; COLMAP's matching differs run to run),
+  // fitted_rmse_rel 0.16-0.23 %, C 0.29-0.30 % and the refined mesh 0.14-0.15 %
+  // on the face. The weakly determined parameters (cheek-fullness,
+  // nostril-width, nose-tip-angle) carry most of it; the target 0.03 is not
+  // reached on this 800x600 case yet.
   RunCase(
       {"sample-ring", "sample_data/model", 11, "--views 12 --rig ring --size 800x600", 0.1, 0.005});
 }
