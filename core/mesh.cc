@@ -167,9 +167,9 @@ Mesh ReadMesh(const std::filesystem::path& path) {
 
 namespace {
 
-// Number formatting for the text meshes with std::to_chars: printf's %.17g
-// was most of the time of writing a mesh (mesh files are written by three
-// stages, the fit stage four of them).
+// The text meshes' numbers go through std::to_chars: printf's formatting
+// was ~5 % of the fit stage's profile, which writes four meshes.
+
 // The shortest text that reads back as exactly `value`.
 void AppendExact(double value, std::string* out) {
   char buffer[32];
