@@ -23,7 +23,7 @@ TEST(MeshTest, ObjRoundTripIsExact) {
   const Mesh mesh = Tetrahedron();
   WriteMesh(dir / "t.obj", mesh);
   const Mesh back = ReadMesh(dir / "t.obj");
-  EXPECT_EQ(back.vertices, mesh.vertices);  // bit-exact with %.17g
+  EXPECT_EQ(back.vertices, mesh.vertices);  // bit-exact: the shortest round-trip text
   EXPECT_EQ(back.faces, mesh.faces);
 }
 

@@ -74,11 +74,10 @@ void CheckCalibratedTopology(const Mesh& calibrated, const HeadModel& model,
                              const std::string& source);
 
 // The calibrate stage's inputs from the workspace: the reconstruct and
-// landmarks stages' files (registered as the context's inputs) and the
-// template the registration deforms, O (alpha == nullptr) or the model at
-// *alpha (the fit stage's refinement). In stage_calibrate.cc.
-CalibrationInput ReadCalibrationInput(StageContext& context, const CalibrateOptions& options,
-                                      const Eigen::VectorXd* alpha);
+// landmarks stages' files (registered as the context's inputs) and O as the
+// template the registration deforms (the fit stage's refinement replaces
+// its vertices by T(alpha)). In stage_calibrate.cc.
+CalibrationInput ReadCalibrationInput(StageContext& context, const CalibrateOptions& options);
 
 // The stages, in pipeline order; each is defined in pipeline/stage_<name>.cc.
 void RunIngestStage(StageContext& context);

@@ -124,18 +124,16 @@ std::vector<std::filesystem::path> LoadSilhouettes(const std::filesystem::path& 
 
 }  // namespace
 
-CalibrationInput ReadCalibrationInput(StageContext& context, const CalibrateOptions& options,
-                                      const Eigen::VectorXd* alpha) {
+CalibrationInput ReadCalibrationInput(StageContext& context, const CalibrateOptions& options) {
   const HeadModel& model = context.Model();
   CalibrationInput input;
-  const Mesh neutral = model.EvaluateMesh(model.NeutralAlpha());
-  input.base = alpha ? model.EvaluateMesh(*alpha) : neutral;
+  input.base = model.EvaluateMesh(model.NeutralAlpha());
   input.landmark_map = model.Landmarks();
   const ModelFrame& frame = model.Frame();
   input.model_meters_per_unit = frame.meters_per_unit;
   // Head height as the evaluation measures it: extent along the model's up
   // (of O, so that every fraction of it means the same for any template).
-  const Eigen::VectorXd along_up = neutral.vertices * frame.up.normalized();
+  const Eigen::VectorXd along_up = input.base.vertices * frame.up.normalized();
   input.model_height = along_up.maxCoeff() - along_up.minCoeff();
 
   const auto cameras_path = context.UpstreamOutput("reconstruct", "cameras.json");
@@ -153,7 +151,7 @@ CalibrationInput ReadCalibrationInput(StageContext& context, const CalibrateOpti
 
 void RunCalibrateStage(StageContext& context) {
   const CalibrateOptions options = CalibrateOptions::FromConfig(*context.config);
-  const CalibrationInput input = ReadCalibrationInput(context, options, nullptr);
+  const CalibrationInput input = ReadCalibrationInput(context, options);
   const ModelFrame& frame = context.Model().Frame();
   LogInfo("calibrate: " + std::to_string(input.points.cols()) + " SfM points, " +
           std::to_string(input.views.size()) + " views, world " +

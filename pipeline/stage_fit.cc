@@ -162,7 +162,7 @@ Json Refine(StageContext& context, const HeadModel& model, const FitOptions& opt
     return record;
   }
   const CalibrateOptions calibrate_options = RefineCalibrateOptions(*context.config, refine);
-  CalibrationInput input = ReadCalibrationInput(context, calibrate_options, &result->alpha);
+  CalibrationInput input = ReadCalibrationInput(context, calibrate_options);
   const double trust = LandmarkTrust(input, calibrate_options);
   record["landmark_trust"] = trust;
   if (trust < refine.min_landmark_trust) {
@@ -175,7 +175,7 @@ Json Refine(StageContext& context, const HeadModel& model, const FitOptions& opt
   }
   Mesh refined;
   for (int round = 1; round <= refine.rounds; ++round) {
-    if (round > 1) input.base.vertices = result->fitted;
+    input.base.vertices = result->fitted;  // T(alpha) of the last fit
     const CalibrationResult registration = Calibrate(input, calibrate_options);
     FitResult next = FitModel(model, registration.calibrated.vertices, options, confidence);
     const double change = (next.alpha - result->alpha).cwiseAbs().maxCoeff();
