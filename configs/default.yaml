@@ -319,14 +319,17 @@ fit:
   # stage; writes fit/refined.obj and fit/refine.json). C itself stays
   # model-free: along the surface its vertices sit where O's were, where the
   # model's morphs (LAD's most) slide them. On 23 kept synthetic workspaces
-  # mean param_mae 0.0344 -> 0.0324, fitted_rmse_rel 0.36 -> 0.26 %; LAD ring
-  # fitted 1.29 -> 0.46 %; but the shipped photos' fresh runs 0.0293 ->
-  # 0.0344 (fitting/README.md). At most this many rounds (0 = off) ...
-  refine_rounds: 3
+  # mean param_mae 0.0344 -> 0.0275, fitted_rmse_rel 0.36 -> 0.19 %; LAD ring
+  # fitted 1.29 -> 0.35 % (fitting/README.md). At most this many rounds
+  # (0 = off) ...
+  refine_rounds: 5
   # ... a next one only while the last moved T(alpha) by more than this
   # fraction of the head height (RMS over the vertices): the sample sets
-  # stop after one round (0.08-0.14 %), LAD's go on (0.25-0.55 %).
-  refine_tolerance: 0.002
+  # mostly stop after one round (0.04-0.16 %), LAD's go on for 2-4 (0.4-0.6 %
+  # in the first; its ear tips come closer each round). At 0.2 %: LAD ring
+  # fitted 0.46 %; at 0.1 %: 0.27 %, but more sample sets take a second round
+  # and the noise set drifts (0.033 -> 0.040).
+  refine_tolerance: 0.0015
   # A round's registration runs the last this many levels of calibrate's
   # stiffness schedule (the template is already close) ...
   refine_levels: 4
@@ -340,6 +343,13 @@ fit:
   # detected landmarks (trust < 0.03) one round was level at best (six dlib
   # sets: mean 0.125 -> 0.125 with all levels, 0.142 with four).
   refine_min_landmark_trust: 0.5
+  # fit.landmark_share of the rounds' fits. Calibrate pins model-free C only
+  # at the landmarks, so the first fit needs them at 30; the refinement's
+  # mesh lies where the model puts its vertices along the whole surface, and
+  # at 30 the landmarks' triangulation noise outweighs it (shipped photos'
+  # fresh runs: head-length +0.33). Mean param_mae of 23 sets 0.0324 at 30,
+  # 0.0283 at 10, 0.0277 at 5, 0.0276 at 3, 0.0378 at 0 (fitting/README.md).
+  refine_landmark_share: 5.0
   # Identifiability: |cosine| of weighted target columns above this is flagged.
   duplicate_cosine: 0.99
   # Identifiability: alpha closer than this to 0 or 1 is flagged at_bound.

@@ -79,11 +79,11 @@ std::optional<LandmarkConfidence> ReadLandmarkConfidence(StageContext& context,
 // and the registration only corrects what the data show (fitting/README.md).
 struct RefineOptions {
   // At most this many rounds; ...
-  int rounds = 3;
+  int rounds = 5;
   // ... the next runs only while the last one moved T(alpha) by more than
   // this fraction of the head height (RMS over the vertices): the rounds
   // are a fixed-point iteration, stopped when the template settles.
-  double tolerance = 0.002;
+  double tolerance = 0.0015;
   // The registration of a round runs the last `levels` of calibrate's
   // stiffness schedule (the template is already close), ...
   int levels = 4;
@@ -92,6 +92,10 @@ struct RefineOptions {
   // Rounds run only when the registration trusts the landmarks at least this
   // much (LandmarkTrust): they pin the template's face in place.
   double min_landmark_trust = 0.5;
+  // The rounds' fits weigh the landmark points by this share instead of
+  // fit.landmark_share (FitOptions::landmark_share): calibrate pins model-free
+  // C only at the landmarks, the refinement's mesh along the whole surface.
+  double landmark_share = 5.0;
 
   void Check() const {
     CheckOption(rounds >= 0 && rounds <= 10, "fit.refine_rounds", "must be in [0, 10]");
@@ -100,6 +104,7 @@ struct RefineOptions {
     CheckOption(iterations_per_level >= 1, "fit.refine_iterations_per_level", "must be >= 1");
     CheckOption(min_landmark_trust >= 0 && min_landmark_trust <= 1,
                 "fit.refine_min_landmark_trust", "must be in [0, 1]");
+    CheckOption(landmark_share >= 0, "fit.refine_landmark_share", "must be >= 0");
   }
   static RefineOptions FromConfig(const Config& config) {
     RefineOptions o;
@@ -108,6 +113,7 @@ struct RefineOptions {
     o.levels = config.GetInt("fit.refine_levels");
     o.iterations_per_level = config.GetInt("fit.refine_iterations_per_level");
     o.min_landmark_trust = config.GetDouble("fit.refine_min_landmark_trust");
+    o.landmark_share = config.GetDouble("fit.refine_landmark_share");
     o.Check();
     return o;
   }
@@ -173,11 +179,13 @@ Json Refine(StageContext& context, const HeadModel& model, const FitOptions& opt
             ": no refinement (measured no better with detected landmarks; fitting/README.md)");
     return record;
   }
+  FitOptions round_options = options;
+  round_options.landmark_share = refine.landmark_share;
   Mesh refined;
   for (int round = 1; round <= refine.rounds; ++round) {
     input.base.vertices = result->fitted;  // T(alpha) of the last fit
     const CalibrationResult registration = Calibrate(input, calibrate_options);
-    FitResult next = FitModel(model, registration.calibrated.vertices, options, confidence);
+    FitResult next = FitModel(model, registration.calibrated.vertices, round_options, confidence);
     const double change = (next.alpha - result->alpha).cwiseAbs().maxCoeff();
     const double moved =
         std::sqrt((next.fitted - result->fitted).rowwise().squaredNorm().mean()) /

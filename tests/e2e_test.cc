@@ -10,6 +10,7 @@
 #include <cstdlib>
 #include <string>
 
+#include "core/config.h"
 #include "core/file_util.h"
 #include "core/testing.h"
 #include "tests/test_util.h"
@@ -87,16 +88,20 @@ void RunCase(const E2eCase& c) {
   const Json refine = ReadJsonFile(work / "fit" / "refine.json");
   if (c.annotations) {
     EXPECT_TRUE(refine["skipped"].is_null()) << refine["skipped"];
-    // Rounds go on while T(alpha) still moves (fit.refine_tolerance, 0.2 %
-    // of the head height), up to fit.refine_rounds (3).
+    // Rounds go on while T(alpha) still moves by more than
+    // fit.refine_tolerance, up to fit.refine_rounds (the workspace's options).
+    const Config config =
+        Config::FromYamlText(ReadFileToString(work / "config.yaml"), "config.yaml");
+    const double tolerance = config.GetDouble("fit.refine_tolerance");
+    const size_t max_rounds = static_cast<size_t>(config.GetInt("fit.refine_rounds"));
     const Json& rounds = refine["rounds"];
     ASSERT_GE(rounds.size(), 2u);
-    ASSERT_LE(rounds.size(), 4u);
+    ASSERT_LE(rounds.size(), max_rounds + 1);
     for (size_t r = 1; r + 1 < rounds.size(); ++r) {
-      EXPECT_GT(rounds[r]["fitted_rms_change_rel_height"].get<double>(), 0.002) << r;
+      EXPECT_GT(rounds[r]["fitted_rms_change_rel_height"].get<double>(), tolerance) << r;
     }
-    if (rounds.size() < 4) {
-      EXPECT_LE(rounds.back()["fitted_rms_change_rel_height"].get<double>(), 0.002);
+    if (rounds.size() < max_rounds + 1) {
+      EXPECT_LE(rounds.back()["fitted_rms_change_rel_height"].get<double>(), tolerance);
     }
     EXPECT_GT(refine["landmark_trust"].get<double>(), 0.5);
     ASSERT_TRUE(result["refined_rmse_rel_face"].is_number()) << result.dump(2);
