@@ -325,7 +325,7 @@ fit:
   refine_rounds: 5
   # ... a next one only while the last moved T(alpha) by more than this
   # fraction of the head height (RMS over the vertices): the sample sets
-  # mostly stop after one round (0.04-0.16 %), LAD's go on for 2-4 (0.4-0.6 %
+  # mostly stop after one round (0.04-0.16 %), LAD's go on for 2-4 (0.16-0.6 %
   # in the first; its ear tips come closer each round). At 0.2 %: LAD ring
   # fitted 0.46 %; at 0.1 %: 0.27 %, but more sample sets take a second round
   # and the noise set drifts (0.033 -> 0.040).
