@@ -349,6 +349,7 @@ fit:
   # at 30 the landmarks' triangulation noise outweighs it (shipped photos'
   # fresh runs: head-length +0.33). Mean param_mae of 23 sets 0.0324 at 30,
   # 0.0283 at 10, 0.0277 at 5, 0.0276 at 3, 0.0378 at 0 (fitting/README.md).
+  # 0 = no landmark term in the rounds (fit.landmark_share 0 leaves it on).
   refine_landmark_share: 5.0
   # Identifiability: |cosine| of weighted target columns above this is flagged.
   duplicate_cosine: 0.99

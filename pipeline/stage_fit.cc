@@ -24,11 +24,10 @@ namespace {
 
 // How far each of C's landmark points is trusted, from the reconstruct
 // stage's multi-view reprojection errors; nullopt (every landmark trusted)
-// when the term is off or the workspace has no completed reconstruct stage
-// (a C brought from elsewhere).
+// when the workspace has no completed reconstruct stage (a C brought from
+// elsewhere).
 std::optional<LandmarkConfidence> ReadLandmarkConfidence(StageContext& context,
                                                          const FitOptions& options) {
-  if (!(options.landmark_share > 0.0)) return std::nullopt;
   const auto manifest = context.work_dir / "reconstruct" / "manifest.json";
   const auto path = context.work_dir / "reconstruct" / "landmarks3d.json";
   if (!std::filesystem::exists(manifest) || !std::filesystem::exists(path)) {
@@ -104,7 +103,8 @@ struct RefineOptions {
     CheckOption(iterations_per_level >= 1, "fit.refine_iterations_per_level", "must be >= 1");
     CheckOption(min_landmark_trust >= 0 && min_landmark_trust <= 1,
                 "fit.refine_min_landmark_trust", "must be in [0, 1]");
-    CheckOption(landmark_share >= 0, "fit.refine_landmark_share", "must be >= 0");
+    CheckOption(std::isfinite(landmark_share) && landmark_share >= 0.0 && landmark_share <= 1e6,
+                "fit.refine_landmark_share", "must be a number in [0, 1e6]");
   }
   static RefineOptions FromConfig(const Config& config) {
     RefineOptions o;
@@ -224,14 +224,20 @@ void RunFitStage(StageContext& context) {
   const HeadModel& model = context.Model();
   CheckCalibratedTopology(calibrated, model, calibrated_path.string());
   LogInfo("fit: " + std::to_string(model.NumParams()) + " parameters, solver " + options.solver);
-  const std::optional<LandmarkConfidence> confidence = ReadLandmarkConfidence(context, options);
+  const RefineOptions refine = RefineOptions::FromConfig(*context.config);
+  // Read whenever a fit uses the landmark term: without it every landmark
+  // would count as trusted.
+  std::optional<LandmarkConfidence> confidence;
+  if (options.landmark_share > 0.0 || (refine.rounds > 0 && refine.landmark_share > 0.0)) {
+    confidence = ReadLandmarkConfidence(context, options);
+  }
   FitResult result =
       FitModel(model, calibrated.vertices, options, confidence ? &*confidence : nullptr);
 
   // The previous run's refinement must not outlive this one.
   std::filesystem::remove(context.stage_dir / "refined.obj");
-  const Json refinement = Refine(context, model, options, confidence ? &*confidence : nullptr,
-                                 RefineOptions::FromConfig(*context.config), &result);
+  const Json refinement =
+      Refine(context, model, options, confidence ? &*confidence : nullptr, refine, &result);
   WriteJsonFile(context.stage_dir / "refine.json", refinement);
   WriteFitOutputs(context.stage_dir, model, result);
   context.summary = FitSummaryJson(model, result);

@@ -685,6 +685,8 @@ TEST_F(BadConfigTest, OutOfRange) {
   ExpectRejected({"--set", "fit.refine_min_landmark_trust=1.5"},
                  {"fit.refine_min_landmark_trust", "[0, 1]"});
   ExpectRejected({"--set", "fit.refine_levels=0"}, {"fit.refine_levels", ">= 1"});
+  ExpectRejected({"--set", "fit.refine_landmark_share=-1"},
+                 {"fit.refine_landmark_share", "[0, 1e6]"});
 }
 
 // ---------------------------------------------------------------- COLMAP --
