@@ -33,7 +33,8 @@ double MeanAbsError(const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
 }
 
 TEST(TangentialMetricTest, DefaultConfigTurnsTheMetricOn) {
-  const FitOptions options = FitOptions::FromConfig(Config::Load(DefaultConfigPath(), std::nullopt, {}));
+  const FitOptions options =
+      FitOptions::FromConfig(Config::Load(DefaultConfigPath(), std::nullopt, {}));
   EXPECT_GT(options.tangential_weight, 0.0);
   EXPECT_LT(options.tangential_weight, 1.0);
   EXPECT_GT(options.tangential_radius, 0.0);

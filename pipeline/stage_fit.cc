@@ -101,8 +101,8 @@ struct RefineOptions {
     CheckOption(levels >= 1, "fit.refine_levels", "must be >= 1");
     CheckOption(tolerance >= 0, "fit.refine_tolerance", "must be >= 0");
     CheckOption(iterations_per_level >= 1, "fit.refine_iterations_per_level", "must be >= 1");
-    CheckOption(min_landmark_trust >= 0 && min_landmark_trust <= 1,
-                "fit.refine_min_landmark_trust", "must be in [0, 1]");
+    CheckOption(min_landmark_trust >= 0 && min_landmark_trust <= 1, "fit.refine_min_landmark_trust",
+                "must be in [0, 1]");
     CheckOption(std::isfinite(landmark_share) && landmark_share >= 0.0 && landmark_share <= 1e6,
                 "fit.refine_landmark_share", "must be a number in [0, 1e6]");
   }
@@ -142,21 +142,20 @@ Json AlphaJson(const Eigen::VectorXd& alpha) {
 // the last round's; writes the last round's mesh to refined.obj. Returns the
 // record of refine.json, with the reason in "skipped" when no round ran.
 Json Refine(StageContext& context, const HeadModel& model, const FitOptions& options,
-            const LandmarkConfidence* confidence, const RefineOptions& refine,
-            FitResult* result) {
+            const LandmarkConfidence* confidence, const RefineOptions& refine, FitResult* result) {
   std::vector<std::string> names;
   for (const ParamInfo& p : model.Params()) names.push_back(p.name);
-  Json record = {{"format", "headfit-refine/1"},
-                 {"description",
-                  "round 0: the fit to calibrate/calibrated.obj; round r: calibrate's "
-                  "registration from T(alpha of round r - 1) onto the photo data, then the fit "
-                  "to it (refined.obj: the last round's mesh)"},
-                 {"parameter_names", names},
-                 {"landmark_trust", nullptr},
-                 {"skipped", nullptr},
-                 {"rounds", Json::array({{{"round", 0},
-                                          {"alpha", AlphaJson(result->alpha)},
-                                          {"loss", result->loss}}})}};
+  Json record = {
+      {"format", "headfit-refine/1"},
+      {"description",
+       "round 0: the fit to calibrate/calibrated.obj; round r: calibrate's "
+       "registration from T(alpha of round r - 1) onto the photo data, then the fit "
+       "to it (refined.obj: the last round's mesh)"},
+      {"parameter_names", names},
+      {"landmark_trust", nullptr},
+      {"skipped", nullptr},
+      {"rounds",
+       Json::array({{{"round", 0}, {"alpha", AlphaJson(result->alpha)}, {"loss", result->loss}}})}};
   if (refine.rounds == 0) {
     record["skipped"] = "fit.refine_rounds is 0";
     return record;
@@ -187,9 +186,8 @@ Json Refine(StageContext& context, const HeadModel& model, const FitOptions& opt
     const CalibrationResult registration = Calibrate(input, calibrate_options);
     FitResult next = FitModel(model, registration.calibrated.vertices, round_options, confidence);
     const double change = (next.alpha - result->alpha).cwiseAbs().maxCoeff();
-    const double moved =
-        std::sqrt((next.fitted - result->fitted).rowwise().squaredNorm().mean()) /
-        input.model_height;
+    const double moved = std::sqrt((next.fitted - result->fitted).rowwise().squaredNorm().mean()) /
+                         input.model_height;
     const double seconds = registration.diagnostics.value("seconds", 0.0);
     LogInfo("fit: refinement round " + std::to_string(round) + ": registration from T(alpha) in " +
             std::to_string(seconds) + " s, loss " + std::to_string(next.loss) +

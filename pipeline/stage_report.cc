@@ -2,8 +2,10 @@
 // PNGs beside it, no scripts, no network), showing every stage:
 //   - each photo with its detected (green) and reprojected (red) landmarks,
 //   - the fitted model T(alpha) drawn over each photo,
-//   - the fit residual ||C_i - T_i|| as a heat map from several angles,
-//   - the parameters as a bar chart with their identifiability flags,
+//   - the fit residual ||C_i - T_i|| as a heat map from several angles (C:
+//     the refinement's mesh when it ran),
+//   - the parameters as a bar chart with their identifiability flags, and
+//     the refinement's rounds or why it did not run,
 //   - the time of each stage.
 // Sections whose stage has not run say so instead of being left out.
 #include <Eigen/Geometry>
@@ -58,6 +60,25 @@ std::string Format(const char* format, double value) {
   char buffer[64];
   std::snprintf(buffer, sizeof(buffer), format, value);
   return buffer;
+}
+
+// One line on the fit's refinement (fit/refine.json): how many rounds ran and
+// how far the last one still moved T(alpha), or why none ran.
+std::string RefinementHtml(const Json& refine) {
+  if (refine.is_null() || !refine.contains("rounds") || !refine["rounds"].is_array()) return "";
+  const Json skipped = refine.value("skipped", Json());
+  if (skipped.is_string()) {
+    return "<p>Refinement not run: " + EscapeMarkup(skipped.get<std::string>()) + ".</p>\n";
+  }
+  const Json& rounds = refine["rounds"];
+  if (rounds.size() < 2) return "";
+  const Json& last = rounds.back();
+  return "<p>Refinement: " + std::to_string(rounds.size() - 1) +
+         " round(s) of calibrate's registration from T(&alpha;) and a refit (fit/refine.json); "
+         "the last changed a parameter by at most " +
+         Format("%.3g", last.value("largest_parameter_change", 0.0)) + " and moved T(&alpha;) by " +
+         Format("%.3g", 100.0 * last.value("fitted_rms_change_rel_height", 0.0)) +
+         " % of the head height (RMS).</p>\n";
 }
 
 // Optional JSON output of a stage: null when the stage did not complete.
@@ -255,11 +276,16 @@ void RunReportStage(StageContext& context) {
          << " iterations, " << params.value("model_evaluations", 0)
          << " model evaluations. Orange bars are "
          << "flagged as poorly determined by the data.</p>\n"
-         << SvgBarChart(params) << "\n";
+         << SvgBarChart(params) << "\n"
+         << RefinementHtml(StageJson(context.work_dir, "fit", "refine.json", &context));
   }
 
   // Residual heat maps, in the model frame, from several angles.
   html << "<h2>Fit residuals ||C<sub>i</sub> &minus; T<sub>i</sub>(&alpha;)||</h2>\n";
+  if (fitted_to.filename() == "refined.obj") {
+    html << "<p>C<sub>i</sub>: the refinement's mesh (fit/refined.obj), which the final fit was "
+            "made to.</p>\n";
+  }
   if (!fitted || !calibrated || fitted->num_vertices() != calibrated->num_vertices()) {
     html << "<p class='missing'>Needs calibrate and fit outputs.</p>\n";
   } else {

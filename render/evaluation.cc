@@ -436,8 +436,8 @@ Json EvaluateAgainstTruth(const std::filesystem::path& work_dir,
   // not model-free like C, so not issue 7's figure, but the mesh the final
   // fit was made to.
   if (std::filesystem::exists(work_dir / "fit" / "refined.obj")) {
-    EvaluateMeshFile(work_dir / "fit" / "refined.obj", "refined", "fit", truth_mesh, model,
-                     regions, head_height, result);
+    EvaluateMeshFile(work_dir / "fit" / "refined.obj", "refined", "fit", truth_mesh, model, regions,
+                     head_height, result);
   }
   // C in the frame the fit found for it: calibrate places C by a Procrustes
   // fit to O, whose unseen regions stay in C, so when the morphs move the face

@@ -120,8 +120,12 @@ void RunCase(const E2eCase& c) {
   EXPECT_LT(result["oracle_rmse_rel_face"].get<double>(),
             result["calibrated_rmse_rel_face"].get<double>());
   EXPECT_TRUE(fs::exists(work / "oracle_calibrated.obj"));
-  // The report shows the fitted model over every registered photo.
-  EXPECT_TRUE(fs::exists(work / "report" / "index.html"));
+  // The report shows the fitted model over every registered photo, and says
+  // whether the refinement ran.
+  ASSERT_TRUE(fs::exists(work / "report" / "index.html"));
+  const std::string html = ReadFileToString(work / "report" / "index.html");
+  EXPECT_NE(html.find(c.annotations ? "<p>Refinement: " : "<p>Refinement not run: landmark trust"),
+            std::string::npos);
   const Json cameras = ReadJsonFile(work / "reconstruct" / "cameras.json");
   int registered = 0;
   for (const auto& [name, camera] : cameras["images"].items()) {

@@ -286,7 +286,8 @@ TEST(RobustnessTest, TruncatedAndCorruptJpegAndPng) {
     ASSERT_NE(idat, std::string::npos);
     ASSERT_GE(idat, 4u);
     size_t length = 0;
-    for (size_t k = idat - 4; k < idat; ++k) length = length << 8 | static_cast<uint8_t>(flipped[k]);
+    for (size_t k = idat - 4; k < idat; ++k)
+      length = length << 8 | static_cast<uint8_t>(flipped[k]);
     ASSERT_LE(idat + 8 + length, flipped.size());
     for (size_t k = idat + 4 + length; k < idat + 8 + length; ++k) flipped[k] ^= 0x5a;
     WriteText(dir / "corrupt.png", flipped);
