@@ -73,8 +73,9 @@ std::string RefinementHtml(const Json& refine) {
   const Json& rounds = refine["rounds"];
   if (rounds.size() < 2) return "";
   const Json& last = rounds.back();
-  return "<p>Refinement: " + std::to_string(rounds.size() - 1) +
-         " round(s) of calibrate's registration from T(&alpha;) and a refit (fit/refine.json); "
+  const size_t count = rounds.size() - 1;
+  return "<p>Refinement: " + std::to_string(count) + (count == 1 ? " round" : " rounds") +
+         " of calibrate's registration from T(&alpha;) and a refit (fit/refine.json); "
          "the last changed a parameter by at most " +
          Format("%.3g", last.value("largest_parameter_change", 0.0)) + " and moved T(&alpha;) by " +
          Format("%.3g", 100.0 * last.value("fitted_rms_change_rel_height", 0.0)) +
