@@ -170,8 +170,9 @@ namespace {
 // The text meshes' numbers go through std::to_chars: printf's formatting
 // was ~5 % of the fit stage's profile, which writes four meshes.
 
-// The shortest text that reads back as exactly `value`.
-void AppendExact(double value, std::string* out) {
+// The shortest text that reads back as exactly `value` (a double or an int).
+template <typename Number>
+void AppendShortest(Number value, std::string* out) {
   char buffer[32];
   const auto result = std::to_chars(buffer, buffer + sizeof(buffer), value);
   out->append(buffer, result.ptr);
@@ -185,12 +186,6 @@ void AppendGeneral(double value, int digits, std::string* out) {
   out->append(buffer, result.ptr);
 }
 
-void AppendInt(int value, std::string* out) {
-  char buffer[16];
-  const auto result = std::to_chars(buffer, buffer + sizeof(buffer), value);
-  out->append(buffer, result.ptr);
-}
-
 std::string FormatObj(const Mesh& mesh) {
   std::string out;
   out.reserve(static_cast<size_t>(mesh.num_vertices()) * 64 + mesh.num_faces() * 24);
@@ -199,7 +194,7 @@ std::string FormatObj(const Mesh& mesh) {
     out += 'v';
     for (int k = 0; k < 3; ++k) {
       out += ' ';
-      AppendExact(mesh.vertices(i, k), &out);
+      AppendShortest(mesh.vertices(i, k), &out);
     }
     out += '\n';
   }
@@ -207,7 +202,7 @@ std::string FormatObj(const Mesh& mesh) {
     out += 'f';
     for (int k = 0; k < 3; ++k) {
       out += ' ';
-      AppendInt(mesh.faces(f, k) + 1, &out);
+      AppendShortest(mesh.faces(f, k) + 1, &out);
     }
     out += '\n';
   }
@@ -280,7 +275,7 @@ void WritePlyWithAttributes(const std::filesystem::path& path, const Mesh& mesh,
     if (has_colors) {
       for (int k = 0; k < 3; ++k) {
         out += ' ';
-        AppendInt(attributes.colors(i, k), &out);
+        AppendShortest(attributes.colors(i, k), &out);
       }
     }
     out += '\n';
@@ -289,7 +284,7 @@ void WritePlyWithAttributes(const std::filesystem::path& path, const Mesh& mesh,
     out += '3';
     for (int k = 0; k < 3; ++k) {
       out += ' ';
-      AppendInt(mesh.faces(f, k), &out);
+      AppendShortest(mesh.faces(f, k), &out);
     }
     out += '\n';
   }
