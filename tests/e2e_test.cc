@@ -86,12 +86,13 @@ void RunCase(const E2eCase& c) {
   // registration from T(alpha) places the face's vertices where the model
   // does, which model-free C cannot.
   const Json refine = ReadJsonFile(work / "fit" / "refine.json");
+  // The refinement's options as this workspace ran them.
+  const Config config = Config::FromYamlText(ReadFileToString(work / "config.yaml"), "config.yaml");
+  const double min_trust = config.GetDouble("fit.refine_min_landmark_trust");
   if (c.annotations) {
     EXPECT_TRUE(refine["skipped"].is_null()) << refine["skipped"];
     // Rounds go on while T(alpha) still moves by more than
-    // fit.refine_tolerance, up to fit.refine_rounds (the workspace's options).
-    const Config config =
-        Config::FromYamlText(ReadFileToString(work / "config.yaml"), "config.yaml");
+    // fit.refine_tolerance, up to fit.refine_rounds.
     const double tolerance = config.GetDouble("fit.refine_tolerance");
     const size_t max_rounds = static_cast<size_t>(config.GetInt("fit.refine_rounds"));
     const Json& rounds = refine["rounds"];
@@ -103,13 +104,13 @@ void RunCase(const E2eCase& c) {
     if (rounds.size() < max_rounds + 1) {
       EXPECT_LE(rounds.back()["fitted_rms_change_rel_height"].get<double>(), tolerance);
     }
-    EXPECT_GT(refine["landmark_trust"].get<double>(), 0.5);
+    EXPECT_GT(refine["landmark_trust"].get<double>(), min_trust);
     ASSERT_TRUE(result["refined_rmse_rel_face"].is_number()) << result.dump(2);
     EXPECT_LT(result["refined_rmse_rel_face"].get<double>(),
               result["calibrated_rmse_rel_face"].get<double>());
     EXPECT_LE(result["refined_rmse_rel_face"].get<double>(), c.max_refined_rmse_rel);
   } else {
-    EXPECT_LT(refine["landmark_trust"].get<double>(), 0.5);
+    EXPECT_LT(refine["landmark_trust"].get<double>(), min_trust);
     EXPECT_NE(refine["skipped"].get<std::string>().find("landmark trust"), std::string::npos);
     EXPECT_EQ(refine["rounds"].size(), 1u);
     EXPECT_FALSE(fs::exists(work / "fit" / "refined.obj"));
@@ -139,13 +140,12 @@ void RunCase(const E2eCase& c) {
 
 // The default run's end-to-end case: the sample model, a 12-view ring.
 TEST(E2eTest, SampleModelRing) {
-  // Regression bound, not the issue-8 target: measured param_mae 0.042 /
-  // 0.061 / 0.044 / 0.055 in four runs with the fit's refinement (0.055-0.070
-  // without it in the last release; COLMAP's matching differs run to run),
-  // fitted_rmse_rel 0.16-0.23 %, C 0.29-0.30 % and the refined mesh 0.14-0.15 %
-  // on the face. The weakly determined parameters (cheek-fullness,
-  // nostril-width, nose-tip-angle) carry most of it; the target 0.03 is not
-  // reached on this 800x600 case yet.
+  // Regression bound, not the issue-8 target: measured param_mae 0.037 /
+  // 0.036 / 0.041 in three runs with the refinement's landmark share at 5
+  // (0.042-0.061 at 30 in the last release, 0.055-0.070 without the
+  // refinement; COLMAP's matching differs run to run), fitted_rmse_rel
+  // 0.10-0.11 %, C 0.29-0.30 % and the refined mesh 0.14 % on the face. The
+  // target 0.03 is not reached on this 800x600 case yet.
   RunCase(
       {"sample-ring", "sample_data/model", 11, "--views 12 --rig ring --size 800x600", 0.1, 0.005});
 }
