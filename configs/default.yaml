@@ -351,6 +351,11 @@ fit:
   # 0.0283 at 10, 0.0277 at 5, 0.0276 at 3, 0.0378 at 0 (fitting/README.md).
   # 0 = no landmark term in the rounds (fit.landmark_share 0 leaves it on).
   refine_landmark_share: 5.0
+  # A round's fit starts from the last round's alpha instead of the neutral
+  # one (its phi weights and tangential metric stay the neutral alpha's, so it
+  # minimises the same F). Black boxes pay for every step with a generator
+  # call; false: every round starts from neutral, as the first fit does.
+  refine_warm_start: true
   # Identifiability: |cosine| of weighted target columns above this is flagged.
   duplicate_cosine: 0.99
   # Identifiability: alpha closer than this to 0 or 1 is flagged at_bound.

@@ -10,7 +10,8 @@
 
 namespace headfit {
 FitResult FitModel(const HeadModel& model, const Vertices& calibrated, const FitOptions& options,
-                   const LandmarkConfidence* landmark_confidence) {
+                   const LandmarkConfidence* landmark_confidence,
+                   const Eigen::VectorXd* start_alpha) {
   options.Check();
   if (calibrated.rows() != model.NumVertices()) {
     throw InputError("calibrated model has " + std::to_string(calibrated.rows()) +
@@ -19,6 +20,11 @@ FitResult FitModel(const HeadModel& model, const Vertices& calibrated, const Fit
                      " (C must be in the model's vertex order)");
   }
   if (!calibrated.allFinite()) throw InputError("calibrated model has non-finite vertices");
+  if (start_alpha && (start_alpha->size() != model.NumParams() || !start_alpha->allFinite())) {
+    throw InputError("fit: start alpha has " + std::to_string(start_alpha->size()) +
+                     " values for the " + std::to_string(model.NumParams()) + " parameters of " +
+                     model.Name() + " or is not finite");
+  }
   const auto start = std::chrono::steady_clock::now();
   const int64_t calls_before = model.EvaluationCount();
 
@@ -81,6 +87,23 @@ FitResult FitModel(const HeadModel& model, const Vertices& calibrated, const Fit
                      ": every vertex has zero fit weight (no importance or no parameter "
                      "moves any vertex); nothing to fit");
   }
+  // The linearisation above stays at the neutral alpha (phi and, below, the
+  // tangential metric); only the solver's starting point moves.
+  const Vertices neutral_vertices = problem.start_vertices;
+  if (start_alpha) {
+    for (int k : problem.free_params) {
+      problem.start_alpha[k] = std::clamp((*start_alpha)[k], 0.0, 1.0);
+    }
+    problem.start_vertices = model.Evaluate(problem.start_alpha);
+    if (model.HasJacobian()) {
+      RowJacobian j = FreeColumns(model.Jacobian(problem.start_alpha), problem.free_params);
+      problem.start_jacobian.swap(j);
+    } else {
+      problem.start_dense_jacobian =
+          ForwardDifferenceJacobian(model, problem.start_alpha, problem.start_vertices,
+                                    problem.free_params, options.blackbox_probe_step);
+    }
+  }
   if (options.estimate_pose) {
     problem.start_pose =
         WeightedUmeyama(calibrated, problem.start_vertices, problem.omega, options.estimate_scale);
@@ -98,7 +121,7 @@ FitResult FitModel(const HeadModel& model, const Vertices& calibrated, const Fit
   // its pose held: the pose needs the tangential components (they fix
   // rotation and scale), alpha is better off without the untrusted ones.
   const TangentialMetric metric = MakeTangentialMetric(
-      model, problem.start_vertices, options.tangential_weight, options.tangential_radius);
+      model, neutral_vertices, options.tangential_weight, options.tangential_radius);
   if (!metric.IsIdentity()) {
     const MetricModel seen(model, metric);
     FitProblem second;
@@ -115,6 +138,7 @@ FitResult FitModel(const HeadModel& model, const Vertices& calibrated, const Fit
       second.start_jacobian = metric.Apply(euclidean_jacobian);
     } else {
       second.start_dense_jacobian = metric.Apply(Eigen::MatrixXd(euclidean_jacobian));
+      second.start_dense_jacobian_probed = false;
     }
     SolverResult refined = solve(second);
     LogVerbose("fit: tangential metric pass: " + std::to_string(refined.iterations) +

@@ -42,8 +42,14 @@ struct FitResult {
 // finite.
 // `landmark_confidence` scales the landmark term per landmark (weights.h);
 // nullptr trusts every landmark fully.
+// `start_alpha` (all K parameters, clamped to [0,1]; the unfitted ones stay
+// neutral) is where the solver starts instead of the neutral alpha: the
+// refinement's rounds start from the last round's optimum. The weights (phi)
+// and the tangential metric are built at the neutral alpha either way, so F
+// is the same function whatever the start.
 FitResult FitModel(const HeadModel& model, const Vertices& calibrated, const FitOptions& options,
-                   const LandmarkConfidence* landmark_confidence = nullptr);
+                   const LandmarkConfidence* landmark_confidence = nullptr,
+                   const Eigen::VectorXd* start_alpha = nullptr);
 
 }  // namespace headfit
 

@@ -184,6 +184,102 @@ TEST(FitTest, BlackBoxRecoveredWithReportedCallCount) {
   EXPECT_LT(r.model_evaluations, 10 * (model->NumParams() + 1));
 }
 
+// The refinement's rounds start each fit from the last alpha: the same F
+// (phi and metric at neutral), so the same optimum, in fewer solver
+// iterations. (A black box pays K probes at the start for them: the shipped
+// one's round 30 calls against 40, this test model's 77 against 64.)
+TEST(FitTest, WarmStartReachesTheColdOptimumInFewerCalls) {
+  for (const auto kind : {TestModelSpec::Kind::kLinear, TestModelSpec::Kind::kBlackBox}) {
+    TestModelSpec spec;
+    spec.kind = kind;
+    const auto model = MakeTestModel(spec);
+    const Eigen::VectorXd truth = RandomAlpha(model->NumParams(), 23);
+    Vertices c = model->Evaluate(truth);
+    std::mt19937 rng(3);
+    std::normal_distribution<double> normal(0.0, 0.3);
+    for (Eigen::Index i = 0; i < c.rows(); ++i) {
+      for (int k = 0; k < 3; ++k) c(i, k) += normal(rng);
+    }
+    FitOptions options;
+    options.estimate_pose = true;
+    const FitResult cold = FitModel(*model, c, options);
+    // Near the optimum, as the last round's alpha is.
+    Eigen::VectorXd start = cold.alpha;
+    for (int k = 0; k < start.size(); ++k) start[k] += k % 2 ? 0.03 : -0.03;
+    const FitResult warm = FitModel(*model, c, options, nullptr, &start);
+    const char* name = kind == TestModelSpec::Kind::kLinear ? "linear" : "black box";
+    EXPECT_LT(MaxError(warm.alpha, cold.alpha), 2e-4) << name;
+    EXPECT_LT(std::abs(warm.loss - cold.loss) / cold.loss, 1e-5) << name;
+    EXPECT_EQ(warm.weights.omega, cold.weights.omega) << name;
+    EXPECT_LT(warm.iterations, cold.iterations) << name;
+  }
+}
+
+TEST(FitTest, WarmStartKeepsUnfittedParametersNeutral) {
+  TestModelSpec spec;
+  spec.fixed_param = true;
+  const auto model = MakeTestModel(spec);
+  const int fixed = model->NumParams() - 1;
+  Eigen::VectorXd truth = RandomAlpha(model->NumParams(), 5);
+  truth[fixed] = model->NeutralAlpha()[fixed];
+  Eigen::VectorXd start = Eigen::VectorXd::Constant(model->NumParams(), 0.9);
+  start[0] = 1.7;  // clamped to the box
+  const FitResult r = FitModel(*model, model->Evaluate(truth), FitOptions{}, nullptr, &start);
+  EXPECT_EQ(r.alpha[fixed], model->NeutralAlpha()[fixed]);
+  EXPECT_LT(MaxError(r.alpha, truth), kExactTolerance);
+  const Eigen::VectorXd short_start = Eigen::VectorXd::Zero(2);
+  EXPECT_THROW(FitModel(*model, model->Evaluate(truth), FitOptions{}, nullptr, &short_start),
+               InputError);
+}
+
+// A black box whose output steps: the wrapped generator sees alpha rounded
+// to multiples of `quantum` (a generator that reads its parameters with few
+// digits, or that does not move below some step).
+class QuantisedModel : public HeadModel {
+ public:
+  QuantisedModel(const HeadModel& model, double quantum) : model_(model), quantum_(quantum) {}
+  std::string Kind() const override { return model_.Kind(); }
+  std::string Name() const override { return model_.Name(); }
+  std::filesystem::path Source() const override { return model_.Source(); }
+  const std::vector<ParamInfo>& Params() const override { return model_.Params(); }
+  int NumVertices() const override { return model_.NumVertices(); }
+  const Faces& GetFaces() const override { return model_.GetFaces(); }
+  const LandmarkMap& Landmarks() const override { return model_.Landmarks(); }
+  const Eigen::VectorXd& Importance() const override { return model_.Importance(); }
+  const ModelFrame& Frame() const override { return model_.Frame(); }
+
+ protected:
+  Vertices DoEvaluate(const Eigen::VectorXd& alpha) const override {
+    return model_.Evaluate((alpha / quantum_).array().round() * quantum_);
+  }
+
+ private:
+  const HeadModel& model_;
+  double quantum_;
+};
+
+// Rejected steps near the optimum used to re-probe the same point over and
+// over (the same Jacobian, the same rejected step) until the call budget ran
+// out: 5000 generator calls, 170 s for the shipped black box's refit.
+TEST(FitTest, BlackBoxWithSteppedOutputStopsNearTheOptimum) {
+  TestModelSpec spec;
+  spec.kind = TestModelSpec::Kind::kBlackBox;
+  const auto inner = MakeTestModel(spec);
+  const QuantisedModel model(*inner, 2e-3);
+  const Eigen::VectorXd truth = RandomAlpha(model.NumParams(), 29);
+  Vertices c = inner->Evaluate(truth);
+  std::mt19937 rng(4);
+  std::normal_distribution<double> normal(0.0, 0.2);
+  for (Eigen::Index i = 0; i < c.rows(); ++i) {
+    for (int k = 0; k < 3; ++k) c(i, k) += normal(rng);
+  }
+  FitOptions options;
+  options.estimate_pose = true;
+  const FitResult r = FitModel(model, c, options);
+  EXPECT_LT(r.model_evaluations, 20 * (model.NumParams() + 1)) << r.termination;
+  EXPECT_LT(MaxError(r.alpha, truth), 0.02);
+}
+
 TEST(FitTest, NonFittedParameterStaysNeutral) {
   TestModelSpec spec;
   spec.fixed_param = true;

@@ -411,7 +411,13 @@ SolverResult SolveBlackBox(const FitProblem& problem, const FitOptions& options,
   res.loss_history.push_back(res.loss);
   res.termination = "max_evaluations";
   double radius = 1.0;  // trust box half-width in alpha
-  bool fresh = true;    // jd is a full linearisation at res.alpha
+  // A full linearisation was made at res.alpha (jd may have had secant
+  // updates from rejected steps since). Probing the same point again gives
+  // the same Jacobian and the same rejected step: a generator whose output
+  // does not change below some step (a quantised black box) then looped
+  // between the two until blackbox_max_evaluations (5000 calls).
+  bool linearised_here =
+      problem.start_dense_jacobian.rows() == 0 || problem.start_dense_jacobian_probed;
   int no_gain = 0;
   while (calls() < options.blackbox_max_evaluations) {
     if (res.loss == 0.0) {
@@ -473,11 +479,11 @@ SolverResult SolveBlackBox(const FitProblem& problem, const FitOptions& options,
         (pose_s.Apply(problem.target) - target_now).rowwise().norm().maxCoeff();
     if ((kf == 0 || dx.cwiseAbs().maxCoeff() <= options.parameter_tolerance) &&
         pose_change <= options.parameter_tolerance * problem.diagonal) {
-      if (!fresh && calls() + kf <= options.blackbox_max_evaluations) {
+      if (!linearised_here && calls() + kf <= options.blackbox_max_evaluations) {
         jd = ForwardDifferenceJacobian(model, res.alpha, res.vertices, free,
                                        options.blackbox_probe_step);
         ++res.jacobian_evaluations;
-        fresh = true;
+        linearised_here = true;
         continue;
       }
       res.termination = "converged_on_linearisation";
@@ -494,7 +500,6 @@ SolverResult SolveBlackBox(const FitProblem& problem, const FitOptions& options,
       // observed change along dx exactly.
       const Eigen::VectorXd dt = Flatten(vertices_new) - base;
       jd += ((dt - jd * dx) / dxdx) * dx.transpose();
-      fresh = false;
     }
     if (loss_new < res.loss) {
       const double rel = (res.loss - loss_new) / res.loss;
@@ -504,6 +509,7 @@ SolverResult SolveBlackBox(const FitProblem& problem, const FitOptions& options,
       target_now = target_new;
       res.loss = loss_new;
       res.loss_history.push_back(res.loss);
+      linearised_here = false;
       radius = std::min(1.0, 2.0 * std::max(radius, dx.cwiseAbs().maxCoeff()));
       no_gain = rel < options.function_tolerance ? no_gain + 1 : 0;
       if (no_gain >= 2) {
@@ -512,12 +518,12 @@ SolverResult SolveBlackBox(const FitProblem& problem, const FitOptions& options,
       }
     } else {
       radius = 0.25 * std::max(dx.cwiseAbs().maxCoeff(), options.parameter_tolerance);
-      if (radius < 1e-3 && !fresh) {
+      if (radius < 1e-3 && !linearised_here) {
         if (calls() + kf > options.blackbox_max_evaluations) break;
         jd = ForwardDifferenceJacobian(model, res.alpha, res.vertices, free,
                                        options.blackbox_probe_step);
         ++res.jacobian_evaluations;
-        fresh = true;
+        linearised_here = true;
         radius = 0.1;
       } else if (radius < options.parameter_tolerance) {
         res.termination = "no_descent";

@@ -77,6 +77,9 @@ struct FitProblem {
   bool jacobian_constant = false;
   // Black box: the forward-difference Jacobian at start_alpha (3V x K_free).
   Eigen::MatrixXd start_dense_jacobian;
+  // False when start_dense_jacobian is another pass's secant-updated one
+  // rather than probes at start_alpha: the solver may then probe there.
+  bool start_dense_jacobian_probed = true;
 };
 
 struct SolverResult {

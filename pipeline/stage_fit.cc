@@ -95,6 +95,9 @@ struct RefineOptions {
   // fit.landmark_share (FitOptions::landmark_share): calibrate pins model-free
   // C only at the landmarks, the refinement's mesh along the whole surface.
   double landmark_share = 5.0;
+  // Each round's fit starts from the last round's alpha (FitModel's
+  // start_alpha) instead of the neutral one.
+  bool warm_start = true;
 
   void Check() const {
     CheckOption(rounds >= 0 && rounds <= 10, "fit.refine_rounds", "must be in [0, 10]");
@@ -114,6 +117,7 @@ struct RefineOptions {
     o.iterations_per_level = config.GetInt("fit.refine_iterations_per_level");
     o.min_landmark_trust = config.GetDouble("fit.refine_min_landmark_trust");
     o.landmark_share = config.GetDouble("fit.refine_landmark_share");
+    o.warm_start = config.GetBool("fit.refine_warm_start");
     o.Check();
     return o;
   }
@@ -153,6 +157,7 @@ Json Refine(StageContext& context, const HeadModel& model, const FitOptions& opt
        "to it (refined.obj: the last round's mesh)"},
       {"parameter_names", names},
       {"landmark_trust", nullptr},
+      {"warm_start", refine.warm_start},
       {"skipped", nullptr},
       {"rounds",
        Json::array({{{"round", 0}, {"alpha", AlphaJson(result->alpha)}, {"loss", result->loss}}})}};
@@ -184,7 +189,8 @@ Json Refine(StageContext& context, const HeadModel& model, const FitOptions& opt
   for (int round = 1; round <= refine.rounds; ++round) {
     input.base.vertices = result->fitted;  // T(alpha) of the last fit
     const CalibrationResult registration = Calibrate(input, calibrate_options);
-    FitResult next = FitModel(model, registration.calibrated.vertices, round_options, confidence);
+    FitResult next = FitModel(model, registration.calibrated.vertices, round_options, confidence,
+                              refine.warm_start ? &result->alpha : nullptr);
     const double change = (next.alpha - result->alpha).cwiseAbs().maxCoeff();
     const double moved = std::sqrt((next.fitted - result->fitted).rowwise().squaredNorm().mean()) /
                          input.model_height;
@@ -200,6 +206,8 @@ Json Refine(StageContext& context, const HeadModel& model, const FitOptions& opt
                                 {"fitted_rms_change_rel_height", moved},
                                 {"registration_seconds", seconds},
                                 {"fit_ms", next.time_ms},
+                                {"fit_iterations", next.iterations},
+                                {"model_evaluations", next.model_evaluations},
                                 {"warnings", registration.warnings}});
     *result = std::move(next);
     refined = registration.calibrated;
