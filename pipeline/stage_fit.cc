@@ -149,18 +149,21 @@ Json Refine(StageContext& context, const HeadModel& model, const FitOptions& opt
             const LandmarkConfidence* confidence, const RefineOptions& refine, FitResult* result) {
   std::vector<std::string> names;
   for (const ParamInfo& p : model.Params()) names.push_back(p.name);
-  Json record = {
-      {"format", "headfit-refine/1"},
-      {"description",
-       "round 0: the fit to calibrate/calibrated.obj; round r: calibrate's "
-       "registration from T(alpha of round r - 1) onto the photo data, then the fit "
-       "to it (refined.obj: the last round's mesh)"},
-      {"parameter_names", names},
-      {"landmark_trust", nullptr},
-      {"warm_start", refine.warm_start},
-      {"skipped", nullptr},
-      {"rounds",
-       Json::array({{{"round", 0}, {"alpha", AlphaJson(result->alpha)}, {"loss", result->loss}}})}};
+  Json record = {{"format", "headfit-refine/1"},
+                 {"description",
+                  "round 0: the fit to calibrate/calibrated.obj; round r: calibrate's "
+                  "registration from T(alpha of round r - 1) onto the photo data, then the fit "
+                  "to it (refined.obj: the last round's mesh)"},
+                 {"parameter_names", names},
+                 {"landmark_trust", nullptr},
+                 {"warm_start", refine.warm_start},
+                 {"skipped", nullptr},
+                 {"rounds", Json::array({{{"round", 0},
+                                          {"alpha", AlphaJson(result->alpha)},
+                                          {"loss", result->loss},
+                                          {"fit_ms", result->time_ms},
+                                          {"fit_iterations", result->iterations},
+                                          {"model_evaluations", result->model_evaluations}}})}};
   if (refine.rounds == 0) {
     record["skipped"] = "fit.refine_rounds is 0";
     return record;
