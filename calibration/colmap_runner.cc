@@ -6,10 +6,13 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
+#include <cstdint>
 #include <cstdlib>
 #include <cstring>
 #include <deque>
+#include <iterator>
 #include <memory>
 #include <optional>
 #include <regex>
@@ -237,6 +240,101 @@ std::vector<std::pair<std::string, int>> ReadColmapKeypointCounts(
                         sqlite3_column_int(statement.get(), 1));
   }
   return counts;
+}
+
+std::map<int, int> AppendColmapTracks(
+    const std::filesystem::path& database,
+    const std::map<int, std::vector<std::optional<Eigen::Vector2d>>>& points_by_image) {
+  Database db(database, true);
+  const std::string where = "COLMAP database " + database.string() + ": ";
+  auto step_done = [&](sqlite3_stmt* statement, const std::string& what) {
+    if (sqlite3_step(statement) != SQLITE_DONE) throw StageError(where + what + ": " + db.Error());
+  };
+  Statement begin(db.Prepare("BEGIN"));
+  step_done(begin.get(), "begin");
+  std::map<int, int> first_added;
+  {
+    Statement read(db.Prepare("SELECT rows, cols, data FROM keypoints WHERE image_id = ?"));
+    Statement write(db.Prepare("UPDATE keypoints SET rows = ?, data = ? WHERE image_id = ?"));
+    for (const auto& [image_id, points] : points_by_image) {
+      sqlite3_reset(read.get());
+      sqlite3_bind_int(read.get(), 1, image_id);
+      if (sqlite3_step(read.get()) != SQLITE_ROW) {
+        throw StageError(where + "no keypoints for image " + std::to_string(image_id));
+      }
+      const int rows = sqlite3_column_int(read.get(), 0);
+      const int cols = sqlite3_column_int(read.get(), 1);
+      if (cols != 2 && cols != 4 && cols != 6) {
+        throw StageError(where + "keypoints with " + std::to_string(cols) + " columns");
+      }
+      const auto* data = static_cast<const float*>(sqlite3_column_blob(read.get(), 2));
+      std::vector<float> keypoints(data, data + static_cast<size_t>(rows) * cols);
+      for (const auto& point : points) {
+        // Unseen points still take a row, so that index t is entry t everywhere.
+        const Eigen::Vector2d xy = point.value_or(Eigen::Vector2d(-1.0, -1.0));
+        std::vector<float> row(cols, 0.0f);
+        row[0] = static_cast<float>(xy.x());
+        row[1] = static_cast<float>(xy.y());
+        // Unit scale: (scale, orientation) or the affine shape's identity.
+        if (cols >= 4) row[2] = 1.0f;
+        if (cols == 6) row[5] = 1.0f;
+        keypoints.insert(keypoints.end(), row.begin(), row.end());
+      }
+      first_added[image_id] = rows;
+      sqlite3_reset(write.get());
+      sqlite3_bind_int(write.get(), 1, rows + static_cast<int>(points.size()));
+      sqlite3_bind_blob(write.get(), 2, keypoints.data(),
+                        static_cast<int>(keypoints.size() * sizeof(float)), SQLITE_TRANSIENT);
+      sqlite3_bind_int(write.get(), 3, image_id);
+      step_done(write.get(), "keypoints of image " + std::to_string(image_id));
+    }
+  }
+  Statement read(db.Prepare("SELECT rows, data FROM two_view_geometries WHERE pair_id = ?"));
+  Statement update(
+      db.Prepare("UPDATE two_view_geometries SET rows = ?, data = ?, config = MAX(config, 2) "
+                 "WHERE pair_id = ?"));
+  Statement insert(
+      db.Prepare("INSERT INTO two_view_geometries (pair_id, rows, cols, data, config) VALUES (?, "
+                 "?, 2, ?, 2)"));
+  constexpr int64_t kMaxNumImages = 2147483647;  // COLMAP's pair id: id1 * this + id2
+  for (auto a = points_by_image.begin(); a != points_by_image.end(); ++a) {
+    for (auto b = std::next(a); b != points_by_image.end(); ++b) {
+      // Ascending image ids: a's index first, as COLMAP stores the pair.
+      std::vector<uint32_t> matches;
+      const size_t count = std::min(a->second.size(), b->second.size());
+      for (size_t t = 0; t < count; ++t) {
+        if (!a->second[t] || !b->second[t]) continue;
+        matches.push_back(static_cast<uint32_t>(first_added[a->first] + t));
+        matches.push_back(static_cast<uint32_t>(first_added[b->first] + t));
+      }
+      if (matches.empty()) continue;
+      const int64_t pair_id = static_cast<int64_t>(a->first) * kMaxNumImages + b->first;
+      sqlite3_reset(read.get());
+      sqlite3_bind_int64(read.get(), 1, pair_id);
+      if (sqlite3_step(read.get()) == SQLITE_ROW) {
+        const int rows = sqlite3_column_int(read.get(), 0);
+        const auto* data = static_cast<const uint32_t*>(sqlite3_column_blob(read.get(), 1));
+        std::vector<uint32_t> all(data, data + (data ? 2 * static_cast<size_t>(rows) : 0));
+        all.insert(all.end(), matches.begin(), matches.end());
+        sqlite3_reset(update.get());
+        sqlite3_bind_int(update.get(), 1, static_cast<int>(all.size() / 2));
+        sqlite3_bind_blob(update.get(), 2, all.data(), static_cast<int>(all.size() * 4),
+                          SQLITE_TRANSIENT);
+        sqlite3_bind_int64(update.get(), 3, pair_id);
+        step_done(update.get(), "two-view geometry " + std::to_string(pair_id));
+      } else {
+        sqlite3_reset(insert.get());
+        sqlite3_bind_int64(insert.get(), 1, pair_id);
+        sqlite3_bind_int(insert.get(), 2, static_cast<int>(matches.size() / 2));
+        sqlite3_bind_blob(insert.get(), 3, matches.data(), static_cast<int>(matches.size() * 4),
+                          SQLITE_TRANSIENT);
+        step_done(insert.get(), "two-view geometry " + std::to_string(pair_id));
+      }
+    }
+  }
+  Statement commit(db.Prepare("COMMIT"));
+  step_done(commit.get(), "commit");
+  return first_added;
 }
 
 }  // namespace headfit

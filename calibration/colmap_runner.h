@@ -4,7 +4,10 @@
 #ifndef HEADFIT_CALIBRATION_COLMAP_RUNNER_H_
 #define HEADFIT_CALIBRATION_COLMAP_RUNNER_H_
 
+#include <Eigen/Core>
 #include <filesystem>
+#include <map>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -43,6 +46,18 @@ void WriteColmapDatabaseCamera(const std::filesystem::path& database, const Colm
 // Number of keypoints per image name, for diagnostics.
 std::vector<std::pair<std::string, int>> ReadColmapKeypointCounts(
     const std::filesystem::path& database);
+
+// Adds tracks the mapper should use beside its feature matches:
+// `points_by_image` maps a database image id to its points (pixel positions
+// in COLMAP's convention, the top-left corner at 0), where entry t of every
+// image is the same scene point (nullopt: not seen there). They are appended
+// to the images' keypoints, and every pair of images that sees t gets the
+// match as a verified inlier (two_view_geometries; pairs without verified
+// matches become calibrated ones). One transaction. Returns each image's
+// keypoint count before, which is the index of its first added point.
+std::map<int, int> AppendColmapTracks(
+    const std::filesystem::path& database,
+    const std::map<int, std::vector<std::optional<Eigen::Vector2d>>>& points_by_image);
 
 }  // namespace headfit
 

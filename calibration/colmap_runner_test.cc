@@ -215,6 +215,8 @@ TEST(ReconstructTest, SfmRegistersEveryViewOfARenderedScene) {
   EXPECT_EQ(cameras["mode"], "sfm");
   EXPECT_EQ(cameras["scale"]["method"], "free");
   EXPECT_LT(cameras["mean_reprojection_error"].get<double>(), 1.0);
+  // The landmarks are exact here: the mapper ran again with them as tracks.
+  EXPECT_EQ(summary["landmark_tracks"]["used"], true) << summary["landmark_tracks"].dump();
 
   const auto centres = Centres(cameras, scene);
   const Eigen::Matrix4d similarity = BestSimilarity(centres, scene.centres);

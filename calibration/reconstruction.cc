@@ -184,6 +184,125 @@ std::string JoinNames(const std::vector<std::string>& names) {
   return text;
 }
 
+// Runs COLMAP's mapper with `args` into `output` and returns the folder of
+// its model with the most registered photos (empty: none). COLMAP exits with
+// an error when no initial pair is found; that is the "nothing registered"
+// case, its message in *failure.
+std::filesystem::path RunMapper(const std::filesystem::path& executable, ColmapArgs args,
+                                const std::filesystem::path& output, int num_photos,
+                                std::string* failure) {
+  std::filesystem::create_directories(output);
+  SetArg(&args, "output_path", output.string());
+  failure->clear();
+  try {
+    RunColmap(executable, "mapper", args, "mapper", "Registering image #", num_photos);
+  } catch (const StageError& error) {
+    *failure = error.what();
+  }
+  std::filesystem::path best_dir;
+  uint64_t best = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(output)) {
+    if (!entry.is_directory()) continue;
+    const uint64_t count = NumImagesInBinaryModel(entry.path());
+    if (count > best) {
+      best = count;
+      best_dir = entry.path();
+    }
+  }
+  return best_dir;
+}
+
+// A COLMAP model and its registered photos in headfit's convention.
+struct SparseModel {
+  ColmapModel model;
+  std::map<std::string, RegisteredCamera> registered;
+  std::vector<std::string> unregistered;
+};
+
+// Converts the binary model in `model_dir` to text in `text_dir` (the
+// workspace's copy) and reads it.
+SparseModel ReadSparseModel(const std::filesystem::path& executable,
+                            const std::filesystem::path& model_dir,
+                            const std::filesystem::path& text_dir, const ImageSet& images,
+                            const std::map<std::string, std::string>& colmap_name_of) {
+  std::filesystem::create_directories(text_dir);
+  RunColmap(executable, "model_converter",
+            {{"input_path", model_dir.string()},
+             {"output_path", text_dir.string()},
+             {"output_type", "TXT"}},
+            "convert");
+  SparseModel sparse;
+  sparse.model = ReadColmapTextModel(text_dir);
+  for (const auto& photo : images.images) {
+    const ColmapImage* image = sparse.model.FindImage(colmap_name_of.at(photo.name));
+    if (!image) {
+      sparse.unregistered.push_back(photo.name);
+      continue;
+    }
+    sparse.registered[photo.name] = {
+        IntrinsicsFromColmap(sparse.model.cameras.at(image->camera_id)), image->CameraFromWorld()};
+  }
+  return sparse;
+}
+
+// The 68 landmarks triangulated from the registered views that found them.
+struct LandmarkTriangulation {
+  std::vector<std::string> view_names;  // TriangulatedPoint's view indices
+  std::vector<TriangulatedPoint> points;
+
+  std::optional<double> MedianErrorPx() const {
+    std::vector<double> errors;
+    for (const auto& p : points) {
+      if (p.xyz) errors.push_back(p.rms_reprojection_error_px);
+    }
+    if (errors.empty()) return std::nullopt;
+    std::nth_element(errors.begin(), errors.begin() + errors.size() / 2, errors.end());
+    return errors[errors.size() / 2];
+  }
+};
+
+LandmarkTriangulation TriangulateLandmarks(
+    const std::map<std::string, RegisteredCamera>& registered,
+    const std::map<std::string, ImageLandmarks>& landmarks, const TriangulationOptions& options) {
+  LandmarkTriangulation result;
+  std::vector<TriangulationView> views;
+  for (const auto& [name, camera] : registered) {
+    if (!landmarks.count(name)) continue;
+    result.view_names.push_back(name);
+    views.push_back({camera.intrinsics, camera.camera_from_world});
+  }
+  result.points.resize(kNumLandmarks);
+  for (int k = 0; k < kNumLandmarks; ++k) {
+    std::vector<PointObservation> observations;
+    for (size_t v = 0; v < views.size(); ++v) {
+      const auto& point = landmarks.at(result.view_names[v]).points[k];
+      if (point) observations.push_back({static_cast<int>(v), point->xy, point->confidence});
+    }
+    result.points[k] = TriangulateRobust(views, observations, options);
+  }
+  return result;
+}
+
+// Removes the points whose every observation is an added track's keypoint
+// (index at or past first_added[image]); returns how many.
+int DropTracksOnlyIn(const std::map<int, int>& first_added, ColmapModel* model) {
+  int dropped = 0;
+  for (auto it = model->points.begin(); it != model->points.end();) {
+    const bool only_added =
+        std::all_of(it->second.track.begin(), it->second.track.end(), [&](const auto& element) {
+          const auto first = first_added.find(element.first);
+          return first != first_added.end() && element.second >= first->second;
+        });
+    if (only_added) {
+      it = model->points.erase(it);
+      ++dropped;
+    } else {
+      ++it;
+    }
+  }
+  return dropped;
+}
+
 }  // namespace
 
 void ReconstructOptions::Check() const {
@@ -204,6 +323,8 @@ void ReconstructOptions::Check() const {
   CheckOption(min_registered >= 2, "reconstruct.min_registered", "must be >= 2");
   CheckOption(two_view_tracks_max_photos >= 0, "reconstruct.two_view_tracks_max_photos",
               "must be >= 0");
+  CheckOption(std::isfinite(landmark_tracks_max_error_px) && landmark_tracks_max_error_px >= 0,
+              "reconstruct.landmark_tracks_max_error_px", "must be a number >= 0");
   triangulation.Check();
   scale.Check();
 }
@@ -223,6 +344,7 @@ ReconstructOptions ReconstructOptions::FromConfig(const Config& config) {
   o.random_seed = config.GetInt("reconstruct.random_seed");
   o.min_registered = config.GetInt("reconstruct.min_registered");
   o.two_view_tracks_max_photos = config.GetInt("reconstruct.two_view_tracks_max_photos");
+  o.landmark_tracks_max_error_px = config.GetDouble("reconstruct.landmark_tracks_max_error_px");
   o.feature_extractor_args = config.GetStringList("reconstruct.feature_extractor_args");
   o.matcher_args = config.GetStringList("reconstruct.matcher_args");
   o.mapper_args = config.GetStringList("reconstruct.mapper_args");
@@ -434,7 +556,6 @@ nlohmann::json Reconstruct(const ImageSet& images,
     LogInfo("reconstruct: triangulating with the known poses (known-rig mode)");
     RunColmap(executable, "point_triangulator", map, "triangulation", "Triangulating image #", n);
   } else {
-    SetArg(&map, "output_path", sparse_dir.string());
     if (options.preset == "face-capture") {
       // Few, close views of a small object: accept weaker initial pairs and
       // registrations than COLMAP's defaults (tuned for scenes). The initial
@@ -452,22 +573,7 @@ nlohmann::json Reconstruct(const ImageSet& images,
     ApplyUserArgs(&map, options.mapper_args, "reconstruct.mapper_args");
     LogInfo("reconstruct: structure from motion (COLMAP mapper)");
     std::string mapper_failure;
-    try {
-      RunColmap(executable, "mapper", map, "mapper", "Registering image #", n);
-    } catch (const StageError& error) {
-      // COLMAP exits with an error when no initial pair is found; that is the
-      // "nothing registered" case below, reported with its output.
-      mapper_failure = error.what();
-    }
-    uint64_t best = 0;
-    for (const auto& entry : std::filesystem::directory_iterator(sparse_dir)) {
-      if (!entry.is_directory()) continue;
-      const uint64_t count = NumImagesInBinaryModel(entry.path());
-      if (count > best) {
-        best = count;
-        model_dir = entry.path();
-      }
-    }
+    model_dir = RunMapper(executable, map, sparse_dir, n, &mapper_failure);
     if (model_dir.empty()) {
       throw StageError(
           "COLMAP registered no photos of " + JoinNames(names) +
@@ -481,60 +587,107 @@ nlohmann::json Reconstruct(const ImageSet& images,
   timings[known_rig ? "point_triangulator_s" : "mapper_s"] = SecondsSince(step_start);
 
   const auto text_dir = colmap_dir / "text";
-  std::filesystem::create_directories(text_dir);
-  RunColmap(executable, "model_converter",
-            {{"input_path", model_dir.string()},
-             {"output_path", text_dir.string()},
-             {"output_type", "TXT"}},
-            "convert");
-  const ColmapModel model = ReadColmapTextModel(text_dir);
-
-  // Registered cameras in headfit's convention.
-  std::map<std::string, RegisteredCamera> registered;
-  std::vector<std::string> unregistered;
-  for (const auto& photo : images.images) {
-    const ColmapImage* image = model.FindImage(colmap_name_of[photo.name]);
-    if (!image) {
-      unregistered.push_back(photo.name);
-      continue;
-    }
-    registered[photo.name] = {IntrinsicsFromColmap(model.cameras.at(image->camera_id)),
-                              image->CameraFromWorld()};
-  }
-  const int num_registered = static_cast<int>(registered.size());
-  LogInfo("reconstruct: " + std::to_string(num_registered) + "/" + std::to_string(n) +
-          " photos registered, " + std::to_string(model.points.size()) + " points, mean " +
-          "reprojection error " + FormatDouble(model.MeanReprojectionError()) + " px");
-  if (num_registered < options.min_registered) {
-    throw StageError("only " + std::to_string(num_registered) + " of " + std::to_string(n) +
-                     " photos registered (reconstruct.min_registered = " +
+  SparseModel sparse = ReadSparseModel(executable, model_dir, text_dir, images, colmap_name_of);
+  LogInfo("reconstruct: " + std::to_string(sparse.registered.size()) + "/" + std::to_string(n) +
+          " photos registered, " + std::to_string(sparse.model.points.size()) + " points, mean " +
+          "reprojection error " + FormatDouble(sparse.model.MeanReprojectionError()) + " px");
+  if (static_cast<int>(sparse.registered.size()) < options.min_registered) {
+    throw StageError("only " + std::to_string(sparse.registered.size()) + " of " +
+                     std::to_string(n) + " photos registered (reconstruct.min_registered = " +
                      std::to_string(options.min_registered) +
-                     "); not registered: " + JoinNames(unregistered) +
+                     "); not registered: " + JoinNames(sparse.unregistered) +
                      ". Try reconstruct.preset face-capture, more photos with more overlap, "
                      "a known focal length (intrinsics.json), or check the face masks in " +
                      (colmap_dir / "masks").string());
   }
-  if (!unregistered.empty()) LogWarning("not registered: " + JoinNames(unregistered));
+  LandmarkTriangulation triangulation =
+      TriangulateLandmarks(sparse.registered, landmarks, options.triangulation);
 
-  // 3D landmarks from every registered view that found them.
-  std::vector<std::string> view_names;
-  std::vector<TriangulationView> views;
-  for (const auto& [name, camera] : registered) {
-    if (!landmarks.count(name)) continue;
-    view_names.push_back(name);
-    views.push_back({camera.intrinsics, camera.camera_from_world});
-  }
-  std::vector<TriangulatedPoint> triangulated(kNumLandmarks);
-  std::vector<std::optional<Eigen::Vector3d>> landmark_xyz(kNumLandmarks);
-  for (int k = 0; k < kNumLandmarks; ++k) {
-    std::vector<PointObservation> observations;
-    for (size_t v = 0; v < views.size(); ++v) {
-      const auto& point = landmarks.at(view_names[v]).points[k];
-      if (point) observations.push_back({static_cast<int>(v), point->xy, point->confidence});
+  // Landmark tracks: the mapper again, with the landmarks among its matches.
+  Json landmark_tracks = {{"used", false}};
+  if (!known_rig && options.landmark_tracks_max_error_px > 0.0) {
+    const std::optional<double> median = triangulation.MedianErrorPx();
+    landmark_tracks["median_error_px"] = median ? Json(*median) : Json();
+    landmark_tracks["max_error_px"] = options.landmark_tracks_max_error_px;
+    if (!median || *median > options.landmark_tracks_max_error_px) {
+      landmark_tracks["skipped"] = "median landmark reprojection error above the threshold";
+    } else {
+      step_start = Clock::now();
+      std::map<std::string, int> image_id_of;
+      for (const auto& db_image : database_images) {
+        image_id_of[headfit_name_of.at(db_image.name)] = db_image.image_id;
+      }
+      std::map<int, std::vector<std::optional<Eigen::Vector2d>>> points_by_image;
+      int num_tracks = 0;
+      for (int k = 0; k < kNumLandmarks; ++k) {
+        const TriangulatedPoint& t = triangulation.points[k];
+        if (!t.xyz || t.rms_reprojection_error_px > 2.0 * options.landmark_tracks_max_error_px) {
+          continue;
+        }
+        ++num_tracks;
+        for (int v : t.inlier_views) {
+          const std::string& name = triangulation.view_names[v];
+          auto& points = points_by_image[image_id_of.at(name)];
+          points.resize(kNumLandmarks);
+          // COLMAP's pixel convention puts the top-left corner at 0.
+          points[k] = landmarks.at(name).points[k]->xy + Eigen::Vector2d(0.5, 0.5);
+        }
+      }
+      LogInfo("reconstruct: structure from motion again with " + std::to_string(num_tracks) +
+              " landmark tracks (median landmark error " + FormatDouble(*median) + " px)");
+      std::map<int, int> first_added;
+      std::string failure;
+      std::filesystem::path second_dir;
+      std::optional<SparseModel> second;
+      // An extra: whatever goes wrong here leaves the first model in place.
+      try {
+        first_added = AppendColmapTracks(database, points_by_image);
+        second_dir = RunMapper(executable, map, colmap_dir / "sparse_landmarks", n, &failure);
+        if (!second_dir.empty()) {
+          second = ReadSparseModel(executable, second_dir, text_dir, images, colmap_name_of);
+        }
+      } catch (const std::runtime_error& error) {  // StageError, InputError
+        failure = error.what();
+        second.reset();
+      }
+      landmark_tracks["tracks"] = num_tracks;
+      landmark_tracks["seconds"] = SecondsSince(step_start);
+      if (second && second->registered.size() >= sparse.registered.size()) {
+        // The landmarks' own points are calibrate's 3D landmarks already.
+        const int dropped = DropTracksOnlyIn(first_added, &second->model);
+        LogInfo("reconstruct: " + std::to_string(second->registered.size()) + "/" +
+                std::to_string(n) + " photos registered, " +
+                std::to_string(second->model.points.size()) + " points (" +
+                std::to_string(dropped) + " landmark-only points left out), mean reprojection " +
+                "error " + FormatDouble(second->model.MeanReprojectionError()) + " px");
+        sparse = std::move(*second);
+        model_dir = second_dir;
+        triangulation = TriangulateLandmarks(sparse.registered, landmarks, options.triangulation);
+        landmark_tracks["used"] = true;
+        landmark_tracks["landmark_only_points_dropped"] = dropped;
+      } else {
+        const std::string why =
+            second ? "it registered " + std::to_string(second->registered.size()) + " photos, " +
+                         "the first model " + std::to_string(sparse.registered.size())
+            : failure.empty() ? std::string("it made no model")
+                              : "it failed (" + failure + ")";
+        LogWarning("reconstruct: the mapper with landmark tracks is not used: " + why);
+        landmark_tracks["skipped"] = why;
+        // The text model is the first one again.
+        ReadSparseModel(executable, model_dir, text_dir, images, colmap_name_of);
+      }
     }
-    triangulated[k] = TriangulateRobust(views, observations, options.triangulation);
-    landmark_xyz[k] = triangulated[k].xyz;
   }
+  timings["landmark_tracks_s"] = landmark_tracks.value("seconds", 0.0);
+  const ColmapModel& model = sparse.model;
+  const std::map<std::string, RegisteredCamera>& registered = sparse.registered;
+  const std::vector<std::string>& unregistered = sparse.unregistered;
+  const int num_registered = static_cast<int>(registered.size());
+  if (!unregistered.empty()) LogWarning("not registered: " + JoinNames(unregistered));
+  const std::vector<std::string>& view_names = triangulation.view_names;
+  const std::vector<TriangulatedPoint>& triangulated = triangulation.points;
+  std::vector<std::optional<Eigen::Vector3d>> landmark_xyz(kNumLandmarks);
+  for (int k = 0; k < kNumLandmarks; ++k) landmark_xyz[k] = triangulated[k].xyz;
   const int num_landmarks3d = static_cast<int>(
       std::count_if(landmark_xyz.begin(), landmark_xyz.end(), [](const auto& p) { return p; }));
   if (num_landmarks3d == 0) {
@@ -658,6 +811,7 @@ nlohmann::json Reconstruct(const ImageSet& images,
               {"num_points", model.points.size()},
               {"mean_reprojection_error_px", model.MeanReprojectionError()},
               {"num_landmarks3d", num_landmarks3d},
+              {"landmark_tracks", landmark_tracks},
               {"keypoints", keypoints},
               {"scale", scale.ToJson()},
               {"timings", timings}};

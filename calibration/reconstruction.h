@@ -50,6 +50,14 @@ struct ReconstructOptions {
   // of 6 leaves the face with ~350 points otherwise. With more photos they
   // only add noise. 0 = never.
   int two_view_tracks_max_photos = 8;
+  // Structure from motion: when the first model's triangulated landmarks
+  // reproject to a median of at most this many pixels, the landmarks are
+  // added to COLMAP's database as tracks (the views where they triangulated,
+  // landmarks up to twice this error) and the mapper runs again; its poses
+  // replace the first when it registers as many photos. Face skin gives few
+  // SIFT matches between views far apart; accurate landmarks pin the poses
+  // (6 views: camera centres 0.45 % -> 0.20 % of their distance off). 0 = off.
+  double landmark_tracks_max_error_px = 1.0;
   // Extra COLMAP options "Section.key=value" per command; they override the
   // preset and the options above.
   std::vector<std::string> feature_extractor_args;

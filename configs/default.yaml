@@ -96,6 +96,13 @@ reconstruct:
   # points, param_mae 0.045 -> 0.032 over three runs. With 12 they only add
   # noise (shipped set 0.026 -> 0.044). 0 = never (calibration/README.md).
   two_view_tracks_max_photos: 8
+  # Structure from motion: when the first model's triangulated landmarks
+  # reproject to a median of at most this many pixels (annotated or exact
+  # landmarks; a detector's are 2-3 px off), they are added to COLMAP's
+  # database as tracks and the mapper runs again: skin gives few SIFT matches
+  # between views far apart, and the landmarks pin the poses. 6 views: camera
+  # centres 0.45 % -> 0.20 % of their distance off. 0 = off.
+  landmark_tracks_max_error_px: 1.0
   # Extra feature_extractor options "Section.option=value"; they override the
   # preset and the options above.
   feature_extractor_args: []
