@@ -285,7 +285,7 @@ LandmarkTriangulation TriangulateLandmarks(
 
 // Removes the points whose every observation is an added track's keypoint
 // (index at or past first_added[image]); returns how many.
-int DropTracksOnlyIn(const std::map<int, int>& first_added, ColmapModel* model) {
+int DropAddedTrackPoints(const std::map<int, int>& first_added, ColmapModel* model) {
   int dropped = 0;
   for (auto it = model->points.begin(); it != model->points.end();) {
     const bool only_added =
@@ -605,7 +605,11 @@ nlohmann::json Reconstruct(const ImageSet& images,
 
   // Landmark tracks: the mapper again, with the landmarks among its matches.
   Json landmark_tracks = {{"used", false}};
-  if (!known_rig && options.landmark_tracks_max_error_px > 0.0) {
+  if (known_rig) {
+    landmark_tracks["skipped"] = "known-rig mode: the poses are given";
+  } else if (options.landmark_tracks_max_error_px <= 0.0) {
+    landmark_tracks["skipped"] = "reconstruct.landmark_tracks_max_error_px is 0";
+  } else {
     const std::optional<double> median = triangulation.MedianErrorPx();
     landmark_tracks["median_error_px"] = median ? Json(*median) : Json();
     landmark_tracks["max_error_px"] = options.landmark_tracks_max_error_px;
@@ -654,7 +658,7 @@ nlohmann::json Reconstruct(const ImageSet& images,
       landmark_tracks["seconds"] = SecondsSince(step_start);
       if (second && second->registered.size() >= sparse.registered.size()) {
         // The landmarks' own points are calibrate's 3D landmarks already.
-        const int dropped = DropTracksOnlyIn(first_added, &second->model);
+        const int dropped = DropAddedTrackPoints(first_added, &second->model);
         LogInfo("reconstruct: " + std::to_string(second->registered.size()) + "/" +
                 std::to_string(n) + " photos registered, " +
                 std::to_string(second->model.points.size()) + " points (" +

@@ -688,6 +688,8 @@ TEST_F(BadConfigTest, OutOfRange) {
   ExpectRejected({"--set", "fit.refine_levels=0"}, {"fit.refine_levels", ">= 1"});
   ExpectRejected({"--set", "fit.refine_landmark_share=-1"},
                  {"fit.refine_landmark_share", "[0, 1e6]"});
+  ExpectRejected({"--set", "reconstruct.landmark_tracks_max_error_px=-1"},
+                 {"reconstruct.landmark_tracks_max_error_px", ">= 0"});
 }
 
 // ---------------------------------------------------------------- COLMAP --
