@@ -115,6 +115,18 @@ void RunCase(const E2eCase& c) {
     EXPECT_EQ(refine["rounds"].size(), 1u);
     EXPECT_FALSE(fs::exists(work / "fit" / "refined.obj"));
   }
+  // Exact landmarks become tracks of the structure from motion (their median
+  // reprojection error is under reconstruct.landmark_tracks_max_error_px);
+  // a detector's are left out of it.
+  const Json reconstruct = ReadJsonFile(work / "reconstruct" / "manifest.json");
+  const Json& tracks = reconstruct["summary"]["landmark_tracks"];
+  EXPECT_EQ(tracks["used"], c.annotations) << tracks.dump();
+  if (c.annotations) {
+    // Their own points are calibrate's 3D landmarks already: left out of
+    // points.ply (all of them unless COLMAP merged one into a SIFT track).
+    EXPECT_GT(tracks["landmark_only_points_dropped"].get<int>(), 0) << tracks.dump();
+    EXPECT_LE(tracks["landmark_only_points_dropped"].get<int>(), tracks["tracks"].get<int>());
+  }
   // The oracle (O deformed onto the truth itself, in the truth's frame) is
   // the floor of C's per-vertex error: no photo set gives C more than it.
   ASSERT_TRUE(result["oracle_rmse_rel_face"].is_number()) << result.dump(2);
@@ -140,14 +152,14 @@ void RunCase(const E2eCase& c) {
 
 // The default run's end-to-end case: the sample model, a 12-view ring.
 TEST(E2eTest, SampleModelRing) {
-  // Regression bound, not the issue-8 target: measured param_mae 0.037 /
-  // 0.036 / 0.041 in three runs with the refinement's landmark share at 5
-  // (0.042-0.061 at 30 in the last release, 0.055-0.070 without the
-  // refinement; COLMAP's matching differs run to run), fitted_rmse_rel
-  // 0.10-0.11 %, C 0.29-0.30 % and the refined mesh 0.14 % on the face. The
-  // target 0.03 is not reached on this 800x600 case yet.
-  RunCase(
-      {"sample-ring", "sample_data/model", 11, "--views 12 --rig ring --size 800x600", 0.1, 0.005});
+  // Regression bound at twice the measured level: param_mae 0.025 / 0.023 /
+  // 0.024 in three runs since the landmarks are tracks of the structure from
+  // motion (reconstruct.landmark_tracks_max_error_px; 0.036-0.041 in the
+  // last release, whose bound was 0.1), fitted_rmse_rel 0.07 %, C 0.30 % and
+  // the refined mesh 0.13 % on the face. COLMAP's matching differs run to
+  // run; the slow suite asserts the issue-8 target 0.03 on its cases.
+  RunCase({"sample-ring", "sample_data/model", 11, "--views 12 --rig ring --size 800x600", 0.05,
+           0.005});
 }
 
 // Detected landmarks, the real photos' case: dlib's landmarks on the
@@ -157,8 +169,9 @@ TEST(E2eTest, SampleModelRing) {
 // and C comes from the points and the outline.
 TEST(E2eTest, SampleModelDetectedLandmarks) {
   // Regression bound: measured param_mae 0.099-0.109 in three runs (0.095-
-  // 0.101 at fit.tangential_weight 0.05), fitted_rmse_rel 0.18 %, C 0.45-0.46 %
-  // on the face; 7 of the 12 views have no dlib face and take their
+  // 0.101 at fit.tangential_weight 0.05; 0.095 / 0.101 / 0.107 in this
+  // release, whose landmark tracks skip these landmarks: 2-3 px), fitted_rmse_rel
+  // 0.18 %, C 0.45-0.46 % on the face; 7 of the 12 views have no dlib face and take their
   // neighbours' face box. With the landmark terms weighted as before (rays 20
   // x exp(-(e / 1 px)^2), the 3D landmarks at 1): 0.195, 0.39 %, 0.80 %.
   RunCase({"sample-detected", "sample_data/model", 12, "--views 12 --rig ring --size 800x600", 0.15,
