@@ -58,18 +58,23 @@ class Db {
   sqlite3* db_ = nullptr;
 };
 
+// The two tables as COLMAP 3.8 creates them.
+void CreateTables(Db* db) {
+  db->Exec(
+      "CREATE TABLE keypoints (image_id INTEGER PRIMARY KEY NOT NULL, rows INTEGER NOT NULL, "
+      "cols INTEGER NOT NULL, data BLOB)");
+  db->Exec(
+      "CREATE TABLE two_view_geometries (pair_id INTEGER PRIMARY KEY NOT NULL, rows INTEGER "
+      "NOT NULL, cols INTEGER NOT NULL, data BLOB, config INTEGER NOT NULL, F BLOB, E BLOB, "
+      "H BLOB, qvec BLOB, tvec BLOB)");
+}
+
 TEST(ColmapTracksTest, AppendsKeypointsAndMatchesForEveryPairThatSeesAPoint) {
   const auto dir = testing::MakeTempDir("colmap-tracks");
   const auto path = dir / "database.db";
   {
     Db db(path);
-    db.Exec(
-        "CREATE TABLE keypoints (image_id INTEGER PRIMARY KEY NOT NULL, rows INTEGER NOT NULL, "
-        "cols INTEGER NOT NULL, data BLOB)");
-    db.Exec(
-        "CREATE TABLE two_view_geometries (pair_id INTEGER PRIMARY KEY NOT NULL, rows INTEGER "
-        "NOT NULL, cols INTEGER NOT NULL, data BLOB, config INTEGER NOT NULL, F BLOB, E BLOB, "
-        "H BLOB, qvec BLOB, tvec BLOB)");
+    CreateTables(&db);
     // Images 1 and 2: two SIFT keypoints each (affine shape columns), one
     // verified match; image 3: one keypoint, no verified pair.
     const std::string keypoints = "INSERT INTO keypoints VALUES (?, ?, ?, ?)";
@@ -120,9 +125,7 @@ TEST(ColmapTracksTest, MissingImageIsAStageError) {
   const auto path = dir / "database.db";
   {
     Db db(path);
-    db.Exec(
-        "CREATE TABLE keypoints (image_id INTEGER PRIMARY KEY NOT NULL, rows INTEGER NOT NULL, "
-        "cols INTEGER NOT NULL, data BLOB)");
+    CreateTables(&db);
   }
   std::map<int, std::vector<std::optional<Eigen::Vector2d>>> points;
   points[5] = {Eigen::Vector2d(1, 2)};

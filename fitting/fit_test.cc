@@ -235,26 +235,17 @@ TEST(FitTest, WarmStartKeepsUnfittedParametersNeutral) {
 // A black box whose output steps: the wrapped generator sees alpha rounded
 // to multiples of `quantum` (a generator that reads its parameters with few
 // digits, or that does not move below some step).
-class QuantisedModel : public HeadModel {
+class QuantisedModel : public ForwardingModel {
  public:
-  QuantisedModel(const HeadModel& model, double quantum) : model_(model), quantum_(quantum) {}
-  std::string Kind() const override { return model_.Kind(); }
-  std::string Name() const override { return model_.Name(); }
-  std::filesystem::path Source() const override { return model_.Source(); }
-  const std::vector<ParamInfo>& Params() const override { return model_.Params(); }
-  int NumVertices() const override { return model_.NumVertices(); }
-  const Faces& GetFaces() const override { return model_.GetFaces(); }
-  const LandmarkMap& Landmarks() const override { return model_.Landmarks(); }
-  const Eigen::VectorXd& Importance() const override { return model_.Importance(); }
-  const ModelFrame& Frame() const override { return model_.Frame(); }
+  QuantisedModel(const HeadModel& model, double quantum)
+      : ForwardingModel(model), quantum_(quantum) {}
 
  protected:
   Vertices DoEvaluate(const Eigen::VectorXd& alpha) const override {
-    return model_.Evaluate((alpha / quantum_).array().round() * quantum_);
+    return inner().Evaluate((alpha / quantum_).array().round() * quantum_);
   }
 
  private:
-  const HeadModel& model_;
   double quantum_;
 };
 

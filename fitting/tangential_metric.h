@@ -51,34 +51,22 @@ TangentialMetric MakeTangentialMetric(const HeadModel& model, const Vertices& ba
 // Xi seen through a metric: Evaluate and Jacobian return P_i T_i(alpha) and
 // P dT/dalpha, everything else is the wrapped model's. Fitting this model to
 // P_i C'_i minimises sum_i omega_i |P_i (C'_i - T_i(alpha))|.
-class MetricModel : public HeadModel {
+class MetricModel : public ForwardingModel {
  public:
   // Both must outlive this object.
   MetricModel(const HeadModel& model, const TangentialMetric& metric)
-      : model_(model), metric_(metric) {}
+      : ForwardingModel(model), metric_(metric) {}
 
-  std::string Kind() const override { return model_.Kind(); }
-  std::string Name() const override { return model_.Name(); }
-  std::filesystem::path Source() const override { return model_.Source(); }
-  const std::vector<ParamInfo>& Params() const override { return model_.Params(); }
-  int NumVertices() const override { return model_.NumVertices(); }
-  const Faces& GetFaces() const override { return model_.GetFaces(); }
-  bool HasJacobian() const override { return model_.HasJacobian(); }
   Eigen::SparseMatrix<double> Jacobian(const Eigen::VectorXd& alpha) const override {
-    return metric_.Apply(model_.Jacobian(alpha));
+    return metric_.Apply(inner().Jacobian(alpha));
   }
-  const LandmarkMap& Landmarks() const override { return model_.Landmarks(); }
-  const Eigen::VectorXd& Importance() const override { return model_.Importance(); }
-  const ModelFrame& Frame() const override { return model_.Frame(); }
-  std::vector<int> WeldMap() const override { return model_.WeldMap(); }
 
  protected:
   Vertices DoEvaluate(const Eigen::VectorXd& alpha) const override {
-    return metric_.Apply(model_.Evaluate(alpha));
+    return metric_.Apply(inner().Evaluate(alpha));
   }
 
  private:
-  const HeadModel& model_;
   const TangentialMetric& metric_;
 };
 

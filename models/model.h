@@ -154,6 +154,42 @@ class HeadModel {
   mutable std::atomic<int64_t> evaluation_count_{0};
 };
 
+// A model that answers every question as `inner` does (which must outlive
+// it); a decorator derives from it and overrides what it changes, such as
+// the vertices (fitting's MetricModel).
+class ForwardingModel : public HeadModel {
+ public:
+  explicit ForwardingModel(const HeadModel& inner) : inner_(inner) {}
+
+  std::string Kind() const override { return inner_.Kind(); }
+  std::string Name() const override { return inner_.Name(); }
+  std::filesystem::path Source() const override { return inner_.Source(); }
+  const std::vector<ParamInfo>& Params() const override { return inner_.Params(); }
+  int NumVertices() const override { return inner_.NumVertices(); }
+  const Faces& GetFaces() const override { return inner_.GetFaces(); }
+  bool HasJacobian() const override { return inner_.HasJacobian(); }
+  Eigen::SparseMatrix<double> Jacobian(const Eigen::VectorXd& alpha) const override {
+    return inner_.Jacobian(alpha);
+  }
+  const LandmarkMap& Landmarks() const override { return inner_.Landmarks(); }
+  const Eigen::VectorXd& Importance() const override { return inner_.Importance(); }
+  const ModelFrame& Frame() const override { return inner_.Frame(); }
+  std::vector<int> WeldMap() const override { return inner_.WeldMap(); }
+  const TextureInfo* Texture() const override { return inner_.Texture(); }
+  std::vector<RenderPart> RenderParts(const Eigen::VectorXd& alpha) const override {
+    return inner_.RenderParts(alpha);
+  }
+
+ protected:
+  const HeadModel& inner() const { return inner_; }
+  Vertices DoEvaluate(const Eigen::VectorXd& alpha) const override {
+    return inner_.Evaluate(alpha);
+  }
+
+ private:
+  const HeadModel& inner_;
+};
+
 // Options that change which model is built from the files (config "model.*").
 struct ModelOptions {
   // LAD: include Head Size as a bone scale (spec section 10 step 5).
