@@ -758,6 +758,7 @@ nlohmann::json Reconstruct(const ImageSet& images,
                      {"unregistered", unregistered},
                      {"num_points", model.points.size()},
                      {"mean_reprojection_error", model.MeanReprojectionError()},
+                     {"landmark_tracks", landmark_tracks},
                      {"scale", scale.ToJson()},
                      {"colmap_model", model_dir.string()}});
 

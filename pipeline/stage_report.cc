@@ -82,6 +82,33 @@ std::string RefinementHtml(const Json& refine) {
          " % of the head height (RMS).</p>\n";
 }
 
+// One line on the cameras (reconstruct/cameras.json): how they were found,
+// how many photos registered, and whether the landmarks pinned them.
+std::string CamerasHtml(const Json& cameras) {
+  if (cameras.is_null() || !cameras.contains("num_registered")) return "";
+  const bool known_rig = cameras.value("mode", "") == "known-rig";
+  std::string html = std::string("<p>Cameras: ") +
+                     (known_rig ? "the given rig's poses" : "COLMAP's structure from motion") +
+                     ", " + std::to_string(cameras.value("num_registered", 0)) + " of " +
+                     std::to_string(cameras.value("num_images", 0)) + " photos registered, " +
+                     std::to_string(cameras.value("num_points", 0)) +
+                     " points, mean reprojection error " +
+                     Format("%.2f", cameras.value("mean_reprojection_error", 0.0)) + " px";
+  const Json tracks = cameras.value("landmark_tracks", Json());
+  if (tracks.is_object() && tracks.value("used", false)) {
+    html += "; the landmarks were tracks of it (median reprojection error " +
+            Format("%.2f", tracks.value("median_error_px", 0.0)) + " px)";
+  } else if (tracks.is_object() && tracks.value("skipped", Json()).is_string()) {
+    html += "; the landmarks were not used as tracks: " +
+            EscapeMarkup(tracks["skipped"].get<std::string>());
+    if (tracks.value("median_error_px", Json()).is_number()) {
+      html += " (median " + Format("%.2f", tracks["median_error_px"].get<double>()) +
+              " px, at most " + Format("%.2f", tracks.value("max_error_px", 0.0)) + ")";
+    }
+  }
+  return html + ".</p>\n";
+}
+
 // Optional JSON output of a stage: null when the stage did not complete.
 Json StageJson(const fs::path& work_dir, const std::string& stage, const std::string& file,
                StageContext* context) {
@@ -265,7 +292,7 @@ void RunReportStage(StageContext& context) {
     html << "<tr><td>" << stage << "</td><td>" << EscapeMarkup(status) << "</td><td>" << seconds
          << "</td></tr>\n";
   }
-  html << "</table>\n";
+  html << "</table>\n" << CamerasHtml(cameras);
 
   // Parameters.
   html << "<h2>Parameters</h2>\n";

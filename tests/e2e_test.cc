@@ -139,6 +139,9 @@ void RunCase(const E2eCase& c) {
   const std::string html = ReadFileToString(work / "report" / "index.html");
   EXPECT_NE(html.find(c.annotations ? "<p>Refinement: " : "<p>Refinement not run: landmark trust"),
             std::string::npos);
+  EXPECT_NE(html.find(c.annotations ? "the landmarks were tracks of it"
+                                    : "the landmarks were not used as tracks: median"),
+            std::string::npos);
   const Json cameras = ReadJsonFile(work / "reconstruct" / "cameras.json");
   int registered = 0;
   for (const auto& [name, camera] : cameras["images"].items()) {
