@@ -87,9 +87,10 @@ FitResult FitModel(const HeadModel& model, const Vertices& calibrated, const Fit
                      ": every vertex has zero fit weight (no importance or no parameter "
                      "moves any vertex); nothing to fit");
   }
-  // The linearisation above stays at the neutral alpha (phi and, below, the
-  // tangential metric); only the solver's starting point moves.
-  const Vertices neutral_vertices = problem.start_vertices;
+  // The tangential metric of the second pass below, like phi above, is built
+  // at the neutral alpha; a start_alpha moves only the solver's starting point.
+  const TangentialMetric metric = MakeTangentialMetric(
+      model, problem.start_vertices, options.tangential_weight, options.tangential_radius);
   if (start_alpha) {
     for (int k : problem.free_params) {
       problem.start_alpha[k] = std::clamp((*start_alpha)[k], 0.0, 1.0);
@@ -120,8 +121,6 @@ FitResult FitModel(const HeadModel& model, const Vertices& calibrated, const Fit
   // Second pass in the tangential metric, from the Euclidean optimum with
   // its pose held: the pose needs the tangential components (they fix
   // rotation and scale), alpha is better off without the untrusted ones.
-  const TangentialMetric metric = MakeTangentialMetric(
-      model, neutral_vertices, options.tangential_weight, options.tangential_radius);
   if (!metric.IsIdentity()) {
     const MetricModel seen(model, metric);
     FitProblem second;
