@@ -290,46 +290,39 @@ std::map<int, int> AppendColmapTracks(
     }
   }
   Statement read(db.Prepare("SELECT rows, data FROM two_view_geometries WHERE pair_id = ?"));
-  Statement update(
-      db.Prepare("UPDATE two_view_geometries SET rows = ?, data = ?, config = MAX(config, 2) "
-                 "WHERE pair_id = ?"));
-  Statement insert(
-      db.Prepare("INSERT INTO two_view_geometries (pair_id, rows, cols, data, config) VALUES (?, "
-                 "?, 2, ?, 2)"));
-  constexpr int64_t kMaxNumImages = 2147483647;  // COLMAP's pair id: id1 * this + id2
+  // A pair's existing row keeps its geometry (F, E, H) and becomes at least
+  // calibrated; a pair without one gets a calibrated row.
+  Statement write(db.Prepare(
+      "INSERT INTO two_view_geometries (pair_id, rows, cols, data, config) VALUES (?, ?, 2, ?, 2) "
+      "ON CONFLICT(pair_id) DO UPDATE SET rows = excluded.rows, data = excluded.data, "
+      "config = MAX(config, 2)"));
   for (auto a = points_by_image.begin(); a != points_by_image.end(); ++a) {
     for (auto b = std::next(a); b != points_by_image.end(); ++b) {
       // Ascending image ids: a's index first, as COLMAP stores the pair.
-      std::vector<uint32_t> matches;
+      std::vector<uint32_t> added;
       const size_t count = std::min(a->second.size(), b->second.size());
       for (size_t t = 0; t < count; ++t) {
         if (!a->second[t] || !b->second[t]) continue;
-        matches.push_back(static_cast<uint32_t>(first_added[a->first] + t));
-        matches.push_back(static_cast<uint32_t>(first_added[b->first] + t));
+        added.push_back(static_cast<uint32_t>(first_added[a->first] + t));
+        added.push_back(static_cast<uint32_t>(first_added[b->first] + t));
       }
-      if (matches.empty()) continue;
-      const int64_t pair_id = static_cast<int64_t>(a->first) * kMaxNumImages + b->first;
+      if (added.empty()) continue;
+      const int64_t pair_id = ColmapPairId(a->first, b->first);
+      std::vector<uint32_t> matches;  // the verified ones first
       sqlite3_reset(read.get());
       sqlite3_bind_int64(read.get(), 1, pair_id);
       if (sqlite3_step(read.get()) == SQLITE_ROW) {
         const int rows = sqlite3_column_int(read.get(), 0);
         const auto* data = static_cast<const uint32_t*>(sqlite3_column_blob(read.get(), 1));
-        std::vector<uint32_t> all(data, data + (data ? 2 * static_cast<size_t>(rows) : 0));
-        all.insert(all.end(), matches.begin(), matches.end());
-        sqlite3_reset(update.get());
-        sqlite3_bind_int(update.get(), 1, static_cast<int>(all.size() / 2));
-        sqlite3_bind_blob(update.get(), 2, all.data(), static_cast<int>(all.size() * 4),
-                          SQLITE_TRANSIENT);
-        sqlite3_bind_int64(update.get(), 3, pair_id);
-        step_done(update.get(), "two-view geometry " + std::to_string(pair_id));
-      } else {
-        sqlite3_reset(insert.get());
-        sqlite3_bind_int64(insert.get(), 1, pair_id);
-        sqlite3_bind_int(insert.get(), 2, static_cast<int>(matches.size() / 2));
-        sqlite3_bind_blob(insert.get(), 3, matches.data(), static_cast<int>(matches.size() * 4),
-                          SQLITE_TRANSIENT);
-        step_done(insert.get(), "two-view geometry " + std::to_string(pair_id));
+        if (data) matches.assign(data, data + 2 * static_cast<size_t>(rows));
       }
+      matches.insert(matches.end(), added.begin(), added.end());
+      sqlite3_reset(write.get());
+      sqlite3_bind_int64(write.get(), 1, pair_id);
+      sqlite3_bind_int(write.get(), 2, static_cast<int>(matches.size() / 2));
+      sqlite3_bind_blob(write.get(), 3, matches.data(),
+                        static_cast<int>(matches.size() * sizeof(uint32_t)), SQLITE_TRANSIENT);
+      step_done(write.get(), "two-view geometry " + std::to_string(pair_id));
     }
   }
   Statement commit(db.Prepare("COMMIT"));

@@ -5,6 +5,7 @@
 #define HEADFIT_CALIBRATION_COLMAP_RUNNER_H_
 
 #include <Eigen/Core>
+#include <cstdint>
 #include <filesystem>
 #include <map>
 #include <optional>
@@ -46,6 +47,12 @@ void WriteColmapDatabaseCamera(const std::filesystem::path& database, const Colm
 // Number of keypoints per image name, for diagnostics.
 std::vector<std::pair<std::string, int>> ReadColmapKeypointCounts(
     const std::filesystem::path& database);
+
+// COLMAP's id of the image pair (id1, id2), id1 < id2 (src/base/database.h).
+inline int64_t ColmapPairId(int image_id1, int image_id2) {
+  constexpr int64_t kMaxNumImages = 2147483647;
+  return static_cast<int64_t>(image_id1) * kMaxNumImages + image_id2;
+}
 
 // Adds tracks the mapper should use beside its feature matches:
 // `points_by_image` maps a database image id to its points (pixel positions

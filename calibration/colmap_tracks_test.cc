@@ -13,8 +13,6 @@
 namespace headfit {
 namespace {
 
-constexpr int64_t kMaxNumImages = 2147483647;
-
 class Db {
  public:
   explicit Db(const std::filesystem::path& path) { sqlite3_open(path.c_str(), &db_); }
@@ -84,7 +82,7 @@ TEST(ColmapTracksTest, AppendsKeypointsAndMatchesForEveryPairThatSeesAPoint) {
     db.Insert<uint32_t>(
         "INSERT INTO two_view_geometries (pair_id, rows, cols, data, config) "
         "VALUES (?, ?, ?, ?, 2)",
-        1 * kMaxNumImages + 2, 1, 2, std::vector<uint32_t>{0, 1});
+        ColmapPairId(1, 2), 1, 2, std::vector<uint32_t>{0, 1});
   }
   // Point 0 in all three images, point 1 in images 1 and 3 only.
   std::map<int, std::vector<std::optional<Eigen::Vector2d>>> points;
@@ -110,13 +108,13 @@ TEST(ColmapTracksTest, AppendsKeypointsAndMatchesForEveryPairThatSeesAPoint) {
 
   const std::string pairs =
       "SELECT rows, cols, config, data FROM two_view_geometries WHERE pair_id = ?";
-  EXPECT_EQ(db.Read<uint32_t>(pairs, 1 * kMaxNumImages + 2, &rows, &cols, &config),
+  EXPECT_EQ(db.Read<uint32_t>(pairs, ColmapPairId(1, 2), &rows, &cols, &config),
             (std::vector<uint32_t>{0, 1, 2, 2}));
   EXPECT_EQ(rows, 2);
-  EXPECT_EQ(db.Read<uint32_t>(pairs, 1 * kMaxNumImages + 3, &rows, &cols, &config),
+  EXPECT_EQ(db.Read<uint32_t>(pairs, ColmapPairId(1, 3), &rows, &cols, &config),
             (std::vector<uint32_t>{2, 1, 3, 2}));
   EXPECT_EQ(config, 2);  // a new pair is a calibrated one
-  EXPECT_EQ(db.Read<uint32_t>(pairs, 2 * kMaxNumImages + 3, &rows, &cols, &config),
+  EXPECT_EQ(db.Read<uint32_t>(pairs, ColmapPairId(2, 3), &rows, &cols, &config),
             (std::vector<uint32_t>{2, 1}));
 }
 
