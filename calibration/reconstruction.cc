@@ -219,8 +219,8 @@ struct SparseModel {
   std::vector<std::string> unregistered;
 };
 
-// Converts the binary model in `model_dir` to text in `text_dir` (the
-// workspace's copy) and reads it.
+// Converts the binary model in `model_dir` to text in `text_dir` (kept in
+// the workspace beside it) and reads it.
 SparseModel ReadSparseModel(const std::filesystem::path& executable,
                             const std::filesystem::path& model_dir,
                             const std::filesystem::path& text_dir, const ImageSet& images,
@@ -586,8 +586,8 @@ nlohmann::json Reconstruct(const ImageSet& images,
   }
   timings[known_rig ? "point_triangulator_s" : "mapper_s"] = SecondsSince(step_start);
 
-  const auto text_dir = colmap_dir / "text";
-  SparseModel sparse = ReadSparseModel(executable, model_dir, text_dir, images, colmap_name_of);
+  SparseModel sparse =
+      ReadSparseModel(executable, model_dir, colmap_dir / "text", images, colmap_name_of);
   LogInfo("reconstruct: " + std::to_string(sparse.registered.size()) + "/" + std::to_string(n) +
           " photos registered, " + std::to_string(sparse.model.points.size()) + " points, mean " +
           "reprojection error " + FormatDouble(sparse.model.MeanReprojectionError()) + " px");
@@ -648,7 +648,8 @@ nlohmann::json Reconstruct(const ImageSet& images,
         first_added = AppendColmapTracks(database, points_by_image);
         second_dir = RunMapper(executable, map, colmap_dir / "sparse_landmarks", n, &failure);
         if (!second_dir.empty()) {
-          second = ReadSparseModel(executable, second_dir, text_dir, images, colmap_name_of);
+          second = ReadSparseModel(executable, second_dir, colmap_dir / "text_landmarks", images,
+                                   colmap_name_of);
         }
       } catch (const std::runtime_error& error) {  // StageError, InputError
         failure = error.what();
@@ -677,8 +678,6 @@ nlohmann::json Reconstruct(const ImageSet& images,
                               : "it failed (" + failure + ")";
         LogWarning("reconstruct: the mapper with landmark tracks is not used: " + why);
         landmark_tracks["skipped"] = why;
-        // The text model is the first one again.
-        ReadSparseModel(executable, model_dir, text_dir, images, colmap_name_of);
       }
     }
   }
