@@ -31,6 +31,16 @@ double MaxError(const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
   return (a - b).cwiseAbs().maxCoeff();
 }
 
+// `vertices` with i.i.d. Gaussian noise of `sigma` on every coordinate.
+Vertices WithNoise(Vertices vertices, double sigma, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> normal(0.0, sigma);
+  for (Eigen::Index i = 0; i < vertices.rows(); ++i) {
+    for (int k = 0; k < 3; ++k) vertices(i, k) += normal(rng);
+  }
+  return vertices;
+}
+
 TEST(FitTest, ExactRecoveryLinearAllSolversOfIrlsFamily) {
   const auto model = MakeTestModel(TestModelSpec{});
   for (const std::string solver : {"ceres", "irls"}) {
@@ -96,13 +106,8 @@ TEST(FitTest, ExactRecoveryPiecewiseLinear) {
 TEST(FitTest, BoundedErrorUnderVertexNoise) {
   const auto model = MakeTestModel(TestModelSpec{});
   const Eigen::VectorXd truth = RandomAlpha(model->NumParams(), 7);
-  Vertices c = model->Evaluate(truth);
-  std::mt19937 rng(3);
   const double sigma = 0.2;  // model units; heads are ~200 tall, targets ~5-15
-  std::normal_distribution<double> normal(0.0, sigma);
-  for (Eigen::Index i = 0; i < c.rows(); ++i) {
-    for (int k = 0; k < 3; ++k) c(i, k) += normal(rng);
-  }
+  const Vertices c = WithNoise(model->Evaluate(truth), sigma, 3);
   FitOptions options;
   const FitResult r = FitModel(*model, c, options);
   for (int k = 0; k < model->NumParams(); ++k) {
@@ -146,12 +151,7 @@ TEST(FitTest, GradientDescentAndCeresReachTheSameOptimum) {
   spec.num_params = 6;
   const auto model = MakeTestModel(spec);
   const Eigen::VectorXd truth = RandomAlpha(model->NumParams(), 13);
-  Vertices c = model->Evaluate(truth);
-  std::mt19937 rng(1);
-  std::normal_distribution<double> normal(0.0, 0.5);
-  for (Eigen::Index i = 0; i < c.rows(); ++i) {
-    for (int k = 0; k < 3; ++k) c(i, k) += normal(rng);
-  }
+  const Vertices c = WithNoise(model->Evaluate(truth), 0.5, 1);
   FitOptions options;
   const FitResult ceres = FitModel(*model, c, options);
   options.solver = "irls";
@@ -194,12 +194,7 @@ TEST(FitTest, WarmStartReachesTheColdOptimumInFewerCalls) {
     spec.kind = kind;
     const auto model = MakeTestModel(spec);
     const Eigen::VectorXd truth = RandomAlpha(model->NumParams(), 23);
-    Vertices c = model->Evaluate(truth);
-    std::mt19937 rng(3);
-    std::normal_distribution<double> normal(0.0, 0.3);
-    for (Eigen::Index i = 0; i < c.rows(); ++i) {
-      for (int k = 0; k < 3; ++k) c(i, k) += normal(rng);
-    }
+    const Vertices c = WithNoise(model->Evaluate(truth), 0.3, 3);
     FitOptions options;
     options.estimate_pose = true;
     const FitResult cold = FitModel(*model, c, options);
@@ -258,12 +253,7 @@ TEST(FitTest, BlackBoxWithSteppedOutputStopsNearTheOptimum) {
   const auto inner = MakeTestModel(spec);
   const QuantisedModel model(*inner, 2e-3);
   const Eigen::VectorXd truth = RandomAlpha(model.NumParams(), 29);
-  Vertices c = inner->Evaluate(truth);
-  std::mt19937 rng(4);
-  std::normal_distribution<double> normal(0.0, 0.2);
-  for (Eigen::Index i = 0; i < c.rows(); ++i) {
-    for (int k = 0; k < 3; ++k) c(i, k) += normal(rng);
-  }
+  const Vertices c = WithNoise(inner->Evaluate(truth), 0.2, 4);
   FitOptions options;
   options.estimate_pose = true;
   const FitResult r = FitModel(model, c, options);
