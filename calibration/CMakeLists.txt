@@ -24,7 +24,8 @@ target_link_libraries(headfit_calibration
           Ceres::ceres dlib::dlib SQLite::SQLite3)
 
 headfit_add_test(NAME calibration_test
-  SOURCES colmap_model_test.cc colmap_tracks_test.cc face_mask_test.cc landmarks_test.cc
+  SOURCES colmap_model_test.cc colmap_tracks_test.cc face_mask_test.cc image_set_test.cc
+          landmarks_test.cc
           triangulation_test.cc metric_scale_test.cc head_segmentation_test.cc
   # headfit_render (a sibling module, test only): synthetic heads with a true
   # coverage mask for the segmentation accuracy tests; SQLite to build a

@@ -228,6 +228,64 @@ void WriteColmapDatabaseCamera(const std::filesystem::path& database, const Colm
   }
 }
 
+bool SetColmapCameraSharing(const std::filesystem::path& database, bool shared) {
+  Database db(database, true);
+  const std::string where = "COLMAP database " + database.string() + ": ";
+  auto step_done = [&](sqlite3_stmt* statement, const std::string& what) {
+    if (sqlite3_step(statement) != SQLITE_DONE) throw StageError(where + what + ": " + db.Error());
+  };
+  Statement begin(db.Prepare("BEGIN"));
+  step_done(begin.get(), "begin");
+  struct Row {
+    int image_id, camera_id, width, height;
+  };
+  std::vector<Row> rows;
+  {
+    Statement read(db.Prepare(
+        "SELECT images.image_id, images.camera_id, cameras.width, cameras.height FROM images "
+        "JOIN cameras ON images.camera_id = cameras.camera_id ORDER BY images.image_id"));
+    while (sqlite3_step(read.get()) == SQLITE_ROW) {
+      rows.push_back({sqlite3_column_int(read.get(), 0), sqlite3_column_int(read.get(), 1),
+                      sqlite3_column_int(read.get(), 2), sqlite3_column_int(read.get(), 3)});
+    }
+  }
+  if (rows.empty()) return true;
+  Statement assign(db.Prepare("UPDATE images SET camera_id = ? WHERE image_id = ?"));
+  const auto assign_camera = [&](int image_id, int camera_id) {
+    sqlite3_reset(assign.get());
+    sqlite3_bind_int(assign.get(), 1, camera_id);
+    sqlite3_bind_int(assign.get(), 2, image_id);
+    step_done(assign.get(), "camera of image " + std::to_string(image_id));
+  };
+  if (shared) {
+    for (const Row& row : rows) {
+      if (row.width != rows[0].width || row.height != rows[0].height) return false;  // rolled back
+    }
+    for (const Row& row : rows) assign_camera(row.image_id, rows[0].camera_id);
+  } else {
+    Statement copy(db.Prepare(
+        "INSERT INTO cameras (model, width, height, params, prior_focal_length) SELECT model, "
+        "width, height, params, prior_focal_length FROM cameras WHERE camera_id = ?"));
+    std::vector<int> used;
+    for (const Row& row : rows) {
+      if (std::find(used.begin(), used.end(), row.camera_id) == used.end()) {
+        used.push_back(row.camera_id);
+        continue;
+      }
+      sqlite3_reset(copy.get());
+      sqlite3_bind_int(copy.get(), 1, row.camera_id);
+      step_done(copy.get(), "copy of camera " + std::to_string(row.camera_id));
+      assign_camera(row.image_id, static_cast<int>(sqlite3_last_insert_rowid(db.db_)));
+    }
+  }
+  Statement unused(
+      db.Prepare("DELETE FROM cameras WHERE camera_id NOT IN (SELECT camera_id FROM images)"));
+  step_done(unused.get(), "unused cameras");
+  Statement commit(db.Prepare("COMMIT"));
+  step_done(commit.get(), "commit");
+  return true;
+}
+
 std::vector<std::pair<std::string, int>> ReadColmapKeypointCounts(
     const std::filesystem::path& database) {
   Database db(database, false);

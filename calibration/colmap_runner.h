@@ -44,6 +44,13 @@ std::vector<ColmapDatabaseImage> ReadColmapDatabaseImages(const std::filesystem:
 // COLMAP's pixel convention) and marks its focal length as known.
 void WriteColmapDatabaseCamera(const std::filesystem::path& database, const ColmapCamera& camera);
 
+// Reassigns the database's images to cameras, keeping features and matches:
+// shared, one camera for every image (the first image's); otherwise one
+// camera per image (copies of the camera each used, with its parameters and
+// prior). A shared camera needs every image to have the same size: when they
+// differ nothing changes and it returns false. One transaction.
+bool SetColmapCameraSharing(const std::filesystem::path& database, bool shared);
+
 // Number of keypoints per image name, for diagnostics.
 std::vector<std::pair<std::string, int>> ReadColmapKeypointCounts(
     const std::filesystem::path& database);

@@ -89,6 +89,7 @@ Scene RenderScene(const std::string& name, int num_views, double arc_deg) {
   Scene scene;
   scene.dir = testing::MakeTempDir(name);
   scene.images.photos_dir = scene.dir;
+  scene.images.image_dir = scene.dir;
   const SolidTexture texture;
   // Landmarks on the hemisphere facing the rig (z < 0), a 12 x 6 grid cut to 68.
   for (int i = 0; i < kNumLandmarks; ++i) {
@@ -310,6 +311,7 @@ TEST(ReconstructTest, TooFewRegisteredIsAClearError) {
   const auto dir = testing::MakeTempDir("blank-scene");
   ImageSet set;
   set.photos_dir = dir;
+  set.image_dir = dir;
   for (int v = 0; v < 3; ++v) {
     const std::string name = "blank_" + std::to_string(v) + ".png";
     WriteImageAtomic(dir / name, cv::Mat(120, 160, CV_8UC3, cv::Scalar(90, 90, 90)));

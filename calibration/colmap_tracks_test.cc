@@ -1,5 +1,5 @@
-// AppendColmapTracks on a database with COLMAP 3.8's keypoints and
-// two_view_geometries tables (the only ones it touches).
+// AppendColmapTracks and SetColmapCameraSharing on a database with COLMAP
+// 3.8's tables (only those they touch).
 #include <gtest/gtest.h>
 #include <sqlite3.h>
 
@@ -128,6 +128,76 @@ TEST(ColmapTracksTest, MissingImageIsAStageError) {
   std::map<int, std::vector<std::optional<Eigen::Vector2d>>> points;
   points[5] = {Eigen::Vector2d(1, 2)};
   EXPECT_THROW(AppendColmapTracks(path, points), StageError);
+}
+
+// COLMAP 3.8's cameras and images tables (the columns the sharing reads).
+void CreateCameraTables(Db* db) {
+  db->Exec(
+      "CREATE TABLE cameras (camera_id INTEGER PRIMARY KEY AUTOINCREMENT NOT NULL, model "
+      "INTEGER NOT NULL, width INTEGER NOT NULL, height INTEGER NOT NULL, params BLOB, "
+      "prior_focal_length INTEGER NOT NULL)");
+  db->Exec(
+      "CREATE TABLE images (image_id INTEGER PRIMARY KEY AUTOINCREMENT NOT NULL, name TEXT NOT "
+      "NULL UNIQUE, camera_id INTEGER NOT NULL)");
+}
+
+// camera_id of each image, by image id; and the number of camera rows.
+std::vector<int> CameraOfImages(const std::filesystem::path& path, int* num_cameras) {
+  sqlite3* db = nullptr;
+  sqlite3_open(path.c_str(), &db);
+  std::vector<int> cameras;
+  sqlite3_stmt* statement = nullptr;
+  sqlite3_prepare_v2(db, "SELECT camera_id FROM images ORDER BY image_id", -1, &statement,
+                     nullptr);
+  while (sqlite3_step(statement) == SQLITE_ROW) cameras.push_back(sqlite3_column_int(statement, 0));
+  sqlite3_finalize(statement);
+  sqlite3_prepare_v2(db, "SELECT COUNT(*), COUNT(DISTINCT params) FROM cameras", -1, &statement,
+                     nullptr);
+  sqlite3_step(statement);
+  *num_cameras = sqlite3_column_int(statement, 0);
+  EXPECT_EQ(sqlite3_column_int(statement, 1), 1);  // the copies carry the same parameters
+  sqlite3_finalize(statement);
+  sqlite3_close(db);
+  return cameras;
+}
+
+TEST(ColmapCameraSharingTest, OnePerImageAndBackToOneShared) {
+  const auto dir = testing::MakeTempDir("colmap-cameras");
+  const auto path = dir / "database.db";
+  {
+    Db db(path);
+    CreateCameraTables(&db);
+    db.Exec("INSERT INTO cameras VALUES (1, 2, 800, 600, x'0102', 1)");
+    db.Exec("INSERT INTO images VALUES (1, 'a.jpg', 1), (2, 'b.jpg', 1), (3, 'c.jpg', 1)");
+  }
+  int num_cameras = 0;
+  ASSERT_TRUE(SetColmapCameraSharing(path, /*shared=*/false));
+  const std::vector<int> per_image = CameraOfImages(path, &num_cameras);
+  ASSERT_EQ(per_image.size(), 3u);
+  EXPECT_EQ(num_cameras, 3);
+  EXPECT_EQ(per_image[0], 1);  // the first image keeps its camera
+  EXPECT_NE(per_image[1], per_image[0]);
+  EXPECT_NE(per_image[2], per_image[1]);
+  EXPECT_NE(per_image[2], per_image[0]);
+
+  ASSERT_TRUE(SetColmapCameraSharing(path, /*shared=*/true));
+  EXPECT_EQ(CameraOfImages(path, &num_cameras), (std::vector<int>{1, 1, 1}));
+  EXPECT_EQ(num_cameras, 1);  // the others are gone, not left unused
+}
+
+TEST(ColmapCameraSharingTest, PhotosOfDifferentSizesCannotShare) {
+  const auto dir = testing::MakeTempDir("colmap-cameras-sizes");
+  const auto path = dir / "database.db";
+  {
+    Db db(path);
+    CreateCameraTables(&db);
+    db.Exec("INSERT INTO cameras VALUES (1, 2, 1000, 1000, x'01', 0), (2, 2, 998, 1000, x'01', 0)");
+    db.Exec("INSERT INTO images VALUES (1, 'a.jpg', 1), (2, 'b.jpg', 2)");
+  }
+  EXPECT_FALSE(SetColmapCameraSharing(path, /*shared=*/true));
+  int num_cameras = 0;
+  EXPECT_EQ(CameraOfImages(path, &num_cameras), (std::vector<int>{1, 2}));  // unchanged
+  EXPECT_EQ(num_cameras, 2);
 }
 
 }  // namespace

@@ -1,6 +1,7 @@
 #include "calibration/image_set.h"
 
 #include <cmath>
+#include <cstdio>
 
 #include "core/error.h"
 #include "core/file_util.h"
@@ -20,6 +21,46 @@ const PhotoInfo* ImageSet::Find(const std::string& name) const {
     if (image.name == name) return &image;
   }
   return nullptr;
+}
+
+CameraSharing PhotosShareOneCamera(const ImageSet& images) {
+  if (images.images.empty()) return {true, "no photos"};
+  const PhotoInfo& first = images.images.front();
+  const auto size = [](const PhotoInfo& p) {
+    return std::to_string(p.width) + "x" + std::to_string(p.height);
+  };
+  const auto camera = [](const PhotoInfo& p) {
+    std::string text = p.camera_make + " " + p.camera_model;
+    if (p.exif_focal_mm) {
+      char focal[32];
+      std::snprintf(focal, sizeof(focal), "%.4g", *p.exif_focal_mm);
+      text += std::string(" at ") + focal + " mm";
+    }
+    return text;
+  };
+  for (const PhotoInfo& photo : images.images) {
+    if (photo.width != first.width || photo.height != first.height) {
+      return {false, "photos of different sizes (" + first.name + " " + size(first) + ", " +
+                         photo.name + " " + size(photo) + ")"};
+    }
+    if (camera(photo) != camera(first)) {
+      return {false, "EXIF names different cameras or zoom settings (" + first.name + ": " +
+                         camera(first) + ", " + photo.name + ": " + camera(photo) + ")"};
+    }
+    if (photo.intrinsics.has_value() != first.intrinsics.has_value() ||
+        (photo.intrinsics &&
+         (photo.intrinsics->fx != first.intrinsics->fx ||
+          photo.intrinsics->fy != first.intrinsics->fy ||
+          photo.intrinsics->cx != first.intrinsics->cx ||
+          photo.intrinsics->cy != first.intrinsics->cy))) {
+      return {false, "the sidecar gives different intrinsics (" + first.name + ", " +
+                         photo.name + ")"};
+    }
+  }
+  const bool has_exif = !first.camera_make.empty() || !first.camera_model.empty() ||
+                        first.exif_focal_mm.has_value();
+  return {true, "all " + std::to_string(images.images.size()) + " photos are " + size(first) +
+                    (has_exif ? " from " + camera(first) : " with no EXIF camera")};
 }
 
 Eigen::Matrix4d Matrix4dFromJson(const Json& json, const std::string& source) {
@@ -55,6 +96,7 @@ ImageSet ReadImageSet(const std::filesystem::path& path) {
   }
   ImageSet set;
   set.photos_dir = json.value("photos_dir", std::string());
+  set.image_dir = json.value("image_dir", set.photos_dir.string());
   if (!json.contains("images") || !json.at("images").is_array()) {
     throw InputError(path.string() + ": \"images\" must be a list");
   }
@@ -64,7 +106,8 @@ ImageSet ReadImageSet(const std::filesystem::path& path) {
     const std::string source = path.string() + ": image '" + photo.name + "'";
     if (photo.name.empty()) throw InputError(path.string() + ": an image has no name");
     photo.path = entry.value("path", std::string());
-    if (photo.path.empty()) photo.path = set.photos_dir / photo.name;
+    if (photo.path.empty()) photo.path = set.image_dir / photo.name;
+    photo.source_path = entry.value("source_path", photo.path.string());
     photo.width = entry.value("width", 0);
     photo.height = entry.value("height", 0);
     if (photo.width <= 0 || photo.height <= 0) throw InputError(source + ": bad width/height");
@@ -85,6 +128,14 @@ ImageSet ReadImageSet(const std::filesystem::path& path) {
       }
       photo.intrinsics = k;
       if (!photo.focal_px) photo.focal_px = 0.5 * (k.fx + k.fy);
+    }
+    if (entry.contains("exif") && entry.at("exif").is_object()) {
+      const Json& exif = entry.at("exif");
+      photo.camera_make = exif.value("make", std::string());
+      photo.camera_model = exif.value("model", std::string());
+      if (exif.contains("focal_mm") && exif.at("focal_mm").is_number()) {
+        photo.exif_focal_mm = exif.at("focal_mm").get<double>();
+      }
     }
     if (entry.contains("camera_from_world") && !entry.at("camera_from_world").is_null()) {
       photo.camera_from_world =

@@ -16,7 +16,10 @@ namespace headfit {
 
 struct PhotoInfo {
   std::string name;            // file name, unique within the set
-  std::filesystem::path path;  // absolute
+  std::filesystem::path path;  // absolute, upright pixels, inside ImageSet::image_dir
+  // The user's file (differs from `path` for a photo stored turned); its
+  // annotations (.pts) lie beside it.
+  std::filesystem::path source_path;
   int width = 0;
   int height = 0;
   std::optional<double> focal_px;  // from EXIF or the sidecar
@@ -24,15 +27,32 @@ struct PhotoInfo {
   std::optional<CameraIntrinsics> intrinsics;
   // Known pose (known-rig mode), when the sidecar gives it.
   std::optional<Eigen::Matrix4d> camera_from_world;
+  // What EXIF says of the camera (empty / nullopt when it says nothing).
+  std::string camera_make;
+  std::string camera_model;
+  std::optional<double> exif_focal_mm;
 };
 
 struct ImageSet {
-  std::filesystem::path photos_dir;
+  std::filesystem::path photos_dir;  // the user's photo folder
+  // The one folder holding every photo upright under its name (the photo
+  // folder, or ingest's upright copies when a photo was stored turned).
+  std::filesystem::path image_dir;
   std::vector<PhotoInfo> images;
 
   bool AllPosesKnown() const;  // every image has intrinsics and a pose
   const PhotoInfo* Find(const std::string& name) const;
 };
+
+// Whether the photos look like one camera at one zoom setting: the same
+// pixel size, and the same EXIF make, model and focal length (all absent
+// counts as the same), and the same sidecar intrinsics where given.
+// `reason` says what decided it, for the manifest and the log.
+struct CameraSharing {
+  bool shared = true;
+  std::string reason;
+};
+CameraSharing PhotosShareOneCamera(const ImageSet& images);
 
 // Reads images.json; throws InputError naming the file and the entry.
 ImageSet ReadImageSet(const std::filesystem::path& path);

@@ -60,9 +60,11 @@ TEST(LandmarkDetectorTest, MissingModelIsAClearError) {
 ImageSet OnePhoto(const std::filesystem::path& path, int width, int height) {
   ImageSet set;
   set.photos_dir = path.parent_path();
+  set.image_dir = set.photos_dir;
   PhotoInfo photo;
   photo.name = path.filename().string();
   photo.path = path;
+  photo.source_path = path;
   photo.width = width;
   photo.height = height;
   set.images.push_back(photo);

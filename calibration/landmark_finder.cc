@@ -53,7 +53,7 @@ nlohmann::json FindLandmarks(const ImageSet& images, const LandmarksOptions& opt
   Progress progress("landmarks", n);
   for (int i = 0; i < n; ++i) {
     const PhotoInfo& photo = images.images[i];
-    const auto annotation = FindAnnotationFile(photo.path);
+    const auto annotation = FindAnnotationFile(photo.source_path);
     if (options.backend == "truth") {
       const auto it = truth.find(photo.name);
       if (it == truth.end()) {
@@ -63,8 +63,10 @@ nlohmann::json FindLandmarks(const ImageSet& images, const LandmarksOptions& opt
       }
     } else if (options.backend == "file" || (options.backend == "auto" && annotation)) {
       if (!annotation) {
-        throw InputError(photo.path.string() + ": landmarks.backend is 'file' but there is no " +
-                         photo.path.stem().string() + ".pts or " + photo.path.stem().string() +
+        throw InputError(photo.source_path.string() +
+                         ": landmarks.backend is 'file' but there is no " +
+                         photo.source_path.stem().string() + ".pts or " +
+                         photo.source_path.stem().string() +
                          ".landmarks.json beside it");
       }
       found[i] = ReadAnnotationFile(*annotation);

@@ -307,6 +307,8 @@ int DropAddedTrackPoints(const std::map<int, int>& first_added, ColmapModel* mod
 
 void ReconstructOptions::Check() const {
   CheckOption(!colmap.empty(), "reconstruct.colmap", "must not be empty");
+  CheckOption(single_camera == "auto" || single_camera == "true" || single_camera == "false",
+              "reconstruct.single_camera", "must be auto, true or false, not '" + single_camera + "'");
   CheckOption(preset == "face-capture" || preset == "default", "reconstruct.preset",
               "must be face-capture or default, not '" + preset + "'");
   CheckOption(camera_model == "SIMPLE_PINHOLE" || camera_model == "PINHOLE" ||
@@ -334,7 +336,7 @@ ReconstructOptions ReconstructOptions::FromConfig(const Config& config) {
   o.colmap = config.GetString("reconstruct.colmap");
   o.preset = config.GetString("reconstruct.preset");
   o.camera_model = config.GetString("reconstruct.camera_model");
-  o.single_camera = config.GetBool("reconstruct.single_camera");
+  o.single_camera = config.GetString("reconstruct.single_camera");
   o.use_known_poses = config.GetBool("reconstruct.use_known_poses");
   o.use_masks = config.GetBool("reconstruct.use_masks");
   o.mask_dilation = config.GetDouble("reconstruct.mask_dilation");
@@ -383,7 +385,7 @@ nlohmann::json Reconstruct(const ImageSet& images,
   std::filesystem::remove_all(colmap_dir);
   std::filesystem::create_directories(colmap_dir);
   const auto database = colmap_dir / "database.db";
-  const auto image_root = images.photos_dir;
+  const auto image_root = images.image_dir;
   std::string image_list;
   std::vector<std::string> names;
   for (const auto& photo : images.images) names.push_back(photo.name);
@@ -434,6 +436,19 @@ nlohmann::json Reconstruct(const ImageSet& images,
   bool shared_prior = all_focal_known;
   for (const auto& k : priors) shared_prior = shared_prior && SameIntrinsics(k, priors[0]);
   const std::string camera_model = known_rig ? "PINHOLE" : options.camera_model;
+  // One shared camera or one per photo: a rig of several cameras, or
+  // photos of different sizes, in one shared camera register 2 of 6.
+  bool single_camera = options.single_camera == "true";
+  Json camera_sharing = {{"option", options.single_camera}};
+  if (options.single_camera == "auto") {
+    const CameraSharing sharing = PhotosShareOneCamera(images);
+    single_camera = sharing.shared;
+    camera_sharing["reason"] = sharing.reason;
+  } else {
+    camera_sharing["reason"] = "reconstruct.single_camera is " + options.single_camera;
+  }
+  LogInfo(std::string("reconstruct: ") + (single_camera ? "one shared camera" : "one camera per photo") +
+          " (" + camera_sharing["reason"].get<std::string>() + ")");
 
   const std::string seed = std::to_string(options.random_seed);
   const std::string threads = std::to_string(options.num_threads);
@@ -447,15 +462,15 @@ nlohmann::json Reconstruct(const ImageSet& images,
       {"SiftExtraction.num_threads", threads},
       {"SiftExtraction.max_image_size", std::to_string(options.max_image_size)},
       {"SiftExtraction.max_num_features", std::to_string(options.max_num_features)}};
-  const bool update_database_cameras = all_focal_known && !(shared_prior && options.single_camera);
-  if (shared_prior && options.single_camera) {
+  const bool update_database_cameras = all_focal_known && !(shared_prior && single_camera);
+  if (shared_prior && single_camera) {
     SetArg(&extract, "ImageReader.single_camera", "1");
     SetArg(&extract, "ImageReader.camera_params",
            JoinParams(ColmapParams(camera_model, priors[0])));
   } else if (update_database_cameras) {
     SetArg(&extract, "ImageReader.single_camera_per_image", "1");
   } else {
-    SetArg(&extract, "ImageReader.single_camera", options.single_camera ? "1" : "0");
+    SetArg(&extract, "ImageReader.single_camera", single_camera ? "1" : "0");
   }
   if (options.use_masks) SetArg(&extract, "ImageReader.mask_path", (colmap_dir / "masks").string());
   if (options.preset == "face-capture") {
@@ -517,6 +532,7 @@ nlohmann::json Reconstruct(const ImageSet& images,
   const auto sparse_dir = colmap_dir / "sparse";
   std::filesystem::create_directories(sparse_dir);
   std::filesystem::path model_dir;
+  SparseModel sparse;
   step_start = Clock::now();
   ColmapArgs map = {{"random_seed", seed},
                     {"database_path", database.string()},
@@ -555,6 +571,7 @@ nlohmann::json Reconstruct(const ImageSet& images,
     ApplyUserArgs(&map, options.mapper_args, "reconstruct.mapper_args");
     LogInfo("reconstruct: triangulating with the known poses (known-rig mode)");
     RunColmap(executable, "point_triangulator", map, "triangulation", "Triangulating image #", n);
+    sparse = ReadSparseModel(executable, model_dir, colmap_dir / "text", images, colmap_name_of);
   } else {
     if (options.preset == "face-capture") {
       // Few, close views of a small object: accept weaker initial pairs and
@@ -574,7 +591,51 @@ nlohmann::json Reconstruct(const ImageSet& images,
     LogInfo("reconstruct: structure from motion (COLMAP mapper)");
     std::string mapper_failure;
     model_dir = RunMapper(executable, map, sparse_dir, n, &mapper_failure);
-    if (model_dir.empty()) {
+    std::optional<SparseModel> first;
+    if (!model_dir.empty()) {
+      first = ReadSparseModel(executable, model_dir, colmap_dir / "text", images, colmap_name_of);
+    }
+    const int first_registered = first ? static_cast<int>(first->registered.size()) : 0;
+    if (options.single_camera == "auto" && first_registered < n) {
+      // The other choice once, on the same features and matches.
+      Json retry = {{"single_camera", !single_camera},
+                    {"first_registered", first_registered},
+                    {"used", false}};
+      if (!SetColmapCameraSharing(database, !single_camera)) {
+        retry["skipped"] = "photos of different sizes cannot share one camera";
+      } else {
+        LogInfo("reconstruct: " + std::to_string(first_registered) + "/" + std::to_string(n) +
+                " photos registered with " +
+                (single_camera ? "one shared camera" : "one camera per photo") +
+                "; the mapper again with " +
+                (single_camera ? "one camera per photo" : "one shared camera"));
+        std::string failure;
+        const std::filesystem::path other_dir =
+            RunMapper(executable, map, colmap_dir / "sparse_other_cameras", n, &failure);
+        std::optional<SparseModel> other;
+        if (!other_dir.empty()) {
+          other = ReadSparseModel(executable, other_dir, colmap_dir / "text_other_cameras", images,
+                                  colmap_name_of);
+        }
+        const int other_registered = other ? static_cast<int>(other->registered.size()) : 0;
+        retry["registered"] = other_registered;
+        if (other_registered > first_registered) {
+          first = std::move(other);
+          model_dir = other_dir;
+          mapper_failure = failure;
+          single_camera = !single_camera;
+          retry["used"] = true;
+          camera_sharing["reason"] = camera_sharing["reason"].get<std::string>() +
+                                     "; the other choice registered more photos (" +
+                                     std::to_string(other_registered) + " against " +
+                                     std::to_string(first_registered) + ")";
+        } else {
+          SetColmapCameraSharing(database, single_camera);  // as the kept model saw it
+        }
+      }
+      camera_sharing["retry"] = retry;
+    }
+    if (!first) {
       throw StageError(
           "COLMAP registered no photos of " + JoinNames(names) +
           ": no initial pair could be matched. Try more photos with more overlap (15-30 "
@@ -583,11 +644,11 @@ nlohmann::json Reconstruct(const ImageSet& images,
           (mapper_failure.empty() ? std::string() : " (" + mapper_failure + ")"));
     }
     if (!mapper_failure.empty()) LogWarning(mapper_failure);
+    sparse = std::move(*first);
   }
+  camera_sharing["single_camera"] = single_camera;
   timings[known_rig ? "point_triangulator_s" : "mapper_s"] = SecondsSince(step_start);
 
-  SparseModel sparse =
-      ReadSparseModel(executable, model_dir, colmap_dir / "text", images, colmap_name_of);
   LogInfo("reconstruct: " + std::to_string(sparse.registered.size()) + "/" + std::to_string(n) +
           " photos registered, " + std::to_string(sparse.model.points.size()) + " points, mean " +
           "reprojection error " + FormatDouble(sparse.model.MeanReprojectionError()) + " px");
@@ -758,6 +819,7 @@ nlohmann::json Reconstruct(const ImageSet& images,
                      {"num_points", model.points.size()},
                      {"mean_reprojection_error", model.MeanReprojectionError()},
                      {"landmark_tracks", landmark_tracks},
+                     {"camera_sharing", camera_sharing},
                      {"scale", scale.ToJson()},
                      {"colmap_model", model_dir.string()}});
 
@@ -816,6 +878,7 @@ nlohmann::json Reconstruct(const ImageSet& images,
               {"mean_reprojection_error_px", model.MeanReprojectionError()},
               {"num_landmarks3d", num_landmarks3d},
               {"landmark_tracks", landmark_tracks},
+              {"camera_sharing", camera_sharing},
               {"keypoints", keypoints},
               {"scale", scale.ToJson()},
               {"timings", timings}};

@@ -28,8 +28,10 @@ struct ReconstructOptions {
   std::string preset = "face-capture";
   // COLMAP camera model: SIMPLE_PINHOLE, PINHOLE, SIMPLE_RADIAL, RADIAL, OPENCV.
   std::string camera_model = "SIMPLE_RADIAL";
-  // All photos come from one camera with one zoom setting.
-  bool single_camera = true;
+  // "auto": one shared camera when PhotosShareOneCamera (same size, same
+  // EXIF camera and focal length), one per photo otherwise, and the other
+  // choice once when not every photo registers; "true" / "false" force it.
+  std::string single_camera = "auto";
   // Known-rig mode when images.json gives every photo's intrinsics and pose.
   bool use_known_poses = true;
   // Restrict features to a dilated hull of the landmarks.

@@ -71,8 +71,13 @@ reconstruct:
   preset: "face-capture"
   # COLMAP camera model: SIMPLE_PINHOLE, PINHOLE, SIMPLE_RADIAL, RADIAL, OPENCV.
   camera_model: "SIMPLE_RADIAL"
-  # All photos were taken by one camera at one zoom setting.
-  single_camera: true
+  # auto | true | false. auto: one shared camera when every photo has the
+  # same size and the same EXIF make, model and focal length (a phone, or
+  # synthetic renders), one camera per photo otherwise (a rig of several
+  # cameras: sharing one registers few of its photos); when not every photo
+  # registers, the mapper runs once more with the other choice and the model
+  # that registers more is kept. cameras.json says which and why.
+  single_camera: "auto"
   # Known-rig mode when ingest gives every photo's intrinsics and pose:
   # triangulate with the poses fixed instead of solving them.
   use_known_poses: true

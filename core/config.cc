@@ -97,6 +97,11 @@ void MergeInto(Json* target, const Json& source, const std::string& prefix,
       MergeInto(&current, it.value(), key, origin, define_new);
       continue;
     }
+    if (current.is_string() && it.value().is_boolean()) {
+      // A choice such as "auto" | "true" | "false" also takes YAML's booleans.
+      current = it.value().get<bool>() ? "true" : "false";
+      continue;
+    }
     if (!Compatible(current, it.value())) {
       throw InputError(origin + ": option '" + key + "' must be " + TypeName(current) + ", got " +
                        TypeName(it.value()));

@@ -41,4 +41,18 @@ bool ProcessAlive(pid_t pid) {
   return paren == std::string::npos || line.size() < paren + 3 || line[paren + 2] != 'Z';
 }
 
+std::string WithExifOrientation(const std::string& jpeg, int orientation) {
+  // Big-endian TIFF header, IFD0 at offset 8 with one SHORT entry (0x0112),
+  // no next IFD.
+  std::string tiff("MM\0*\0\0\0\x08\0\x01\x01\x12\0\x03\0\0\0\x01", 18);
+  tiff += static_cast<char>(0);
+  tiff += static_cast<char>(orientation);
+  tiff += std::string(6, '\0');
+  const std::string payload = std::string("Exif\0\0", 6) + tiff;
+  std::string app1("\xff\xe1", 2);
+  app1 += static_cast<char>((payload.size() + 2) >> 8);
+  app1 += static_cast<char>((payload.size() + 2) & 255);
+  return jpeg.substr(0, 2) + app1 + payload + jpeg.substr(2);
+}
+
 }  // namespace headfit::testing

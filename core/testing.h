@@ -20,6 +20,9 @@ bool RunningUnderCi();
 // True while process `pid` runs; a zombie (exited, not yet reaped by its
 // parent) counts as gone, as it does for a test waiting for a process to end.
 bool ProcessAlive(pid_t pid);
+// `jpeg` (a JFIF/EXIF-less JPEG file's bytes) with an APP1 EXIF segment
+// holding only IFD0's Orientation tag, as a phone stores a turned photo.
+std::string WithExifOrientation(const std::string& jpeg, int orientation);
 
 }  // namespace headfit::testing
 

@@ -1,5 +1,6 @@
-// `headfit eval WORK_DIR --truth PHOTOS_DIR/truth.json`: compare a workspace
-// with the ground truth of synthetic photos; writes WORK_DIR/eval.json.
+// `headfit eval WORK_DIR [--truth PHOTOS_DIR/truth.json]`: how well the fit
+// explains the photos (pipeline/quality.h, always) and, for synthetic photos,
+// the comparison with their ground truth; writes WORK_DIR/eval.json.
 #include <CLI/CLI.hpp>
 #include <cstdio>
 #include <iostream>
@@ -10,6 +11,8 @@
 #include "core/log.h"
 #include "pipeline/cli_util.h"
 #include "pipeline/commands.h"
+#include "pipeline/quality.h"
+#include "pipeline/workspace.h"
 #include "pipeline/stage.h"
 #include "render/evaluation.h"
 
@@ -28,20 +31,20 @@ std::string Figure(const Json& value, const std::string& units = "") {
 
 int RunEvalCommand(const Args& args) {
   CLI::App app(
-      "Compare WORK_DIR's results with the ground truth written by `headfit "
-      "synth`:\n"
-      "parameter errors (fit/params.json), and RMSE of T(alpha_hat) "
-      "(fit/fitted.obj)\n"
-      "and of C (calibrate/calibrated.obj) against truth.obj, overall, "
-      "relative to\n"
-      "the head height and per region. Writes WORK_DIR/eval.json. Missing "
-      "stage\n"
-      "outputs are reported (figures null), not guessed.",
+      "How well WORK_DIR's fit explains its photos, without ground truth: per view\n"
+      "the fitted T(alpha)'s landmarks against the photo's (inner points and jaw\n"
+      "apart, in pixels and as a fraction of the outer-eye distance) and its\n"
+      "silhouette against the head mask (IoU), with a verdict.\n"
+      "With --truth (written by `headfit synth`), also the parameter errors\n"
+      "(fit/params.json), and RMSE of T(alpha_hat) (fit/fitted.obj) and of C\n"
+      "(calibrate/calibrated.obj) against truth.obj, overall, relative to the head\n"
+      "height and per region. Writes WORK_DIR/eval.json. Missing stage outputs\n"
+      "are reported (figures null), not guessed.",
       "eval");
   std::string work_dir, truth_path;
   CommonOptions common;
   app.add_option("WORK_DIR", work_dir, "Workspace folder")->required();
-  app.add_option("--truth", truth_path, "truth.json written by headfit synth")->required();
+  app.add_option("--truth", truth_path, "truth.json written by headfit synth");
   bool oracle = false;
   app.add_flag("--oracle", oracle,
                "Also deform O onto the truth itself (its whole surface and its landmark "
@@ -53,9 +56,24 @@ int RunEvalCommand(const Args& args) {
   ApplyVerbosity(common);
   if (!fs::is_directory(work_dir)) throw InputError(work_dir + ": workspace does not exist");
   const Config config = LoadConfig(common);
+  if (truth_path.empty()) {
+    if (oracle) throw InputError("--oracle needs --truth");
+    const WorkspaceInfo info = ReadWorkspaceInfo(work_dir);
+    const auto model = LoadModel(info.model_path, ModelOptionsFromConfig(config));
+    const Json quality = EvaluateWithoutTruth(work_dir, *model);
+    WriteJsonFile(fs::path(work_dir) / "eval.json", Json{{"quality", quality}});
+    PrintQuality(quality, std::cout);
+    std::cout << (fs::path(work_dir) / "eval.json").string() << "\n";
+    return 0;
+  }
   const fs::path model_path = ResolveTruthModel(truth_path);
   const auto model = LoadModel(model_path, ModelOptionsFromConfig(config));
   Json result = EvaluateAgainstTruth(work_dir, truth_path, *model);
+  try {
+    result["quality"] = EvaluateWithoutTruth(work_dir, *model);
+  } catch (const std::runtime_error& e) {  // a workspace without a fit: truth figures only
+    result["quality"] = nullptr;
+  }
   if (oracle) {
     const Mesh truth_mesh = ReadTruthMesh(truth_path, ReadJsonFile(truth_path));
     const Mesh oracle_mesh =

@@ -38,6 +38,14 @@ void PrintResults(const fs::path& work_dir, const std::vector<StageOutcome>& out
     std::printf("  %-12s %8.2f s%s\n", outcome.stage.c_str(), outcome.duration_s,
                 outcome.skipped ? "  (up to date, skipped)" : "");
   }
+  // The verdict of the report's quality figures, when this run made or kept them.
+  const fs::path quality_path = work_dir / "report" / "quality.json";
+  const bool report_ran = std::any_of(outcomes.begin(), outcomes.end(),
+                                      [](const StageOutcome& o) { return o.stage == "report"; });
+  if (report_ran && fs::exists(quality_path)) {
+    std::cout << "quality: " << ReadJsonFile(quality_path).value("verdict_line", "unknown")
+              << " (headfit eval " << work_dir.string() << " for each view)\n";
+  }
   std::cout << "workspace: " << work_dir.string() << "\n";
 }
 

@@ -11,6 +11,7 @@
 
 #include "calibration/calibrate.h"
 #include "calibration/head_segmentation.h"
+#include "calibration/image_set.h"
 #include "calibration/landmarks.h"
 #include "core/error.h"
 #include "core/file_util.h"
@@ -200,11 +201,15 @@ void RunCalibrateStage(StageContext& context) {
   std::filesystem::remove_all(dir / "overlays");
   std::filesystem::create_directories(dir / "overlays");
   // Decoding, drawing and encoding dominate the stage after the solve.
+  // The photos as every stage saw them (upright copies where turned).
+  const ImageSet images = ReadImageSet(context.UpstreamOutput("ingest", "images.json"));
   std::vector<char> written(input.views.size(), 0);
   ParallelFor(static_cast<int>(input.views.size()), 0, [&](int v) {
     const CalibrationView& view = input.views[v];
     if (!view.registered) return;
-    const std::filesystem::path photo = context.photos_dir / view.name;
+    const PhotoInfo* info = images.Find(view.name);
+    if (info == nullptr) return;
+    const std::filesystem::path& photo = info->path;
     const std::filesystem::path out =
         dir / "overlays" / (std::filesystem::path(view.name).stem().string() + ".jpg");
     WriteOverlay(photo, out, view, world, result.calibrated.faces, model_landmarks);

@@ -1,11 +1,23 @@
 // ingest: PHOTOS_DIR -> WORK_DIR/ingest/images.json
 //
-//   {"format": "headfit-images/1", "photos_dir": ..., "images": [
-//     {"name", "path", "width", "height", "sha256", "format", "orientation",
-//      "focal_px" (or null), "focal_source", "exif": {...},
-//      "fx", "fy", "cx", "cy", "camera_from_world"   (from the sidecar)}],
+//   {"format": "headfit-images/1", "photos_dir": ..., "image_dir": ...,
+//    "images": [
+//     {"name", "path", "source_path", "width", "height", "sha256", "format",
+//      "orientation", "upright_copy", "focal_px" (or null), "focal_source",
+//      "exif": {...}, "fx", "fy", "cx", "cy", "camera_from_world"
+//      (from the sidecar)}],
 //    "skipped": [{"name", "reason"}]}
 //
+// Every later stage and COLMAP read a photo at "path", inside "image_dir",
+// upright. A photo stored turned (EXIF or TIFF Orientation other than 1, as
+// phones save portrait shots) is turned upright once here: when any is,
+// image_dir is WORK_DIR/ingest/images/, holding the upright copies (PNG-coded
+// under the photo's own name: lossless, no second JPEG generation) and
+// symbolic links to the photos that were upright already, so that COLMAP
+// sees one folder. Otherwise image_dir is the photo folder itself. "width"
+// and "height" are the upright image's; "source_path" is the user's file.
+// Sidecar intrinsics and annotations (.pts) refer to the upright image, as
+// every viewer shows it.
 // Intrinsics (and, for a known rig, poses) may come from a sidecar
 // PHOTOS_DIR/intrinsics.json, {"images": {name: {"fx","fy","cx","cy",
 // ["camera_from_world": 4x4 row-major]}}}, which `headfit synth` writes
@@ -74,7 +86,7 @@ void CheckComplete(const std::string& bytes, const ImageHeader& header, const st
 // and says so only in a warning ("Corrupt JPEG data: ..."); the codec catches
 // what libjpeg and libpng report (nothing reaches stderr): damage makes the
 // photo unusable (InputError), any other message becomes a warning naming
-// the photo. The pixels are used as stored (no EXIF rotation).
+// the photo. The pixels come as stored (the caller turns them upright).
 cv::Mat DecodePhoto(const std::string& bytes, const std::string& source, long long max_pixels) {
   const auto first_line = [](const std::string& message) {
     std::string line = message.substr(0, message.find('\n'));
@@ -167,6 +179,10 @@ void RunIngestStage(StageContext& context) {
     context.AddInput(context.photos_dir / "intrinsics.json");
   }
 
+  // No upright copy of an earlier run may stand for a photo since changed.
+  const fs::path upright_dir = context.stage_dir / "images";
+  fs::remove_all(upright_dir);
+
   Json images = Json::array();
   Json skipped = Json::array();
   std::map<std::string, std::string> first_with_hash;
@@ -181,8 +197,8 @@ void RunIngestStage(StageContext& context) {
                          std::to_string(header.height) + " pixels, more than ingest.max_pixels");
       }
       CheckComplete(bytes, header, file.string());
-      const cv::Mat image = DecodePhoto(bytes, file.string(), options.max_pixels);
-      if (image.cols != header.width || image.rows != header.height) {
+      const cv::Mat stored = DecodePhoto(bytes, file.string(), options.max_pixels);
+      if (stored.cols != header.width || stored.rows != header.height) {
         throw InputError(file.string() + ": decoded size differs from its header");
       }
       const std::string sha = Sha256Hex(bytes);
@@ -192,14 +208,29 @@ void RunIngestStage(StageContext& context) {
       first_with_hash[sha] = name;
 
       const ExifInfo exif = ParseExif(bytes);
+      const fs::path source_path = fs::absolute(file).lexically_normal();
       Json record = {{"name", name},
-                     {"path", fs::absolute(file).lexically_normal().string()},
+                     {"path", source_path.string()},
+                     {"source_path", source_path.string()},
                      {"width", header.width},
                      {"height", header.height},
                      {"format", header.format},
                      {"sha256", sha},
                      {"orientation", exif.orientation},
+                     {"upright_copy", false},
                      {"focal_px", nullptr}};
+      if (exif.orientation != 1) {
+        const cv::Mat upright = UprightFromStored(stored, exif.orientation);
+        fs::create_directories(upright_dir);
+        WriteFileAtomic(upright_dir / name, EncodePng(upright, PngCompression::kFast));
+        record["path"] = (upright_dir / name).string();
+        record["width"] = upright.cols;
+        record["height"] = upright.rows;
+        record["upright_copy"] = true;
+        LogVerbose(file.string() + ": EXIF orientation " + std::to_string(exif.orientation) +
+                   ", turned upright (" + std::to_string(upright.cols) + "x" +
+                   std::to_string(upright.rows) + ")");
+      }
       Json exif_json = Json::object();
       if (exif.focal_mm) exif_json["focal_mm"] = *exif.focal_mm;
       if (exif.focal_35mm) exif_json["focal_35mm"] = *exif.focal_35mm;
@@ -217,10 +248,6 @@ void RunIngestStage(StageContext& context) {
         record["focal_px"] = 0.5 * (s["fx"].get<double>() + s["fy"].get<double>());
         record["focal_source"] = "intrinsics.json";
         if (s.contains("camera_from_world")) record["camera_from_world"] = s["camera_from_world"];
-      }
-      if (exif.orientation != 1) {
-        LogWarning(file.string() + ": EXIF orientation " + std::to_string(exif.orientation) +
-                   " is recorded but the pixels are used as stored");
       }
       images.push_back(record);
       context.AddInput(file);
@@ -251,13 +278,35 @@ void RunIngestStage(StageContext& context) {
   for (const Json& skip : skipped) {
     LogWarning(skip["reason"].get<std::string>() + " (skipped)");
   }
+  const fs::path photos_dir = fs::absolute(context.photos_dir).lexically_normal();
+  int num_turned = 0;
+  for (const Json& record : images) num_turned += record["upright_copy"].get<bool>() ? 1 : 0;
+  fs::path image_dir = photos_dir;
+  if (num_turned > 0) {
+    image_dir = fs::absolute(upright_dir).lexically_normal();
+    for (Json& record : images) {
+      const fs::path in_dir = image_dir / record["name"].get<std::string>();
+      if (!record["upright_copy"].get<bool>()) {
+        std::error_code ec;
+        fs::create_symlink(record["source_path"].get<std::string>(), in_dir, ec);
+        if (ec) {
+          throw StageError(in_dir.string() + ": cannot link to the photo: " + ec.message());
+        }
+      }
+      record["path"] = in_dir.string();
+    }
+    LogInfo("ingest: " + std::to_string(num_turned) +
+            " photo(s) stored turned (EXIF orientation), used upright from " + image_dir.string());
+  }
   const Json out = {{"format", "headfit-images/1"},
-                    {"photos_dir", fs::absolute(context.photos_dir).lexically_normal().string()},
+                    {"photos_dir", photos_dir.string()},
+                    {"image_dir", image_dir.string()},
                     {"images", images},
                     {"skipped", skipped}};
   WriteJsonFile(context.stage_dir / "images.json", out);
   context.summary = {{"num_images", images.size()},
                      {"num_skipped", skipped.size()},
+                     {"num_turned_upright", num_turned},
                      {"listing_sha256", PhotoListingHash(context.photos_dir)}};
   LogInfo("ingest: " + std::to_string(images.size()) + " image(s), " +
           std::to_string(skipped.size()) + " skipped");

@@ -22,6 +22,7 @@
 #include "core/markup.h"
 #include "core/mesh.h"
 #include "core/parallel.h"
+#include "pipeline/quality.h"
 #include "pipeline/stage.h"
 #include "pipeline/workspace.h"
 #include "render/camera.h"
@@ -94,6 +95,14 @@ std::string CamerasHtml(const Json& cameras) {
                      std::to_string(cameras.value("num_points", 0)) +
                      " points, mean reprojection error " +
                      Format("%.2f", cameras.value("mean_reprojection_error", 0.0)) + " px";
+  const Json sharing = cameras.value("camera_sharing", Json());
+  if (!known_rig && sharing.is_object() && sharing.contains("single_camera")) {
+    html += std::string("; ") +
+            (sharing.value("single_camera", true) ? "one shared camera" : "one camera per photo");
+    if (sharing.value("reason", Json()).is_string()) {
+      html += " (" + EscapeMarkup(sharing["reason"].get<std::string>()) + ")";
+    }
+  }
   const Json tracks = cameras.value("landmark_tracks", Json());
   if (tracks.is_object() && tracks.value("used", false)) {
     html += "; the landmarks were tracks of it (median reprojection error " +
@@ -107,6 +116,32 @@ std::string CamerasHtml(const Json& cameras) {
     }
   }
   return html + ".</p>\n";
+}
+
+// The quality figures (pipeline/quality.h): the verdict and a row per view.
+std::string QualityHtml(const Json& quality) {
+  const auto cell = [](const Json& value, const char* format) {
+    return value.is_number() ? Format(format, value.get<double>()) : std::string("&ndash;");
+  };
+  std::string html =
+      "<h2>Quality without ground truth</h2>\n<p><b>" +
+      EscapeMarkup(quality.value("verdict_line", std::string("unknown"))) +
+      "</b>. The fitted model's landmarks against each photo's (inner points iBUG 18&ndash;68 "
+      "and the jaw's outline apart; as a fraction of the photo's outer-eye distance too), "
+      "and its silhouette against the photo's head mask.</p>\n<table><tr><th>view</th>"
+      "<th>landmarks</th><th>inner px (median / max)</th><th>inner / eye distance</th>"
+      "<th>jaw px (median / max)</th><th>silhouette IoU</th><th>hidden points</th></tr>\n";
+  for (const Json& view : quality.value("views", Json::array())) {
+    html += "<tr><td>" + EscapeMarkup(view.value("name", "")) + "</td><td>" +
+            EscapeMarkup(view.value("backend", "")) + " " + EscapeMarkup(view.value("detector", "")) +
+            "</td><td>" + cell(view["inner_median_px"], "%.1f") + " / " +
+            cell(view["inner_max_px"], "%.1f") + "</td><td>" +
+            cell(view.value("inner_median_rel", Json()), "%.3f") + "</td><td>" +
+            cell(view["jaw_median_px"], "%.1f") + " / " + cell(view["jaw_max_px"], "%.1f") +
+            "</td><td>" + cell(view["silhouette_iou"], "%.2f") + "</td><td>" +
+            std::to_string(view.value("hidden", 0)) + "</td></tr>\n";
+  }
+  return html + "</table>\n";
 }
 
 // Optional JSON output of a stage: null when the stage did not complete.
@@ -293,6 +328,23 @@ void RunReportStage(StageContext& context) {
          << "</td></tr>\n";
   }
   html << "</table>\n" << CamerasHtml(cameras);
+
+  // How well the fit explains the photos, without ground truth.
+  Json quality;
+  if (fitted && world_from_model && !cameras.is_null() && !landmarks.is_null()) {
+    try {
+      quality = EvaluateWithoutTruth(context.work_dir, context.Model());
+    } catch (const std::runtime_error& e) {  // StageError, InputError
+      LogWarning(std::string("report: no quality figures: ") + e.what());
+    }
+  }
+  if (quality.is_null()) {
+    fs::remove(out / "quality.json");  // none of an earlier run may stand for this one
+  } else {
+    WriteJsonFile(out / "quality.json", quality);
+    html << QualityHtml(quality);
+    context.summary["quality"] = quality["verdict_line"];
+  }
 
   // Parameters.
   html << "<h2>Parameters</h2>\n";

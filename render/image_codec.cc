@@ -18,6 +18,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
+#include <opencv2/core.hpp>
 
 #include "core/error.h"
 #include "core/file_util.h"
@@ -598,6 +599,33 @@ std::string EncodePng(const cv::Mat& image, PngCompression compression) {
     throw StageError(std::string("EncodePng: ") + state.error);
   }
   return output;
+}
+
+cv::Mat UprightFromStored(const cv::Mat& stored, int orientation) {
+  cv::Mat upright;
+  switch (orientation) {
+    case 1: return stored;
+    case 2: cv::flip(stored, upright, 1); break;   // mirrored left-right
+    case 3: cv::rotate(stored, upright, cv::ROTATE_180); break;
+    case 4: cv::flip(stored, upright, 0); break;   // mirrored top-bottom
+    case 5: cv::transpose(stored, upright); break;  // row 0 is the left column
+    case 6: cv::rotate(stored, upright, cv::ROTATE_90_CLOCKWISE); break;
+    case 7:  // transverse: the transpose turned by 180 degrees
+      cv::transpose(stored, upright);
+      cv::rotate(upright, upright, cv::ROTATE_180);
+      break;
+    case 8: cv::rotate(stored, upright, cv::ROTATE_90_COUNTERCLOCKWISE); break;
+    default:
+      throw InputError("EXIF orientation " + std::to_string(orientation) + " is not in 1..8");
+  }
+  return upright;
+}
+
+cv::Mat StoredFromUpright(const cv::Mat& upright, int orientation) {
+  // Mirrors, 180 degrees and the two transposes are their own inverses.
+  if (orientation == 6) return UprightFromStored(upright, 8);
+  if (orientation == 8) return UprightFromStored(upright, 6);
+  return UprightFromStored(upright, orientation);
 }
 
 std::string EncodeJpeg(const cv::Mat& image, int quality) {

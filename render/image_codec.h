@@ -11,8 +11,9 @@
 // level (the sample photos must regenerate bit-identically); its jpeg_loader
 // lets libjpeg print warnings on stderr.
 //
-// The pixels are used as stored: an EXIF (or TIFF) orientation is not
-// applied, as in COLMAP, which reads the same files. (cv::imread applied it.)
+// Decoding keeps the pixels as stored: an EXIF (or TIFF) orientation is not
+// applied, as in COLMAP. The ingest stage turns such photos upright once
+// (UprightFromStored) and every later stage and COLMAP read those copies.
 #ifndef HEADFIT_RENDER_IMAGE_CODEC_H_
 #define HEADFIT_RENDER_IMAGE_CODEC_H_
 
@@ -53,6 +54,15 @@ DecodedImage DecodeImage(std::string_view bytes, const std::string& source, Pixe
 // decoder warnings are logged with --verbose.
 cv::Mat ReadBgrImage(const std::filesystem::path& path);
 cv::Mat ReadGrayImage(const std::filesystem::path& path);
+
+// The upright image of pixels stored with EXIF / TIFF Orientation
+// `orientation` (1..8, TIFF 6.0's meaning: where row 0 and column 0 of the
+// stored pixels lie on the scene). 1 returns `stored` itself; 5..8 swap
+// width and height. InputError for a value outside 1..8.
+cv::Mat UprightFromStored(const cv::Mat& stored, int orientation);
+// The inverse: the pixels as a file with `orientation` stores this upright
+// image (what a phone writes). For tests and tools that make such files.
+cv::Mat StoredFromUpright(const cv::Mat& upright, int orientation);
 
 // kFast: zlib level 1, the SUB filter, run-length strategy (what cv::imwrite
 // did by default; the stages' overlays, masks and report pictures). kSmall:

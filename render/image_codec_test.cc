@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <map>
 #include <opencv2/core.hpp>
 #include <string>
 #include <vector>
@@ -225,23 +226,46 @@ TEST(ImageCodecTest, DecodesAJpegThatDlibEncoded) {
 }
 
 TEST(ImageCodecTest, ExifOrientationIsNotApplied) {
-  // A 64x48 JPEG that says "rotate 90 degrees" (orientation 6): COLMAP and
-  // the ingest use the pixels as stored, so does the codec.
+  // A 64x48 JPEG that says "rotate 90 degrees" (orientation 6): decoding
+  // keeps the pixels as stored; the ingest turns them upright.
   const fs::path dir = testing::MakeTempDir("codec-exif");
   dlib::save_jpeg(dlib::cv_image<dlib::bgr_pixel>(Gradient(48, 64)), (dir / "a.jpg").string(), 90);
   const std::string plain = ReadFileToString(dir / "a.jpg");
-  const std::string tiff("MM\0*\0\0\0\x08\0\x01\x01\x12\0\x03\0\0\0\x01\0\x06\0\0\0\0\0\0", 26);
-  const std::string payload = std::string("Exif\0\0", 6) + tiff;
-  std::string app1("\xff\xe1", 2);
-  app1 += static_cast<char>((payload.size() + 2) >> 8);
-  app1 += static_cast<char>((payload.size() + 2) & 255);
-  const std::string rotated = plain.substr(0, 2) + app1 + payload + plain.substr(2);
+  const std::string rotated = testing::WithExifOrientation(plain, 6);
   const DecodedImage decoded = DecodeImage(rotated, "rotated.jpg", PixelFormat::kBgr);
   EXPECT_EQ(decoded.pixels.cols, 64);
   EXPECT_EQ(decoded.pixels.rows, 48);
   EXPECT_EQ(MaxAbsDifference(decoded.pixels, DecodeImage(plain, "a.jpg", PixelFormat::kBgr).pixels),
             0);
   EXPECT_TRUE(decoded.warnings.empty());
+}
+
+TEST(ImageCodecTest, UprightFromStoredUndoesEveryOrientation) {
+  // A 3x2 image with distinct pixels; each orientation's stored form,
+  // written out by hand from TIFF 6.0's definition (where the stored row 0
+  // and column 0 lie), must come back upright.
+  cv::Mat upright(2, 3, CV_8UC1);
+  for (int i = 0; i < 6; ++i) upright.at<uint8_t>(i / 3, i % 3) = static_cast<uint8_t>(i + 1);
+  // Upright:  1 2 3 / 4 5 6.
+  const std::map<int, std::vector<std::vector<int>>> stored_by_orientation = {
+      {1, {{1, 2, 3}, {4, 5, 6}}},
+      {2, {{3, 2, 1}, {6, 5, 4}}},          // row 0 top, column 0 right
+      {3, {{6, 5, 4}, {3, 2, 1}}},          // bottom, right
+      {4, {{4, 5, 6}, {1, 2, 3}}},          // bottom, left
+      {5, {{1, 4}, {2, 5}, {3, 6}}},        // left, top
+      {6, {{3, 6}, {2, 5}, {1, 4}}},        // right, top: turned 90 degrees counterclockwise
+      {7, {{6, 3}, {5, 2}, {4, 1}}},        // right, bottom
+      {8, {{4, 1}, {5, 2}, {6, 3}}}};       // left, bottom
+  for (const auto& [orientation, rows] : stored_by_orientation) {
+    cv::Mat stored(static_cast<int>(rows.size()), static_cast<int>(rows[0].size()), CV_8UC1);
+    for (int r = 0; r < stored.rows; ++r) {
+      for (int c = 0; c < stored.cols; ++c) stored.at<uint8_t>(r, c) = rows[r][c];
+    }
+    EXPECT_EQ(MaxAbsDifference(UprightFromStored(stored, orientation), upright), 0) << orientation;
+    EXPECT_EQ(MaxAbsDifference(StoredFromUpright(upright, orientation), stored), 0) << orientation;
+  }
+  EXPECT_THROW(UprightFromStored(upright, 9), InputError);
+  EXPECT_THROW(UprightFromStored(upright, 0), InputError);
 }
 
 TEST(ImageCodecTest, DamagedFilesAreInputErrorsNamingTheFile) {

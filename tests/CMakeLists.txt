@@ -54,3 +54,22 @@ headfit_add_test(NAME report_test
   LABELS e2e)
 target_compile_definitions(report_test PRIVATE HEADFIT_EXECUTABLE="$<TARGET_FILE:headfit>")
 add_dependencies(report_test headfit)
+
+# Photos stored turned (EXIF orientation): one case in the default run, the
+# whole chain at 90, 180 and 270 degrees labelled slow.
+if(HEADFIT_BUILD_TESTS)
+  add_executable(orientation_test orientation_test.cc test_util.cc)
+  target_link_libraries(orientation_test PRIVATE headfit_calibration headfit_image_codec
+                        headfit_testing GTest::gtest GTest::gtest_main)
+  target_compile_definitions(orientation_test PRIVATE
+                             HEADFIT_EXECUTABLE="$<TARGET_FILE:headfit>")
+  add_dependencies(orientation_test headfit)
+  gtest_discover_tests(orientation_test TEST_FILTER "OrientationTest.*"
+                       TEST_LIST orientation_fast_tests
+                       PROPERTIES LABELS e2e TIMEOUT 600
+                       WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60)
+  gtest_discover_tests(orientation_test TEST_FILTER "Turned/OrientationSlowTest.*"
+                       TEST_LIST orientation_slow_tests
+                       PROPERTIES LABELS slow TIMEOUT 1800
+                       WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60)
+endif()

@@ -1,0 +1,55 @@
+// How well a finished workspace explains its photos, without ground truth:
+// what `headfit eval WORK` (no --truth) writes and what `run` ends with.
+//
+// Per registered view, the fitted T(alpha), placed in the photos' world by
+// calibrate's world_from_model, is projected through the view's camera:
+//   - its landmark points against the photo's 2D landmarks (landmarks.json),
+//     inner (iBUG 18-68) and jaw (1-17) apart, in pixels and as a fraction
+//     of the photo's outer-eye-corner distance (iBUG 37-46), the measure of
+//     face-alignment benchmarks; points the surface hides in that view are
+//     left out;
+//   - its silhouette against the photo's head mask (landmarks/silhouettes/),
+//     as intersection over union.
+// Figures are medians over views; the verdict grades them.
+#ifndef HEADFIT_PIPELINE_QUALITY_H_
+#define HEADFIT_PIPELINE_QUALITY_H_
+
+#include <filesystem>
+#include <iosfwd>
+#include <optional>
+#include <string>
+
+#include "core/file_util.h"
+#include "models/model.h"
+
+namespace headfit {
+
+struct QualityOptions {
+  // Grades of the verdict: "good" when the inner landmarks' median is at
+  // most good_inner_rel of the outer-eye distance and the silhouette IoU at
+  // least good_iou; "poor" beyond poor_inner_rel or under poor_iou; "fair"
+  // between. 0.035 is issue 24's target for real photos, the level of a
+  // good 2D detector against human annotation.
+  double good_inner_rel = 0.035;
+  double poor_inner_rel = 0.08;
+  double good_iou = 0.9;
+  double poor_iou = 0.8;
+  // A landmark counts as hidden when the surface in front of it is nearer
+  // than its own depth by more than this fraction of that depth.
+  double hidden_depth_rel = 0.01;
+  void Check() const;
+};
+
+// The figures as JSON ({"views": [...], "inner_median_px", "inner_median_rel",
+// "jaw_median_rel", "silhouette_iou_median", "verdict", "verdict_line", ...}).
+// Throws StageError naming the missing stage output when the workspace has
+// no fit, calibration or cameras.
+Json EvaluateWithoutTruth(const std::filesystem::path& work_dir, const HeadModel& model,
+                          const QualityOptions& options = {});
+
+// The per-view table and the verdict line, for the console.
+void PrintQuality(const Json& quality, std::ostream& out);
+
+}  // namespace headfit
+
+#endif  // HEADFIT_PIPELINE_QUALITY_H_
