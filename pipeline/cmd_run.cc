@@ -113,6 +113,7 @@ int RunRunCommand(const Args& args) {
     LoadModel(info.model_path, ModelOptionsFromConfig(config));
   }
 
+  const WorkspaceLock lock(work_dir, "run " + photos_dir + " -o " + work_dir);
   RemoveLeftoverTemporaries(work_dir, /*recursive=*/false);  // of a killed run
   WriteWorkspaceInfo(work_dir, info);
   SaveEffectiveConfig(work_dir, config);
@@ -147,6 +148,7 @@ int RunStageCommand(const std::string& stage, const Args& args) {
   ReadWorkspaceInfo(work_dir);  // a clear error when this is no workspace
   Config config = LoadConfig(common);
   CheckAllStageOptions(config);  // before the stage's manifest is touched
+  const WorkspaceLock lock(work_dir, stage + " " + work_dir);
   RemoveLeftoverTemporaries(work_dir, /*recursive=*/false);
   SaveEffectiveConfig(work_dir, config);
   const StageOutcome outcome = RunStage(work_dir, stage, config, force);

@@ -1,6 +1,15 @@
 #include "pipeline/workspace.h"
 
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <csignal>
+#include <cerrno>
+#include <cstdlib>
+#include <cstring>
+#include <thread>
 #include <chrono>
 #include <ctime>
 #include <map>
@@ -234,5 +243,55 @@ StageOutcome RunStage(const fs::path& work_dir, const std::string& stage, const 
 fs::path EffectiveConfigPath(const fs::path& work_dir) { return work_dir / "config.yaml"; }
 
 fs::path DefaultModelPath() { return fs::path(HEADFIT_SOURCE_DIR) / "sample_data" / "model"; }
+
+WorkspaceLock::WorkspaceLock(const fs::path& work_dir, const std::string& command) {
+  std::error_code ec;
+  fs::create_directories(work_dir, ec);
+  const fs::path path = work_dir / ".lock";
+  fd_ = ::open(path.c_str(), O_RDWR | O_CREAT, 0644);
+  if (fd_ < 0) {
+    throw InputError(work_dir.string() + ": cannot create " + path.string() + ": " +
+                     std::strerror(errno) + " (is the output folder writable?)");
+  }
+  const auto read_holder = [this] {
+    std::string holder;
+    char buffer[512];
+    const ssize_t n = ::pread(fd_, buffer, sizeof(buffer) - 1, 0);
+    if (n > 0) holder.assign(buffer, static_cast<size_t>(n));
+    while (!holder.empty() && (holder.back() == '\n' || holder.back() == ' ')) holder.pop_back();
+    return holder;
+  };
+  // A killed command's COLMAP processes end a moment after it (they hold the
+  // lock until then): wait for them a little when the named holder is gone.
+  for (int attempt = 0; ::flock(fd_, LOCK_EX | LOCK_NB) != 0; ++attempt) {
+    const int error = errno;
+    const std::string holder = read_holder();
+    const long pid = holder.rfind("pid ", 0) == 0 ? std::atol(holder.c_str() + 4) : 0;
+    const bool holder_gone = pid > 0 && ::kill(static_cast<pid_t>(pid), 0) != 0 && errno == ESRCH;
+    if (error == EWOULDBLOCK && holder_gone && attempt < 50) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      continue;
+    }
+    ::close(fd_);
+    fd_ = -1;
+    if (error != EWOULDBLOCK) {
+      throw InputError(path.string() + ": cannot lock the workspace: " + std::strerror(error));
+    }
+    throw InputError(work_dir.string() + " is in use by " +
+                     (holder.empty() ? std::string("another headfit process") : holder) +
+                     (holder_gone ? " (ended; a process it started still runs)" : "") +
+                     "; wait for it to finish, or use another output folder");
+  }
+  const std::string text = "pid " + std::to_string(::getpid()) + " (`headfit " + command +
+                           "`, since " + UtcNow() + ")\n";
+  // Best effort: the lock itself is the flock, the text only names its holder.
+  if (::ftruncate(fd_, 0) == 0) {
+    [[maybe_unused]] const ssize_t written = ::pwrite(fd_, text.data(), text.size(), 0);
+  }
+}
+
+WorkspaceLock::~WorkspaceLock() {
+  if (fd_ >= 0) ::close(fd_);  // releases the flock
+}
 
 }  // namespace headfit

@@ -70,6 +70,24 @@ std::vector<std::filesystem::path> ListPhotoFiles(const std::filesystem::path& p
 // folder is cleaned before the stage reruns, WORK_DIR before each command.
 void RemoveLeftoverTemporaries(const std::filesystem::path& dir, bool recursive);
 
+// An exclusive hold on WORK_DIR for one command that writes into it: a
+// flock(2) on WORK_DIR/.lock, which the kernel releases when the process
+// ends however it ends (no stale lock after a kill), and which COLMAP's
+// processes inherit, so that a workspace stays held while one of them still
+// writes its database. The file names the holder (pid, command, start), so
+// that a second command can say who holds it. Throws InputError
+// "WORK_DIR is in use by ..." when another process holds it.
+class WorkspaceLock {
+ public:
+  WorkspaceLock(const std::filesystem::path& work_dir, const std::string& command);
+  ~WorkspaceLock();
+  WorkspaceLock(const WorkspaceLock&) = delete;
+  WorkspaceLock& operator=(const WorkspaceLock&) = delete;
+
+ private:
+  int fd_ = -1;
+};
+
 // The saved effective configuration, WORK_DIR/config.yaml.
 std::filesystem::path EffectiveConfigPath(const std::filesystem::path& work_dir);
 

@@ -142,7 +142,26 @@ void RunCase(const E2eCase& c) {
   EXPECT_NE(html.find(c.annotations ? "the landmarks were tracks of it"
                                     : "the landmarks were not used as tracks: median"),
             std::string::npos);
+  // Quality without ground truth (report/quality.json, the run's last
+  // line): the fitted model's landmarks against the photos'. Exact ones
+  // (rendered from the truth) sit about 1 px from the fitted model's in every
+  // view; dlib's 2-3 px from where the views agree, and further on turned heads.
+  const Json quality = ReadJsonFile(work / "report" / "quality.json");
+  std::printf("[%s] %s\n", c.name.c_str(), quality["verdict_line"].get<std::string>().c_str());
+  EXPECT_NE(run.output.find("quality: " + quality["verdict_line"].get<std::string>()),
+            std::string::npos);
+  ASSERT_TRUE(quality["inner_median_px"].is_number()) << quality.dump(2);
+  ASSERT_TRUE(quality["silhouette_iou_median"].is_number()) << quality.dump(2);
+  EXPECT_GE(quality["silhouette_iou_median"].get<double>(), 0.9) << quality.dump(2);
+  if (c.annotations) {
+    EXPECT_LE(quality["inner_median_px"].get<double>(), 2.5) << quality.dump(2);
+    EXPECT_EQ(quality["verdict"], "good") << quality.dump(2);
+  }
+  EXPECT_NE(html.find("Quality without ground truth"), std::string::npos);
   const Json cameras = ReadJsonFile(work / "reconstruct" / "cameras.json");
+  // Renders of one virtual camera: one shared camera, chosen by auto.
+  EXPECT_EQ(cameras["camera_sharing"]["option"], "auto");
+  EXPECT_EQ(cameras["camera_sharing"]["single_camera"], true) << cameras["camera_sharing"];
   int registered = 0;
   for (const auto& [name, camera] : cameras["images"].items()) {
     if (!camera.value("registered", false)) continue;

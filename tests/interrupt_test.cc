@@ -239,6 +239,46 @@ const fs::path& SmallPhotoSet() {
   return *photos;
 }
 
+// Two commands on one workspace: the second is refused while the first
+// runs (it would take the first's running stage for an interrupted one and
+// both would write COLMAP's database), names the holder, and changes
+// nothing; the first ends as if alone.
+TEST(InterruptTest, SecondCommandOnABusyWorkspaceIsRefused) {
+  const fs::path root = testing::MakeTempDir("interrupt-busy");
+  const Pipeline pipeline{
+      SmallPhotoSet(),
+      {"--set", "reconstruct.num_threads=1", "--set", "calibrate.rigid_only=true"}};
+  const fs::path work = root / "work";
+  const std::string capture = (root / "first").string();
+  const pid_t first = testing::StartHeadfit(pipeline.Args(work), capture);
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::minutes(5);
+  while (std::chrono::steady_clock::now() < deadline &&
+         ProcessesMentioning((work / "reconstruct" / "colmap").string()).empty()) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  ASSERT_FALSE(ProcessesMentioning((work / "reconstruct" / "colmap").string()).empty())
+      << "the first run never reached COLMAP";
+  const Json ingest_before = testing::HashTree(work / "ingest");
+  for (const std::vector<std::string>& second :
+       {pipeline.Args(work), std::vector<std::string>{"fit", work.string()}}) {
+    const ProcessResult refused = testing::RunHeadfitProcess(second);
+    EXPECT_EQ(refused.exit_code, 1) << refused.err;
+    ASSERT_EQ(NonEmptyLines(refused.err).size(), 1u) << refused.err;
+    EXPECT_NE(refused.err.find(work.string() + " is in use by pid " + std::to_string(first) +
+                               " (`headfit run "),
+              std::string::npos)
+        << refused.err;
+  }
+  EXPECT_EQ(testing::HashTree(work / "ingest"), ingest_before);
+  EXPECT_EQ(ManifestStatus(work, "reconstruct"), "running");
+  const ProcessResult result = testing::WaitHeadfit(first, capture);
+  EXPECT_EQ(result.exit_code, 0) << result.err;
+  ExpectFinishedCleanly(work);
+  // Free again once it ended.
+  const ProcessResult after = testing::RunHeadfitProcess(pipeline.Args(work));
+  EXPECT_EQ(after.exit_code, 0) << after.err;
+}
+
 // The default run's case, on six small synthetic views: each signal once
 // during reconstruct (COLMAP running as a child), a rerun to the end, then
 // SIGTERM during calibrate and a rerun that must reuse reconstruct.

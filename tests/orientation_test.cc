@@ -152,8 +152,16 @@ TEST_P(OrientationSlowTest, SameParametersAsUpright) {
   const fs::path root = testing::MakeTempDir("orientation-" + std::to_string(orientation));
   std::vector<int> views;
   for (int i = 0; i < 12; ++i) views.push_back(i);
-  WriteTurnedSet(root / "turned", views, std::vector<int>(12, orientation), true);
-  WriteTurnedSet(root / "upright", views, std::vector<int>(12, 1), true);
+  const std::vector<cv::Mat> upright_pixels =
+      WriteTurnedSet(root / "turned", views, std::vector<int>(12, orientation), true);
+  // The reference: the very pixels the turned JPEGs hold, stored upright
+  // (lossless), so that only COLMAP's run-to-run spread separates the two.
+  fs::create_directories(root / "upright");
+  for (int i : views) {
+    WriteImageAtomic(root / "upright" / (ViewName(i) + ".png"), upright_pixels[i]);
+    fs::copy_file(SamplePhotos() / (ViewName(i) + ".pts"), root / "upright" / (ViewName(i) + ".pts"));
+  }
+  fs::copy_file(SamplePhotos() / "intrinsics.json", root / "upright" / "intrinsics.json");
   std::map<std::string, Json> params;
   for (const char* set : {"upright", "turned"}) {
     const auto run = testing::RunHeadfitProcess({"run", (root / set).string(), "-o",
@@ -179,7 +187,8 @@ TEST_P(OrientationSlowTest, SameParametersAsUpright) {
   }
   std::printf("[orientation %d] largest parameter difference %.4f\n", orientation, largest);
   // Two runs on the same pixels differ by up to 0.06 in a parameter
-  // (COLMAP's matching is not repeatable: issue 30).
+  // (COLMAP's matching is not repeatable: issue 30); ear-size, chin-width,
+  // head-length and nose-tip-angle move most.
   EXPECT_LE(largest, 0.08);
 }
 

@@ -137,7 +137,8 @@ void ExpectOutputsIntact(const Hashes& before, const Hashes& after,
                          const std::string& failed_stage) {
   EXPECT_FALSE(before.empty());
   for (const auto& [path, hash] : before) {
-    if (path == "config.yaml" || path == "workspace.json") continue;
+    // .lock names the last command that held the workspace.
+    if (path == "config.yaml" || path == "workspace.json" || path == ".lock") continue;
     if (path == failed_stage + "/manifest.json" || path == failed_stage + "/log.txt") continue;
     const auto it = after.find(path);
     if (it == after.end()) {
