@@ -10,6 +10,7 @@
 
 #include "calibration/landmarks.h"
 #include "calibration/reconstruction.h"
+#include "calibration/rigid_alignment.h"
 #include "core/config.h"
 #include "core/error.h"
 #include "core/mesh.h"
@@ -118,6 +119,26 @@ ViewFigures MeasureView(const RegisteredCamera& registered, const ImageLandmarks
 
 }  // namespace
 
+Vertices PlaceFittedInPhotos(const Mesh& fitted, const Mesh& calibrated,
+                             const Eigen::Matrix4d& world_from_model) {
+  Vertices model = fitted.vertices;
+  if (calibrated.num_vertices() == fitted.num_vertices()) {
+    Similarity onto_c;
+    if (EstimateSimilarity(fitted.vertices.transpose(), calibrated.vertices.transpose(),
+                           Eigen::VectorXd(), 0.0, &onto_c)) {
+      model = onto_c.Apply(fitted.vertices);
+    }
+  }
+  Vertices world(model.rows(), 3);
+  for (Eigen::Index v = 0; v < model.rows(); ++v) {
+    const Eigen::Vector3d p = model.row(v).transpose();
+    world.row(v) =
+        (world_from_model.topLeftCorner<3, 3>() * p + world_from_model.topRightCorner<3, 1>())
+            .transpose();
+  }
+  return world;
+}
+
 void QualityOptions::Check() const {
   CheckOption(good_inner_rel > 0 && poor_inner_rel >= good_inner_rel, "quality",
               "needs 0 < good_inner_rel <= poor_inner_rel");
@@ -137,17 +158,11 @@ Json EvaluateWithoutTruth(const std::filesystem::path& work_dir, const HeadModel
   }
   const Eigen::Matrix4d world_from_model = SimilarityFromObject(
       alignment["world_from_model"], alignment_path.string(), "world_from_model");
+  const Mesh calibrated = ReadMesh(Required(work_dir, "calibrate", "calibrated.obj"));
   const auto cameras = ReadCamerasFile(Required(work_dir, "reconstruct", "cameras.json"));
   const std::filesystem::path landmarks_path = Required(work_dir, "landmarks", "landmarks.json");
   const auto landmarks = ReadLandmarksFile(landmarks_path);
-
-  Vertices world(fitted.vertices.rows(), 3);
-  for (Eigen::Index v = 0; v < fitted.vertices.rows(); ++v) {
-    const Eigen::Vector3d p = fitted.vertices.row(v).transpose();
-    world.row(v) = (world_from_model.topLeftCorner<3, 3>() * p +
-                    world_from_model.topRightCorner<3, 1>())
-                       .transpose();
-  }
+  const Vertices world = PlaceFittedInPhotos(fitted, calibrated, world_from_model);
   std::vector<std::optional<Eigen::Vector3d>> model_landmarks(kNumLandmarks);
   const LandmarkMap map = model.Landmarks();
   for (const LandmarkBinding& b : map.bindings) {

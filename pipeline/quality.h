@@ -1,8 +1,8 @@
 // How well a finished workspace explains its photos, without ground truth:
 // what `headfit eval WORK` (no --truth) writes and what `run` ends with.
 //
-// Per registered view, the fitted T(alpha), placed in the photos' world by
-// calibrate's world_from_model, is projected through the view's camera:
+// Per registered view, the fitted T(alpha), placed in the photos' world
+// (PlaceFittedInPhotos), is projected through the view's camera:
 //   - its landmark points against the photo's 2D landmarks (landmarks.json),
 //     inner (iBUG 18-68) and jaw (1-17) apart, in pixels and as a fraction
 //     of the photo's outer-eye-corner distance (iBUG 37-46), the measure of
@@ -20,6 +20,7 @@
 #include <string>
 
 #include "core/file_util.h"
+#include "core/mesh.h"
 #include "models/model.h"
 
 namespace headfit {
@@ -46,6 +47,14 @@ struct QualityOptions {
 // no fit, calibration or cameras.
 Json EvaluateWithoutTruth(const std::filesystem::path& work_dir, const HeadModel& model,
                           const QualityOptions& options = {});
+
+// T(alpha) (fit/fitted.obj, `fitted`) in the photos' world: moved onto C
+// (`calibrated`, same vertices) by the least-squares similarity of all
+// vertices, then by calibrate's world_from_model. The fit's frame is C's
+// only up to its pose and the refinement's rounds (LAD: 5 mm and 3 %
+// apart), while C is placed on the photos' data directly.
+Vertices PlaceFittedInPhotos(const Mesh& fitted, const Mesh& calibrated,
+                             const Eigen::Matrix4d& world_from_model);
 
 // The per-view table and the verdict line, for the console.
 void PrintQuality(const Json& quality, std::ostream& out);

@@ -176,15 +176,6 @@ std::optional<Eigen::Matrix4d> WorldFromModel(const Json& alignment, const fs::p
   }
 }
 
-Vertices Transform(const Eigen::Matrix4d& m, const Vertices& v) {
-  Vertices out(v.rows(), 3);
-  for (Eigen::Index i = 0; i < v.rows(); ++i) {
-    out.row(i) =
-        (m.topLeftCorner<3, 3>() * v.row(i).transpose() + m.topRightCorner<3, 1>()).transpose();
-  }
-  return out;
-}
-
 // Shades a mesh seen by `camera` into `canvas` (BGR), blending `opacity`;
 // per-vertex colours (RGB 0..255) or a neutral grey when empty.
 void DrawShadedMesh(const PinholeCamera& camera, const Vertices& world, const Faces& faces,
@@ -296,6 +287,13 @@ void RunReportStage(StageContext& context) {
   }
   const std::optional<Eigen::Matrix4d> world_from_model =
       WorldFromModel(alignment, context.work_dir / "calibrate" / "alignment.json");
+  // T(alpha) where the photos see the head (pipeline/quality.h).
+  std::optional<Vertices> fitted_world;
+  const fs::path c_path = context.work_dir / "calibrate" / "calibrated.obj";
+  if (fitted && world_from_model && fs::exists(c_path)) {
+    fitted_world = PlaceFittedInPhotos(*fitted, ReadMesh(c_path), *world_from_model);
+    context.AddInput(c_path);
+  }
 
   std::ostringstream html;
   html << "<!DOCTYPE html>\n<html><head><meta charset='utf-8'><title>headfit report</title>"
@@ -478,9 +476,9 @@ void RunReportStage(StageContext& context) {
       WriteImageAtomic(out / (stem + "_landmarks.jpg"), marked);
       figure << "<figure><img src='" << EscapeMarkup(stem) << "_landmarks.jpg' width='"
              << small.cols << "'><figcaption>" << EscapeMarkup(name) << "</figcaption></figure>\n";
-      if (camera && fitted && world_from_model) {
+      if (camera && fitted && fitted_world) {
         cv::Mat overlay = small.clone();
-        DrawShadedMesh(*camera, Transform(*world_from_model, fitted->vertices), fitted->faces, {},
+        DrawShadedMesh(*camera, *fitted_world, fitted->faces, {},
                        0.55, &overlay);
         WriteImageAtomic(out / (stem + "_fitted.jpg"), overlay);
         figure << "<figure><img src='" << EscapeMarkup(stem) << "_fitted.jpg' width='" << small.cols
