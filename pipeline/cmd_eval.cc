@@ -45,6 +45,11 @@ int RunEvalCommand(const Args& args) {
   CommonOptions common;
   app.add_option("WORK_DIR", work_dir, "Workspace folder")->required();
   app.add_option("--truth", truth_path, "truth.json written by headfit synth");
+  bool loo = false;
+  app.add_flag("--loo", loo,
+               "Also calibrate and fit again once per registered view without that view's "
+               "landmarks and outline, and report how far each parameter moves (the spread "
+               "over the folds): a parameter that one photo decides is not pinned by the others");
   bool oracle = false;
   app.add_flag("--oracle", oracle,
                "Also deform O onto the truth itself (its whole surface and its landmark "
@@ -60,7 +65,8 @@ int RunEvalCommand(const Args& args) {
     if (oracle) throw InputError("--oracle needs --truth");
     const WorkspaceInfo info = ReadWorkspaceInfo(work_dir);
     const auto model = LoadModel(info.model_path, ModelOptionsFromConfig(config));
-    const Json quality = EvaluateWithoutTruth(work_dir, *model);
+    Json quality = EvaluateWithoutTruth(work_dir, *model);
+    if (loo) AddStability(LeaveOneViewOut(work_dir, config), &quality);
     WriteJsonFile(fs::path(work_dir) / "eval.json", Json{{"quality", quality}});
     PrintQuality(quality, std::cout);
     std::cout << (fs::path(work_dir) / "eval.json").string() << "\n";
@@ -71,6 +77,7 @@ int RunEvalCommand(const Args& args) {
   Json result = EvaluateAgainstTruth(work_dir, truth_path, *model);
   try {
     result["quality"] = EvaluateWithoutTruth(work_dir, *model);
+    if (loo) AddStability(LeaveOneViewOut(work_dir, config), &result["quality"]);
   } catch (const std::runtime_error& e) {  // a workspace without a fit: truth figures only
     result["quality"] = nullptr;
   }
@@ -128,6 +135,9 @@ int RunEvalCommand(const Args& args) {
       std::cout << "  " << region << " " << Figure(result["regions"][mesh][region]["rmse"], units);
     }
     std::cout << "\n";
+  }
+  if (result["quality"].is_object()) {
+    std::cout << "quality: " << result["quality"].value("verdict_line", std::string()) << "\n";
   }
   for (const auto& message : result["missing"]) {
     LogWarning("eval: " + message.get<std::string>());

@@ -14,7 +14,9 @@
 #include "core/config.h"
 #include "core/error.h"
 #include "core/mesh.h"
+#include "core/log.h"
 #include "core/parallel.h"
+#include "pipeline/workspace.h"
 #include "render/camera.h"
 #include "render/image_codec.h"
 #include "render/rasterizer.h"
@@ -254,6 +256,99 @@ Json EvaluateWithoutTruth(const std::filesystem::path& work_dir, const HeadModel
   result["verdict"] = grade < 0 ? "unknown" : verdicts[grade];
   result["verdict_line"] = line;
   return result;
+}
+
+Json LeaveOneViewOut(const std::filesystem::path& work_dir, const Config& config) {
+  namespace fs = std::filesystem;
+  const Json full = ReadJsonFile(Required(work_dir, "fit", "params.json")).at("params");
+  const Json cameras = ReadJsonFile(Required(work_dir, "reconstruct", "cameras.json"));
+  const Json landmarks = ReadJsonFile(Required(work_dir, "landmarks", "landmarks.json"));
+  std::vector<std::string> views;
+  for (const auto& [name, camera] : cameras.at("images").items()) {
+    if (camera.value("registered", false)) views.push_back(name);
+  }
+  const fs::path scratch = work_dir / "eval_loo.tmp";
+  fs::remove_all(scratch);
+  const WorkspaceInfo info = ReadWorkspaceInfo(work_dir);
+  std::map<std::string, std::vector<double>> values;
+  for (const auto& [name, value] : full.items()) values[name].push_back(value.get<double>());
+  Json folds = Json::array();
+  const Verbosity verbosity = GetVerbosity();
+  {
+    Progress progress("leave one view out", static_cast<int>(views.size()));
+    for (const std::string& view : views) {
+      const fs::path fold = scratch / "fold";
+      fs::remove_all(fold);
+      WriteWorkspaceInfo(fold, info);
+      // What calibrate reads (not COLMAP's own folder), and the manifests
+      // that say those stages are done.
+      for (const auto& [stage, files] :
+           std::vector<std::pair<std::string, std::vector<std::string>>>{
+               {"ingest", {"images.json", "manifest.json"}},
+               {"landmarks", {"landmarks.json", "manifest.json", "silhouettes"}},
+               {"reconstruct",
+                {"cameras.json", "points.ply", "landmarks3d.json", "manifest.json"}}}) {
+        fs::create_directories(fold / stage);
+        for (const std::string& file : files) {
+          if (!fs::exists(work_dir / stage / file)) continue;
+          fs::copy(work_dir / stage / file, fold / stage / file, fs::copy_options::recursive);
+        }
+      }
+      Json fold_cameras = cameras;
+      fold_cameras["images"][view] = {{"registered", false}};
+      WriteJsonFile(fold / "reconstruct" / "cameras.json", fold_cameras);
+      Json fold_landmarks = landmarks;
+      Json& entry = fold_landmarks["images"][view];
+      entry["landmarks"] = nullptr;
+      entry["num_found"] = 0;
+      entry.erase("silhouette");
+      WriteJsonFile(fold / "landmarks" / "landmarks.json", fold_landmarks);
+
+      SetVerbosity(Verbosity::kQuiet);
+      Json fold_result = {{"view", view}};
+      try {
+        RunStage(fold, "calibrate", config, /*force=*/true);
+        RunStage(fold, "fit", config, /*force=*/true);
+        const Json params = ReadJsonFile(fold / "fit" / "params.json").at("params");
+        double largest = 0;
+        for (const auto& [name, value] : params.items()) {
+          values[name].push_back(value.get<double>());
+          largest = std::max(largest, std::abs(value.get<double>() - full.at(name).get<double>()));
+        }
+        fold_result["largest_change"] = largest;
+      } catch (const std::runtime_error& e) {  // a fold that cannot calibrate
+        fold_result["error"] = e.what();
+      }
+      SetVerbosity(verbosity);
+      folds.push_back(fold_result);
+      progress.Step();
+    }
+  }
+  fs::remove_all(scratch);
+
+  Json spread = Json::object();
+  std::string worst;
+  double largest = 0;
+  for (const auto& [name, v] : values) {
+    const double s = *std::max_element(v.begin(), v.end()) - *std::min_element(v.begin(), v.end());
+    spread[name] = s;
+    if (s > largest || worst.empty()) {
+      largest = s;
+      worst = name;
+    }
+  }
+  return {{"folds", folds},
+          {"spread", spread},
+          {"largest_spread", largest},
+          {"least_stable", worst}};
+}
+
+void AddStability(const Json& loo, Json* quality) {
+  (*quality)["leave_one_view_out"] = loo;
+  std::string line = quality->value("verdict_line", std::string());
+  line += ", parameters stable to " + Format("%.3f", loo.value("largest_spread", 0.0)) +
+          " leaving one view out (least stable: " + loo.value("least_stable", std::string()) + ")";
+  (*quality)["verdict_line"] = line;
 }
 
 void PrintQuality(const Json& quality, std::ostream& out) {

@@ -19,6 +19,7 @@
 #include <optional>
 #include <string>
 
+#include "core/config.h"
 #include "core/file_util.h"
 #include "core/mesh.h"
 #include "models/model.h"
@@ -55,6 +56,18 @@ Json EvaluateWithoutTruth(const std::filesystem::path& work_dir, const HeadModel
 // apart), while C is placed on the photos' data directly.
 Vertices PlaceFittedInPhotos(const Mesh& fitted, const Mesh& calibrated,
                              const Eigen::Matrix4d& world_from_model);
+
+// Leave one view out: calibrate and fit run again once per registered view,
+// in scratch workspaces under WORK_DIR/eval_loo.tmp (removed afterwards),
+// each without that view's 2D evidence (its landmarks and head outline; its
+// SfM points and its share of the triangulated landmarks stay). Returns, per
+// parameter, the spread (max - min over the folds and the full fit) and
+// the largest, for "parameters stable to ...": a parameter that one photo
+// decides is not pinned by the others. Costs a calibrate and a fit per view.
+Json LeaveOneViewOut(const std::filesystem::path& work_dir, const Config& config);
+
+// Adds the leave-one-view-out figures to `quality` (its verdict line too).
+void AddStability(const Json& loo, Json* quality);
 
 // The per-view table and the verdict line, for the console.
 void PrintQuality(const Json& quality, std::ostream& out);

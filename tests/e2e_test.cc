@@ -7,6 +7,7 @@
 // levels) the looser bounds param_mae <= 0.05 and fitted_rmse_rel <= 1 %.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <string>
 
@@ -198,6 +199,41 @@ TEST(E2eTest, SampleModelDetectedLandmarks) {
   // x exp(-(e / 1 px)^2), the 3D landmarks at 1): 0.195, 0.39 %, 0.80 %.
   RunCase({"sample-detected", "sample_data/model", 12, "--views 12 --rig ring --size 800x600", 0.15,
            0.005, 0.006, /*annotations=*/false});
+}
+
+// Quality without ground truth, leave one view out: on six views every fold
+// runs and the spread it reports covers the folds' parameters.
+TEST(E2eTest, LeaveOneViewOut) {
+  const fs::path root = testing::MakeTempDir("e2e-loo");
+  const std::string model = ModelPath("sample_data/model");
+  const auto synth = RunHeadfit("synth --model '" + model + "' -o '" + (root / "photos").string() +
+                                "' --size 640x480 --views 6 --annotations --random 3 -q");
+  ASSERT_EQ(synth.exit_code, 0) << synth.output;
+  const std::string work = (root / "work").string();
+  const auto run = RunHeadfit("run '" + (root / "photos").string() + "' -o '" + work + "' -q");
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  const auto eval = RunHeadfit("eval '" + work + "' --loo -q");
+  ASSERT_EQ(eval.exit_code, 0) << eval.output;
+  const Json quality = ReadJsonFile(root / "work" / "eval.json")["quality"];
+  const Json& loo = quality["leave_one_view_out"];
+  const Json cameras = ReadJsonFile(root / "work" / "reconstruct" / "cameras.json");
+  ASSERT_EQ(loo["folds"].size(), cameras["num_registered"].get<size_t>()) << loo.dump(2);
+  ASSERT_GE(loo["folds"].size(), 4u) << loo.dump(2);
+  const Json full = ReadJsonFile(root / "work" / "fit" / "params.json")["params"];
+  double largest_change = 0;
+  for (const Json& fold : loo["folds"]) {
+    ASSERT_FALSE(fold.contains("error")) << fold.dump();
+    largest_change = std::max(largest_change, fold["largest_change"].get<double>());
+  }
+  // The spread covers every fold's move from the full fit, and it moves:
+  // six views do not pin every parameter to the last digit.
+  EXPECT_GE(loo["largest_spread"].get<double>(), largest_change);
+  EXPECT_GT(largest_change, 0.0);
+  EXPECT_EQ(loo["spread"].size(), full.size());
+  EXPECT_NE(quality["verdict_line"].get<std::string>().find("leaving one view out"),
+            std::string::npos);
+  EXPECT_NE(eval.output.find("parameters stable to"), std::string::npos) << eval.output;
+  EXPECT_FALSE(fs::exists(root / "work" / "eval_loo.tmp"));
 }
 
 class E2eSlowTest : public ::testing::TestWithParam<E2eCase> {};
