@@ -193,8 +193,12 @@ Json EvaluateWithoutTruth(const std::filesystem::path& work_dir, const HeadModel
 
   Json views = Json::array();
   std::vector<double> inner_px, inner_rel, jaw_rel, ious;
+  int num_guessed = 0;
   for (size_t v = 0; v < names.size(); ++v) {
     const ViewFigures& f = figures[v];
+    // Landmarks placed in the face box of the neighbouring views, where the
+    // detector found no face: a guess, not a measurement of this photo.
+    const bool guessed = landmarks.at(names[v]).detector == "neighbours";
     const std::optional<double> inner = Median(f.inner_px);
     const std::optional<double> jaw = Median(f.jaw_px);
     Json view = {{"name", names[v]},
@@ -213,7 +217,14 @@ Json EvaluateWithoutTruth(const std::filesystem::path& work_dir, const HeadModel
                                    : Json(*std::max_element(f.jaw_px.begin(), f.jaw_px.end()))},
                  {"hidden", f.hidden},
                  {"eye_distance_px", OrNull(f.eye_distance_px)},
-                 {"silhouette_iou", OrNull(f.iou)}};
+                 {"silhouette_iou", OrNull(f.iou)},
+                 {"guessed_landmarks", guessed}};
+    if (f.iou) ious.push_back(*f.iou);
+    if (guessed) {
+      ++num_guessed;
+      views.push_back(view);
+      continue;
+    }
     if (inner) inner_px.push_back(*inner);
     if (f.eye_distance_px && *f.eye_distance_px > 0) {
       if (inner) {
@@ -225,13 +236,13 @@ Json EvaluateWithoutTruth(const std::filesystem::path& work_dir, const HeadModel
         jaw_rel.push_back(*jaw / *f.eye_distance_px);
       }
     }
-    if (f.iou) ious.push_back(*f.iou);
     views.push_back(view);
   }
 
   Json result = {{"format", "headfit-quality/1"},
                  {"views", views},
                  {"num_views", names.size()},
+                 {"num_views_guessed_landmarks", num_guessed},
                  {"inner_median_px", OrNull(Median(inner_px))},
                  {"inner_median_rel", OrNull(Median(inner_rel))},
                  {"jaw_median_rel", OrNull(Median(jaw_rel))},
@@ -253,6 +264,9 @@ Json EvaluateWithoutTruth(const std::filesystem::path& work_dir, const HeadModel
   }
   if (iou) line += ", silhouette IoU " + Format("%.2f", *iou);
   line += ", " + std::to_string(names.size()) + " views";
+  if (num_guessed > 0) {
+    line += " (" + std::to_string(num_guessed) + " with guessed landmarks left out of the landmark figures)";
+  }
   result["verdict"] = grade < 0 ? "unknown" : verdicts[grade];
   result["verdict_line"] = line;
   return result;
@@ -357,9 +371,10 @@ void PrintQuality(const Json& quality, std::ostream& out) {
   };
   out << "view                  inner px (median/max)  rel     jaw px (median/max)  rel     "
          "IoU   hidden\n";
+  // (guess): landmarks from the neighbouring views' face box, not in the medians.
   for (const Json& view : quality.value("views", Json::array())) {
     char line[256];
-    std::snprintf(line, sizeof(line), "%-21s %7s / %-7s        %-7s %7s / %-7s      %-7s %-5s %d\n",
+    std::snprintf(line, sizeof(line), "%-21s %7s / %-7s        %-7s %7s / %-7s      %-7s %-5s %d%s\n",
                   view.value("name", "").c_str(),
                   figure(view["inner_median_px"], "%.1f").c_str(),
                   figure(view["inner_max_px"], "%.1f").c_str(),
@@ -367,7 +382,8 @@ void PrintQuality(const Json& quality, std::ostream& out) {
                   figure(view["jaw_median_px"], "%.1f").c_str(),
                   figure(view["jaw_max_px"], "%.1f").c_str(),
                   figure(view.value("jaw_median_rel", Json()), "%.3f").c_str(),
-                  figure(view["silhouette_iou"], "%.2f").c_str(), view.value("hidden", 0));
+                  figure(view["silhouette_iou"], "%.2f").c_str(), view.value("hidden", 0),
+                  view.value("guessed_landmarks", false) ? "  (guess)" : "");
     out << line;
   }
   out << "quality: " << quality.value("verdict_line", std::string("unknown")) << "\n";
