@@ -23,6 +23,7 @@ import csv
 import json
 import os
 import random
+import re
 import statistics
 import subprocess
 import sys
@@ -44,14 +45,17 @@ def headfit(args, log):
 def neutral_values(model, log):
     """alpha0 of every fitted parameter, from `headfit model info`."""
     exe = os.environ.get("HEADFIT", os.path.join(ROOT, "build", "headfit"))
-    text = subprocess.run([exe, "model", "info", model, "-q"], capture_output=True,
+    text = subprocess.run([exe, "model", "info", model], capture_output=True,
                           text=True).stdout
     values = {}
+    # k  name (may hold spaces)  id  min  max  neutral  alpha0  fitted  moved
+    row = re.compile(r"^\s*\d+\s+(.+?)\s+\S+\s+(\S+)\s+(\S+)\s+(\S+)\s+(\S+)\s+(yes|no)\s+\d+\s*$")
     for line in text.splitlines():
-        parts = line.split()
-        # k  name  id  min  max  neutral  alpha0  fitted  moved
-        if len(parts) >= 9 and parts[0].isdigit() and parts[7] in ("yes", "no"):
-            values[parts[1]] = float(parts[6])
+        match = row.match(line)
+        if match:
+            values[match.group(1)] = float(match.group(5))
+    if not values:
+        sys.exit(f"`headfit model info {model}` listed no parameters")
     return values
 
 
@@ -159,14 +163,22 @@ def main():
                     row["param_mae"] = f"{result['param_mae']:.4f}"
                     row["param_max_err"] = f"{result['param_max_err']:.4f}"
                     row["verdict"] = (result.get("quality") or {}).get("verdict_line", "")
+                    # The prior over the parameters param_mae counts (the fitted ones).
+                    fitted = [k for k in result.get("param_errors", {}) if k in truth]
+                    if fitted:
+                        row["prior_neutral_mae"] = "%.4f" % statistics.mean(
+                            abs(neutral.get(k, 0.5) - truth[k]) for k in fitted)
+                        row["prior_half_mae"] = "%.4f" % statistics.mean(
+                            abs(0.5 - truth[k]) for k in fitted)
                     for name, error in result.get("param_errors", {}).items():
                         per_parameter.setdefault((model_name, landmarks, name), []).append(error)
                 else:
                     row["error"] = f"exit {code} (see {log})"
                 rows.append(row)
                 print(f"{model_name:6s} seed {seed:10d} {landmarks:5s} param_mae "
-                      f"{row['param_mae'] or 'failed':7s} (prior: neutral {prior_neutral:.3f}, "
-                      f"0.5 {prior_half:.3f})  {seconds:5.1f} s  {row['verdict']}", flush=True)
+                      f"{row['param_mae'] or 'failed':7s} (prior: neutral "
+                      f"{row['prior_neutral_mae']}, 0.5 {row['prior_half_mae']})  "
+                      f"{seconds:5.1f} s  {row['verdict']}", flush=True)
 
     with open(os.path.join(args.output, "sweep.csv"), "w", newline="") as out:
         writer = csv.DictWriter(out, fieldnames=list(rows[0].keys()))
@@ -181,7 +193,8 @@ def main():
                              f"{max(errors):.4f}", len(errors)])
     summary = ["# Seed sweep", "", f"Seeds: {', '.join(str(s) for s in seeds)}", "",
                "| model | landmarks | faces | param_mae median | worst | prior (neutral) median "
-               "| worse than neutral | failed |", "|---|---|---|---|---|---|---|---|"]
+               "| prior (0.5) median | worse than neutral | worse than 0.5 | failed |",
+               "|---|---|---|---|---|---|---|---|---|---|"]
     print("\nsummary")
     for model_name in args.models.split(","):
         for landmarks in args.landmarks.split(","):
@@ -189,11 +202,13 @@ def main():
             done = [r for r in group if r["param_mae"] != ""]
             maes = [float(r["param_mae"]) for r in done]
             worse = sum(float(r["param_mae"]) > float(r["prior_neutral_mae"]) for r in done)
+            worse_half = sum(float(r["param_mae"]) > float(r["prior_half_mae"]) for r in done)
             neutral_median = statistics.median(float(r["prior_neutral_mae"]) for r in group)
+            half_median = statistics.median(float(r["prior_half_mae"]) for r in group)
             line = (f"| {model_name} | {landmarks} | {len(done)} | "
                     f"{statistics.median(maes) if maes else float('nan'):.4f} | "
                     f"{max(maes) if maes else float('nan'):.4f} | {neutral_median:.4f} | "
-                    f"{worse} | {len(group) - len(done)} |")
+                    f"{half_median:.4f} | {worse} | {worse_half} | {len(group) - len(done)} |")
             summary.append(line)
             print(line)
     summary += ["", "Largest mean per-parameter errors:", ""]

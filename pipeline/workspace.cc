@@ -2,6 +2,7 @@
 
 #include <fcntl.h>
 #include <sys/file.h>
+#include <sys/statvfs.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -50,6 +51,23 @@ fs::path ResolveStoredPath(const fs::path& work_dir, const std::string& stored) 
 
 fs::path ManifestPath(const fs::path& work_dir, const std::string& stage) {
   return work_dir / stage / "manifest.json";
+}
+
+// When the disk holding WORK_DIR is (nearly) full, what to tell the user
+// beside the error, which names only the file that could not be written
+// (or, from COLMAP, SQLite's "database or disk is full"); "" otherwise.
+std::string DiskFullNote(const fs::path& work_dir, const std::string& error) {
+  struct statvfs info {};
+  if (::statvfs(work_dir.c_str(), &info) != 0) return "";
+  const unsigned long long free_bytes =
+      static_cast<unsigned long long>(info.f_bavail) * info.f_frsize;
+  constexpr unsigned long long kNearlyFull = 8ULL << 20;
+  const bool says_full = error.find("No space left") != std::string::npos ||
+                         error.find("database or disk is full") != std::string::npos;
+  if (free_bytes >= kNearlyFull && !says_full) return "";
+  return "the disk holding " + work_dir.string() + " is full (" +
+         std::to_string(free_bytes >> 10) +
+         " KiB free): free some space and run the same command again to resume";
 }
 
 }  // namespace
@@ -225,9 +243,15 @@ StageOutcome RunStage(const fs::path& work_dir, const std::string& stage, const 
       StageFunctionFor(stage)(context);
     } catch (const std::exception& e) {
       WaitIfInterrupted();  // an interrupt is not a failure: the manifest stays "running"
+      const std::string full = DiskFullNote(work_dir, e.what());
       finish_manifest("failed");
-      manifest["error"] = e.what();
-      WriteJsonFile(ManifestPath(work_dir, stage), manifest);
+      manifest["error"] = full.empty() ? std::string(e.what()) : e.what() + ("; " + full);
+      try {
+        WriteJsonFile(ManifestPath(work_dir, stage), manifest);
+      } catch (const std::exception&) {
+        // A full disk: the manifest stays "running", which no later run trusts.
+      }
+      if (!full.empty()) throw StageError(manifest["error"].get<std::string>());
       throw;
     }
     finish_manifest("done");
@@ -247,6 +271,10 @@ fs::path DefaultModelPath() { return fs::path(HEADFIT_SOURCE_DIR) / "sample_data
 WorkspaceLock::WorkspaceLock(const fs::path& work_dir, const std::string& command) {
   std::error_code ec;
   fs::create_directories(work_dir, ec);
+  if (ec) {
+    throw InputError(work_dir.string() + ": cannot create the output folder: " + ec.message() +
+                     " (choose a folder you can write to with -o)");
+  }
   const fs::path path = work_dir / ".lock";
   fd_ = ::open(path.c_str(), O_RDWR | O_CREAT, 0644);
   if (fd_ < 0) {

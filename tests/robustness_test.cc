@@ -445,6 +445,85 @@ TEST(RobustnessTest, UnreadablePermissions) {
   ExpectOneLineError(none, {"only 0 usable photo(s)", "permission denied"});
 }
 
+// A size-limited tmpfs (root only; mount(8) from util-linux), unmounted when
+// the test ends.
+class SmallDisk {
+ public:
+  explicit SmallDisk(const fs::path& dir, const std::string& size) : dir_(dir) {
+    fs::create_directories(dir_);
+    mounted_ = ::geteuid() == 0 &&
+               std::system(("mount -t tmpfs -o size=" + size + " tmpfs '" + dir_.string() +
+                            "' 2>/dev/null").c_str()) == 0;
+  }
+  ~SmallDisk() {
+    if (mounted_) std::system(("umount '" + dir_.string() + "'").c_str());
+  }
+  bool mounted() const { return mounted_; }
+  bool Resize(const std::string& size) const {
+    return std::system(("mount -o remount,size=" + size + " '" + dir_.string() + "'").c_str()) ==
+           0;
+  }
+
+ private:
+  fs::path dir_;
+  bool mounted_ = false;
+};
+
+TEST(RobustnessTest, DiskFillsUpDuringAStage) {
+  // 256 KiB hold the workspace's files and the ingest stage's, not the
+  // landmarks stage's overlays and masks of three 1024x768 photos.
+  const fs::path root = testing::MakeTempDir("robust-disk-full");
+  const fs::path photos = CopySamplePhotos(root / "photos", 4, 3);
+  const SmallDisk disk(root / "disk", "256k");
+  if (!disk.mounted()) {
+    GTEST_SKIP() << "cannot mount a size-limited tmpfs here (needs root and mount(8))";
+  }
+  const fs::path work = root / "disk" / "work";
+  const auto result =
+      Headfit({"run", photos.string(), "-o", work.string(), "--to", "landmarks", "-q"});
+  ExpectOneLineError(result, {"landmarks", "cannot write",
+                              "the disk holding " + work.string() + " is full",
+                              "run the same command again to resume"});
+  ExpectWorkspaceClean(work);
+  // The failed stage is not trusted: "failed", or still "running" when even
+  // its manifest could not be written.
+  const std::string status = ReadJsonFile(work / "landmarks" / "manifest.json").value("status", "");
+  EXPECT_TRUE(status == "failed" || status == "running") << status;
+  EXPECT_EQ(ReadJsonFile(work / "ingest" / "manifest.json").value("status", ""), "done");
+
+  // With room again the same command resumes at the stage that failed.
+  ASSERT_TRUE(disk.Resize("64m"));
+  const auto resumed =
+      Headfit({"run", photos.string(), "-o", work.string(), "--to", "landmarks"});
+  EXPECT_EQ(resumed.exit_code, 0) << resumed.err;
+  EXPECT_NE(resumed.err.find("ingest: up to date, skipped"), std::string::npos) << resumed.err;
+  EXPECT_EQ(ReadJsonFile(work / "landmarks" / "manifest.json").value("status", ""), "done");
+  ExpectWorkspaceClean(work);
+}
+
+TEST(RobustnessTest, OutputFolderNotWritable) {
+  // root writes anywhere: run headfit as `nobody`, as UnreadablePermissions does.
+  ProcessOptions as_user;
+  if (::geteuid() == 0) {
+    if (::access("/usr/bin/setpriv", X_OK) != 0) {
+      GTEST_SKIP() << "running as root, and setpriv (util-linux) to drop to nobody is missing";
+    }
+    as_user.prefix = {"setpriv", "--reuid=65534", "--regid=65534", "--clear-groups"};
+  }
+  const fs::path root = testing::MakeTempDir("robust-readonly");
+  fs::permissions(root, fs::perms::all);
+  const fs::path photos = CopySamplePhotos(root / "photos", 4, 3);
+  fs::create_directories(root / "readonly");
+  fs::permissions(root / "readonly", fs::perms::owner_all | fs::perms::group_read |
+                                         fs::perms::group_exec | fs::perms::others_read |
+                                         fs::perms::others_exec);
+  const fs::path work = root / "readonly" / "work";
+  const auto result = Headfit({"run", photos.string(), "-o", work.string(), "-q"}, as_user);
+  ExpectOneLineError(result, {work.string(), "cannot create the output folder",
+                              "Permission denied", "write to"});
+  EXPECT_FALSE(fs::exists(work));
+}
+
 TEST(RobustnessTest, PathsWithSpacesAndNonAsciiNamesWork) {
   const fs::path root = testing::MakeTempDir("robust-names") / "my phötos – Zoë";
   const fs::path photos = root / "Fotos für José";
