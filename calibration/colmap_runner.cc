@@ -62,6 +62,12 @@ struct Database {
     return statement;
   }
   std::string Error() const { return sqlite3_errmsg(db_); }
+  // Runs a statement that returns no rows; StageError naming `what` otherwise.
+  void StepDone(sqlite3_stmt* statement, const std::string& what) {
+    if (sqlite3_step(statement) != SQLITE_DONE) {
+      throw StageError("COLMAP database " + path_.string() + ": " + what + ": " + Error());
+    }
+  }
 
   std::filesystem::path path_;
   sqlite3* db_ = nullptr;
@@ -230,9 +236,8 @@ void WriteColmapDatabaseCamera(const std::filesystem::path& database, const Colm
 
 bool SetColmapCameraSharing(const std::filesystem::path& database, bool shared) {
   Database db(database, true);
-  const std::string where = "COLMAP database " + database.string() + ": ";
-  auto step_done = [&](sqlite3_stmt* statement, const std::string& what) {
-    if (sqlite3_step(statement) != SQLITE_DONE) throw StageError(where + what + ": " + db.Error());
+  const auto step_done = [&](sqlite3_stmt* statement, const std::string& what) {
+    db.StepDone(statement, what);
   };
   Statement begin(db.Prepare("BEGIN"));
   step_done(begin.get(), "begin");
@@ -305,8 +310,8 @@ std::map<int, int> AppendColmapTracks(
     const std::map<int, std::vector<std::optional<Eigen::Vector2d>>>& points_by_image) {
   Database db(database, true);
   const std::string where = "COLMAP database " + database.string() + ": ";
-  auto step_done = [&](sqlite3_stmt* statement, const std::string& what) {
-    if (sqlite3_step(statement) != SQLITE_DONE) throw StageError(where + what + ": " + db.Error());
+  const auto step_done = [&](sqlite3_stmt* statement, const std::string& what) {
+    db.StepDone(statement, what);
   };
   Statement begin(db.Prepare("BEGIN"));
   step_done(begin.get(), "begin");

@@ -161,15 +161,20 @@ std::vector<int> CameraOfImages(const std::filesystem::path& path, int* num_came
   return cameras;
 }
 
+// A database with the cameras and images of the given VALUES lists.
+std::filesystem::path CameraDatabase(const std::string& name, const std::string& cameras,
+                                     const std::string& images) {
+  const auto path = testing::MakeTempDir(name) / "database.db";
+  Db db(path);
+  CreateCameraTables(&db);
+  db.Exec("INSERT INTO cameras VALUES " + cameras);
+  db.Exec("INSERT INTO images VALUES " + images);
+  return path;
+}
+
 TEST(ColmapCameraSharingTest, OnePerImageAndBackToOneShared) {
-  const auto dir = testing::MakeTempDir("colmap-cameras");
-  const auto path = dir / "database.db";
-  {
-    Db db(path);
-    CreateCameraTables(&db);
-    db.Exec("INSERT INTO cameras VALUES (1, 2, 800, 600, x'0102', 1)");
-    db.Exec("INSERT INTO images VALUES (1, 'a.jpg', 1), (2, 'b.jpg', 1), (3, 'c.jpg', 1)");
-  }
+  const auto path = CameraDatabase("colmap-cameras", "(1, 2, 800, 600, x'0102', 1)",
+                                   "(1, 'a.jpg', 1), (2, 'b.jpg', 1), (3, 'c.jpg', 1)");
   int num_cameras = 0;
   ASSERT_TRUE(SetColmapCameraSharing(path, /*shared=*/false));
   const std::vector<int> per_image = CameraOfImages(path, &num_cameras);
@@ -186,14 +191,9 @@ TEST(ColmapCameraSharingTest, OnePerImageAndBackToOneShared) {
 }
 
 TEST(ColmapCameraSharingTest, PhotosOfDifferentSizesCannotShare) {
-  const auto dir = testing::MakeTempDir("colmap-cameras-sizes");
-  const auto path = dir / "database.db";
-  {
-    Db db(path);
-    CreateCameraTables(&db);
-    db.Exec("INSERT INTO cameras VALUES (1, 2, 1000, 1000, x'01', 0), (2, 2, 998, 1000, x'01', 0)");
-    db.Exec("INSERT INTO images VALUES (1, 'a.jpg', 1), (2, 'b.jpg', 2)");
-  }
+  const auto path =
+      CameraDatabase("colmap-cameras-sizes", "(1, 2, 1000, 1000, x'01', 0), (2, 2, 998, 1000, x'01', 0)",
+                     "(1, 'a.jpg', 1), (2, 'b.jpg', 2)");
   EXPECT_FALSE(SetColmapCameraSharing(path, /*shared=*/true));
   int num_cameras = 0;
   EXPECT_EQ(CameraOfImages(path, &num_cameras), (std::vector<int>{1, 2}));  // unchanged

@@ -15,37 +15,41 @@ headfit_add_test(NAME robustness_test
 target_compile_definitions(robustness_test PRIVATE HEADFIT_EXECUTABLE="$<TARGET_FILE:headfit>")
 add_dependencies(robustness_test headfit)
 
-# Interrupt safety (tests/interrupt_test.cc): one case in the default run
-# (label e2e), every stage x every signal labelled slow.
-if(HEADFIT_BUILD_TESTS)
-  add_executable(interrupt_test interrupt_test.cc test_util.cc)
-  target_link_libraries(interrupt_test PRIVATE headfit_core headfit_testing GTest::gtest
+# A test program that drives the `headfit` executable, with its fast cases
+# (gtest filter FAST, label e2e) in the default run and its SLOW ones
+# labelled slow.
+function(headfit_add_e2e_program NAME)
+  cmake_parse_arguments(P "" "FAST;SLOW;FAST_TIMEOUT" "LIBS" ${ARGN})
+  if(NOT HEADFIT_BUILD_TESTS)
+    return()
+  endif()
+  add_executable(${NAME} ${NAME}.cc test_util.cc)
+  target_link_libraries(${NAME} PRIVATE ${P_LIBS} headfit_core headfit_testing GTest::gtest
                         GTest::gtest_main)
-  target_compile_definitions(interrupt_test PRIVATE HEADFIT_EXECUTABLE="$<TARGET_FILE:headfit>")
-  add_dependencies(interrupt_test headfit)
-  gtest_discover_tests(interrupt_test TEST_FILTER "InterruptTest.*" TEST_LIST interrupt_fast_tests
-                       PROPERTIES LABELS e2e TIMEOUT 600
+  target_compile_definitions(${NAME} PRIVATE HEADFIT_EXECUTABLE="$<TARGET_FILE:headfit>")
+  add_dependencies(${NAME} headfit)
+  gtest_discover_tests(${NAME} TEST_FILTER "${P_FAST}" TEST_LIST ${NAME}_fast_tests
+                       PROPERTIES LABELS e2e TIMEOUT ${P_FAST_TIMEOUT}
                        WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60)
-  gtest_discover_tests(interrupt_test TEST_FILTER "InterruptSlowTest.*"
-                       TEST_LIST interrupt_slow_tests
+  gtest_discover_tests(${NAME} TEST_FILTER "${P_SLOW}" TEST_LIST ${NAME}_slow_tests
                        PROPERTIES LABELS slow TIMEOUT 3600
                        WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60)
-endif()
+endfunction()
 
-# The synthetic-photo regression suite: one case in the default run (label
-# e2e), the others labelled slow.
-if(HEADFIT_BUILD_TESTS)
-  add_executable(e2e_test e2e_test.cc test_util.cc)
-  target_link_libraries(e2e_test PRIVATE headfit_core headfit_testing GTest::gtest GTest::gtest_main)
-  target_compile_definitions(e2e_test PRIVATE HEADFIT_EXECUTABLE="$<TARGET_FILE:headfit>")
-  add_dependencies(e2e_test headfit)
-  gtest_discover_tests(e2e_test TEST_FILTER "E2eTest.*" TEST_LIST e2e_fast_tests
-                       PROPERTIES LABELS e2e TIMEOUT 900
-                       WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60)
-  gtest_discover_tests(e2e_test TEST_FILTER "Suite/E2eSlowTest.*" TEST_LIST e2e_slow_tests
-                       PROPERTIES LABELS slow TIMEOUT 1800
-                       WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60)
-endif()
+# Interrupt safety (tests/interrupt_test.cc): the default run's cases, every
+# stage x every signal labelled slow.
+headfit_add_e2e_program(interrupt_test FAST "InterruptTest.*" SLOW "InterruptSlowTest.*"
+                        FAST_TIMEOUT 600)
+
+# The synthetic-photo regression suite: the default run's cases, the others
+# labelled slow.
+headfit_add_e2e_program(e2e_test FAST "E2eTest.*" SLOW "Suite/E2eSlowTest.*" FAST_TIMEOUT 900)
+
+# Photos stored turned (EXIF orientation): ingest and landmarks in the
+# default run, the whole chain at 90, 180 and 270 degrees labelled slow.
+headfit_add_e2e_program(orientation_test FAST "OrientationTest.*"
+                        SLOW "Turned/OrientationSlowTest.*" FAST_TIMEOUT 600
+                        LIBS headfit_calibration headfit_image_codec)
 
 # The report in headless Chromium (Debian's chromium package).
 headfit_add_test(NAME report_test
@@ -54,22 +58,3 @@ headfit_add_test(NAME report_test
   LABELS e2e)
 target_compile_definitions(report_test PRIVATE HEADFIT_EXECUTABLE="$<TARGET_FILE:headfit>")
 add_dependencies(report_test headfit)
-
-# Photos stored turned (EXIF orientation): one case in the default run, the
-# whole chain at 90, 180 and 270 degrees labelled slow.
-if(HEADFIT_BUILD_TESTS)
-  add_executable(orientation_test orientation_test.cc test_util.cc)
-  target_link_libraries(orientation_test PRIVATE headfit_calibration headfit_image_codec
-                        headfit_testing GTest::gtest GTest::gtest_main)
-  target_compile_definitions(orientation_test PRIVATE
-                             HEADFIT_EXECUTABLE="$<TARGET_FILE:headfit>")
-  add_dependencies(orientation_test headfit)
-  gtest_discover_tests(orientation_test TEST_FILTER "OrientationTest.*"
-                       TEST_LIST orientation_fast_tests
-                       PROPERTIES LABELS e2e TIMEOUT 600
-                       WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60)
-  gtest_discover_tests(orientation_test TEST_FILTER "Turned/OrientationSlowTest.*"
-                       TEST_LIST orientation_slow_tests
-                       PROPERTIES LABELS slow TIMEOUT 1800
-                       WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60)
-endif()

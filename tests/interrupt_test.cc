@@ -239,15 +239,20 @@ const fs::path& SmallPhotoSet() {
   return *photos;
 }
 
+// The small set with options that keep a run short: one COLMAP thread,
+// calibrate rigid only; the other stages run as by default.
+Pipeline FastPipeline() {
+  return {SmallPhotoSet(),
+          {"--set", "reconstruct.num_threads=1", "--set", "calibrate.rigid_only=true"}};
+}
+
 // Two commands on one workspace: the second is refused while the first
 // runs (it would take the first's running stage for an interrupted one and
 // both would write COLMAP's database), names the holder, and changes
 // nothing; the first ends as if alone.
 TEST(InterruptTest, SecondCommandOnABusyWorkspaceIsRefused) {
   const fs::path root = testing::MakeTempDir("interrupt-busy");
-  const Pipeline pipeline{
-      SmallPhotoSet(),
-      {"--set", "reconstruct.num_threads=1", "--set", "calibrate.rigid_only=true"}};
+  const Pipeline pipeline = FastPipeline();
   const fs::path work = root / "work";
   const std::string capture = (root / "first").string();
   const pid_t first = testing::StartHeadfit(pipeline.Args(work), capture);
@@ -284,10 +289,7 @@ TEST(InterruptTest, SecondCommandOnABusyWorkspaceIsRefused) {
 // SIGTERM during calibrate and a rerun that must reuse reconstruct.
 TEST(InterruptTest, EachSignalDuringReconstructThenResume) {
   const fs::path root = testing::MakeTempDir("interrupt-fast");
-  // rigid_only keeps calibrate short; the other stages run as by default.
-  const Pipeline pipeline{
-      SmallPhotoSet(),
-      {"--set", "reconstruct.num_threads=1", "--set", "calibrate.rigid_only=true"}};
+  const Pipeline pipeline = FastPipeline();
   const fs::path work = root / "work";
   RunToEnd(pipeline, work);
   fs::create_directories(root / "uninterrupted");
