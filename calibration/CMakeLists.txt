@@ -2,12 +2,13 @@
 # landmark triangulation and metric scale; later the calibrate stage.
 find_package(SQLite3 REQUIRED)
 # ArUco markers for the metric scale (OpenCV contrib, Debian libopencv-contrib-dev).
-find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc objdetect aruco)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc objdetect aruco features2d calib3d)
 
 add_library(headfit_calibration
   colmap_model.cc
   colmap_runner.cc
   face_mask.cc
+  feature_matching.cc
   head_segmentation.cc
   image_set.cc
   landmark_finder.cc
@@ -20,11 +21,12 @@ add_library(headfit_calibration
 target_include_directories(headfit_calibration PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(headfit_calibration
   PUBLIC headfit_core headfit_models headfit_image_codec opencv_core opencv_imgproc
-  PRIVATE opencv_objdetect opencv_aruco
+  PRIVATE opencv_objdetect opencv_aruco opencv_features2d opencv_calib3d
           Ceres::ceres dlib::dlib SQLite::SQLite3)
 
 headfit_add_test(NAME calibration_test
   SOURCES colmap_model_test.cc colmap_tracks_test.cc face_mask_test.cc image_set_test.cc
+          feature_matching_test.cc
           landmarks_test.cc
           triangulation_test.cc metric_scale_test.cc head_segmentation_test.cc
   # headfit_render (a sibling module, test only): synthetic heads with a true

@@ -291,6 +291,104 @@ bool SetColmapCameraSharing(const std::filesystem::path& database, bool shared) 
   return true;
 }
 
+std::vector<ColmapFeatures> ReadColmapFeatures(const std::filesystem::path& database) {
+  Database db(database, false);
+  Statement statement(db.Prepare(
+      "SELECT images.image_id, keypoints.rows, keypoints.cols, keypoints.data, descriptors.rows, "
+      "descriptors.cols, descriptors.data FROM images JOIN keypoints ON images.image_id = "
+      "keypoints.image_id JOIN descriptors ON images.image_id = descriptors.image_id ORDER BY "
+      "images.image_id"));
+  std::vector<ColmapFeatures> features;
+  int rc = 0;
+  while ((rc = sqlite3_step(statement.get())) == SQLITE_ROW) {
+    ColmapFeatures f;
+    f.image_id = sqlite3_column_int(statement.get(), 0);
+    const int rows = sqlite3_column_int(statement.get(), 1);
+    const int cols = sqlite3_column_int(statement.get(), 2);
+    const int descriptor_rows = sqlite3_column_int(statement.get(), 4);
+    const int descriptor_cols = sqlite3_column_int(statement.get(), 5);
+    const auto* keypoints = static_cast<const float*>(sqlite3_column_blob(statement.get(), 3));
+    const auto* descriptors =
+        static_cast<const uint8_t*>(sqlite3_column_blob(statement.get(), 6));
+    if (rows != descriptor_rows || descriptor_cols != 128 || cols < 2 ||
+        (rows > 0 && (keypoints == nullptr || descriptors == nullptr)) ||
+        sqlite3_column_bytes(statement.get(), 3) != static_cast<int>(rows * cols * sizeof(float)) ||
+        sqlite3_column_bytes(statement.get(), 6) != rows * 128) {
+      throw StageError("COLMAP database " + database.string() + ": image " +
+                       std::to_string(f.image_id) + " has " + std::to_string(rows) +
+                       " keypoints but " + std::to_string(descriptor_rows) + " descriptors");
+    }
+    f.keypoints.resize(rows);
+    for (int r = 0; r < rows; ++r) f.keypoints[r] = {keypoints[r * cols], keypoints[r * cols + 1]};
+    f.descriptors.assign(descriptors, descriptors + static_cast<size_t>(rows) * 128);
+    features.push_back(std::move(f));
+  }
+  if (rc != SQLITE_DONE) {
+    throw StageError("COLMAP database " + database.string() + ": " + db.Error());
+  }
+  return features;
+}
+
+void WriteColmapMatches(const std::filesystem::path& database,
+                        const std::vector<ColmapPairMatches>& pairs) {
+  Database db(database, true);
+  Statement begin(db.Prepare("BEGIN"));
+  db.StepDone(begin.get(), "begin");
+  Statement clear_matches(db.Prepare("DELETE FROM matches"));
+  db.StepDone(clear_matches.get(), "matches");
+  Statement clear_geometries(db.Prepare("DELETE FROM two_view_geometries"));
+  db.StepDone(clear_geometries.get(), "two_view_geometries");
+  Statement write_matches(
+      db.Prepare("INSERT INTO matches (pair_id, rows, cols, data) VALUES (?, ?, 2, ?)"));
+  // config 3: UNCALIBRATED (src/estimators/two_view_geometry.h), F in column 5.
+  Statement write_geometry(db.Prepare(
+      "INSERT INTO two_view_geometries (pair_id, rows, cols, data, config, F, E, H, qvec, tvec) "
+      "VALUES (?, ?, 2, ?, ?, ?, ?, ?, ?, ?)"));
+  const auto flatten = [](const std::vector<std::pair<uint32_t, uint32_t>>& matches) {
+    std::vector<uint32_t> flat;
+    flat.reserve(2 * matches.size());
+    for (const auto& [a, b] : matches) {
+      flat.push_back(a);
+      flat.push_back(b);
+    }
+    return flat;
+  };
+  for (const ColmapPairMatches& pair : pairs) {
+    const int64_t pair_id = ColmapPairId(pair.image_id1, pair.image_id2);
+    const std::vector<uint32_t> raw = flatten(pair.matches);
+    sqlite3_reset(write_matches.get());
+    sqlite3_bind_int64(write_matches.get(), 1, pair_id);
+    sqlite3_bind_int(write_matches.get(), 2, static_cast<int>(pair.matches.size()));
+    sqlite3_bind_blob(write_matches.get(), 3, raw.data(),
+                      static_cast<int>(raw.size() * sizeof(uint32_t)), SQLITE_TRANSIENT);
+    db.StepDone(write_matches.get(), "matches of pair " + std::to_string(pair_id));
+    if (pair.verified.empty()) continue;  // the mapper reads verified pairs only
+
+    const std::vector<uint32_t> inliers = flatten(pair.verified);
+    // Row-major 3x3 as COLMAP stores its Eigen matrices; zero E and H, the
+    // identity rotation and zero translation of an uncalibrated pair.
+    Eigen::Matrix<double, 3, 3, Eigen::RowMajor> f = pair.fundamental;
+    const Eigen::Matrix<double, 3, 3, Eigen::RowMajor> zero =
+        Eigen::Matrix<double, 3, 3, Eigen::RowMajor>::Zero();
+    const double qvec[4] = {1, 0, 0, 0};
+    const double tvec[3] = {0, 0, 0};
+    sqlite3_reset(write_geometry.get());
+    sqlite3_bind_int64(write_geometry.get(), 1, pair_id);
+    sqlite3_bind_int(write_geometry.get(), 2, static_cast<int>(pair.verified.size()));
+    sqlite3_bind_blob(write_geometry.get(), 3, inliers.data(),
+                      static_cast<int>(inliers.size() * sizeof(uint32_t)), SQLITE_TRANSIENT);
+    sqlite3_bind_int(write_geometry.get(), 4, 3);
+    sqlite3_bind_blob(write_geometry.get(), 5, f.data(), 9 * sizeof(double), SQLITE_TRANSIENT);
+    sqlite3_bind_blob(write_geometry.get(), 6, zero.data(), 9 * sizeof(double), SQLITE_TRANSIENT);
+    sqlite3_bind_blob(write_geometry.get(), 7, zero.data(), 9 * sizeof(double), SQLITE_TRANSIENT);
+    sqlite3_bind_blob(write_geometry.get(), 8, qvec, sizeof(qvec), SQLITE_TRANSIENT);
+    sqlite3_bind_blob(write_geometry.get(), 9, tvec, sizeof(tvec), SQLITE_TRANSIENT);
+    db.StepDone(write_geometry.get(), "two-view geometry of pair " + std::to_string(pair_id));
+  }
+  Statement commit(db.Prepare("COMMIT"));
+  db.StepDone(commit.get(), "commit");
+}
+
 std::vector<std::pair<std::string, int>> ReadColmapKeypointCounts(
     const std::filesystem::path& database) {
   Database db(database, false);

@@ -51,6 +51,32 @@ void WriteColmapDatabaseCamera(const std::filesystem::path& database, const Colm
 // differ nothing changes and it returns false. One transaction.
 bool SetColmapCameraSharing(const std::filesystem::path& database, bool shared);
 
+// The SIFT features of one database image: keypoint positions (COLMAP's
+// pixel convention, one row each) and their 128-byte descriptors.
+struct ColmapFeatures {
+  int image_id = 0;
+  std::vector<Eigen::Vector2f> keypoints;
+  std::vector<uint8_t> descriptors;  // 128 per keypoint, row-major
+};
+// Every image's features, by ascending image id.
+std::vector<ColmapFeatures> ReadColmapFeatures(const std::filesystem::path& database);
+
+// The matches of one image pair (image_id1 < image_id2): raw matches, and
+// the verified inliers with their fundamental matrix (none when verified
+// is empty). Indices are keypoint rows.
+struct ColmapPairMatches {
+  int image_id1 = 0;
+  int image_id2 = 0;
+  std::vector<std::pair<uint32_t, uint32_t>> matches;
+  std::vector<std::pair<uint32_t, uint32_t>> verified;
+  Eigen::Matrix3d fundamental = Eigen::Matrix3d::Zero();
+};
+// Replaces the database's matches and two_view_geometries with `pairs`
+// (pairs with verified matches as UNCALIBRATED geometries, the others with
+// raw matches only). One transaction.
+void WriteColmapMatches(const std::filesystem::path& database,
+                        const std::vector<ColmapPairMatches>& pairs);
+
 // Number of keypoints per image name, for diagnostics.
 std::vector<std::pair<std::string, int>> ReadColmapKeypointCounts(
     const std::filesystem::path& database);

@@ -23,6 +23,24 @@ const PhotoInfo* ImageSet::Find(const std::string& name) const {
   return nullptr;
 }
 
+void CheckPhotosUnchanged(const ImageSet& images) {
+  for (const PhotoInfo& photo : images.images) {
+    if (photo.sha256.empty()) continue;
+    std::string now;
+    try {
+      now = Sha256OfFile(photo.source_path);
+    } catch (const std::exception&) {
+      now = "";  // gone or unreadable: changed all the same
+    }
+    if (now != photo.sha256) {
+      throw InputError(photo.source_path.string() +
+                       ": changed since the ingest stage read it (replaced or edited during "
+                       "the run); run the same command again to start from the photos as they "
+                       "are now");
+    }
+  }
+}
+
 CameraSharing PhotosShareOneCamera(const ImageSet& images) {
   if (images.images.empty()) return {true, "no photos"};
   const PhotoInfo& first = images.images.front();
@@ -108,6 +126,7 @@ ImageSet ReadImageSet(const std::filesystem::path& path) {
     photo.path = entry.value("path", std::string());
     if (photo.path.empty()) photo.path = set.image_dir / photo.name;
     photo.source_path = entry.value("source_path", photo.path.string());
+    photo.sha256 = entry.value("sha256", std::string());
     photo.width = entry.value("width", 0);
     photo.height = entry.value("height", 0);
     if (photo.width <= 0 || photo.height <= 0) throw InputError(source + ": bad width/height");

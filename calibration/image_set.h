@@ -27,6 +27,8 @@ struct PhotoInfo {
   std::optional<CameraIntrinsics> intrinsics;
   // Known pose (known-rig mode), when the sidecar gives it.
   std::optional<Eigen::Matrix4d> camera_from_world;
+  // SHA-256 of the user's file as ingest read it (empty in older files).
+  std::string sha256;
   // What EXIF says of the camera (empty / nullopt when it says nothing).
   std::string camera_make;
   std::string camera_model;
@@ -53,6 +55,11 @@ struct CameraSharing {
   std::string reason;
 };
 CameraSharing PhotosShareOneCamera(const ImageSet& images);
+
+// Throws InputError naming the first photo whose file no longer has the
+// bytes ingest read (replaced or edited while a run used it), so that no
+// stage mixes two versions of a photo set.
+void CheckPhotosUnchanged(const ImageSet& images);
 
 // Reads images.json; throws InputError naming the file and the entry.
 ImageSet ReadImageSet(const std::filesystem::path& path);

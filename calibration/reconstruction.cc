@@ -309,6 +309,9 @@ void ReconstructOptions::Check() const {
   CheckOption(!colmap.empty(), "reconstruct.colmap", "must not be empty");
   CheckOption(single_camera == "auto" || single_camera == "true" || single_camera == "false",
               "reconstruct.single_camera", "must be auto, true or false, not '" + single_camera + "'");
+  CheckOption(matcher == "colmap" || matcher == "headfit", "reconstruct.matcher",
+              "must be colmap or headfit, not '" + matcher + "'");
+  matching.Check();
   CheckOption(preset == "face-capture" || preset == "default", "reconstruct.preset",
               "must be face-capture or default, not '" + preset + "'");
   CheckOption(camera_model == "SIMPLE_PINHOLE" || camera_model == "PINHOLE" ||
@@ -337,6 +340,8 @@ ReconstructOptions ReconstructOptions::FromConfig(const Config& config) {
   o.preset = config.GetString("reconstruct.preset");
   o.camera_model = config.GetString("reconstruct.camera_model");
   o.single_camera = config.GetString("reconstruct.single_camera");
+  o.matcher = config.GetString("reconstruct.matcher");
+  o.matching.num_threads = config.GetInt("reconstruct.num_threads");
   o.use_known_poses = config.GetBool("reconstruct.use_known_poses");
   o.use_masks = config.GetBool("reconstruct.use_masks");
   o.mask_dilation = config.GetDouble("reconstruct.mask_dilation");
@@ -459,7 +464,10 @@ nlohmann::json Reconstruct(const ImageSet& images,
       {"image_list_path", (colmap_dir / "image_list.txt").string()},
       {"ImageReader.camera_model", camera_model},
       {"SiftExtraction.use_gpu", "0"},
-      {"SiftExtraction.num_threads", threads},
+      // COLMAP 3.8's CPU SIFT gives other descriptors for some photos when it
+      // runs on several threads (docs/results/2026-12-21-real-photos.md):
+      // one thread where the run must be repeatable.
+      {"SiftExtraction.num_threads", options.matcher == "headfit" ? "1" : threads},
       {"SiftExtraction.max_image_size", std::to_string(options.max_image_size)},
       {"SiftExtraction.max_num_features", std::to_string(options.max_num_features)}};
   const bool update_database_cameras = all_focal_known && !(shared_prior && single_camera);
@@ -516,17 +524,24 @@ nlohmann::json Reconstruct(const ImageSet& images,
                "reconstruct.mask_dilation)");
   }
 
-  ColmapArgs match = {{"random_seed", seed},
-                      {"database_path", database.string()},
-                      {"SiftMatching.use_gpu", "0"},
-                      {"SiftMatching.num_threads", threads}};
-  if (options.preset == "face-capture") SetArg(&match, "SiftMatching.guided_matching", "1");
-  ApplyUserArgs(&match, options.matcher_args, "reconstruct.matcher_args");
-  step_start = Clock::now();
-  LogInfo("reconstruct: matching features");
-  const int blocks = (n + 49) / 50;
-  RunColmap(executable, "exhaustive_matcher", match, "matching", "Matching block \\[",
-            blocks * blocks);
+  Json matching_summary;
+  if (options.matcher == "headfit") {
+    step_start = Clock::now();
+    LogInfo("reconstruct: matching features (headfit's repeatable matcher)");
+    matching_summary = MatchColmapDatabase(database, options.matching);
+  } else {
+    ColmapArgs match = {{"random_seed", seed},
+                        {"database_path", database.string()},
+                        {"SiftMatching.use_gpu", "0"},
+                        {"SiftMatching.num_threads", threads}};
+    if (options.preset == "face-capture") SetArg(&match, "SiftMatching.guided_matching", "1");
+    ApplyUserArgs(&match, options.matcher_args, "reconstruct.matcher_args");
+    step_start = Clock::now();
+    LogInfo("reconstruct: matching features");
+    const int blocks = (n + 49) / 50;
+    RunColmap(executable, "exhaustive_matcher", match, "matching", "Matching block \\[",
+              blocks * blocks);
+  }
   timings["matcher_s"] = SecondsSince(step_start);
 
   const auto sparse_dir = colmap_dir / "sparse";
@@ -879,6 +894,8 @@ nlohmann::json Reconstruct(const ImageSet& images,
               {"num_landmarks3d", num_landmarks3d},
               {"landmark_tracks", landmark_tracks},
               {"camera_sharing", camera_sharing},
+              {"matcher", options.matcher},
+              {"matching", matching_summary},
               {"keypoints", keypoints},
               {"scale", scale.ToJson()},
               {"timings", timings}};

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "calibration/feature_matching.h"
 #include "calibration/image_set.h"
 #include "calibration/landmarks.h"
 #include "calibration/metric_scale.h"
@@ -60,6 +61,13 @@ struct ReconstructOptions {
   // SIFT matches between views far apart; accurate landmarks pin the poses
   // (6 views: camera centres 0.45 % -> 0.20 % of their distance off). 0 = off.
   double landmark_tracks_max_error_px = 1.0;
+  // Who matches the features: "colmap" (its exhaustive_matcher, with guided
+  // matching under face-capture; not repeatable run to run) or "headfit"
+  // (exact nearest neighbours and OpenCV's RANSAC, feature_matching.h, and
+  // COLMAP's SIFT extraction on one thread: the same photos give the same
+  // reconstruction).
+  std::string matcher = "colmap";
+  FeatureMatchingOptions matching;
   // Extra COLMAP options "Section.key=value" per command; they override the
   // preset and the options above.
   std::vector<std::string> feature_extractor_args;

@@ -12,6 +12,7 @@ void RunLandmarksStage(StageContext& context) {
   const LandmarksOptions options = LandmarksOptions::FromConfig(*context.config);
   const HeadSegmentationOptions silhouette = HeadSegmentationOptions::FromConfig(*context.config);
   const ImageSet images = ReadImageSet(context.UpstreamOutput("ingest", "images.json"));
+  CheckPhotosUnchanged(images);
   std::vector<std::filesystem::path> inputs;
   context.summary = FindLandmarks(images, options, context.stage_dir, &inputs, silhouette);
   // The photos themselves are hashed by ingest; annotations are ours.

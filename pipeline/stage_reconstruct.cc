@@ -11,7 +11,9 @@ void RunReconstructStage(StageContext& context) {
   const ReconstructOptions options = ReconstructOptions::FromConfig(*context.config);
   const ImageSet images = ReadImageSet(context.UpstreamOutput("ingest", "images.json"));
   const auto landmarks = ReadLandmarksFile(context.UpstreamOutput("landmarks", "landmarks.json"));
+  CheckPhotosUnchanged(images);
   context.summary = Reconstruct(images, landmarks, options, context.stage_dir);
+  CheckPhotosUnchanged(images);  // COLMAP read them meanwhile
 }
 
 }  // namespace headfit

@@ -53,6 +53,19 @@ fs::path ManifestPath(const fs::path& work_dir, const std::string& stage) {
   return work_dir / stage / "manifest.json";
 }
 
+// Whether a stage gives bit-identical outputs for identical inputs, and why
+// not: for the manifest, so that a user comparing two runs knows where a
+// difference may come from without a change.
+Json StageRepeatability(const std::string& stage) {
+  if (stage == "reconstruct") {
+    return {{"repeatable", false},
+            {"why", "COLMAP 3.8's CPU feature matching differs run to run (its raw matches, "
+                    "even with one thread); the stages after it are repeatable given its "
+                    "output"}};
+  }
+  return {{"repeatable", true}};
+}
+
 // When the disk holding WORK_DIR is (nearly) full, what to tell the user
 // beside the error, which names only the file that could not be written
 // (or, from COLMAP, SQLite's "database or disk is full"); "" otherwise.
@@ -208,6 +221,7 @@ StageOutcome RunStage(const fs::path& work_dir, const std::string& stage, const 
                    {"stage", stage},
                    {"status", "running"},
                    {"options", StageOptions(config, stage)},
+                   {"repeatability", StageRepeatability(stage)},
                    {"inputs", Json::array()},
                    {"started", UtcNow()}};
   // Written before the stage starts: a killed stage leaves "running", which

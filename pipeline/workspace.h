@@ -3,6 +3,7 @@
 //
 //   {"format": "headfit-manifest/1", "headfit_version": ..., "stage": ...,
 //    "status": "running" | "done" | "failed", "options": {...},
+//    "repeatability": {"repeatable": bool, "why": ...},
 //    "inputs": [{"path": ..., "sha256": ...}], "started": ..., "finished": ...,
 //    "duration_s": ..., "summary": {...}, "error": ...}
 //

@@ -524,6 +524,27 @@ TEST(RobustnessTest, OutputFolderNotWritable) {
   EXPECT_FALSE(fs::exists(work));
 }
 
+TEST(RobustnessTest, PhotoChangesDuringTheRun) {
+  // Ingest has read the photos; one is replaced before the landmarks stage
+  // reads it (as a sync tool or an editor might while a run goes on).
+  const fs::path root = testing::MakeTempDir("robust-changed");
+  const fs::path photos = CopySamplePhotos(root / "photos", 4, 3);
+  const fs::path work = root / "work";
+  const auto ingest = Headfit({"run", photos.string(), "-o", work.string(), "--to", "ingest", "-q"});
+  ASSERT_EQ(ingest.exit_code, 0) << ingest.err;
+  const Hashes before = HashTree(work);
+  WriteText(photos / (ViewName(5) + ".png"), ReadBytes(SamplePhotos() / (ViewName(9) + ".png")));
+  const auto result = Headfit({"landmarks", work.string(), "-q"});
+  ExpectOneLineError(result, {ViewName(5) + ".png", "changed since the ingest stage read it",
+                              "run the same command again"});
+  ExpectWorkspaceClean(work);
+  ExpectOutputsIntact(before, HashTree(work), "landmarks");
+  // The next run sees the change itself and starts again from ingest.
+  const auto rerun = Headfit({"run", photos.string(), "-o", work.string(), "--to", "landmarks"});
+  EXPECT_EQ(rerun.exit_code, 0) << rerun.err;
+  EXPECT_NE(rerun.err.find("ingest: running"), std::string::npos) << rerun.err;
+}
+
 TEST(RobustnessTest, PathsWithSpacesAndNonAsciiNamesWork) {
   const fs::path root = testing::MakeTempDir("robust-names") / "my phötos – Zoë";
   const fs::path photos = root / "Fotos für José";
