@@ -246,6 +246,32 @@ Pipeline FastPipeline() {
           {"--set", "reconstruct.num_threads=1", "--set", "calibrate.rigid_only=true"}};
 }
 
+// reconstruct.matcher headfit: two fresh runs on the same photos, at one
+// and at two threads, give bit-identical parameters (COLMAP's own matcher
+// gives runs up to 0.03-0.06 apart in single parameters).
+TEST(InterruptTest, RepeatableMatcherGivesIdenticalRuns) {
+  const fs::path root = testing::MakeTempDir("interrupt-repeatable");
+  Json first;
+  for (const char* threads : {"1", "2"}) {
+    Pipeline pipeline = FastPipeline();
+    pipeline.options = {"--set", "reconstruct.matcher=headfit", "--set",
+                        std::string("reconstruct.num_threads=") + threads};
+    const fs::path work = root / (std::string("work") + threads);
+    RunToEnd(pipeline, work);
+    const Json params = FittedParams(work);
+    ASSERT_FALSE(params.empty());
+    if (first.is_null()) {
+      first = params;
+    } else {
+      EXPECT_EQ(params, first) << "largest difference "
+                               << LargestParameterDifference(params, first);
+    }
+    const Json manifest = ReadJsonFile(work / "reconstruct" / "manifest.json");
+    EXPECT_EQ(manifest["summary"]["matcher"], "headfit");
+    EXPECT_GT(manifest["summary"]["matching"]["verified_pairs"].get<int>(), 0);
+  }
+}
+
 // Two commands on one workspace: the second is refused while the first
 // runs (it would take the first's running stage for an interrupted one and
 // both would write COLMAP's database), names the holder, and changes
