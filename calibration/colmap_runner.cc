@@ -389,6 +389,71 @@ void WriteColmapMatches(const std::filesystem::path& database,
   db.StepDone(commit.get(), "commit");
 }
 
+void MergeColmapDatabases(const std::filesystem::path& target,
+                          const std::vector<std::filesystem::path>& sources) {
+  Database db(target, true);
+  const auto run = [&](const std::string& sql, const std::string& what) {
+    Statement statement(db.Prepare(sql));
+    db.StepDone(statement.get(), what);
+  };
+  for (const std::filesystem::path& source : sources) {
+    {
+      Statement attach(db.Prepare("ATTACH DATABASE ? AS source"));
+      sqlite3_bind_text(attach.get(), 1, source.c_str(), -1, SQLITE_TRANSIENT);
+      db.StepDone(attach.get(), "attach " + source.string());
+    }
+    run("BEGIN", "begin");
+    std::map<int, int> camera_of;
+    {
+      Statement cameras(db.Prepare("SELECT camera_id FROM source.cameras ORDER BY camera_id"));
+      Statement copy(db.Prepare(
+          "INSERT INTO main.cameras (model, width, height, params, prior_focal_length) SELECT "
+          "model, width, height, params, prior_focal_length FROM source.cameras WHERE "
+          "camera_id = ?"));
+      while (sqlite3_step(cameras.get()) == SQLITE_ROW) {
+        const int id = sqlite3_column_int(cameras.get(), 0);
+        sqlite3_reset(copy.get());
+        sqlite3_bind_int(copy.get(), 1, id);
+        db.StepDone(copy.get(), "camera " + std::to_string(id) + " of " + source.string());
+        camera_of[id] = static_cast<int>(sqlite3_last_insert_rowid(db.db_));
+      }
+    }
+    {
+      Statement images(
+          db.Prepare("SELECT image_id, camera_id FROM source.images ORDER BY image_id"));
+      Statement copy_image(db.Prepare(
+          "INSERT INTO main.images (name, camera_id, prior_qw, prior_qx, prior_qy, prior_qz, "
+          "prior_tx, prior_ty, prior_tz) SELECT name, ?, prior_qw, prior_qx, prior_qy, prior_qz, "
+          "prior_tx, prior_ty, prior_tz FROM source.images WHERE image_id = ?"));
+      Statement copy_keypoints(db.Prepare(
+          "INSERT INTO main.keypoints (image_id, rows, cols, data) SELECT ?, rows, cols, data "
+          "FROM source.keypoints WHERE image_id = ?"));
+      Statement copy_descriptors(db.Prepare(
+          "INSERT INTO main.descriptors (image_id, rows, cols, data) SELECT ?, rows, cols, data "
+          "FROM source.descriptors WHERE image_id = ?"));
+      while (sqlite3_step(images.get()) == SQLITE_ROW) {
+        const int id = sqlite3_column_int(images.get(), 0);
+        const int camera = sqlite3_column_int(images.get(), 1);
+        const std::string what = "image " + std::to_string(id) + " of " + source.string();
+        if (!camera_of.count(camera)) throw StageError(what + ": no camera " + std::to_string(camera));
+        sqlite3_reset(copy_image.get());
+        sqlite3_bind_int(copy_image.get(), 1, camera_of[camera]);
+        sqlite3_bind_int(copy_image.get(), 2, id);
+        db.StepDone(copy_image.get(), what);
+        const int new_id = static_cast<int>(sqlite3_last_insert_rowid(db.db_));
+        for (sqlite3_stmt* copy : {copy_keypoints.get(), copy_descriptors.get()}) {
+          sqlite3_reset(copy);
+          sqlite3_bind_int(copy, 1, new_id);
+          sqlite3_bind_int(copy, 2, id);
+          db.StepDone(copy, what + ": features");
+        }
+      }
+    }
+    run("COMMIT", "commit");
+    run("DETACH DATABASE source", "detach " + source.string());
+  }
+}
+
 std::vector<std::pair<std::string, int>> ReadColmapKeypointCounts(
     const std::filesystem::path& database) {
   Database db(database, false);

@@ -77,6 +77,13 @@ struct ColmapPairMatches {
 void WriteColmapMatches(const std::filesystem::path& database,
                         const std::vector<ColmapPairMatches>& pairs);
 
+// Appends the cameras, images, keypoints and descriptors of each database
+// of `sources` (in order; each one's images in id order) to `target`, under
+// new ids: feature extraction split over processes, merged so that image
+// ids follow the split's order. One transaction per source.
+void MergeColmapDatabases(const std::filesystem::path& target,
+                          const std::vector<std::filesystem::path>& sources);
+
 // Number of keypoints per image name, for diagnostics.
 std::vector<std::pair<std::string, int>> ReadColmapKeypointCounts(
     const std::filesystem::path& database);

@@ -8,6 +8,8 @@
 #include <fstream>
 #include <optional>
 #include <set>
+#include <sstream>
+#include <thread>
 
 #include "calibration/colmap_model.h"
 #include "calibration/colmap_runner.h"
@@ -210,6 +212,58 @@ std::filesystem::path RunMapper(const std::filesystem::path& executable, ColmapA
     }
   }
   return best_dir;
+}
+
+// COLMAP's feature extraction split over `num_chunks` processes of one
+// thread each (its multi-threaded CPU SIFT is not repeatable), each on a
+// contiguous part of `image_list` into a database of its own, merged in
+// order into the database of `extract`: the same features, under the same
+// image ids, as one process on one thread gives.
+void ExtractInChunks(const std::filesystem::path& executable, const ColmapArgs& extract,
+                     const std::filesystem::path& colmap_dir, const std::string& image_list,
+                     int num_chunks) {
+  std::vector<std::string> names;
+  std::istringstream lines(image_list);
+  for (std::string line; std::getline(lines, line);) {
+    if (!line.empty()) names.push_back(line);
+  }
+  std::string database;
+  for (const auto& [key, value] : extract) {
+    if (key == "database_path") database = value;
+  }
+  std::vector<std::filesystem::path> parts;
+  std::vector<std::thread> workers;
+  std::vector<std::exception_ptr> errors(num_chunks);
+  for (int k = 0; k < num_chunks; ++k) {
+    const size_t begin = names.size() * k / num_chunks, end = names.size() * (k + 1) / num_chunks;
+    std::string list;
+    for (size_t i = begin; i < end; ++i) list += names[i] + "\n";
+    const std::filesystem::path list_path =
+        colmap_dir / ("image_list_part" + std::to_string(k) + ".txt");
+    WriteFileAtomic(list_path, list);
+    const std::filesystem::path part =
+        k == 0 ? std::filesystem::path(database)
+               : colmap_dir / ("database_part" + std::to_string(k) + ".db");
+    std::filesystem::remove(part);
+    if (k > 0) parts.push_back(part);
+    ColmapArgs args = extract;
+    SetArg(&args, "database_path", part.string());
+    SetArg(&args, "image_list_path", list_path.string());
+    SetArg(&args, "SiftExtraction.num_threads", "1");
+    workers.emplace_back([&, args, k] {
+      try {
+        RunColmap(executable, "feature_extractor", args, "features");
+      } catch (...) {
+        errors[k] = std::current_exception();
+      }
+    });
+  }
+  for (auto& worker : workers) worker.join();
+  for (const auto& error : errors) {
+    if (error) std::rethrow_exception(error);
+  }
+  MergeColmapDatabases(database, parts);
+  for (const auto& part : parts) std::filesystem::remove(part);
 }
 
 // A COLMAP model and its registered photos in headfit's convention.
@@ -464,10 +518,7 @@ nlohmann::json Reconstruct(const ImageSet& images,
       {"image_list_path", (colmap_dir / "image_list.txt").string()},
       {"ImageReader.camera_model", camera_model},
       {"SiftExtraction.use_gpu", "0"},
-      // COLMAP 3.8's CPU SIFT gives other descriptors for some photos when it
-      // runs on several threads (docs/results/2026-12-21-real-photos.md):
-      // one thread where the run must be repeatable.
-      {"SiftExtraction.num_threads", options.matcher == "headfit" ? "1" : threads},
+      {"SiftExtraction.num_threads", threads},
       {"SiftExtraction.max_image_size", std::to_string(options.max_image_size)},
       {"SiftExtraction.max_num_features", std::to_string(options.max_num_features)}};
   const bool update_database_cameras = all_focal_known && !(shared_prior && single_camera);
@@ -491,7 +542,19 @@ nlohmann::json Reconstruct(const ImageSet& images,
   ApplyUserArgs(&extract, options.feature_extractor_args, "reconstruct.feature_extractor_args");
   auto step_start = Clock::now();
   LogInfo("reconstruct: extracting features (" + std::to_string(n) + " photos)");
-  RunColmap(executable, "feature_extractor", extract, "features", "Processed file \\[", n);
+  const int num_chunks =
+      options.matcher == "headfit"
+          ? std::min(n, options.num_threads > 0
+                            ? options.num_threads
+                            : std::max(1, static_cast<int>(std::thread::hardware_concurrency())))
+          : 1;
+  if (num_chunks <= 1) {
+    RunColmap(executable, "feature_extractor", extract, "features", "Processed file \\[", n);
+  } else {
+    ExtractInChunks(executable, extract, colmap_dir, image_list, num_chunks);
+    // Each part made its own shared camera.
+    if (single_camera) SetColmapCameraSharing(database, /*shared=*/true);
+  }
   timings["feature_extractor_s"] = SecondsSince(step_start);
 
   const auto database_images = ReadColmapDatabaseImages(database);
