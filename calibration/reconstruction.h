@@ -61,12 +61,12 @@ struct ReconstructOptions {
   // SIFT matches between views far apart; accurate landmarks pin the poses
   // (6 views: camera centres 0.45 % -> 0.20 % of their distance off). 0 = off.
   double landmark_tracks_max_error_px = 1.0;
-  // Who matches the features: "colmap" (its exhaustive_matcher, with guided
-  // matching under face-capture; not repeatable run to run) or "headfit"
-  // (exact nearest neighbours and OpenCV's RANSAC, feature_matching.h, and
-  // COLMAP's SIFT extraction on one thread: the same photos give the same
-  // reconstruction).
-  std::string matcher = "colmap";
+  // Who matches the features: "headfit" (exact nearest neighbours and
+  // OpenCV's RANSAC, feature_matching.h, after COLMAP's SIFT extraction split
+  // over one-thread processes: the same photos give the same reconstruction)
+  // or "colmap" (its exhaustive_matcher, with guided matching under
+  // face-capture; not repeatable run to run).
+  std::string matcher = "headfit";
   FeatureMatchingOptions matching;
   // Extra COLMAP options "Section.key=value" per command; they override the
   // preset and the options above.

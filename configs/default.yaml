@@ -81,14 +81,15 @@ reconstruct:
   # Known-rig mode when ingest gives every photo's intrinsics and pose:
   # triangulate with the poses fixed instead of solving them.
   use_known_poses: true
-  # Who matches the SIFT features: colmap (its exhaustive matcher, with
-  # guided matching under face-capture; COLMAP 3.8's CPU matching is not
-  # repeatable run to run) | headfit (exact nearest neighbours with the ratio
-  # test and cross-check, OpenCV's RANSAC on the fundamental matrix, written
-  # into COLMAP's database, and COLMAP's SIFT extraction on one thread, whose
-  # multi-threaded descriptors also differ run to run: the same photos give
-  # the same reconstruction).
-  matcher: "colmap"
+  # Who matches the SIFT features: headfit (exact nearest neighbours with the
+  # ratio test and cross-check, OpenCV's RANSAC on the fundamental matrix,
+  # written into COLMAP's database; COLMAP's SIFT extraction split over
+  # processes of one thread each, since its multi-threaded descriptors differ
+  # run to run: the same photos give the same parameters) | colmap (its own
+  # exhaustive matcher, with guided matching under face-capture; COLMAP 3.8's
+  # CPU matching is not repeatable, so single parameters move by 0.03-0.06
+  # between runs). Their accuracy was alike on nine synthetic sets.
+  matcher: "headfit"
   # Keep features only inside a dilated hull of each photo's landmarks.
   use_masks: true
   # How far the mask grows beyond the landmark hull, as a fraction of the

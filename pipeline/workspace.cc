@@ -56,12 +56,11 @@ fs::path ManifestPath(const fs::path& work_dir, const std::string& stage) {
 // Whether a stage gives bit-identical outputs for identical inputs, and why
 // not: for the manifest, so that a user comparing two runs knows where a
 // difference may come from without a change.
-Json StageRepeatability(const std::string& stage) {
-  if (stage == "reconstruct") {
+Json StageRepeatability(const std::string& stage, const Config& config) {
+  if (stage == "reconstruct" && config.GetString("reconstruct.matcher") == "colmap") {
     return {{"repeatable", false},
-            {"why", "COLMAP 3.8's CPU feature matching differs run to run (its raw matches, "
-                    "even with one thread); the stages after it are repeatable given its "
-                    "output"}};
+            {"why", "reconstruct.matcher colmap: COLMAP 3.8's CPU feature matching differs run "
+                    "to run (its raw matches, even with one thread)"}};
   }
   return {{"repeatable", true}};
 }
@@ -221,7 +220,7 @@ StageOutcome RunStage(const fs::path& work_dir, const std::string& stage, const 
                    {"stage", stage},
                    {"status", "running"},
                    {"options", StageOptions(config, stage)},
-                   {"repeatability", StageRepeatability(stage)},
+                   {"repeatability", StageRepeatability(stage, config)},
                    {"inputs", Json::array()},
                    {"started", UtcNow()}};
   // Written before the stage starts: a killed stage leaves "running", which

@@ -7,15 +7,12 @@
 // "During stage X" means: WORK_DIR/X/manifest.json was rewritten by this run
 // and says "running" (for reconstruct: and COLMAP runs as a child).
 //
-// Every stage is repeatable except COLMAP's feature matching (Debian's 3.8,
-// CPU): on the 12 sample photos two runs of exhaustive_matcher on the same
-// database give match counts differing by one or two per pair (measured,
-// also with one thread). Between two uninterrupted runs that moved weakly
-// determined parameters by up to 0.42 but the fitted mesh by only 0.025 % of
-// the head height (RMS). So a resumed run whose reconstruct stage reruns
-// COLMAP is compared by its fitted mesh (within kColmapRepeatability); a run
-// interrupted in any other stage must end with bit-identical parameters (the
-// finished stages are reused, the interrupted one is deterministic).
+// Every stage is repeatable with reconstruct.matcher headfit (the default):
+// a run interrupted in any stage, reconstruct included, must end with
+// bit-identical parameters. COLMAP's own matcher (reconstruct.matcher
+// colmap) is not repeatable: between two runs it moved weakly determined
+// parameters by up to 0.42 but the fitted mesh by only 0.025 % of the head
+// height (RMS), which kColmapRepeatability still bounds for both.
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/stat.h>
@@ -246,9 +243,9 @@ Pipeline FastPipeline() {
           {"--set", "reconstruct.num_threads=1", "--set", "calibrate.rigid_only=true"}};
 }
 
-// reconstruct.matcher headfit: two fresh runs on the same photos, at one
-// and at two threads, give bit-identical parameters (COLMAP's own matcher
-// gives runs up to 0.03-0.06 apart in single parameters).
+// reconstruct.matcher headfit (the default): two fresh runs on the same
+// photos, at one and at two threads, give bit-identical parameters (COLMAP's
+// own matcher gives runs up to 0.03-0.06 apart in single parameters).
 TEST(InterruptTest, RepeatableMatcherGivesIdenticalRuns) {
   const fs::path root = testing::MakeTempDir("interrupt-repeatable");
   Json first;
@@ -348,6 +345,9 @@ TEST(InterruptTest, EachSignalDuringReconstructThenResume) {
       << resumed.err;
   ExpectFinishedCleanly(work);
   const Json after_reconstruct = FittedParams(work);
+  // reconstruct.matcher headfit: the resumed run is the uninterrupted one.
+  EXPECT_EQ(after_reconstruct, uninterrupted)
+      << "largest difference " << LargestParameterDifference(after_reconstruct, uninterrupted);
   EXPECT_LE(FittedMeshDifference(work, root / "uninterrupted"), kColmapRepeatability);
   std::printf(
       "resumed after reconstruct: fitted mesh difference %.3g of its height, largest "
@@ -418,8 +418,9 @@ TEST(InterruptSlowTest, EveryStageEverySignal) {
         "[%s] resumed in %.1f s, fitted mesh difference %.3g, largest parameter "
         "difference %.3g\n",
         stage.c_str(), resumed.seconds, mesh_difference, LargestParameterDifference(after, before));
+    EXPECT_LE(mesh_difference, kColmapRepeatability);
     if (stage == "reconstruct") {
-      EXPECT_LE(mesh_difference, kColmapRepeatability);
+      EXPECT_EQ(after, before) << "after interrupting reconstruct";
     } else {
       // ingest and landmarks redo identical outputs, so reconstruct and
       // later stages are up to date and skipped; later stages reuse it.
