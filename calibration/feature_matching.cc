@@ -75,17 +75,15 @@ nlohmann::json MatchColmapDatabase(const std::filesystem::path& database,
   ParallelFor(n, options.num_threads < 0 ? 0 : options.num_threads,
               [&](int i) { descriptors[i] = DescriptorMatrix(features[i]); });
   std::vector<ColmapPairMatches> pairs;
+  std::vector<std::pair<int, int>> index_of_pair;  // feature indices of each pair
   for (int i = 0; i < n; ++i) {
     for (int j = i + 1; j < n; ++j) {
       ColmapPairMatches pair;
       pair.image_id1 = features[i].image_id;
       pair.image_id2 = features[j].image_id;
       pairs.push_back(pair);
+      index_of_pair.emplace_back(i, j);
     }
-  }
-  std::vector<std::pair<int, int>> index_of_pair;
-  for (int i = 0; i < n; ++i) {
-    for (int j = i + 1; j < n; ++j) index_of_pair.emplace_back(i, j);
   }
   Progress progress("matching", static_cast<int>(pairs.size()));
   std::mutex progress_mutex;
