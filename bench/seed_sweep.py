@@ -119,6 +119,8 @@ def main():
     parser.add_argument("--models", default="sample,lad")
     parser.add_argument("--landmarks", default="exact,dlib")
     parser.add_argument("--seeds", default="", help="comma-separated seeds instead of fresh ones")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="a config override for every run (repeatable)")
     parser.add_argument("-o", "--output", default=os.path.join(ROOT, "work", "seed_sweep"))
     args = parser.parse_args()
     os.makedirs(args.output, exist_ok=True)
@@ -150,7 +152,8 @@ def main():
                 backend = "file" if landmarks == "exact" else "dlib"
                 start = time.time()
                 code = headfit(["run", photos, "-o", work, "--model", model, "-q", "--force",
-                                "--set", f"landmarks.backend={backend}"], log)
+                                "--set", f"landmarks.backend={backend}"] +
+                               [a for kv in args.set for a in ("--set", kv)], log)
                 seconds = time.time() - start
                 row = {"model": model_name, "seed": seed, "landmarks": landmarks,
                        "param_mae": "", "param_max_err": "", "verdict": "",

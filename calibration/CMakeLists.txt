@@ -9,6 +9,7 @@ add_library(headfit_calibration
   colmap_runner.cc
   face_mask.cc
   feature_matching.cc
+  guided_landmarks.cc
   head_segmentation.cc
   image_set.cc
   landmark_finder.cc
@@ -26,7 +27,7 @@ target_link_libraries(headfit_calibration
 
 headfit_add_test(NAME calibration_test
   SOURCES colmap_model_test.cc colmap_tracks_test.cc face_mask_test.cc image_set_test.cc
-          feature_matching_test.cc
+          feature_matching_test.cc guided_landmarks_test.cc
           landmarks_test.cc
           triangulation_test.cc metric_scale_test.cc head_segmentation_test.cc
   # headfit_render (a sibling module, test only): synthetic heads with a true

@@ -130,10 +130,23 @@ BoundPoint BoundPointOf(const LandmarkBinding& binding, const Faces& faces) {
   return p;
 }
 
+namespace {
+
+std::optional<double> LandmarkNoisePx(const CalibrationInput& input,
+                                      const CalibrateOptions& options) {
+  std::optional<double> noise =
+      MedianLandmarkReprojectionPx(input.landmarks3d, input.views, options.max_landmark_error_px);
+  if (noise && input.detected_landmark_noise_px) {
+    noise = std::max(*noise, *input.detected_landmark_noise_px);
+  }
+  return noise;
+}
+
+}  // namespace
+
 double LandmarkTrust(const CalibrationInput& input, const CalibrateOptions& options) {
   if (!(options.landmark_noise_px > 0)) return 1.0;
-  const std::optional<double> noise =
-      MedianLandmarkReprojectionPx(input.landmarks3d, input.views, options.max_landmark_error_px);
+  const std::optional<double> noise = LandmarkNoisePx(input, options);
   return noise ? TrustOfLandmarkNoise(*noise, options.landmark_noise_px) : 1.0;
 }
 
@@ -371,8 +384,7 @@ CalibrationResult Calibrate(const CalibrationInput& input, const CalibrateOption
   } else {
     NonrigidOptions nonrigid = options.nonrigid;
     if (options.landmark_noise_px > 0) {
-      const std::optional<double> noise = MedianLandmarkReprojectionPx(
-          input.landmarks3d, input.views, options.max_landmark_error_px);
+      const std::optional<double> noise = LandmarkNoisePx(input, options);
       if (noise) {
         const double trust = TrustOfLandmarkNoise(*noise, options.landmark_noise_px);
         nonrigid.ray_weight *= trust;

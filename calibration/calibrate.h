@@ -39,6 +39,11 @@ struct CalibrationInput {
   std::vector<CalibrationView> views;
   bool metric = false;  // world units are millimetres
   double model_meters_per_unit = 0.001;
+  // The landmarks' noise measured on them as detected, before reconstruct's
+  // guidance kept those that agree with the geometry (the agreement of a
+  // selection overstates its precision); the trust uses the larger of it
+  // and the median over `views`. nullopt: `views` alone.
+  std::optional<double> detected_landmark_noise_px;
 };
 
 struct CalibrateOptions {

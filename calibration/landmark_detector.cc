@@ -143,13 +143,14 @@ ImageLandmarks FaceLandmarkDetector::Detect(const cv::Mat& image) {
 
 ImageLandmarks FaceLandmarkDetector::DetectInBox(const cv::Mat& image,
                                                  const std::array<double, 4>& box,
-                                                 double confidence) {
+                                                 double confidence,
+                                                 const std::string& detector) {
   double scale = 1;
   const cv::Mat grey = impl_->Prepare(image, &scale);
   const dlib::rectangle rect(std::lround(box[0] * scale), std::lround(box[1] * scale),
                              std::lround((box[0] + box[2]) * scale) - 1,
                              std::lround((box[1] + box[3]) * scale) - 1);
-  return impl_->Predict(grey, scale, rect, confidence, "neighbours");
+  return impl_->Predict(grey, scale, rect, confidence, detector);
 }
 
 void DrawLandmarksOverlay(cv::Mat& image, const ImageLandmarks& landmarks,

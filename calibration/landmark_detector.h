@@ -7,6 +7,7 @@
 
 #include <array>
 #include <memory>
+#include <string>
 #include <opencv2/core.hpp>
 
 #include "calibration/landmarks.h"
@@ -26,9 +27,10 @@ class FaceLandmarkDetector {
   // landmarks; the result is Empty() when no detector finds a face.
   ImageLandmarks Detect(const cv::Mat& image);
   // The 68 landmarks inside a given face box [x, y, w, h] (for a box predicted
-  // from other views); `confidence` is given to every point.
+  // from other views or from the geometry; it may reach past the photo's
+  // edge); `confidence` is given to every point, `detector` names the source.
   ImageLandmarks DetectInBox(const cv::Mat& image, const std::array<double, 4>& box,
-                             double confidence);
+                             double confidence, const std::string& detector = "neighbours");
 
  private:
   struct Impl;

@@ -3,7 +3,9 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <limits>
 
+#include "calibration/guided_landmarks.h"
 #include "calibration/image_set.h"
 #include "calibration/landmark_finder.h"
 #include "core/error.h"
@@ -117,6 +119,112 @@ TEST(FindLandmarksTest, PhotosWithoutFaceAreNamedInTheError) {
   options.backend = "file";
   EXPECT_THROW(FindLandmarks(OnePhoto(dir / "wall.png", 320, 240), options, dir / "out", &inputs),
                InputError);
+}
+
+
+// Geometry-guided detection on crops of the real annotated photo that cut
+// the face at the frame's edge. The geometry is exact here: the annotation
+// lifted onto a plane in front of a camera whose projection gives it back,
+// as a well-registered view projects its triangulated landmarks.
+struct CroppedFace {
+  std::filesystem::path photo;
+  ImageLandmarks annotation;  // in the crop's pixels
+  GuidedView view;
+  std::vector<std::optional<Eigen::Vector3d>> landmarks3d;
+};
+
+CroppedFace CropTakeo(const cv::Rect& crop, const std::filesystem::path& dir) {
+  const auto shared = testing::SharedDataDir() / "faces";
+  const cv::Mat photo = ReadBgrImage(shared / "takeo.ppm");
+  CroppedFace face;
+  face.photo = dir / "crop.png";
+  WriteImageAtomic(face.photo, photo(crop).clone());
+  const ImageLandmarks full = ReadPtsFile(shared / "takeo.pts");
+  face.view.camera_name = "crop.png";
+  face.view.intrinsics.width = crop.width;
+  face.view.intrinsics.height = crop.height;
+  face.view.intrinsics.fx = face.view.intrinsics.fy = 500;
+  face.view.intrinsics.cx = face.view.intrinsics.cy = 0;
+  face.landmarks3d.resize(kNumLandmarks);
+  for (int k = 0; k < kNumLandmarks; ++k) {
+    const Eigen::Vector2d xy = full.points[k]->xy - Eigen::Vector2d(crop.x, crop.y);
+    face.annotation.points[k] = Landmark2d{xy, 1.0};
+    face.landmarks3d[k] = Eigen::Vector3d(xy.x() / 500.0, xy.y() / 500.0, 1.0);
+  }
+  return face;
+}
+
+// The crop's guided landmarks against dlib alone; fills the errors
+// (infinity where no landmarks) and returns the guided result.
+ImageLandmarks GuideOnCrop(const cv::Rect& crop, const std::string& label, double* alone_error,
+                           double* guided_error, std::string* action,
+                           const std::string& found_by = "") {
+  const auto dir = testing::MakeTempDir("guided-crop");
+  const CroppedFace face = CropTakeo(crop, dir);
+  FaceLandmarkDetector detector{LandmarksOptions{}};
+  const ImageLandmarks alone = detector.Detect(ReadBgrImage(face.photo));
+  *alone_error = alone.Empty() ? std::numeric_limits<double>::infinity()
+                               : NormalizedMeanError(alone, face.annotation);
+  // As the landmarks stage leaves it: dlib's result, checked by the geometry.
+  std::map<std::string, ImageLandmarks> landmarks{{"crop.png", alone}};
+  landmarks["crop.png"].backend = "dlib";
+  if (!found_by.empty() && !alone.Empty()) landmarks["crop.png"].detector = found_by;
+  GuidedLandmarksOptions options;
+  options.max_jaw_view_angle_deg = 180;  // a plane has no far side
+  const auto reports = GuideLandmarks(OnePhoto(face.photo, crop.width, crop.height), {face.view},
+                                      face.landmarks3d, LandmarksOptions{}, options, &landmarks);
+  const ImageLandmarks guided = landmarks["crop.png"];
+  *action = reports.empty() ? "none" : reports[0].action;
+  *guided_error = guided.Empty() ? std::numeric_limits<double>::infinity()
+                                 : NormalizedMeanError(guided, face.annotation);
+  std::printf("%s: dlib alone %s (error %.4f), guided: %s, %d points, error %.4f\n",
+              label.c_str(), alone.Empty() ? "finds no face" : alone.detector.c_str(),
+              *alone_error, action->c_str(), guided.NumFound(), *guided_error);
+  for (const auto& p : guided.points) {
+    if (!p) continue;
+    EXPECT_TRUE(p->xy.x() >= 0 && p->xy.y() >= 0 && p->xy.x() < crop.width &&
+                p->xy.y() < crop.height)
+        << "a kept point outside the photo";
+  }
+  return guided;
+}
+
+TEST(GuidedDetectionTest, FindsAFaceCutAtTheEyes) {
+  HEADFIT_REQUIRE_SHARED("faces/takeo.ppm");
+  double alone = 0, guided = 0;
+  std::string action;
+  // From the eyes down: dlib's face detector finds nothing.
+  const ImageLandmarks found =
+      GuideOnCrop(cv::Rect(0, 100, 150, 100), "cut at the eyes", &alone, &guided, &action);
+  EXPECT_EQ(action, "redetected");
+  EXPECT_GE(found.NumFound(), 40);
+  EXPECT_LT(guided, kMaxNormalizedError);
+  EXPECT_LE(guided, alone);
+}
+
+TEST(GuidedDetectionTest, CorrectsATightCrop) {
+  HEADFIT_REQUIRE_SHARED("faces/takeo.ppm");
+  double alone = 0, guided = 0;
+  std::string action;
+  // Brows, chin and both sides of the jaw cut: dlib finds the face but
+  // misplaces its points (0.13 of the eye distance).
+  GuideOnCrop(cv::Rect(20, 60, 100, 85), "tight crop", &alone, &guided, &action);
+  EXPECT_EQ(action, "redetected");
+  EXPECT_LT(guided, 0.06);
+  EXPECT_LT(guided, 0.5 * alone);
+}
+
+TEST(GuidedDetectionTest, DropsThePointsOfADoubtfulFindThatDisagree) {
+  HEADFIT_REQUIRE_SHARED("faces/takeo.ppm");
+  double alone = 0, guided = 0;
+  std::string action;
+  // The face's right half outside the photo, found as the profile cascade
+  // finds a turned head: not trusted as a whole, checked point by point.
+  const ImageLandmarks found = GuideOnCrop(cv::Rect(75, 40, 75, 150), "half a face, profile",
+                                           &alone, &guided, &action, "profile");
+  EXPECT_LT(found.NumFound(), kNumLandmarks);
+  EXPECT_LT(guided, 0.06);
+  EXPECT_LT(guided, alone);
 }
 
 }  // namespace

@@ -386,6 +386,7 @@ void ReconstructOptions::Check() const {
               "reconstruct.landmark_tracks_max_error_px", "must be a number >= 0");
   triangulation.Check();
   scale.Check();
+  guided.Check();
 }
 
 ReconstructOptions ReconstructOptions::FromConfig(const Config& config) {
@@ -420,14 +421,18 @@ ReconstructOptions ReconstructOptions::FromConfig(const Config& config) {
   o.scale.ipd_mm = config.GetDouble("reconstruct.ipd_mm");
   o.scale.marker_size_mm = config.GetDouble("reconstruct.marker_size_mm");
   o.scale.marker_dictionary = config.GetString("reconstruct.marker_dictionary");
+  o.guided = GuidedLandmarksOptions::FromConfig(config);
+  o.detector = LandmarksOptions::FromConfig(config);
   o.Check();
   return o;
 }
 
 nlohmann::json Reconstruct(const ImageSet& images,
-                           const std::map<std::string, ImageLandmarks>& landmarks,
+                           const std::map<std::string, ImageLandmarks>& detected_landmarks,
                            const ReconstructOptions& options,
                            const std::filesystem::path& out_dir) {
+  // Guidance by the geometry (below) replaces some views' landmarks.
+  std::map<std::string, ImageLandmarks> landmarks = detected_landmarks;
   const auto start = Clock::now();
   Json timings = Json::object();
   const std::filesystem::path executable = FindColmapExecutable(options.colmap);
@@ -741,6 +746,48 @@ nlohmann::json Reconstruct(const ImageSet& images,
   }
   LandmarkTriangulation triangulation =
       TriangulateLandmarks(sparse.registered, landmarks, options.triangulation);
+  Json guidance = {{"used", false}};
+  // The detector's noise as found, before guidance selects the points that
+  // agree with the geometry (the fit's landmark weights use it).
+  const std::optional<double> detected_median_error = triangulation.MedianErrorPx();
+  if (!options.guided.enabled) {
+    guidance["skipped"] = "reconstruct.guided_landmarks is false";
+  } else {
+    step_start = Clock::now();
+    std::vector<GuidedView> guided_views;
+    for (const auto& [name, camera] : sparse.registered) {
+      guided_views.push_back({name, camera.intrinsics, camera.camera_from_world});
+    }
+    std::vector<std::optional<Eigen::Vector3d>> xyz(kNumLandmarks);
+    for (int k = 0; k < kNumLandmarks; ++k) xyz[k] = triangulation.points[k].xyz;
+    const std::vector<GuidedViewReport> reports =
+        GuideLandmarks(images, guided_views, xyz, options.detector, options.guided, &landmarks,
+                       out_dir / "guided_overlays");
+    if (reports.empty()) {
+      guidance["skipped"] = "no detected landmarks (annotations or truth are used as given)";
+    } else {
+      int redetected = 0, dropped = 0, hidden = 0, unsupported = 0;
+      for (const auto& r : reports) {
+        redetected += r.action == "redetected";
+        dropped += r.action == "dropped";
+        hidden += r.hidden_dropped;
+        unsupported += r.unsupported_dropped;
+      }
+      LogInfo("reconstruct: landmarks guided by the geometry: " + std::to_string(redetected) +
+              " views detected again, " + std::to_string(dropped) + " without support, " +
+              std::to_string(hidden) + " hidden jaw points and " + std::to_string(unsupported) +
+              " unsupported points left out");
+      triangulation = TriangulateLandmarks(sparse.registered, landmarks, options.triangulation);
+      guidance = {{"used", true},
+                  {"views_redetected", redetected},
+                  {"views_dropped", dropped},
+                  {"hidden_jaw_points_dropped", hidden},
+                  {"unsupported_points_dropped", unsupported},
+                  {"views", GuidedReportsToJson(reports)},
+                  {"seconds", SecondsSince(step_start)}};
+    }
+  }
+  timings["guided_landmarks_s"] = guidance.value("seconds", 0.0);
 
   // Landmark tracks: the mapper again, with the landmarks among its matches.
   Json landmark_tracks = {{"used", false}};
@@ -939,10 +986,30 @@ nlohmann::json Reconstruct(const ImageSet& images,
     }
     landmarks_json.push_back(entry);
   }
+  // The 2D landmarks as used (after guidance), for calibrate.
+  Json landmarks2d = Json::object();
+  for (const auto& photo : images.images) {
+    const auto it = landmarks.find(photo.name);
+    if (it == landmarks.end()) continue;
+    Json entry = LandmarksToJson(it->second);
+    entry.erase("silhouette");  // a path relative to the landmarks stage's folder
+    entry["width"] = photo.width;
+    entry["height"] = photo.height;
+    landmarks2d[photo.name] = entry;
+  }
+  WriteJsonFile(out_dir / "landmarks.json", Json{{"format", "headfit-landmarks/1"},
+                                                 {"scheme", "ibug68"},
+                                                 {"coordinates", "0-based pixels"},
+                                                 {"guided_by_geometry", guidance["used"]},
+                                                 {"images", landmarks2d}});
   WriteJsonFile(out_dir / "landmarks3d.json", Json{{"format", "headfit-landmarks3d/1"},
                                                    {"scheme", "ibug68"},
                                                    {"units", scale.metric ? "mm" : "arbitrary"},
                                                    {"num_triangulated", num_landmarks3d},
+                                                   {"median_error_px_as_detected",
+                                                    detected_median_error
+                                                        ? Json(*detected_median_error)
+                                                        : Json()},
                                                    {"landmarks", landmarks_json}});
 
   timings["total_s"] = SecondsSince(start);
@@ -956,6 +1023,7 @@ nlohmann::json Reconstruct(const ImageSet& images,
               {"mean_reprojection_error_px", model.MeanReprojectionError()},
               {"num_landmarks3d", num_landmarks3d},
               {"landmark_tracks", landmark_tracks},
+              {"guided_landmarks", guidance},
               {"camera_sharing", camera_sharing},
               {"matcher", options.matcher},
               {"matching", matching_summary},

@@ -1,7 +1,9 @@
 // The work of the `reconstruct` stage, independent of the pipeline runner:
 // COLMAP SfM (or triangulation with known poses) on the photos, the 3D
-// landmarks, and the metric scale. Writes cameras.json, points.ply and
-// landmarks3d.json into the output folder, COLMAP's files under colmap/.
+// landmarks, and the metric scale. Writes cameras.json, points.ply,
+// landmarks3d.json and landmarks.json (the 2D landmarks after guidance by
+// the geometry, which calibrate uses) into the output folder, COLMAP's
+// files under colmap/.
 #ifndef HEADFIT_CALIBRATION_RECONSTRUCTION_H_
 #define HEADFIT_CALIBRATION_RECONSTRUCTION_H_
 
@@ -12,6 +14,7 @@
 #include <vector>
 
 #include "calibration/feature_matching.h"
+#include "calibration/guided_landmarks.h"
 #include "calibration/image_set.h"
 #include "calibration/landmarks.h"
 #include "calibration/metric_scale.h"
@@ -75,6 +78,9 @@ struct ReconstructOptions {
   std::vector<std::string> mapper_args;
   TriangulationOptions triangulation;
   ScaleOptions scale;
+  // Landmarks guided by the geometry, and the detector they run again.
+  GuidedLandmarksOptions guided;
+  LandmarksOptions detector;
 
   void Check() const;
   static ReconstructOptions FromConfig(const Config& config);

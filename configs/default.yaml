@@ -12,6 +12,9 @@ model:
   lad_sex: "female"
   # Black-box models: seconds before one generator run is killed.
   command_timeout_s: 60.0
+  # A landmarks file that replaces the model's own binding (for example one
+  # written by `headfit model landmarks`); empty: the model's own.
+  landmarks: ""
 # ---- end model ----
 
 # ---- ingest (owned by pipeline/) ----
@@ -45,7 +48,9 @@ landmarks:
   # The profile cascade (Debian package opencv-data).
   profile_cascade: "/usr/share/opencv4/haarcascades/haarcascade_profileface.xml"
   # When no detector finds the face, use the face box of the neighbouring
-  # views (name order) with low confidence.
+  # views (name order) with low confidence: it places the photo's face mask
+  # for COLMAP and its head mask; its landmarks are a guess that
+  # reconstruct's guidance replaces or drops (reconstruct.guided_landmarks).
   neighbour_fallback: true
   # Fewer photos with a face than this is an error.
   min_images_with_face: 1
@@ -117,6 +122,26 @@ reconstruct:
   # between views far apart, and the landmarks pin the poses. 6 views: camera
   # centres 0.45 % -> 0.20 % of their distance off. 0 = off.
   landmark_tracks_max_error_px: 1.0
+  # Landmarks guided by the geometry (detected landmarks only): the 3D
+  # landmarks are projected into every registered view; where the detector
+  # found no face, guessed one, or disagrees with the projection, the shape
+  # predictor runs again in the face box the projection predicts. Points the
+  # geometry does not support, and jaw points on the far side of a turned
+  # head, are not used (reconstruct/landmarks.json holds what is).
+  guided_landmarks: true
+  # A view's detection disagrees when the median distance of its points to
+  # their projections exceeds this fraction of the face's size (the larger
+  # side of the projected landmarks' box); dlib's own scatter on a good
+  # frontal view is about 0.02.
+  guided_max_view_disagreement: 0.05
+  # A point further than this fraction of the face's size from its
+  # projection is dropped.
+  guided_max_point_disagreement: 0.08
+  # Projected landmarks a view needs before its face box is predicted.
+  guided_min_projected: 20
+  # A jaw point is hidden when the camera sees it at more than this angle
+  # from its outward direction (degrees; the outline points face sideways).
+  guided_max_jaw_view_angle_deg: 100.0
   # Extra feature_extractor options "Section.option=value"; they override the
   # preset and the options above.
   feature_extractor_args: []

@@ -200,6 +200,9 @@ struct ModelOptions {
   std::string lad_sex = "female";
   // Black box: seconds before a generator run is killed.
   double command_timeout_s = 60.0;
+  // A landmarks file (headfit-landmarks/1) that replaces the model's own
+  // binding, e.g. one written by `headfit model landmarks`; empty: the model's.
+  std::filesystem::path landmarks;
 
   void Check() const;
 };

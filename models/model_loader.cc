@@ -6,14 +6,28 @@
 #include "core/file_util.h"
 #include "models/command_model.h"
 #include "models/lad_model.h"
+#include "models/landmarks_io.h"
 #include "models/model.h"
 #include "models/morph_model.h"
 
 namespace headfit {
 
-std::unique_ptr<HeadModel> LoadModel(const std::filesystem::path& path,
-                                     const ModelOptions& options) {
-  options.Check();
+namespace {
+
+// The model with another landmark binding; everything else is the inner one's.
+class ReboundLandmarksModel : public ForwardingModel {
+ public:
+  ReboundLandmarksModel(std::unique_ptr<HeadModel> inner, LandmarkMap landmarks)
+      : ForwardingModel(*inner), owned_(std::move(inner)), landmarks_(std::move(landmarks)) {}
+  const LandmarkMap& Landmarks() const override { return landmarks_; }
+
+ private:
+  std::unique_ptr<HeadModel> owned_;
+  LandmarkMap landmarks_;
+};
+
+std::unique_ptr<HeadModel> LoadModelFiles(const std::filesystem::path& path,
+                                          const ModelOptions& options) {
   if (!std::filesystem::exists(path)) {
     throw InputError("model " + path.string() + ": no such file or folder");
   }
@@ -45,6 +59,21 @@ std::unique_ptr<HeadModel> LoadModel(const std::filesystem::path& path,
   if (type == "morph") return MorphModel::Load(file, json);
   throw InputError(file.string() + ": unknown model \"type\" \"" + type +
                    "\" (expected \"morph\" or \"command\")");
+}
+
+}  // namespace
+
+std::unique_ptr<HeadModel> LoadModel(const std::filesystem::path& path,
+                                     const ModelOptions& options) {
+  options.Check();
+  std::unique_ptr<HeadModel> model = LoadModelFiles(path, options);
+  if (options.landmarks.empty()) return model;
+  if (!std::filesystem::exists(options.landmarks)) {
+    throw InputError(options.landmarks.string() + ": no such landmarks file (model.landmarks)");
+  }
+  LandmarkMap landmarks = ReadLandmarkMap(options.landmarks, model->NumVertices(),
+                                          static_cast<int>(model->GetFaces().rows()));
+  return std::make_unique<ReboundLandmarksModel>(std::move(model), std::move(landmarks));
 }
 
 }  // namespace headfit

@@ -8,6 +8,7 @@ add_library(headfit_pipeline
   cmd_synth.cc
   stage_calibrate.cc
   image_info.cc
+  landmark_binding.cc
   quality.cc
   stage_context.cc
   stage_fit.cc

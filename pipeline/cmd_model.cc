@@ -1,11 +1,13 @@
-// `headfit model info MODEL` and `headfit model eval MODEL (--params P.json |
-// --random SEED | --neutral) -o mesh.obj`: look inside a head model Xi and
-// evaluate it. MODEL is a model folder, a model.json or a LAD avatar_lad.xml.
+// `headfit model info MODEL`, `headfit model eval MODEL (--params P.json |
+// --random SEED | --neutral) -o mesh.obj` and `headfit model landmarks MODEL
+// -o landmarks.json`: look inside a head model Xi, evaluate it, bind the
+// landmarks to it. MODEL is a model folder, a model.json or a LAD avatar_lad.xml.
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <iostream>
+#include <optional>
 #include <random>
 
 #include "core/error.h"
@@ -13,9 +15,11 @@
 #include "core/log.h"
 #include "models/lad_export.h"
 #include "models/lad_model.h"
+#include "models/landmarks_io.h"
 #include "models/model.h"
 #include "pipeline/cli_util.h"
 #include "pipeline/commands.h"
+#include "pipeline/landmark_binding.h"
 #include "pipeline/stage.h"
 
 namespace headfit {
@@ -128,6 +132,59 @@ int Info(const HeadModel& model) {
 
 }  // namespace
 
+int BindLandmarks(const HeadModel& model, const LandmarksOptions& detector,
+                  const LandmarkBindingOptions& options, const fs::path& output,
+                  const fs::path& report_path) {
+  const LandmarkBindingResult result = BindLandmarksByDetection(model, detector, options);
+  WriteLandmarkMap(output, result.map);
+  const Json report = result.ToJson();
+  if (!report_path.empty()) WriteJsonFile(report_path, report);
+  std::vector<double> spreads;
+  int worst = 0;
+  for (const auto& l : result.landmarks) {
+    if (!l.bound) continue;
+    spreads.push_back(l.spread);
+    if (l.spread > result.landmarks[worst].spread) worst = l.ibug - 1;
+  }
+  std::sort(spreads.begin(), spreads.end());
+  const double median = spreads.empty() ? 0.0 : spreads[spreads.size() / 2];
+  std::printf("bound %zu of 68 landmarks to %s from %zu renders (%zu without a face)%s\n",
+              result.map.bindings.size(), model.Name().c_str(), result.views.size(),
+              result.views_without_face.size(), result.symmetric ? ", mirror-symmetric" : "");
+  std::printf("views agree to %.3f of the outer-eye distance (median over landmarks); "
+              "worst iBUG %d: %.3f\n",
+              median, worst + 1, result.landmarks[worst].spread);
+  // Against the model's own binding, when it has one: how far this
+  // detector's notion of each landmark lies from the hand-made map.
+  const Mesh head = model.EvaluateMesh(model.NeutralAlpha());
+  std::vector<std::optional<Eigen::Vector3d>> own(68);
+  for (const auto& b : model.Landmarks().bindings) {
+    if (b.ibug_index >= 1 && b.ibug_index <= 68) {
+      own[b.ibug_index - 1] = model.Landmarks().Position(b, head.vertices, head.faces);
+    }
+  }
+  std::vector<double> moved(68, -1.0);
+  for (const auto& b : result.map.bindings) {
+    const auto& o = own[b.ibug_index - 1];
+    if (o) {
+      moved[b.ibug_index - 1] =
+          (result.map.Position(b, head.vertices, head.faces) - *o).norm() / result.eye_distance;
+    }
+  }
+  std::printf("  iBUG  views  spread  from the model's own binding\n");
+  for (const auto& l : result.landmarks) {
+    if (!l.bound) {
+      std::printf("  %4d      -  not bound\n", l.ibug);
+      continue;
+    }
+    const double d = moved[l.ibug - 1];
+    std::printf("  %4d  %2d/%-2d  %.3f   %s\n", l.ibug, l.num_views, l.num_detected, l.spread,
+                d < 0 ? "-" : (std::to_string(d).substr(0, 5)).c_str());
+  }
+  LogInfo("wrote " + output.string());
+  return 0;
+}
+
 int RunModelCommand(const Args& args) {
   CLI::App app(
       "Inspect or evaluate a head model Xi (a model folder, a model.json or a LAD\n"
@@ -158,12 +215,31 @@ int RunModelCommand(const Args& args) {
   eval->add_option("-o,--output", output, "Output mesh (.obj .ply .off .stl)")->required();
   eval->add_option("--lad-archetype", archetype,
                    "LAD only: also write a <linden_genepool> archetype XML");
+  CLI::App* bind = app.add_subcommand(
+      "landmarks",
+      "Bind the 68 iBUG landmarks to the model: render the neutral head from views around\n"
+      "the front, detect the landmarks on each, carry them onto the surface, combine.");
+  bind->add_option("MODEL", model_path, "Model folder, model.json or avatar_lad.xml")->required();
+  std::string bind_output, bind_report;
+  bind->add_option("-o,--output", bind_output, "Landmarks file to write (headfit-landmarks/1)")
+      ->required();
+  bind->add_option("--report", bind_report,
+                   "Also write the per-landmark agreement of the views (JSON)");
+  std::string bind_overlays;
+  bind->add_option("--overlays", bind_overlays,
+                   "Also write every render with the detected points into this folder");
   if (auto code = ParseArgs(app, args)) return *code;
   ApplyVerbosity(common);
   const Config config = LoadConfig(common);
   const auto model = LoadModel(model_path, ModelOptionsFromConfig(config));
 
   if (info->parsed()) return Info(*model);
+  if (bind->parsed()) {
+    LandmarkBindingOptions options;
+    options.overlay_dir = bind_overlays;
+    return BindLandmarks(*model, LandmarksOptions::FromConfig(config), options, bind_output,
+                         bind_report);
+  }
 
   if (params_opt->count() + random_opt->count() + neutral_opt->count() != 1) {
     throw InputError("headfit model eval: give exactly one of --params, --random, --neutral");

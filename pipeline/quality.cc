@@ -4,8 +4,9 @@
 #include <cmath>
 #include <cstdio>
 #include <map>
-#include <ostream>
 #include <opencv2/core.hpp>
+#include <ostream>
+#include <set>
 #include <vector>
 
 #include "calibration/landmarks.h"
@@ -176,6 +177,19 @@ Json EvaluateWithoutTruth(const std::filesystem::path& work_dir, const HeadModel
   for (const auto& [name, camera] : cameras) {
     if (landmarks.count(name)) names.push_back(name);
   }
+  // Detections the geometry did not support (reconstruct's guidance kept
+  // none of their points): a wrong detection says nothing about the fit.
+  std::set<std::string> unsupported;
+  const std::filesystem::path guided_path = work_dir / "reconstruct" / "landmarks.json";
+  if (std::filesystem::exists(guided_path)) {
+    const auto guided = ReadLandmarksFile(guided_path);
+    for (const auto& name : names) {
+      const auto it = guided.find(name);
+      if (it != guided.end() && it->second.Empty() && !landmarks.at(name).Empty()) {
+        unsupported.insert(name);
+      }
+    }
+  }
   std::vector<ViewFigures> figures(names.size());
   ParallelFor(static_cast<int>(names.size()), 0, [&](int v) {
     const ImageLandmarks& detected = landmarks.at(names[v]);
@@ -197,8 +211,10 @@ Json EvaluateWithoutTruth(const std::filesystem::path& work_dir, const HeadModel
   for (size_t v = 0; v < names.size(); ++v) {
     const ViewFigures& f = figures[v];
     // Landmarks placed in the face box of the neighbouring views, where the
-    // detector found no face: a guess, not a measurement of this photo.
-    const bool guessed = landmarks.at(names[v]).detector == "neighbours";
+    // detector found no face, or that the geometry does not support: a
+    // guess, not a measurement of this photo.
+    const bool guessed = landmarks.at(names[v]).detector == "neighbours" ||
+                         unsupported.count(names[v]) > 0;
     const std::optional<double> inner = Median(f.inner_px);
     const std::optional<double> jaw = Median(f.jaw_px);
     Json view = {{"name", names[v]},
@@ -218,7 +234,8 @@ Json EvaluateWithoutTruth(const std::filesystem::path& work_dir, const HeadModel
                  {"hidden", f.hidden},
                  {"eye_distance_px", OrNull(f.eye_distance_px)},
                  {"silhouette_iou", OrNull(f.iou)},
-                 {"guessed_landmarks", guessed}};
+                 {"guessed_landmarks", guessed},
+                 {"unsupported_by_geometry", unsupported.count(names[v]) > 0}};
     if (f.iou) ious.push_back(*f.iou);
     if (guessed) {
       ++num_guessed;
@@ -265,7 +282,7 @@ Json EvaluateWithoutTruth(const std::filesystem::path& work_dir, const HeadModel
   if (iou) line += ", silhouette IoU " + Format("%.2f", *iou);
   line += ", " + std::to_string(names.size()) + " views";
   if (num_guessed > 0) {
-    line += " (" + std::to_string(num_guessed) + " with guessed landmarks left out of the landmark figures)";
+    line += " (" + std::to_string(num_guessed) + " with guessed or unsupported landmarks left out of the landmark figures)";
   }
   result["verdict"] = grade < 0 ? "unknown" : verdicts[grade];
   result["verdict_line"] = line;
@@ -301,7 +318,8 @@ Json LeaveOneViewOut(const std::filesystem::path& work_dir, const Config& config
                {"ingest", {"images.json", "manifest.json"}},
                {"landmarks", {"landmarks.json", "manifest.json", "silhouettes"}},
                {"reconstruct",
-                {"cameras.json", "points.ply", "landmarks3d.json", "manifest.json"}}}) {
+                {"cameras.json", "points.ply", "landmarks3d.json", "landmarks.json",
+                 "manifest.json"}}}) {
         fs::create_directories(fold / stage);
         for (const std::string& file : files) {
           if (!fs::exists(work_dir / stage / file)) continue;
@@ -317,6 +335,17 @@ Json LeaveOneViewOut(const std::filesystem::path& work_dir, const Config& config
       entry["num_found"] = 0;
       entry.erase("silhouette");
       WriteJsonFile(fold / "landmarks" / "landmarks.json", fold_landmarks);
+      // The landmarks calibrate uses (after reconstruct's guidance), without
+      // the view left out either.
+      const fs::path guided = fold / "reconstruct" / "landmarks.json";
+      if (fs::exists(guided)) {
+        Json fold_guided = ReadJsonFile(guided);
+        if (fold_guided.contains("images") && fold_guided["images"].contains(view)) {
+          fold_guided["images"][view]["landmarks"] = nullptr;
+          fold_guided["images"][view]["num_found"] = 0;
+        }
+        WriteJsonFile(guided, fold_guided);
+      }
 
       SetVerbosity(Verbosity::kQuiet);
       Json fold_result = {{"view", view}};

@@ -11,8 +11,9 @@
 //   - its silhouette against the photo's head mask (landmarks/silhouettes/),
 //     as intersection over union.
 // Figures are medians over views; the verdict grades them. Views whose
-// landmarks are the neighbours' face-box guess (no face detected there) are
-// listed but left out of the landmark medians.
+// landmarks are the neighbours' face-box guess (no face detected there), or
+// whose detection the geometry did not support (reconstruct's guidance kept
+// none of its points), are listed but left out of the landmark medians.
 #ifndef HEADFIT_PIPELINE_QUALITY_H_
 #define HEADFIT_PIPELINE_QUALITY_H_
 

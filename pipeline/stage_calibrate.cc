@@ -140,13 +140,19 @@ CalibrationInput ReadCalibrationInput(StageContext& context, const CalibrateOpti
   const auto cameras_path = context.UpstreamOutput("reconstruct", "cameras.json");
   const auto points_path = context.UpstreamOutput("reconstruct", "points.ply");
   const auto landmarks3d_path = context.UpstreamOutput("reconstruct", "landmarks3d.json");
+  // The landmarks as reconstruct used them (guided by the geometry); the
+  // head masks stay beside the landmarks stage's file.
   const auto landmarks_path = context.UpstreamOutput("landmarks", "landmarks.json");
-  input.views = ReadViews(cameras_path, landmarks_path, &input.metric);
+  input.views = ReadViews(cameras_path, context.UpstreamOutput("reconstruct", "landmarks.json"),
+                          &input.metric);
   if (options.nonrigid.silhouette_weight > 0) {
     for (const auto& path : LoadSilhouettes(landmarks_path, &input.views)) context.AddInput(path);
   }
   input.points = ReadPlyPoints(points_path);
   input.landmarks3d = ReadLandmarks3d(landmarks3d_path);
+  const std::vector<CalibrationView> detected = ReadViews(cameras_path, landmarks_path, nullptr);
+  input.detected_landmark_noise_px = MedianLandmarkReprojectionPx(
+      input.landmarks3d, detected, options.max_landmark_error_px);
   return input;
 }
 

@@ -22,6 +22,8 @@ const HeadModel& StageContext::Model() {
     LogVerbose("loading model " + model_path.string());
     model_ = LoadModel(model_path, ModelOptionsFromConfig(*config));
     for (const auto& file : ModelInputFiles(model_path)) AddInput(file);
+    const std::string landmarks = config->GetString("model.landmarks");
+    if (!landmarks.empty()) AddInput(landmarks);
   }
   return *model_;
 }
@@ -59,6 +61,7 @@ ModelOptions ModelOptionsFromConfig(const Config& config) {
   options.lad_include_expressions = config.GetBool("model.lad_include_expressions");
   options.lad_sex = config.GetString("model.lad_sex");
   options.command_timeout_s = config.GetDouble("model.command_timeout_s");
+  options.landmarks = config.GetString("model.landmarks");
   options.Check();
   return options;
 }

@@ -55,7 +55,11 @@ std::optional<LandmarkConfidence> ReadLandmarkConfidence(StageContext& context,
   std::vector<double> sorted;
   for (const auto& [ibug, error] : errors) sorted.push_back(error);
   std::sort(sorted.begin(), sorted.end());
-  const double median = sorted.empty() ? 0.0 : sorted[sorted.size() / 2];
+  double median = sorted.empty() ? 0.0 : sorted[sorted.size() / 2];
+  // Measured before reconstruct's guidance kept the points that agree with
+  // the geometry: a selection's agreement overstates its precision.
+  const Json as_detected = landmarks.value("median_error_px_as_detected", Json());
+  if (as_detected.is_number()) median = std::max(median, as_detected.get<double>());
   double sum = 0.0;
   for (const auto& [ibug, error] : errors) {
     confidence[ibug] = LandmarkConfidenceFromReprojection(std::max(error, median),
