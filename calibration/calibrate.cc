@@ -202,6 +202,17 @@ CalibrationResult Calibrate(const CalibrationInput& input, const CalibrateOption
       }
       if (views == 1) ++seen_once;
     }
+    int num_triangulated = 0;
+    for (const auto& l : input.landmarks3d) num_triangulated += l ? 1 : 0;
+    if (static_cast<int>(input.landmark_map.bindings.size()) < options.min_landmarks) {
+      // The photos are not the problem: the model lacks the landmark map.
+      throw StageError("calibrate: the model binds only " +
+                       std::to_string(input.landmark_map.bindings.size()) +
+                       " of the 68 landmarks (" + std::to_string(num_triangulated) +
+                       " were triangulated from the photos); bind them with `headfit model "
+                       "landmarks MODEL -o landmarks.json` and pass --set "
+                       "model.landmarks=landmarks.json");
+    }
     throw StageError(
         "calibrate: only " + std::to_string(pairs.size()) +
         " landmarks are both triangulated (landmarks3d.json) and bound on the model; need >= " +

@@ -36,7 +36,7 @@ struct GuidedLandmarksOptions {
   double max_view_disagreement = 0.05;
   // A point further than this fraction of the face's size from its
   // projection is not supported by the geometry and is dropped.
-  double max_point_disagreement = 0.08;
+  double max_point_disagreement = 0.03;
   // Projected landmarks a view needs before a face box is predicted in it.
   int min_projected = 20;
   // A jaw point (iBUG 1-17) is hidden when the camera sees it at more than

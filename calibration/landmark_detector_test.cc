@@ -197,7 +197,7 @@ TEST(GuidedDetectionTest, FindsAFaceCutAtTheEyes) {
   const ImageLandmarks found =
       GuideOnCrop(cv::Rect(0, 100, 150, 100), "cut at the eyes", &alone, &guided, &action);
   EXPECT_EQ(action, "redetected");
-  EXPECT_GE(found.NumFound(), 40);
+  EXPECT_GE(found.NumFound(), 30);
   EXPECT_LT(guided, kMaxNormalizedError);
   EXPECT_LE(guided, alone);
 }
@@ -214,17 +214,35 @@ TEST(GuidedDetectionTest, CorrectsATightCrop) {
   EXPECT_LT(guided, 0.5 * alone);
 }
 
-TEST(GuidedDetectionTest, DropsThePointsOfADoubtfulFindThatDisagree) {
+TEST(GuidedDetectionTest, KeepsNoPointOfADoubtfulFindThatDisagrees) {
   HEADFIT_REQUIRE_SHARED("faces/takeo.ppm");
   double alone = 0, guided = 0;
   std::string action;
   // The face's right half outside the photo, found as the profile cascade
   // finds a turned head: not trusted as a whole, checked point by point.
-  const ImageLandmarks found = GuideOnCrop(cv::Rect(75, 40, 75, 150), "half a face, profile",
-                                           &alone, &guided, &action, "profile");
+  const cv::Rect crop(75, 40, 75, 150);
+  const ImageLandmarks found =
+      GuideOnCrop(crop, "half a face, profile", &alone, &guided, &action, "profile");
+  // Whatever is kept lies within the gate of the geometry (here the
+  // annotation itself), as a fraction of the projected face's size.
+  const auto dir = testing::MakeTempDir("guided-crop-check");
+  const CroppedFace face = CropTakeo(crop, dir);
+  double lo_x = 1e9, hi_x = -1e9, lo_y = 1e9, hi_y = -1e9;
+  for (const auto& p : face.annotation.points) {
+    lo_x = std::min(lo_x, p->xy.x());
+    hi_x = std::max(hi_x, p->xy.x());
+    lo_y = std::min(lo_y, p->xy.y());
+    hi_y = std::max(hi_y, p->xy.y());
+  }
+  const double face_size = std::max(hi_x - lo_x, hi_y - lo_y);
+  const double gate = GuidedLandmarksOptions{}.max_point_disagreement * face_size;
+  for (int k = 0; k < kNumLandmarks; ++k) {
+    if (!found.points[k]) continue;
+    EXPECT_LE((found.points[k]->xy - face.annotation.points[k]->xy).norm(), gate + 1e-9)
+        << "iBUG " << k + 1;
+  }
   EXPECT_LT(found.NumFound(), kNumLandmarks);
-  EXPECT_LT(guided, 0.06);
-  EXPECT_LT(guided, alone);
+  if (!found.Empty()) EXPECT_LT(guided, alone);
 }
 
 }  // namespace

@@ -136,7 +136,7 @@ reconstruct:
   guided_max_view_disagreement: 0.05
   # A point further than this fraction of the face's size from its
   # projection is dropped.
-  guided_max_point_disagreement: 0.08
+  guided_max_point_disagreement: 0.03
   # Projected landmarks a view needs before its face box is predicted.
   guided_min_projected: 20
   # A jaw point is hidden when the camera sees it at more than this angle

@@ -213,6 +213,9 @@ struct ModelOptions {
 std::unique_ptr<HeadModel> LoadModel(const std::filesystem::path& path,
                                      const ModelOptions& options = {});
 
+// `model` with another landmark binding; everything else is the model's.
+std::unique_ptr<HeadModel> WithLandmarks(std::unique_ptr<HeadModel> model, LandmarkMap landmarks);
+
 }  // namespace headfit
 
 #endif  // HEADFIT_MODELS_MODEL_H_

@@ -73,6 +73,10 @@ std::unique_ptr<HeadModel> LoadModel(const std::filesystem::path& path,
   }
   LandmarkMap landmarks = ReadLandmarkMap(options.landmarks, model->NumVertices(),
                                           static_cast<int>(model->GetFaces().rows()));
+  return WithLandmarks(std::move(model), std::move(landmarks));
+}
+
+std::unique_ptr<HeadModel> WithLandmarks(std::unique_ptr<HeadModel> model, LandmarkMap landmarks) {
   return std::make_unique<ReboundLandmarksModel>(std::move(model), std::move(landmarks));
 }
 

@@ -80,6 +80,8 @@ struct ViewPoints {
   bool frontal = false;  // within jaw_max_angle_deg of the face direction
   // Per iBUG index - 1: the surface point the detector's pixel lands on.
   std::vector<std::optional<Eigen::Vector3d>> points;
+  PinholeCamera camera;
+  ImageLandmarks found;
 };
 
 }  // namespace
@@ -205,6 +207,8 @@ LandmarkBindingResult BindLandmarksByDetection(const HeadModel& model,
           view.points[k] = SurfaceUnderPixel(head_only, head, found.points[k]->xy, search_radius);
         }
       }
+      view.camera = camera;
+      view.found = found;
       views.push_back(std::move(view));
       progress.Step();
     }
@@ -301,6 +305,21 @@ LandmarkBindingResult BindLandmarksByDetection(const HeadModel& model,
   };
   const auto right = position(kRightEyeOuter), left = position(kLeftEyeOuter);
   result.eye_distance = right && left ? (*right - *left).norm() : eye_distance;
+  // The check of the whole: the bound inner points (iBUG 18-68) projected
+  // back into each render against the detector's points there.
+  for (const ViewPoints& view : views) {
+    std::vector<double> errors;
+    for (int ibug = 18; ibug <= kNumLandmarks; ++ibug) {
+      const auto p = position(ibug);
+      if (!p || !view.found.points[ibug - 1]) continue;
+      const Eigen::Vector3d c = view.camera.ToCamera(*p);
+      if (c.z() <= 0) continue;
+      errors.push_back((view.camera.ProjectCamera(c) - view.found.points[ibug - 1]->xy).norm());
+    }
+    if (errors.empty()) continue;
+    std::sort(errors.begin(), errors.end());
+    result.inner_reprojection_px[view.name] = errors[errors.size() / 2];
+  }
   return result;
 }
 
@@ -320,6 +339,7 @@ nlohmann::json LandmarkBindingResult::ToJson() const {
           {"views_without_face", views_without_face},
           {"symmetric", symmetric},
           {"eye_distance_model_units", eye_distance},
+          {"inner_reprojection_median_px", inner_reprojection_px},
           {"landmarks", list}};
 }
 

@@ -14,6 +14,7 @@
 
 #include <Eigen/Core>
 #include <filesystem>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -62,6 +63,9 @@ struct LandmarkBindingResult {
   std::vector<std::string> views_without_face;
   bool symmetric = false;
   double eye_distance = 0;  // model units, outer eye corners of the binding
+  // Per render: median distance (pixels) of the bound inner points
+  // (iBUG 18-68) projected into it from the detector's points there.
+  std::map<std::string, double> inner_reprojection_px;
 
   nlohmann::json ToJson() const;
 };

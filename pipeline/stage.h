@@ -56,6 +56,15 @@ struct StageContext {
 // Reads the "model.*" config section.
 ModelOptions ModelOptionsFromConfig(const Config& config);
 
+// The landmarks of a model that has none, bound by detection on renders of
+// its neutral head (landmark_binding.h) once per version of its files and
+// kept as cache_dir/landmarks-<hash>.json (with a .report.json beside);
+// returns that file. Warns when it binds, saying how to keep the result.
+std::filesystem::path BindModelLandmarksOnce(const HeadModel& model,
+                                             const std::filesystem::path& model_path,
+                                             const Config& config,
+                                             const std::filesystem::path& cache_dir);
+
 // Every file a model is made of (for hashing): a folder's files, or a LAD
 // XML with its .llm files.
 std::vector<std::filesystem::path> ModelInputFiles(const std::filesystem::path& model);

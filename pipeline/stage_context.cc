@@ -5,10 +5,40 @@
 #include "calibration/reconstruction.h"
 #include "core/error.h"
 #include "core/log.h"
+#include "core/file_util.h"
 #include "fitting/fit_options.h"
+#include "models/landmarks_io.h"
+#include "pipeline/landmark_binding.h"
 #include "pipeline/stage.h"
 
 namespace headfit {
+
+std::filesystem::path BindModelLandmarksOnce(const HeadModel& model,
+                                             const std::filesystem::path& model_path,
+                                             const Config& config,
+                                             const std::filesystem::path& cache_dir) {
+  // One binding per version of the model's files.
+  std::string digest;
+  for (const auto& file : ModelInputFiles(model_path)) digest += Sha256OfFile(file);
+  const std::string key = Sha256Hex(digest).substr(0, 12);
+  const std::filesystem::path path = cache_dir / ("landmarks-" + key + ".json");
+  if (std::filesystem::exists(path)) {
+    LogInfo("model " + model.Name() + ": landmarks bound earlier, " + path.string());
+    return path;
+  }
+  LogWarning("model " + model.Name() + " (" + model_path.string() +
+             ") has no landmarks; binding them by detection on renders of its neutral head, "
+             "once (" + path.string() + "). To keep them, pass --set model.landmarks=" +
+             path.string() + " or write them beside the model with `headfit model landmarks`");
+  const LandmarkBindingResult result =
+      BindLandmarksByDetection(model, LandmarksOptions::FromConfig(config), {});
+  std::filesystem::create_directories(cache_dir);
+  Json report = result.ToJson();
+  report["model"] = model_path.string();
+  WriteJsonFile(cache_dir / ("landmarks-" + key + ".report.json"), report);
+  WriteLandmarkMap(path, result.map);  // last: its presence means done
+  return path;
+}
 
 void StageContext::AddInput(const std::filesystem::path& path) {
   inputs.push_back(std::filesystem::absolute(path).lexically_normal());
@@ -24,6 +54,14 @@ const HeadModel& StageContext::Model() {
     for (const auto& file : ModelInputFiles(model_path)) AddInput(file);
     const std::string landmarks = config->GetString("model.landmarks");
     if (!landmarks.empty()) AddInput(landmarks);
+    if (model_->Landmarks().bindings.empty()) {
+      const std::filesystem::path bound = BindModelLandmarksOnce(*model_, model_path, *config,
+                                                                 work_dir / "model");
+      AddInput(bound);
+      model_ = WithLandmarks(std::move(model_),
+                             ReadLandmarkMap(bound, model_->NumVertices(),
+                                             static_cast<int>(model_->GetFaces().rows())));
+    }
   }
   return *model_;
 }

@@ -54,7 +54,8 @@ void RigOptions::Check() const {
       throw InputError("option 'synth.dome_elevations_deg': each must be in (-89, 89)");
     }
   }
-  if (!(fill > 0.05 && fill <= 1.0)) throw InputError("option 'synth.fill': must be in (0.05, 1]");
+  // Above 1 the photo is a close-up: forehead and chin leave the frame.
+  if (!(fill > 0.05 && fill <= 3.0)) throw InputError("option 'synth.fill': must be in (0.05, 3]");
 }
 
 std::vector<RigView> MakeRig(const RigOptions& options, const Vertices& vertices,

@@ -31,7 +31,7 @@ struct RigOptions {
   double ring_elevation_deg = 5.0;
   // Elevations of the dome's rings (the views are split between them).
   std::vector<double> dome_elevations_deg = {-10.0, 15.0, 40.0};
-  // Fraction of the image height the head spans.
+  // Fraction of the image height the head spans (above 1: a close-up).
   double fill = 0.65;
 
   void Check() const;  // InputError naming "synth.*" options

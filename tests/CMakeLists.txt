@@ -45,6 +45,11 @@ headfit_add_e2e_program(interrupt_test FAST "InterruptTest.*" SLOW "InterruptSlo
 # labelled slow.
 headfit_add_e2e_program(e2e_test FAST "E2eTest.*" SLOW "Suite/E2eSlowTest.*" FAST_TIMEOUT 900)
 
+# A model without landmarks: option errors in the default run, the binding
+# by detection (rendering, dlib) labelled slow.
+headfit_add_e2e_program(any_model_test FAST "AnyModelTest.*" SLOW "AnyModelSlowTest.*"
+                        FAST_TIMEOUT 300)
+
 # Photos stored turned (EXIF orientation): ingest and landmarks in the
 # default run, the whole chain at 90, 180 and 270 degrees labelled slow.
 headfit_add_e2e_program(orientation_test FAST "OrientationTest.*"
