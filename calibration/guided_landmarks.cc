@@ -155,8 +155,7 @@ std::array<double, 4> PredictFaceBox(const std::vector<std::optional<Eigen::Vect
   const double offset_y = Median(dy).value_or(-0.1);
   const double scale = Median(size).value_or(1.09);
   const double side = scale * box->Side();
-  const Eigen::Vector2d centre =
-      box->Centre() + box->Side() * Eigen::Vector2d(offset_x, offset_y);
+  const Eigen::Vector2d centre = box->Centre() + box->Side() * Eigen::Vector2d(offset_x, offset_y);
   return {centre.x() - 0.5 * side, centre.y() - 0.5 * side, side, side};
 }
 
@@ -298,9 +297,9 @@ std::vector<GuidedViewReport> GuideLandmarks(
         }
       }
       DrawLandmarksOverlay(overlay, drawn, detector_options.overlay_point_radius);
-      WriteImageAtomic(overlay_dir / (std::filesystem::path(view.camera_name).stem().string() +
-                                      ".jpg"),
-                       overlay);
+      WriteImageAtomic(
+          overlay_dir / (std::filesystem::path(view.camera_name).stem().string() + ".jpg"),
+          overlay);
     }
     found = std::move(chosen);
     reports.push_back(report);
@@ -311,15 +310,16 @@ std::vector<GuidedViewReport> GuideLandmarks(
 nlohmann::json GuidedReportsToJson(const std::vector<GuidedViewReport>& reports) {
   nlohmann::json views = nlohmann::json::object();
   for (const auto& r : reports) {
-    views[r.name] = {{"action", r.action},
-                     {"detector", r.detector},
-                     {"disagreement", r.disagreement < 0 ? nlohmann::json() : nlohmann::json(r.disagreement)},
-                     {"disagreement_after",
-                      r.disagreement_after < 0 ? nlohmann::json() : nlohmann::json(r.disagreement_after)},
-                     {"points_before", r.points_before},
-                     {"points_after", r.points_after},
-                     {"hidden_jaw_points_dropped", r.hidden_dropped},
-                     {"unsupported_points_dropped", r.unsupported_dropped}};
+    views[r.name] = {
+        {"action", r.action},
+        {"detector", r.detector},
+        {"disagreement", r.disagreement < 0 ? nlohmann::json() : nlohmann::json(r.disagreement)},
+        {"disagreement_after",
+         r.disagreement_after < 0 ? nlohmann::json() : nlohmann::json(r.disagreement_after)},
+        {"points_before", r.points_before},
+        {"points_after", r.points_after},
+        {"hidden_jaw_points_dropped", r.hidden_dropped},
+        {"unsupported_points_dropped", r.unsupported_dropped}};
   }
   return views;
 }

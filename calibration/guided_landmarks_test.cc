@@ -112,8 +112,8 @@ TEST(GuideLandmarksTest, AnAgreeingFindIsUsedAsFound) {
   std::map<std::string, ImageLandmarks> landmarks{{"v.png", found}};
   GuidedLandmarksOptions options;
   options.max_jaw_view_angle_deg = 180;  // the synthetic face has no outline
-  const auto reports = GuideLandmarks(ImageSet{}, {view}, points3d, LandmarksOptions{}, options,
-                                      &landmarks);
+  const auto reports =
+      GuideLandmarks(ImageSet{}, {view}, points3d, LandmarksOptions{}, options, &landmarks);
   ASSERT_EQ(reports.size(), 1u);
   EXPECT_EQ(reports[0].action, "kept");
   // Its scatter, slip included, is the detector's noise the later stages

@@ -75,7 +75,12 @@ int Info(const HeadModel& model) {
             << "faces      " << model.GetFaces().rows() << "\n"
             << "units      " << frame.units << " (" << Number(frame.meters_per_unit) << " m), up "
             << axis(frame.up) << ", forward " << axis(frame.forward) << "\n"
-            << "landmarks  " << model.Landmarks().bindings.size() << "\n"
+            << "landmarks  " << model.Landmarks().bindings.size()
+            << (model.Landmarks().bindings.empty()
+                    ? " (none: `run` binds them by detection on renders of O; "
+                      "`headfit model landmarks` writes them)"
+                    : "")
+            << "\n"
             << "importance " << (model.Importance().size() ? "per vertex" : "uniform") << "\n"
             << "jacobian   " << (model.HasJacobian() ? "analytic" : "none (black box)") << "\n"
             << "params     " << model.NumParams() << "\n\n";

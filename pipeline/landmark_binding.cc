@@ -175,9 +175,8 @@ LandmarkBindingResult BindLandmarksByDetection(const HeadModel& model,
       camera.fx = camera.fy = focal;
       camera.cx = camera.cy = 0.5 * (options.image_size - 1);
       camera.camera_from_world = LookAt(centre + distance * direction, centre, up);
-      const RenderResult rendered =
-          RenderHead(camera, head.vertices, head.faces, appearance, frame, render, view_index++,
-                     parts);
+      const RenderResult rendered = RenderHead(camera, head.vertices, head.faces, appearance, frame,
+                                               render, view_index++, parts);
       // The head alone, front faces only: a landmark on an eyeball binds to
       // the lids around it, not to the inside of the skull behind the
       // eye's opening.
@@ -238,8 +237,7 @@ LandmarkBindingResult BindLandmarksByDetection(const HeadModel& model,
     throw StageError("binding landmarks to " + model.Name() +
                      ": the outer eye corners were not found in any render");
   }
-  const double eye_distance =
-      (*combined[kRightEyeOuter - 1] - *combined[kLeftEyeOuter - 1]).norm();
+  const double eye_distance = (*combined[kRightEyeOuter - 1] - *combined[kLeftEyeOuter - 1]).norm();
   const double threshold = options.max_disagreement * eye_distance;
   result.landmarks.resize(kNumLandmarks);
   for (int k = 0; k < kNumLandmarks; ++k) {

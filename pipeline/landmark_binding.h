@@ -49,10 +49,10 @@ struct LandmarkBindingOptions {
 
 struct BoundLandmarkReport {
   int ibug = 0;
-  int num_views = 0;          // views whose point was used
-  int num_detected = 0;       // views where the detector placed it on the head
-  double spread = 0;          // RMS distance of the used points, / outer-eye distance
-  double mirror_gap = 0;      // symmetric only: |this - mirror(partner)|, / eye distance
+  int num_views = 0;      // views whose point was used
+  int num_detected = 0;   // views where the detector placed it on the head
+  double spread = 0;      // RMS distance of the used points, / outer-eye distance
+  double mirror_gap = 0;  // symmetric only: |this - mirror(partner)|, / eye distance
   bool bound = false;
 };
 

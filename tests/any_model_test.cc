@@ -36,18 +36,18 @@ TEST(AnyModelTest, AMissingLandmarksFileIsOneClearError) {
   const auto result = RunHeadfit("model info '" + SampleModel().string() +
                                  "' --set model.landmarks=/nonexistent/landmarks.json");
   EXPECT_NE(result.exit_code, 0);
-  EXPECT_NE(result.output.find("/nonexistent/landmarks.json"), std::string::npos)
-      << result.output;
+  EXPECT_NE(result.output.find("/nonexistent/landmarks.json"), std::string::npos) << result.output;
   EXPECT_NE(result.output.find("model.landmarks"), std::string::npos) << result.output;
 }
 
 TEST(AnyModelTest, ALandmarksFileForAnotherMeshIsOneClearError) {
   const fs::path root = testing::MakeTempDir("any-model-bad-map");
-  WriteFileAtomic(root / "landmarks.json",
-                  R"({"format": "headfit-landmarks/1", "landmarks": [{"ibug": 1, "vertex": 99999999}]})");
-  const auto result = RunHeadfit("model info '" + SampleModel().string() +
-                                 "' --set model.landmarks='" + (root / "landmarks.json").string() +
-                                 "'");
+  WriteFileAtomic(
+      root / "landmarks.json",
+      R"({"format": "headfit-landmarks/1", "landmarks": [{"ibug": 1, "vertex": 99999999}]})");
+  const auto result =
+      RunHeadfit("model info '" + SampleModel().string() + "' --set model.landmarks='" +
+                 (root / "landmarks.json").string() + "'");
   EXPECT_NE(result.exit_code, 0);
   EXPECT_NE(result.output.find((root / "landmarks.json").string()), std::string::npos)
       << result.output;
@@ -88,8 +88,7 @@ TEST(AnyModelSlowTest, RunBindsAModelWithoutLandmarksOnce) {
   const fs::path model = ModelWithoutLandmarks(root);
   const fs::path work = root / "work";
   const auto run = RunHeadfit("run '" + SamplePhotos().string() + "' -o '" + work.string() +
-                              "' --model '" + model.string() +
-                              "' --set landmarks.backend=dlib -q");
+                              "' --model '" + model.string() + "' --set landmarks.backend=dlib -q");
   ASSERT_EQ(run.exit_code, 0) << run.output;
   EXPECT_NE(run.output.find("has no landmarks; binding them"), std::string::npos) << run.output;
   std::vector<fs::path> bound;
@@ -109,8 +108,7 @@ TEST(AnyModelSlowTest, RunBindsAModelWithoutLandmarksOnce) {
   // A stage run again uses the binding it made.
   const auto again = RunHeadfit("calibrate '" + work.string() + "' --force");
   ASSERT_EQ(again.exit_code, 0) << again.output;
-  EXPECT_EQ(again.output.find("has no landmarks; binding them"), std::string::npos)
-      << again.output;
+  EXPECT_EQ(again.output.find("has no landmarks; binding them"), std::string::npos) << again.output;
 }
 
 }  // namespace
