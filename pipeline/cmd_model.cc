@@ -142,8 +142,7 @@ int BindLandmarks(const HeadModel& model, const LandmarksOptions& detector,
                   const fs::path& report_path) {
   const LandmarkBindingResult result = BindLandmarksByDetection(model, detector, options);
   WriteLandmarkMap(output, result.map);
-  const Json report = result.ToJson();
-  if (!report_path.empty()) WriteJsonFile(report_path, report);
+  Json report = result.ToJson();
   std::vector<double> spreads;
   int worst = 0;
   for (const auto& l : result.landmarks) {
@@ -176,6 +175,22 @@ int BindLandmarks(const HeadModel& model, const LandmarksOptions& detector,
           (result.map.Position(b, head.vertices, head.faces) - *o).norm() / result.eye_distance;
     }
   }
+  std::vector<double> inner_moved;
+  for (int i = 17; i < 68; ++i) {
+    if (moved[i] >= 0) inner_moved.push_back(moved[i]);
+  }
+  if (!inner_moved.empty()) {
+    std::sort(inner_moved.begin(), inner_moved.end());
+    const Eigen::VectorXd along_up = head.vertices * model.Frame().up.normalized();
+    const double height = along_up.maxCoeff() - along_up.minCoeff();
+    const double median_moved = inner_moved[inner_moved.size() / 2];
+    std::printf("from the model's own binding: inner landmarks (iBUG 18-68) %.3f of the eye "
+                "distance = %.4f of the head height (median)\n",
+                median_moved, median_moved * result.eye_distance / height);
+    report["own_binding_inner_median_rel_eye_distance"] = median_moved;
+    report["own_binding_inner_median_rel_height"] = median_moved * result.eye_distance / height;
+  }
+  if (!report_path.empty()) WriteJsonFile(report_path, report);
   std::printf("  iBUG  views  spread  from the model's own binding\n");
   for (const auto& l : result.landmarks) {
     if (!l.bound) {

@@ -81,6 +81,9 @@ TEST(AnyModelSlowTest, BindsTheSampleModelsLandmarks) {
     close += px.get<double>() < 8.0 ? 1 : 0;
   }
   EXPECT_GE(close, 10) << report["inner_reprojection_median_px"].dump();
+  // Issue 25's target: the inner landmarks within 2 % of the head height of
+  // the hand-made map (median; measured 0.0115).
+  EXPECT_LT(report["own_binding_inner_median_rel_height"].get<double>(), 0.02);
 }
 
 TEST(AnyModelSlowTest, RunBindsAModelWithoutLandmarksOnce) {
