@@ -43,24 +43,10 @@ struct Expected {
   Eigen::Vector3d sum, v454, v62, v700;
 };
 
-// `pop_eye_spec` (if set) replaces the weight of Pop_Eye (664) before the
-// comparison; see ReproducesTheSpecTestVectors.
 void CheckCase(const LadModel& model, const Eigen::VectorXd& alpha, const Expected& e,
-               const std::string& name, std::optional<double> pop_eye_spec = std::nullopt) {
+               const std::string& name) {
   SCOPED_TRACE(name);
-  Vertices t = model.Evaluate(alpha);
-  if (pop_eye_spec) {
-    double mine = 0;
-    for (const auto& w : model.HeadMorphWeights(alpha)) {
-      if (w.id == 664) mine = w.weight;
-    }
-    for (const LlmMorph& m : model.llm().morphs) {
-      if (m.name != "Pop_Eye") continue;
-      for (size_t j = 0; j < m.indices.size(); ++j) {
-        t.row(m.indices[j]) += (*pop_eye_spec - mine) * m.delta_position[j].transpose();
-      }
-    }
-  }
+  const Vertices t = model.Evaluate(alpha);
   const Vertices& b = model.llm().positions;
   int nonzero = 0;
   for (const auto& w : model.HeadMorphWeights(alpha)) nonzero += w.weight != 0.0 ? 1 : 0;
@@ -141,22 +127,20 @@ TEST(LadTest, ReproducesTheSpecTestVectors) {
 
   // Cases B and C move Pop_Eye (664) to its slider ends. Its head-mesh
   // param, declared first, has the range [-1.3, 1.3]; the shared eyelash
-  // copy declared later has [-2, 2]. Spec 5.2 says the first param is the
-  // slider (the copy only follows it, clamped to its own range), so the
-  // model uses +-1.3; the published vectors for B and C were evidently made
-  // with the eyelash copy's range (+-2). We check that exactly this and
-  // nothing else separates us from them.
+  // copy declared later has [-2, 2]. Spec 5.2: the first declaration is the
+  // slider (the copy only follows it, clamped to its own range); the spec's
+  // corrected vectors (2026-12-21) agree, with no correction here.
   const Eigen::VectorXd zeros = Eigen::VectorXd::Zero(model->NumParams());
   EXPECT_EQ(model->Params()[Param(*model, 664)].min, -1.3);
   CheckCase(*model, zeros,
             {55,
              1106,
              0.057585,
-             {47.513079, -5.153114, 1958.656581},
+             {47.499737, -5.091152, 1958.630434},
              {0.075003, -0.021246, 1.716047},
              {0.097192, 0, 1.653362},
-             {0.063807, -0.004216, 1.752091}},
-            "B: all zero", -2.0);
+             {0.063807, -0.004256, 1.752091}},
+            "B: all zero");
 
   Eigen::VectorXd ones = Eigen::VectorXd::Ones(model->NumParams());
   ones[Param(*model, 80)] = 0.0;
@@ -164,11 +148,11 @@ TEST(LadTest, ReproducesTheSpecTestVectors) {
             {59,
              1132,
              0.111537,
-             {70.690072, 5.152103, 1951.011030},
+             {70.703414, 5.090141, 1951.037177},
              {0.205638, 0.021246, 1.738080},
              {0.053428, 0, 1.608892},
-             {0.154383, 0.021542, 1.760135}},
-            "C: all one, female", 2.0);
+             {0.154383, 0.021582, 1.760135}},
+            "C: all one, female");
   EXPECT_NEAR(model->Evaluate(ones)(0, 0), -0.086005, kSpecTol);
 
   Eigen::VectorXd nose = neutral;
