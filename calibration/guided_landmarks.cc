@@ -19,6 +19,9 @@ constexpr double kPi = 3.14159265358979323846;
 // Points the predictor finds again in a box the geometry predicted: less
 // sure than a frontal detection, surer than a profile cascade's (0.4).
 constexpr double kGuidedConfidence = 0.8;
+// dlib's frontal detector finds faces from about 80 px; a predicted box far
+// below that is a degenerate projection.
+constexpr double kMinFaceBoxPx = 16.0;
 
 std::optional<double> Median(std::vector<double> values) {
   if (values.empty()) return std::nullopt;
@@ -224,13 +227,16 @@ std::vector<GuidedViewReport> GuideLandmarks(
     if (trusted_find) {
       report.action = "kept";
     } else {
-      if (!detector) detector = std::make_unique<FaceLandmarkDetector>(detector_options);
-      const PhotoInfo* photo = images.Find(view.camera_name);
-      if (photo == nullptr) continue;
-      photo_pixels = ReadBgrImage(photo->path);
       predicted_box = PredictFaceBox(projected, detected);
-      ImageLandmarks again =
-          detector->DetectInBox(photo_pixels, predicted_box, kGuidedConfidence, "guided");
+      const PhotoInfo* photo = images.Find(view.camera_name);
+      // A face a few pixels across (landmarks projecting onto one spot) has
+      // nothing for the predictor to find.
+      ImageLandmarks again;
+      if (photo != nullptr && predicted_box[2] >= kMinFaceBoxPx) {
+        if (!detector) detector = std::make_unique<FaceLandmarkDetector>(detector_options);
+        photo_pixels = ReadBgrImage(photo->path);
+        again = detector->DetectInBox(photo_pixels, predicted_box, kGuidedConfidence, "guided");
+      }
       again.backend = found.backend;
       const auto after = MedianDistance(again, projected);
       // The old detection stays only when it was a real find and agrees better.

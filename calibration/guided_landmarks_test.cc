@@ -137,6 +137,23 @@ TEST(GuideLandmarksTest, AGuessWithoutGeometryIsNotUsed) {
   EXPECT_TRUE(landmarks["v.png"].Empty());
 }
 
+TEST(GuideLandmarksTest, ADegenerateProjectionDropsAGuessWithoutRunningThePredictor) {
+  const GuidedView view = FrontalView("v.png");
+  ImageLandmarks guessed = SquareOfPoints(300, 300, 200);
+  guessed.backend = "dlib";
+  guessed.detector = "neighbours";
+  std::map<std::string, ImageLandmarks> landmarks{{"v.png", guessed}};
+  // Every landmark triangulated onto one spot: the predicted box is a point.
+  std::vector<std::optional<Eigen::Vector3d>> spot(kNumLandmarks, Eigen::Vector3d(0, 0, 1000));
+  LandmarksOptions detector;
+  detector.dlib_model = "/nonexistent/shape_predictor.dat";  // loading it would throw
+  const auto reports =
+      GuideLandmarks(ImageSet{}, {view}, spot, detector, GuidedLandmarksOptions{}, &landmarks);
+  ASSERT_EQ(reports.size(), 1u);
+  EXPECT_EQ(reports[0].action, "dropped");
+  EXPECT_TRUE(landmarks["v.png"].Empty());
+}
+
 TEST(GuideLandmarksTest, AnnotationsAreUsedAsGiven) {
   const GuidedView view = FrontalView("v.png");
   ImageLandmarks annotated = SquareOfPoints(300, 300, 200);
