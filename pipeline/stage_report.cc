@@ -270,6 +270,8 @@ void RunReportStage(StageContext& context) {
   const Json landmarks = StageJson(context.work_dir, "landmarks", "landmarks.json", &context);
   const Json cameras = StageJson(context.work_dir, "reconstruct", "cameras.json", &context);
   const Json landmarks3d = StageJson(context.work_dir, "reconstruct", "landmarks3d.json", &context);
+  // The landmarks as calibrate used them, after the geometry's guidance.
+  const Json used_landmarks = StageJson(context.work_dir, "reconstruct", "landmarks.json", &context);
   const Json alignment = StageJson(context.work_dir, "calibrate", "alignment.json", &context);
   const Json params = StageJson(context.work_dir, "fit", "params.json", &context);
   std::optional<Mesh> fitted, calibrated;
@@ -409,8 +411,9 @@ void RunReportStage(StageContext& context) {
   if (images.is_null()) {
     html << "<p class='missing'>The ingest stage has not completed.</p>\n";
   } else {
-    html << "<p>Green: detected landmarks. Red: 3D landmarks reprojected. Right: the "
-            "fitted model drawn over the photo.</p>\n";
+    html << "<p>Green: the landmarks used (after the geometry's guidance). Orange: detected "
+            "but not used (no support from the other views, or hidden). Red: 3D landmarks "
+            "reprojected. Right: the fitted model drawn over the photo.</p>\n";
     // Each photo's pictures are independent (reading, drawing, PNG encoding
     // are most of this stage's time): made in parallel, the page in order.
     const Json& records = images["images"];
@@ -441,14 +444,21 @@ void RunReportStage(StageContext& context) {
       cv::resize(photo, small, cv::Size(), scale, scale, cv::INTER_AREA);
       cv::Mat marked = small.clone();
       const int radius = std::max(2, small.cols / 250);
-      if (!landmarks.is_null() && landmarks["images"].contains(name)) {
-        const Json& points = landmarks["images"][name]["landmarks"];
-        if (points.is_array()) {
-          for (const Json& p : points) {
-            if (!p.is_array() || p.size() < 2) continue;
-            cv::circle(marked, cv::Point2d(p[0].get<double>() * scale, p[1].get<double>() * scale),
-                       radius, cv::Scalar(40, 200, 40), cv::FILLED, cv::LINE_AA);
-          }
+      // The detector's points (orange where unused), then the used ones over them.
+      const bool have_used = !used_landmarks.is_null() && used_landmarks.contains("images");
+      for (const Json* source : {&landmarks, &used_landmarks}) {
+        const bool used = source == &used_landmarks || !have_used;
+        if (source->is_null() || !(*source).contains("images") ||
+            !(*source)["images"].contains(name)) {
+          continue;
+        }
+        const Json& points = (*source)["images"][name]["landmarks"];
+        if (!points.is_array()) continue;
+        for (const Json& p : points) {
+          if (!p.is_array() || p.size() < 2) continue;
+          cv::circle(marked, cv::Point2d(p[0].get<double>() * scale, p[1].get<double>() * scale),
+                     radius, used ? cv::Scalar(40, 200, 40) : cv::Scalar(0, 150, 255), cv::FILLED,
+                     cv::LINE_AA);
         }
       }
       std::optional<PinholeCamera> camera;
