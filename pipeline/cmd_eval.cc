@@ -64,7 +64,7 @@ int RunEvalCommand(const Args& args) {
   if (truth_path.empty()) {
     if (oracle) throw InputError("--oracle needs --truth");
     const WorkspaceInfo info = ReadWorkspaceInfo(work_dir);
-    const auto model = LoadModel(info.model_path, ModelOptionsFromConfig(config));
+    const auto model = LoadWorkspaceModel(work_dir, info.model_path, config);
     Json quality = EvaluateWithoutTruth(work_dir, *model);
     if (loo) AddStability(LeaveOneViewOut(work_dir, config), &quality);
     WriteJsonFile(fs::path(work_dir) / "eval.json", Json{{"quality", quality}});
@@ -73,7 +73,7 @@ int RunEvalCommand(const Args& args) {
     return 0;
   }
   const fs::path model_path = ResolveTruthModel(truth_path);
-  const auto model = LoadModel(model_path, ModelOptionsFromConfig(config));
+  const auto model = LoadWorkspaceModel(work_dir, model_path, config);
   Json result = EvaluateAgainstTruth(work_dir, truth_path, *model);
   try {
     result["quality"] = EvaluateWithoutTruth(work_dir, *model);

@@ -150,7 +150,11 @@ LandmarkBindingResult BindLandmarksByDetection(const HeadModel& model,
   const Eigen::VectorXd along_up = head.vertices * up;
   const double height = along_up.maxCoeff() - along_up.minCoeff();
 
-  const HeadAppearance appearance(model, AppearanceOptions{});
+  // The skin alone: headfit's synthetic skin paints eyes, brows and lips
+  // where the model's own landmarks are, which would make the detector find
+  // that map again (and a model without one would render without them).
+  const HeadAppearance appearance(head.vertices, head.faces, LandmarkMap{}, frame,
+                                  AppearanceOptions{});
   const std::vector<RenderPart> parts = model.RenderParts(neutral);
   FaceLandmarkDetector detector(detector_options);
   RenderOptions render;

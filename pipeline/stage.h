@@ -65,6 +65,14 @@ std::filesystem::path BindModelLandmarksOnce(const HeadModel& model,
                                              const Config& config,
                                              const std::filesystem::path& cache_dir);
 
+// The model as a workspace's stages see it: LoadModel with the "model.*"
+// options, and for a model without landmarks the binding of
+// BindModelLandmarksOnce in work_dir/model (its path in *bound_landmarks).
+std::unique_ptr<HeadModel> LoadWorkspaceModel(const std::filesystem::path& work_dir,
+                                              const std::filesystem::path& model_path,
+                                              const Config& config,
+                                              std::filesystem::path* bound_landmarks = nullptr);
+
 // Every file a model is made of (for hashing): a folder's files, or a LAD
 // XML with its .llm files.
 std::vector<std::filesystem::path> ModelInputFiles(const std::filesystem::path& model);

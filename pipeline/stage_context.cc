@@ -40,6 +40,20 @@ std::filesystem::path BindModelLandmarksOnce(const HeadModel& model,
   return path;
 }
 
+std::unique_ptr<HeadModel> LoadWorkspaceModel(const std::filesystem::path& work_dir,
+                                              const std::filesystem::path& model_path,
+                                              const Config& config,
+                                              std::filesystem::path* bound_landmarks) {
+  std::unique_ptr<HeadModel> model = LoadModel(model_path, ModelOptionsFromConfig(config));
+  if (!model->Landmarks().bindings.empty()) return model;
+  const std::filesystem::path bound =
+      BindModelLandmarksOnce(*model, model_path, config, work_dir / "model");
+  if (bound_landmarks) *bound_landmarks = bound;
+  LandmarkMap map =
+      ReadLandmarkMap(bound, model->NumVertices(), static_cast<int>(model->GetFaces().rows()));
+  return WithLandmarks(std::move(model), std::move(map));
+}
+
 void StageContext::AddInput(const std::filesystem::path& path) {
   inputs.push_back(std::filesystem::absolute(path).lexically_normal());
 }
@@ -50,18 +64,12 @@ const HeadModel& StageContext::Model() {
       throw InputError(work_dir.string() + ": the workspace records no model");
     }
     LogVerbose("loading model " + model_path.string());
-    model_ = LoadModel(model_path, ModelOptionsFromConfig(*config));
+    std::filesystem::path bound;
+    model_ = LoadWorkspaceModel(work_dir, model_path, *config, &bound);
     for (const auto& file : ModelInputFiles(model_path)) AddInput(file);
     const std::string landmarks = config->GetString("model.landmarks");
     if (!landmarks.empty()) AddInput(landmarks);
-    if (model_->Landmarks().bindings.empty()) {
-      const std::filesystem::path bound = BindModelLandmarksOnce(*model_, model_path, *config,
-                                                                 work_dir / "model");
-      AddInput(bound);
-      model_ = WithLandmarks(std::move(model_),
-                             ReadLandmarkMap(bound, model_->NumVertices(),
-                                             static_cast<int>(model_->GetFaces().rows())));
-    }
+    if (!bound.empty()) AddInput(bound);
   }
   return *model_;
 }
