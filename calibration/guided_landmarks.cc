@@ -279,9 +279,9 @@ std::vector<GuidedViewReport> GuideLandmarks(
         ++report.unsupported_dropped;
       }
     }
-    // A guess or a re-detection of which most points disagree is wrong as a
-    // whole (the frontal predictor on a profile): its few agreeing points
-    // agree by chance. A good frontal find keeps its supported points.
+    // A guess, a doubtful find or a re-detection of which most points
+    // disagree is wrong as a whole (the frontal predictor on a profile): its
+    // few agreeing points agree by chance.
     if (chosen.NumFound() * 2 < chosen_before) {
       chosen = WithoutPoints(found);
       report.action = "dropped";
