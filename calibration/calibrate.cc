@@ -12,6 +12,7 @@
 #include "core/error.h"
 #include "core/file_util.h"
 #include "core/log.h"
+#include "core/statistics.h"
 
 namespace headfit {
 
@@ -113,9 +114,7 @@ std::optional<double> MedianLandmarkReprojectionPx(
     }
     if (seen.size() >= 2) errors.insert(errors.end(), seen.begin(), seen.end());
   }
-  if (errors.empty()) return std::nullopt;
-  std::nth_element(errors.begin(), errors.begin() + errors.size() / 2, errors.end());
-  return errors[errors.size() / 2];
+  return UpperMedian(std::move(errors));
 }
 
 BoundPoint BoundPointOf(const LandmarkBinding& binding, const Faces& faces) {

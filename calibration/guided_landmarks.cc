@@ -9,6 +9,7 @@
 #include "core/config.h"
 #include "core/error.h"
 #include "core/log.h"
+#include "core/statistics.h"
 #include "render/image_codec.h"
 
 namespace headfit {
@@ -22,12 +23,6 @@ constexpr double kGuidedConfidence = 0.8;
 // dlib's frontal detector finds faces from about 80 px; a predicted box far
 // below that is a degenerate projection.
 constexpr double kMinFaceBoxPx = 16.0;
-
-std::optional<double> Median(std::vector<double> values) {
-  if (values.empty()) return std::nullopt;
-  std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
-  return values[values.size() / 2];
-}
 
 struct Box {
   double min_x = 0, min_y = 0, max_x = 0, max_y = 0;
@@ -59,7 +54,7 @@ std::optional<double> MedianDistance(const ImageLandmarks& found,
       distances.push_back((found.points[k]->xy - *projected[k]).norm());
     }
   }
-  return Median(distances);
+  return UpperMedian(std::move(distances));
 }
 
 // No landmark, but the photo's backend and head mask as they were.
@@ -154,9 +149,9 @@ std::array<double, 4> PredictFaceBox(const std::vector<std::optional<Eigen::Vect
   }
   // dlib's frontal box on rendered heads: a little above the points' centre
   // (it spans brows to chin, the points reach below), a tenth larger.
-  const double offset_x = Median(dx).value_or(0.0);
-  const double offset_y = Median(dy).value_or(-0.1);
-  const double scale = Median(size).value_or(1.09);
+  const double offset_x = UpperMedian(dx).value_or(0.0);
+  const double offset_y = UpperMedian(dy).value_or(-0.1);
+  const double scale = UpperMedian(size).value_or(1.09);
   const double side = scale * box->Side();
   const Eigen::Vector2d centre = box->Centre() + box->Side() * Eigen::Vector2d(offset_x, offset_y);
   return {centre.x() - 0.5 * side, centre.y() - 0.5 * side, side, side};
@@ -221,43 +216,39 @@ std::vector<GuidedViewReport> GuideLandmarks(
 
     const bool trusted_find = !found.Empty() && found.detector == "frontal" && before &&
                               *before <= options.max_view_disagreement * face_size;
-    ImageLandmarks chosen = found;
-    cv::Mat photo_pixels;
-    std::array<double, 4> predicted_box{};
-    if (trusted_find) {
-      report.action = "kept";
-    } else {
-      predicted_box = PredictFaceBox(projected, detected);
-      const PhotoInfo* photo = images.Find(view.camera_name);
-      // A face a few pixels across (landmarks projecting onto one spot) has
-      // nothing for the predictor to find.
-      ImageLandmarks again;
-      if (photo != nullptr && predicted_box[2] >= kMinFaceBoxPx) {
-        if (!detector) detector = std::make_unique<FaceLandmarkDetector>(detector_options);
-        photo_pixels = ReadBgrImage(photo->path);
-        again = detector->DetectInBox(photo_pixels, predicted_box, kGuidedConfidence, "guided");
-      }
-      again.backend = found.backend;
-      const auto after = MedianDistance(again, projected);
-      // The old detection stays only when it was a real find and agrees better.
-      if (after && (guessed || found.Empty() || !before || *after <= *before)) {
-        chosen = std::move(again);
-        report.action = "redetected";
-      } else {
-        report.action = guessed || found.Empty() ? "dropped" : "kept";
-        if (guessed) chosen = WithoutPoints(found);
-      }
-    }
-
     if (trusted_find) {
       // A find that agrees is used as found: the scatter of its points is
       // the detector's noise, which calibrate and the fit measure to decide
       // how far to trust the landmarks; pruning it here would hide it.
+      report.action = "kept";
       report.points_after = found.NumFound();
       report.disagreement_after = report.disagreement;
       reports.push_back(report);
       continue;
     }
+    ImageLandmarks chosen = found;
+    cv::Mat photo_pixels;
+    const std::array<double, 4> predicted_box = PredictFaceBox(projected, detected);
+    const PhotoInfo* photo = images.Find(view.camera_name);
+    // A face a few pixels across (landmarks projecting onto one spot) has
+    // nothing for the predictor to find.
+    ImageLandmarks again;
+    if (photo != nullptr && predicted_box[2] >= kMinFaceBoxPx) {
+      if (!detector) detector = std::make_unique<FaceLandmarkDetector>(detector_options);
+      photo_pixels = ReadBgrImage(photo->path);
+      again = detector->DetectInBox(photo_pixels, predicted_box, kGuidedConfidence, "guided");
+    }
+    again.backend = found.backend;
+    const auto redetected = MedianDistance(again, projected);
+    // The old detection stays only when it was a real find and agrees better.
+    if (redetected && (guessed || found.Empty() || !before || *redetected <= *before)) {
+      chosen = std::move(again);
+      report.action = "redetected";
+    } else {
+      report.action = guessed || found.Empty() ? "dropped" : "kept";
+      if (guessed) chosen = WithoutPoints(found);
+    }
+
     // Every point of a re-detection or a doubtful find is checked against
     // the geometry; hidden jaw points go.
     const int chosen_before = chosen.NumFound();

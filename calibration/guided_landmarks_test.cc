@@ -99,6 +99,16 @@ Eigen::Vector2d Project(const GuidedView& view, const Eigen::Vector3d& p) {
   return view.intrinsics.Project(p);
 }
 
+// One photo's landmarks as the landmarks stage leaves them: a square of
+// points from `backend`, found by `detector`.
+std::map<std::string, ImageLandmarks> OneView(const std::string& backend,
+                                              const std::string& detector) {
+  ImageLandmarks found = SquareOfPoints(300, 300, 200);
+  found.backend = backend;
+  found.detector = detector;
+  return {{"v.png", found}};
+}
+
 TEST(GuideLandmarksTest, AnAgreeingFindIsUsedAsFound) {
   const GuidedView view = FrontalView("v.png");
   const auto points3d = PointsInFront(kNumLandmarks);
@@ -125,10 +135,7 @@ TEST(GuideLandmarksTest, AnAgreeingFindIsUsedAsFound) {
 
 TEST(GuideLandmarksTest, AGuessWithoutGeometryIsNotUsed) {
   const GuidedView view = FrontalView("v.png");
-  ImageLandmarks guessed = SquareOfPoints(300, 300, 200);
-  guessed.backend = "dlib";
-  guessed.detector = "neighbours";
-  std::map<std::string, ImageLandmarks> landmarks{{"v.png", guessed}};
+  std::map<std::string, ImageLandmarks> landmarks = OneView("dlib", "neighbours");
   // Too few triangulated landmarks to check it against.
   const auto reports = GuideLandmarks(ImageSet{}, {view}, PointsInFront(5), LandmarksOptions{},
                                       GuidedLandmarksOptions{}, &landmarks);
@@ -139,10 +146,7 @@ TEST(GuideLandmarksTest, AGuessWithoutGeometryIsNotUsed) {
 
 TEST(GuideLandmarksTest, ADegenerateProjectionDropsAGuessWithoutRunningThePredictor) {
   const GuidedView view = FrontalView("v.png");
-  ImageLandmarks guessed = SquareOfPoints(300, 300, 200);
-  guessed.backend = "dlib";
-  guessed.detector = "neighbours";
-  std::map<std::string, ImageLandmarks> landmarks{{"v.png", guessed}};
+  std::map<std::string, ImageLandmarks> landmarks = OneView("dlib", "neighbours");
   // Every landmark triangulated onto one spot: the predicted box is a point.
   std::vector<std::optional<Eigen::Vector3d>> spot(kNumLandmarks, Eigen::Vector3d(0, 0, 1000));
   LandmarksOptions detector;
@@ -156,10 +160,7 @@ TEST(GuideLandmarksTest, ADegenerateProjectionDropsAGuessWithoutRunningThePredic
 
 TEST(GuideLandmarksTest, AnnotationsAreUsedAsGiven) {
   const GuidedView view = FrontalView("v.png");
-  ImageLandmarks annotated = SquareOfPoints(300, 300, 200);
-  annotated.backend = "file";
-  annotated.detector = "annotation";
-  std::map<std::string, ImageLandmarks> landmarks{{"v.png", annotated}};
+  std::map<std::string, ImageLandmarks> landmarks = OneView("file", "annotation");
   const auto reports = GuideLandmarks(ImageSet{}, {view}, PointsInFront(kNumLandmarks),
                                       LandmarksOptions{}, GuidedLandmarksOptions{}, &landmarks);
   EXPECT_TRUE(reports.empty());

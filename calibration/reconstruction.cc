@@ -19,6 +19,7 @@
 #include "core/file_util.h"
 #include "core/log.h"
 #include "core/mesh.h"
+#include "core/statistics.h"
 #include "render/image_codec.h"
 
 namespace headfit {
@@ -309,9 +310,7 @@ struct LandmarkTriangulation {
     for (const auto& p : points) {
       if (p.xyz) errors.push_back(p.rms_reprojection_error_px);
     }
-    if (errors.empty()) return std::nullopt;
-    std::nth_element(errors.begin(), errors.begin() + errors.size() / 2, errors.end());
-    return errors[errors.size() / 2];
+    return UpperMedian(std::move(errors));
   }
 };
 

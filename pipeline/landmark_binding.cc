@@ -9,6 +9,7 @@
 #include "calibration/rigid_alignment.h"
 #include "core/error.h"
 #include "core/log.h"
+#include "core/statistics.h"
 #include "models/landmarks_io.h"
 #include "render/appearance.h"
 #include "render/camera.h"
@@ -69,8 +70,7 @@ Eigen::Vector3d MedianPoint(const std::vector<Eigen::Vector3d>& points) {
   for (int c = 0; c < 3; ++c) {
     std::vector<double> values;
     for (const auto& p : points) values.push_back(p[c]);
-    std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
-    median[c] = values[values.size() / 2];
+    median[c] = *UpperMedian(std::move(values));  // points is never empty here
   }
   return median;
 }
