@@ -42,16 +42,46 @@ double TrustOfLandmarkNoise(double noise_px, double landmark_noise_px) {
 
 // ---- options ----------------------------------------------------------------
 
+const OptionSchema<CalibrateOptions>& CalibrateOptions::Schema() {
+  using O = CalibrateOptions;
+  static const OptionSchema<O> schema =
+      OptionSchema<O>("calibrate")
+          .Flag("keep_metric_scale", &O::keep_metric_scale,
+                "With a metric reconstruction, hold the similarity's scale at 1: the non-rigid "
+                "step then absorbs the head's real size.")
+          .Number("min_landmarks", &O::min_landmarks, Range::AtLeast(3),
+                  "Fewer triangulated landmarks bound on the model than this is an error.")
+          .Number("min_points", &O::min_points, Range::AtLeast(0),
+                  "With fewer SfM points near the head the point term is dropped and only the "
+                  "stiffest level runs: landmarks alone cannot carry a soft deformation.")
+          .Number("head_gate_fraction", &O::head_gate_fraction, Range::Above(0),
+                  "SfM points further than this fraction of the head height from the rigidly "
+                  "aligned O are discarded (background, shoulders).")
+          .Number("contour_landmark_weight", &O::contour_landmark_weight, Range::AtLeast(0),
+                  "Weight of the jaw-contour landmarks (iBUG 1-17): on a turned head they follow "
+                  "the silhouette, not fixed surface points.")
+          .Number("max_landmark_error_px", &O::max_landmark_error_px, Range::Above(0),
+                  "2D landmarks further than this from the rigidly aligned model's projection "
+                  "are detector failures and ignored.")
+          .Text("frame", &O::frame, {"procrustes", "data"},
+                "C's placement in the model frame: the similarity that best maps O onto the "
+                "deformed mesh (C differs from O as little as possible), or the rigid "
+                "alignment found from the landmarks and ICP.")
+          .Flag("rigid_only", &O::rigid_only,
+                "Skip the non-rigid step (C = rigidly aligned O), for debugging.")
+          .Nested(&O::landmark_alignment, RobustSimilarityOptions::Schema())
+          .Nested(&O::icp, IcpOptions::Schema())
+          .Nested(&O::nonrigid, NonrigidOptions::Schema())
+          .Number("landmark_noise_px", &O::landmark_noise_px, Range::AtLeast(0),
+                  "The landmark terms are weighted by the landmarks' trust exp(-(e / this)^2), "
+                  "e = their median multi-view reprojection error: a detector's errors are "
+                  "biased alike in every view and would be built into C. 0 = weights as given.")
+          .Nested(&O::silhouette, SilhouetteOptions::Schema());
+  return schema;
+}
+
 void CalibrateOptions::Check() const {
-  CheckOption(min_landmarks >= 3, "calibrate.min_landmarks", "must be >= 3");
-  CheckOption(min_points >= 0, "calibrate.min_points", "must be >= 0");
-  CheckOption(head_gate_fraction > 0, "calibrate.head_gate_fraction", "must be > 0");
-  CheckOption(contour_landmark_weight >= 0, "calibrate.contour_landmark_weight", "must be >= 0");
-  CheckOption(landmark_noise_px >= 0 && std::isfinite(landmark_noise_px),
-              "calibrate.landmark_noise_px", "must be a finite number >= 0");
-  CheckOption(frame == "procrustes" || frame == "data", "calibrate.frame",
-              "must be 'procrustes' or 'data', not '" + frame + "'");
-  CheckOption(max_landmark_error_px > 0, "calibrate.max_landmark_error_px", "must be > 0");
+  Schema().CheckValues(*this);
   landmark_alignment.Check();
   icp.Check();
   nonrigid.Check();
@@ -60,39 +90,7 @@ void CalibrateOptions::Check() const {
 
 CalibrateOptions CalibrateOptions::FromConfig(const Config& config) {
   CalibrateOptions o;
-  o.keep_metric_scale = config.GetBool("calibrate.keep_metric_scale");
-  o.min_landmarks = config.GetInt("calibrate.min_landmarks");
-  o.min_points = config.GetInt("calibrate.min_points");
-  o.head_gate_fraction = config.GetDouble("calibrate.head_gate_fraction");
-  o.contour_landmark_weight = config.GetDouble("calibrate.contour_landmark_weight");
-  o.landmark_noise_px = config.GetDouble("calibrate.landmark_noise_px");
-  o.max_landmark_error_px = config.GetDouble("calibrate.max_landmark_error_px");
-  o.rigid_only = config.GetBool("calibrate.rigid_only");
-  o.frame = config.GetString("calibrate.frame");
-  o.landmark_alignment.inlier_fraction_of_extent =
-      config.GetDouble("calibrate.landmark_inlier_fraction");
-  o.landmark_alignment.ransac_iterations = config.GetInt("calibrate.ransac_iterations");
-  o.icp.iterations = config.GetInt("calibrate.icp_iterations");
-  o.icp.gate_fraction_of_height = config.GetDouble("calibrate.icp_gate_fraction");
-  o.icp.trim_fraction = config.GetDouble("calibrate.icp_trim_fraction");
-  o.icp.landmark_weight = config.GetDouble("calibrate.icp_landmark_weight");
-  o.nonrigid.deformation = config.GetString("calibrate.deformation");
-  o.nonrigid.stiffness_schedule = config.GetDoubleList("calibrate.stiffness_schedule");
-  o.nonrigid.displacement_stiffness_schedule =
-      config.GetDoubleList("calibrate.displacement_stiffness_schedule");
-  o.nonrigid.iterations_per_level = config.GetInt("calibrate.iterations_per_level");
-  o.nonrigid.gate_fraction_of_height = config.GetDouble("calibrate.nonrigid_gate_fraction");
-  o.nonrigid.trim_fraction = config.GetDouble("calibrate.trim_fraction");
-  o.nonrigid.robust_scale_fraction = config.GetDouble("calibrate.robust_scale_fraction");
-  o.nonrigid.point_weight = config.GetDouble("calibrate.point_weight");
-  o.nonrigid.landmark_weight = config.GetDouble("calibrate.landmark_weight");
-  o.nonrigid.ray_weight = config.GetDouble("calibrate.ray_weight");
-  o.nonrigid.silhouette_weight = config.GetDouble("calibrate.silhouette_weight");
-  o.silhouette.region = config.GetString("calibrate.silhouette_region");
-  o.silhouette.search_px = config.GetDouble("calibrate.silhouette_search_px");
-  o.silhouette.robust_px = config.GetDouble("calibrate.silhouette_robust_px");
-  o.silhouette.outline_weight = config.GetDouble("calibrate.silhouette_outline_weight");
-  o.nonrigid.max_flipped_fraction = config.GetDouble("calibrate.max_flipped_fraction");
+  Schema().Read(config, &o);
   o.Check();
   return o;
 }

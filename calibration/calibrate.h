@@ -73,7 +73,7 @@ struct CalibrateOptions {
   // (~0.4 px) pin C hard; a detector's (2-5 px) not at all: its errors are
   // biased alike in every view, so its rays and the 3D points triangulated
   // from them would build the bias into C. 0 = off: the weights as given.
-  double landmark_noise_px = 0.0;
+  double landmark_noise_px = 0.7;
   // Which similarity places C in the model frame: "procrustes" (the one that
   // best maps O onto the deformed mesh, so C differs from O as little as
   // possible: the natural "same frame as O") or "data" (the rigid alignment
@@ -88,6 +88,7 @@ struct CalibrateOptions {
   // Rim matching of the silhouette term (its weight: nonrigid.silhouette_weight).
   SilhouetteOptions silhouette;
 
+  static const OptionSchema<CalibrateOptions>& Schema();
   void Check() const;
   static CalibrateOptions FromConfig(const Config& config);
 };

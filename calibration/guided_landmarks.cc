@@ -71,32 +71,38 @@ bool IsDetectorView(const ImageLandmarks& found) {
 
 }  // namespace
 
-void GuidedLandmarksOptions::Check() const {
-  if (!(max_view_disagreement > 0.0)) {
-    throw InputError("reconstruct.guided_max_view_disagreement must be positive");
-  }
-  if (!(max_point_disagreement > 0.0)) {
-    throw InputError("reconstruct.guided_max_point_disagreement must be positive");
-  }
-  if (min_projected < 3 || min_projected > kNumLandmarks) {
-    throw InputError("reconstruct.guided_min_projected must be in [3, 68]");
-  }
-  if (!(max_jaw_view_angle_deg > 0.0 && max_jaw_view_angle_deg <= 180.0)) {
-    throw InputError("reconstruct.guided_max_jaw_view_angle_deg must be in (0, 180]");
-  }
+const OptionSchema<GuidedLandmarksOptions>& GuidedLandmarksOptions::Schema() {
+  using O = GuidedLandmarksOptions;
+  static const OptionSchema<O> schema =
+      OptionSchema<O>("reconstruct")
+          .Flag("guided_landmarks", &O::enabled,
+                "After the first SfM, detect the landmarks again inside the face box the "
+                "triangulated landmarks predict, keep only points near their projection, and "
+                "triangulate again. Off: the detector's landmarks as found.")
+          .Number("guided_max_view_disagreement", &O::max_view_disagreement, Range::Above(0),
+                  "A view's find disagrees with the geometry when its points' median distance "
+                  "to the projections exceeds this fraction of the face's size.")
+          .Number("guided_max_point_disagreement", &O::max_point_disagreement, Range::Above(0),
+                  "A point further than this fraction of the face's size from its projection "
+                  "is dropped.")
+          .Number("guided_min_projected", &O::min_projected, Range::Closed(3, kNumLandmarks),
+                  "Projected landmarks a view needs before a face box is predicted in it.")
+          .Number("guided_max_jaw_view_angle_deg", &O::max_jaw_view_angle_deg,
+                  Range::LeftOpen(0, 180),
+                  "A jaw point seen at more than this angle from its outward direction is "
+                  "hidden behind the turned head (the outline points face sideways: about 90 "
+                  "from the front).");
+  return schema;
 }
 
 GuidedLandmarksOptions GuidedLandmarksOptions::FromConfig(const Config& config) {
   GuidedLandmarksOptions options;
-  const std::string p = "reconstruct.guided_";
-  options.enabled = config.GetBool("reconstruct.guided_landmarks");
-  options.max_view_disagreement = config.GetDouble(p + "max_view_disagreement");
-  options.max_point_disagreement = config.GetDouble(p + "max_point_disagreement");
-  options.min_projected = config.GetInt(p + "min_projected");
-  options.max_jaw_view_angle_deg = config.GetDouble(p + "max_jaw_view_angle_deg");
+  Schema().Read(config, &options);
   options.Check();
   return options;
 }
+
+void GuidedLandmarksOptions::Check() const { Schema().CheckValues(*this); }
 
 std::array<bool, 17> HiddenJawPoints(const std::vector<std::optional<Eigen::Vector3d>>& landmarks3d,
                                      const Eigen::Vector3d& camera_centre,

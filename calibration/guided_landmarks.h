@@ -22,6 +22,7 @@
 #include "calibration/colmap_model.h"
 #include "calibration/image_set.h"
 #include "calibration/landmarks.h"
+#include "core/options.h"
 
 namespace headfit {
 
@@ -44,6 +45,7 @@ struct GuidedLandmarksOptions {
   // (1 and 17) face sideways, so a frontal camera sees them at about 90.
   double max_jaw_view_angle_deg = 100.0;
 
+  static const OptionSchema<GuidedLandmarksOptions>& Schema();  // section "reconstruct"
   void Check() const;
   static GuidedLandmarksOptions FromConfig(const Config& config);
 };

@@ -179,20 +179,28 @@ int CountLabel(const cv::Mat& mask, int label) { return cv::countNonZero(mask ==
 
 }  // namespace
 
-void HeadSegmentationOptions::Check() const {
-  CheckOption(working_side_px >= 32 && working_side_px <= 4096,
-              "landmarks.silhouette_working_side_px", "must be in [32, 4096]");
-  CheckOption(iterations >= 1 && iterations <= 20, "landmarks.silhouette_iterations",
-              "must be in [1, 20]");
-  CheckOption(band_px >= 1 && band_px <= 64, "landmarks.silhouette_band_px", "must be in [1, 64]");
+void HeadSegmentationOptions::Check() const { Schema().CheckValues(*this); }
+
+const OptionSchema<HeadSegmentationOptions>& HeadSegmentationOptions::Schema() {
+  using O = HeadSegmentationOptions;
+  static const OptionSchema<O> schema =
+      OptionSchema<O>("landmarks")
+          .Flag("silhouette", &O::enabled,
+                "Write a head mask per photo (GrabCut seeded by the landmarks), for "
+                "calibrate's silhouette term.")
+          .Number("silhouette_working_side_px", &O::working_side_px, Range::Closed(32, 4096),
+                  "The crop around the head is scaled down to this shorter side for the first "
+                  "GrabCut.")
+          .Number("silhouette_iterations", &O::iterations, Range::Closed(1, 20),
+                  "GrabCut iterations at that size.")
+          .Number("silhouette_band_px", &O::band_px, Range::Closed(1, 64),
+                  "Half width of the full-resolution band in which the outline is placed.");
+  return schema;
 }
 
 HeadSegmentationOptions HeadSegmentationOptions::FromConfig(const Config& config) {
   HeadSegmentationOptions options;
-  options.enabled = config.GetBool("landmarks.silhouette");
-  options.working_side_px = config.GetInt("landmarks.silhouette_working_side_px");
-  options.iterations = config.GetInt("landmarks.silhouette_iterations");
-  options.band_px = config.GetInt("landmarks.silhouette_band_px");
+  Schema().Read(config, &options);
   options.Check();
   return options;
 }

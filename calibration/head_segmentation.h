@@ -18,6 +18,7 @@
 #include <opencv2/core.hpp>
 
 #include "calibration/landmarks.h"
+#include "core/options.h"
 
 namespace headfit {
 
@@ -38,6 +39,7 @@ struct HeadSegmentationOptions {
   // (pixels) in which the outline is placed, beyond one working pixel.
   int band_px = 3;
 
+  static const OptionSchema<HeadSegmentationOptions>& Schema();  // section "landmarks"
   void Check() const;  // InputError naming the config key
   static HeadSegmentationOptions FromConfig(const Config& config);
 };

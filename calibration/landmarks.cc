@@ -253,28 +253,44 @@ double NormalizedMeanError(const ImageLandmarks& estimate, const ImageLandmarks&
 }
 
 void LandmarksOptions::Check() const {
-  CheckOption(backend == "auto" || backend == "dlib" || backend == "file" || backend == "truth",
-              "landmarks.backend", "must be auto, dlib, file or truth, not '" + backend + "'");
-  CheckOption(detect_min_side_px >= 64, "landmarks.detect_min_side_px", "must be >= 64");
+  Schema().CheckValues(*this);
   CheckOption(detect_max_side_px >= detect_min_side_px, "landmarks.detect_max_side_px",
               "must be >= landmarks.detect_min_side_px");
-  CheckOption(min_images_with_face >= 0, "landmarks.min_images_with_face", "must be >= 0");
-  CheckOption(overlay_point_radius > 0 && overlay_point_radius < 0.2,
-              "landmarks.overlay_point_radius", "must be in (0, 0.2)");
+}
+
+const OptionSchema<LandmarksOptions>& LandmarksOptions::Schema() {
+  using O = LandmarksOptions;
+  static const OptionSchema<O> schema =
+      OptionSchema<O>("landmarks")
+          .Text("backend", &O::backend, {"auto", "dlib", "file", "truth"},
+                "Where the 68 landmarks come from: an annotation beside a photo when present, "
+                "else dlib; always dlib; annotations required; or synth's truth.json.")
+          .Text("dlib_model", &O::dlib_model, {},
+                "dlib's 68-point shape predictor (Debian libdlib-data).")
+          .Number("detect_min_side_px", &O::detect_min_side_px, Range::AtLeast(64),
+                  "Photos are scaled up for detection until the shorter side has this many "
+                  "pixels: dlib's frontal detector misses faces under about 80 px.")
+          .Number("detect_max_side_px", &O::detect_max_side_px, Range::AtLeast(64),
+                  "Photos are scaled down for detection above this shorter side (speed).")
+          .Number("dlib_adjust_threshold", &O::dlib_adjust_threshold, Range::Any(),
+                  "dlib detector threshold adjustment: lower finds more, less certain faces.")
+          .Flag("profile_fallback", &O::profile_fallback,
+                "Try OpenCV's profile cascade (and its mirror) when dlib finds no face.")
+          .Text("profile_cascade", &O::profile_cascade, {},
+                "The profile cascade (Debian opencv-data).")
+          .Flag("neighbour_fallback", &O::neighbour_fallback,
+                "When no detector finds the face, predict its box from the neighbouring views "
+                "(in name order); it places the masks, the geometry decides the landmarks.")
+          .Number("min_images_with_face", &O::min_images_with_face, Range::AtLeast(0),
+                  "Fewer photos with landmarks than this is an error.")
+          .Number("overlay_point_radius", &O::overlay_point_radius, Range::Open(0, 0.2),
+                  "Radius of the overlay points, fraction of the face box.");
+  return schema;
 }
 
 LandmarksOptions LandmarksOptions::FromConfig(const Config& config) {
   LandmarksOptions options;
-  options.backend = config.GetString("landmarks.backend");
-  options.dlib_model = config.GetString("landmarks.dlib_model");
-  options.detect_min_side_px = config.GetInt("landmarks.detect_min_side_px");
-  options.detect_max_side_px = config.GetInt("landmarks.detect_max_side_px");
-  options.dlib_adjust_threshold = config.GetDouble("landmarks.dlib_adjust_threshold");
-  options.profile_fallback = config.GetBool("landmarks.profile_fallback");
-  options.profile_cascade = config.GetString("landmarks.profile_cascade");
-  options.neighbour_fallback = config.GetBool("landmarks.neighbour_fallback");
-  options.min_images_with_face = config.GetInt("landmarks.min_images_with_face");
-  options.overlay_point_radius = config.GetDouble("landmarks.overlay_point_radius");
+  Schema().Read(config, &options);
   options.Check();
   return options;
 }

@@ -16,6 +16,8 @@
 #include <string>
 #include <vector>
 
+#include "core/options.h"
+
 namespace headfit {
 
 class Config;
@@ -105,6 +107,7 @@ struct LandmarksOptions {
   // Radius of the overlay points as a fraction of the face box size.
   double overlay_point_radius = 0.012;
 
+  static const OptionSchema<LandmarksOptions>& Schema();
   void Check() const;
   static LandmarksOptions FromConfig(const Config& config);
 };

@@ -9,13 +9,24 @@
 
 namespace headfit {
 
+const OptionSchema<ScaleOptions>& ScaleOptions::Schema() {
+  using O = ScaleOptions;
+  static const OptionSchema<O> schema =
+      OptionSchema<O>("reconstruct")
+          .Text("scale", &O::method, {"auto", "rig", "ipd", "marker", "free"},
+                "Metric scale: from a rig's known poses, the interpupillary distance, a printed "
+                "ArUco marker, or none; auto = rig when every pose is known, else free.")
+          .Number("ipd_mm", &O::ipd_mm, Range::Open(20, 120),
+                  "Interpupillary distance for scale ipd, mm.")
+          .Number("marker_size_mm", &O::marker_size_mm, Range::Above(0),
+                  "Side of the printed marker for scale marker, mm.")
+          .Text("marker_dictionary", &O::marker_dictionary, {},
+                "The marker's OpenCV ArUco dictionary.");
+  return schema;
+}
+
 void ScaleOptions::Check() const {
-  CheckOption(method == "auto" || method == "rig" || method == "ipd" || method == "marker" ||
-                  method == "free",
-              "reconstruct.scale", "must be auto, rig, ipd, marker or free, not '" + method + "'");
-  CheckOption(ipd_mm > 20 && ipd_mm < 120, "reconstruct.ipd_mm",
-              "must be a plausible interpupillary distance in mm (20..120)");
-  CheckOption(marker_size_mm > 0, "reconstruct.marker_size_mm", "must be > 0");
+  Schema().CheckValues(*this);
   CheckOption(marker_dictionary.rfind("DICT_", 0) == 0, "reconstruct.marker_dictionary",
               "must be an OpenCV ArUco dictionary name such as DICT_4X4_50");
 }

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "calibration/triangulation.h"
+#include "core/options.h"
 
 namespace headfit {
 
@@ -27,6 +28,7 @@ struct ScaleOptions {
   // OpenCV ArUco dictionary of the marker, e.g. "DICT_4X4_50".
   std::string marker_dictionary = "DICT_4X4_50";
 
+  static const OptionSchema<ScaleOptions>& Schema();  // section "reconstruct"
   void Check() const;
 };
 

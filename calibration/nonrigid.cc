@@ -21,30 +21,53 @@
 
 namespace headfit {
 
+const OptionSchema<NonrigidOptions>& NonrigidOptions::Schema() {
+  using O = NonrigidOptions;
+  static const OptionSchema<O> schema =
+      OptionSchema<O>("calibrate")
+          .Text("deformation", &O::deformation, {"displacement", "affine"},
+                "A 3-vector per vertex after one global affine map, or a 4x3 map per vertex "
+                "(about 5x slower, no more accurate on the synthetic sets).")
+          .NumberList("stiffness_schedule", &O::stiffness_schedule, Range::Above(0),
+                      "Stiffness per level of the affine deformation, stiff to soft.")
+          .NumberList("displacement_stiffness_schedule", &O::displacement_stiffness_schedule,
+                      Range::Above(0),
+                      "Stiffness per level of the displacement deformation (membrane term per "
+                      "mean squared edge length, so independent of the mesh's resolution).")
+          .Number("iterations_per_level", &O::iterations_per_level, Range::AtLeast(1),
+                  "Correspondence and solve rounds per stiffness level.")
+          .Number("nonrigid_gate_fraction", &O::gate_fraction_of_height, Range::Above(0),
+                  "Points further than this fraction of the head height from the current "
+                  "surface are ignored (hair, background, the inside of the mouth).")
+          .Number("trim_fraction", &O::trim_fraction, Range::LeftOpen(0, 1),
+                  "Of the gated points, this fraction with the smallest distances is kept.")
+          .Number("robust_scale_fraction", &O::robust_scale_fraction, Range::Above(0),
+                  "Smallest scale of the Cauchy kernel on point distances, fraction of the "
+                  "head height.")
+          .Number("point_weight", &O::point_weight, Range::AtLeast(0),
+                  "Weight of all SfM points together (1 = as much as one point per vertex).")
+          .Number("landmark_weight", &O::landmark_weight, Range::AtLeast(0),
+                  "Weight of all triangulated 3D landmarks together, same normalisation.")
+          .Number("ray_weight", &O::ray_weight, Range::AtLeast(0),
+                  "Weight of all 2D landmark rays together: every view's landmarks pin C where "
+                  "the points' depth is uncertain.")
+          .Number("silhouette_weight", &O::silhouette_weight, Range::AtLeast(0),
+                  "Weight of all silhouette rim rays together.")
+          .Number("max_flipped_fraction", &O::max_flipped_fraction, Range::RightOpen(0, 1),
+                  "A level that flips more than this fraction of faces is rejected and the "
+                  "previous level kept.");
+  return schema;
+}
+
 void NonrigidOptions::Check() const {
-  CheckOption(deformation == "affine" || deformation == "displacement", "calibrate.deformation",
-              "must be 'affine' or 'displacement', not '" + deformation + "'");
+  Schema().CheckValues(*this);
   const char* schedule_key = deformation == "displacement"
                                  ? "calibrate.displacement_stiffness_schedule"
                                  : "calibrate.stiffness_schedule";
   const std::vector<double>& schedule = Schedule();
   CheckOption(!schedule.empty(), schedule_key, "needs at least one level");
-  for (double stiffness : schedule) {
-    CheckOption(stiffness > 0, schedule_key, "every stiffness must be > 0");
-  }
-  CheckOption(iterations_per_level >= 1, "calibrate.iterations_per_level", "must be >= 1");
-  CheckOption(gate_fraction_of_height > 0, "calibrate.nonrigid_gate_fraction", "must be > 0");
-  CheckOption(trim_fraction > 0 && trim_fraction <= 1, "calibrate.trim_fraction",
-              "must be in (0, 1]");
-  CheckOption(robust_scale_fraction > 0, "calibrate.robust_scale_fraction", "must be > 0");
-  CheckOption(point_weight >= 0, "calibrate.point_weight", "must be >= 0");
-  CheckOption(landmark_weight >= 0, "calibrate.landmark_weight", "must be >= 0");
-  CheckOption(ray_weight >= 0, "calibrate.ray_weight", "must be >= 0");
-  CheckOption(silhouette_weight >= 0, "calibrate.silhouette_weight", "must be >= 0");
   CheckOption(translation_stiffness > 0, "calibrate.translation_stiffness", "must be > 0");
   CheckOption(identity_weight > 0, "calibrate.identity_weight", "must be > 0");
-  CheckOption(max_flipped_fraction >= 0 && max_flipped_fraction < 1,
-              "calibrate.max_flipped_fraction", "must be in [0, 1)");
 }
 
 double FlippedFaceFraction(const Vertices& reference, const Vertices& deformed,

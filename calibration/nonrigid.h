@@ -34,6 +34,7 @@
 #include <vector>
 
 #include "core/mesh.h"
+#include "core/options.h"
 
 namespace headfit {
 
@@ -89,8 +90,8 @@ struct NonrigidOptions {
   // the values do not depend on the mesh resolution; they are not comparable
   // with the affine ones (which penalise differences of maps, not of
   // displacements).
-  std::vector<double> displacement_stiffness_schedule = {0.3,   0.12,   0.045,  0.018,
-                                                         0.009, 0.0045, 0.0021, 0.0009};
+  std::vector<double> displacement_stiffness_schedule = {0.3,    0.12,   0.045,  0.018, 0.009,
+                                                         0.0045, 0.0021, 0.0009, 0.0004};
   // Correspondence/solve rounds per stiffness level.
   int iterations_per_level = 4;
   // Points further than this fraction of the height from the current surface
@@ -106,7 +107,7 @@ struct NonrigidOptions {
   // Weight of all 3D landmarks together, same normalisation.
   double landmark_weight = 1.0;
   // Weight of all 2D landmark rays together, same normalisation.
-  double ray_weight = 1.0;
+  double ray_weight = 20.0;
   // Weight of all silhouette rim rays together, same normalisation.
   double silhouette_weight = 1.0;
   // Weight of the translation column in the stiffness term (Amberg's gamma;
@@ -123,6 +124,7 @@ struct NonrigidOptions {
   const std::vector<double>& Schedule() const {
     return deformation == "displacement" ? displacement_stiffness_schedule : stiffness_schedule;
   }
+  static const OptionSchema<NonrigidOptions>& Schema();  // section "calibrate"
   void Check() const;  // InputError naming "calibrate.*" keys
 };
 

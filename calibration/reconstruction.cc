@@ -359,68 +359,72 @@ int DropAddedTrackPoints(const std::map<int, int>& first_added, ColmapModel* mod
 }  // namespace
 
 void ReconstructOptions::Check() const {
+  Schema().CheckValues(*this);
   CheckOption(!colmap.empty(), "reconstruct.colmap", "must not be empty");
-  CheckOption(single_camera == "auto" || single_camera == "true" || single_camera == "false",
-              "reconstruct.single_camera", "must be auto, true or false, not '" + single_camera + "'");
-  CheckOption(matcher == "colmap" || matcher == "headfit", "reconstruct.matcher",
-              "must be colmap or headfit, not '" + matcher + "'");
-  matching.Check();
-  CheckOption(preset == "face-capture" || preset == "default", "reconstruct.preset",
-              "must be face-capture or default, not '" + preset + "'");
-  CheckOption(camera_model == "SIMPLE_PINHOLE" || camera_model == "PINHOLE" ||
-                  camera_model == "SIMPLE_RADIAL" || camera_model == "RADIAL" ||
-                  camera_model == "OPENCV",
-              "reconstruct.camera_model",
-              "must be SIMPLE_PINHOLE, PINHOLE, SIMPLE_RADIAL, RADIAL or OPENCV");
-  CheckOption(mask_dilation >= 0 && mask_dilation <= 3, "reconstruct.mask_dilation",
-              "must be in [0, 3]");
-  CheckOption(max_image_size >= 100, "reconstruct.max_image_size", "must be >= 100");
-  CheckOption(max_num_features >= 100, "reconstruct.max_num_features", "must be >= 100");
   CheckOption(num_threads == -1 || num_threads >= 1, "reconstruct.num_threads",
               "must be -1 (all cores) or >= 1");
-  CheckOption(min_registered >= 2, "reconstruct.min_registered", "must be >= 2");
-  CheckOption(two_view_tracks_max_photos >= 0, "reconstruct.two_view_tracks_max_photos",
-              "must be >= 0");
-  CheckOption(std::isfinite(landmark_tracks_max_error_px) && landmark_tracks_max_error_px >= 0,
-              "reconstruct.landmark_tracks_max_error_px", "must be a number >= 0");
+  matching.Check();
   triangulation.Check();
   scale.Check();
   guided.Check();
 }
 
+const OptionSchema<ReconstructOptions>& ReconstructOptions::Schema() {
+  using O = ReconstructOptions;
+  static const OptionSchema<O> schema =
+      OptionSchema<O>("reconstruct")
+          .Text("colmap", &O::colmap, {}, "Path or name (looked up on PATH) of COLMAP.")
+          .Text("preset", &O::preset, {"face-capture", "default"},
+                "COLMAP settings that register close-up face photos, or COLMAP's own defaults.")
+          .Text("camera_model", &O::camera_model,
+                {"SIMPLE_PINHOLE", "PINHOLE", "SIMPLE_RADIAL", "RADIAL", "OPENCV"},
+                "COLMAP camera model.")
+          .Text("single_camera", &O::single_camera, {"auto", "true", "false"},
+                "One camera shared by all photos; auto: shared when every photo has the same "
+                "size, EXIF camera and focal length, and the other choice once when not every "
+                "photo registers.")
+          .Flag("use_known_poses", &O::use_known_poses,
+                "Known-rig mode when images.json gives every photo's intrinsics and pose.")
+          .Text("matcher", &O::matcher, {"headfit", "colmap"},
+                "Feature matching: exact nearest neighbours and OpenCV's RANSAC (the same "
+                "photos give the same reconstruction), or COLMAP's exhaustive matcher (not "
+                "repeatable run to run).")
+          .Flag("use_masks", &O::use_masks, "Restrict features to a dilated hull of the landmarks.")
+          .Number("mask_dilation", &O::mask_dilation, Range::Closed(0, 3),
+                  "Mask growth beyond the landmark hull, fraction of the hull's size.")
+          .Number("max_image_size", &O::max_image_size, Range::AtLeast(100),
+                  "COLMAP SiftExtraction.max_image_size.")
+          .Number("max_num_features", &O::max_num_features, Range::AtLeast(100),
+                  "COLMAP SiftExtraction.max_num_features.")
+          .Number("num_threads", &O::num_threads, Range::AtLeast(-1),
+                  "Threads of COLMAP and the matcher (-1: all cores).")
+          .Number("random_seed", &O::random_seed, Range::Any(),
+                  "COLMAP --random_seed, for repeatable runs.")
+          .Number("min_registered", &O::min_registered, Range::AtLeast(2),
+                  "Fewer registered photos than this is an error.")
+          .Number("two_view_tracks_max_photos", &O::two_view_tracks_max_photos, Range::AtLeast(0),
+                  "With this many photos or fewer, points seen in only two are triangulated "
+                  "too: a ring of 6 leaves the face with few points otherwise. 0 = never.")
+          .Number("landmark_tracks_max_error_px", &O::landmark_tracks_max_error_px,
+                  Range::AtLeast(0),
+                  "When the first model's landmarks reproject within this median, they are "
+                  "added to COLMAP's database as tracks and the mapper runs again: face skin "
+                  "gives few SIFT matches between views far apart. 0 = off.")
+          .Nested(&O::guided, GuidedLandmarksOptions::Schema())
+          .TextList("feature_extractor_args", &O::feature_extractor_args,
+                    "Extra COLMAP feature_extractor options \"Section.key=value\"; they "
+                    "override the preset and the options above.")
+          .TextList("matcher_args", &O::matcher_args, "... of the matcher.")
+          .TextList("mapper_args", &O::mapper_args, "... of the mapper.")
+          .Nested(&O::triangulation, TriangulationOptions::Schema())
+          .Nested(&O::scale, ScaleOptions::Schema());
+  return schema;
+}
+
 ReconstructOptions ReconstructOptions::FromConfig(const Config& config) {
   ReconstructOptions o;
-  o.colmap = config.GetString("reconstruct.colmap");
-  o.preset = config.GetString("reconstruct.preset");
-  o.camera_model = config.GetString("reconstruct.camera_model");
-  o.single_camera = config.GetString("reconstruct.single_camera");
-  o.matcher = config.GetString("reconstruct.matcher");
-  o.matching.num_threads = config.GetInt("reconstruct.num_threads");
-  o.use_known_poses = config.GetBool("reconstruct.use_known_poses");
-  o.use_masks = config.GetBool("reconstruct.use_masks");
-  o.mask_dilation = config.GetDouble("reconstruct.mask_dilation");
-  o.max_image_size = config.GetInt("reconstruct.max_image_size");
-  o.max_num_features = config.GetInt("reconstruct.max_num_features");
-  o.num_threads = config.GetInt("reconstruct.num_threads");
-  o.random_seed = config.GetInt("reconstruct.random_seed");
-  o.min_registered = config.GetInt("reconstruct.min_registered");
-  o.two_view_tracks_max_photos = config.GetInt("reconstruct.two_view_tracks_max_photos");
-  o.landmark_tracks_max_error_px = config.GetDouble("reconstruct.landmark_tracks_max_error_px");
-  o.feature_extractor_args = config.GetStringList("reconstruct.feature_extractor_args");
-  o.matcher_args = config.GetStringList("reconstruct.matcher_args");
-  o.mapper_args = config.GetStringList("reconstruct.mapper_args");
-  o.triangulation.max_reprojection_error_px =
-      config.GetDouble("reconstruct.landmark_max_reprojection_error_px");
-  o.triangulation.robust_loss_scale_px = config.GetDouble("reconstruct.landmark_robust_loss_px");
-  o.triangulation.min_views = config.GetInt("reconstruct.landmark_min_views");
-  o.triangulation.min_confidence = config.GetDouble("reconstruct.landmark_min_confidence");
-  o.triangulation.min_triangulation_angle_deg =
-      config.GetDouble("reconstruct.landmark_min_angle_deg");
-  o.scale.method = config.GetString("reconstruct.scale");
-  o.scale.ipd_mm = config.GetDouble("reconstruct.ipd_mm");
-  o.scale.marker_size_mm = config.GetDouble("reconstruct.marker_size_mm");
-  o.scale.marker_dictionary = config.GetString("reconstruct.marker_dictionary");
-  o.guided = GuidedLandmarksOptions::FromConfig(config);
+  Schema().Read(config, &o);
+  o.matching.num_threads = o.num_threads;
   o.detector = LandmarksOptions::FromConfig(config);
   o.Check();
   return o;

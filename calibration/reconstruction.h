@@ -19,6 +19,7 @@
 #include "calibration/landmarks.h"
 #include "calibration/metric_scale.h"
 #include "calibration/triangulation.h"
+#include "core/options.h"
 
 namespace headfit {
 
@@ -82,6 +83,7 @@ struct ReconstructOptions {
   GuidedLandmarksOptions guided;
   LandmarksOptions detector;
 
+  static const OptionSchema<ReconstructOptions>& Schema();
   void Check() const;
   static ReconstructOptions FromConfig(const Config& config);
 };

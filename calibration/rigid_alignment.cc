@@ -73,10 +73,20 @@ bool EstimateSimilarity(const Eigen::Matrix3Xd& src, const Eigen::Matrix3Xd& dst
   return std::isfinite(result->scale) && result->scale > 0;
 }
 
+const OptionSchema<RobustSimilarityOptions>& RobustSimilarityOptions::Schema() {
+  using O = RobustSimilarityOptions;
+  static const OptionSchema<O> schema =
+      OptionSchema<O>("calibrate")
+          .Number("landmark_inlier_fraction", &O::inlier_fraction_of_extent, Range::Open(0, 1),
+                  "The landmarks' RANSAC similarity counts a landmark as an inlier within this "
+                  "fraction of the landmarks' extent.")
+          .Number("ransac_iterations", &O::ransac_iterations, Range::AtLeast(1),
+                  "RANSAC samples of that similarity.");
+  return schema;
+}
+
 void RobustSimilarityOptions::Check() const {
-  CheckOption(inlier_fraction_of_extent > 0 && inlier_fraction_of_extent < 1,
-              "calibrate.landmark_inlier_fraction", "must be in (0, 1)");
-  CheckOption(ransac_iterations >= 1, "calibrate.ransac_iterations", "must be >= 1");
+  Schema().CheckValues(*this);
   CheckOption(irls_iterations >= 0, "RobustSimilarityOptions.irls_iterations", "must be >= 0");
 }
 
@@ -308,13 +318,24 @@ SurfacePoint SurfaceQuery::Closest(const Eigen::Vector3d& query) const {
 
 // ---- trimmed ICP -------------------------------------------------------------
 
-void IcpOptions::Check() const {
-  CheckOption(iterations >= 0, "calibrate.icp_iterations", "must be >= 0");
-  CheckOption(gate_fraction_of_height > 0, "calibrate.icp_gate_fraction", "must be > 0");
-  CheckOption(trim_fraction > 0 && trim_fraction <= 1, "calibrate.icp_trim_fraction",
-              "must be in (0, 1]");
-  CheckOption(landmark_weight >= 0, "calibrate.icp_landmark_weight", "must be >= 0");
+const OptionSchema<IcpOptions>& IcpOptions::Schema() {
+  using O = IcpOptions;
+  static const OptionSchema<O> schema =
+      OptionSchema<O>("calibrate")
+          .Number("icp_iterations", &O::iterations, Range::AtLeast(0),
+                  "Iterations of the rigid point-to-plane ICP that refines the landmarks' "
+                  "similarity with the SfM points.")
+          .Number("icp_gate_fraction", &O::gate_fraction_of_height, Range::Above(0),
+                  "ICP ignores points further than this fraction of the head height from O.")
+          .Number("icp_trim_fraction", &O::trim_fraction, Range::LeftOpen(0, 1),
+                  "ICP keeps this fraction of the gated pairs with the smallest distances.")
+          .Number("icp_landmark_weight", &O::landmark_weight, Range::AtLeast(0),
+                  "Weight of the 3D landmarks in ICP against all points together: they hold "
+                  "the face where the point cloud is ambiguous.");
+  return schema;
 }
+
+void IcpOptions::Check() const { Schema().CheckValues(*this); }
 
 namespace {
 

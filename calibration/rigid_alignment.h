@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "core/mesh.h"
+#include "core/options.h"
 
 namespace headfit {
 
@@ -51,6 +52,7 @@ struct RobustSimilarityOptions {
   // Seed of the sampler (results are deterministic).
   unsigned seed = 7;
 
+  static const OptionSchema<RobustSimilarityOptions>& Schema();  // section "calibrate"
   void Check() const;
 };
 
@@ -130,6 +132,7 @@ struct IcpOptions {
   // Stop when the transform changes less than this fraction of the height.
   double convergence_fraction = 1e-5;
 
+  static const OptionSchema<IcpOptions>& Schema();  // section "calibrate"
   void Check() const;
 };
 

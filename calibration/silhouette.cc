@@ -10,13 +10,26 @@
 
 namespace headfit {
 
-void SilhouetteOptions::Check() const {
-  CheckOption(region == "head" || region == "face", "calibrate.silhouette_region",
-              "must be 'head' or 'face', not '" + region + "'");
-  CheckOption(search_px > 0, "calibrate.silhouette_search_px", "must be > 0");
-  CheckOption(robust_px > 0, "calibrate.silhouette_robust_px", "must be > 0");
-  CheckOption(outline_weight >= 0, "calibrate.silhouette_outline_weight", "must be >= 0");
+const OptionSchema<SilhouetteOptions>& SilhouetteOptions::Schema() {
+  using O = SilhouetteOptions;
+  static const OptionSchema<O> schema =
+      OptionSchema<O>("calibrate")
+          .Text("silhouette_region", &O::region, {"head", "face"},
+                "Which part of C's outline is matched to the photos' head masks: all of it "
+                "(a bald or rendered head), or between chin and brows (hair and shoulders make "
+                "the rest of a real photo's outline).")
+          .Number("silhouette_search_px", &O::search_px, Range::Above(0),
+                  "Search range along the projected normal for the mask's outline, pixels.")
+          .Number("silhouette_robust_px", &O::robust_px, Range::Above(0),
+                  "Scale of the Cauchy weight on the distance to the outline; wide, so that "
+                  "parts far outside O's outline (pointed ears) still pull.")
+          .Number("silhouette_outline_weight", &O::outline_weight, Range::AtLeast(0),
+                  "Weight of the reverse matches, outline to rim (region head only): a thin "
+                  "part of the outline C does not reach is found from its own side.");
+  return schema;
 }
+
+void SilhouetteOptions::Check() const { Schema().CheckValues(*this); }
 
 namespace {
 

@@ -45,6 +45,7 @@ struct SilhouetteOptions {
   // only: in a real photo the outline beyond the face is hair.
   double outline_weight = 2.0;
 
+  static const OptionSchema<SilhouetteOptions>& Schema();  // section "calibrate"
   void Check() const;  // InputError naming "calibrate.silhouette_*" keys
 };
 

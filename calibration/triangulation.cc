@@ -85,16 +85,29 @@ void Refine(const std::vector<TriangulationView>& views,
 
 }  // namespace
 
-void TriangulationOptions::Check() const {
-  CheckOption(max_reprojection_error_px > 0, "reconstruct.landmark_max_reprojection_error_px",
-              "must be > 0");
-  CheckOption(robust_loss_scale_px > 0, "reconstruct.landmark_robust_loss_px", "must be > 0");
-  CheckOption(min_confidence >= 0 && min_confidence <= 1, "reconstruct.landmark_min_confidence",
-              "must be in [0, 1]");
-  CheckOption(min_views >= 2, "reconstruct.landmark_min_views", "must be >= 2");
-  CheckOption(min_triangulation_angle_deg >= 0 && min_triangulation_angle_deg < 90,
-              "reconstruct.landmark_min_angle_deg", "must be in [0, 90)");
+const OptionSchema<TriangulationOptions>& TriangulationOptions::Schema() {
+  using O = TriangulationOptions;
+  static const OptionSchema<O> schema =
+      OptionSchema<O>("reconstruct")
+          .Number("landmark_max_reprojection_error_px", &O::max_reprojection_error_px,
+                  Range::Above(0),
+                  "Landmark triangulation: observations reprojecting further than this are "
+                  "outliers.")
+          .Number("landmark_robust_loss_px", &O::robust_loss_scale_px, Range::Above(0),
+                  "Scale of the Cauchy loss of the landmarks' refinement, pixels.")
+          .Number("landmark_min_confidence", &O::min_confidence, Range::Closed(0, 1),
+                  "Landmarks less confident than this are not triangulated (a face box "
+                  "guessed from the neighbouring views gives 0.25).")
+          .Number("landmark_min_views", &O::min_views, Range::AtLeast(2),
+                  "Inlier views a landmark needs.")
+          .Number("landmark_min_angle_deg", &O::min_triangulation_angle_deg,
+                  Range::RightOpen(0, 90),
+                  "The widest angle between a landmark's inlier rays must reach this: smaller "
+                  "baselines give depth that is mostly noise.");
+  return schema;
 }
+
+void TriangulationOptions::Check() const { Schema().CheckValues(*this); }
 
 double ReprojectionError(const TriangulationView& view, const Eigen::Vector3d& point,
                          const Eigen::Vector2d& pixel) {

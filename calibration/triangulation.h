@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "calibration/colmap_model.h"
+#include "core/options.h"
 
 namespace headfit {
 
@@ -41,6 +42,7 @@ struct TriangulationOptions {
   // baselines give depth that is mostly noise.
   double min_triangulation_angle_deg = 2.0;
 
+  static const OptionSchema<TriangulationOptions>& Schema();  // section "reconstruct"
   void Check() const;
 };
 

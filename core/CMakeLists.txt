@@ -1,5 +1,6 @@
 add_library(headfit_core
   config.cc
+  options.cc
   file_util.cc
   interrupt.cc
   log.cc

@@ -7,85 +7,93 @@
 
 namespace headfit {
 
+const OptionSchema<FitOptions>& FitOptions::Schema() {
+  using O = FitOptions;
+  static const OptionSchema<O> schema =
+      OptionSchema<O>("fit")
+          .Text("solver", &O::solver, {"ceres", "irls", "gd"},
+                "IRLS with bounded Ceres inner solves, IRLS with an active-set inner solve, "
+                "or projected gradient descent (the original method's baseline).")
+          .Text("phi", &O::phi, {"count", "none", "jacobian"},
+                "phi_i: 1 / (number of parameters moving vertex i), 1, or the inverse Jacobian "
+                "row norm (median 1).")
+          .Number("phi_threshold", &O::phi_threshold, Range::RightOpen(0, 1),
+                  "A parameter moves a vertex when its full-range displacement exceeds this "
+                  "fraction of the base mesh's bounding-box diagonal.")
+          .Flag("use_importance", &O::use_importance,
+                "nu_i from the model's importance data; false: uniform.")
+          .NumberMap("region_weights", &O::region_weights, RegionNames(), 1.0, Range::AtLeast(0),
+                     "Factors on nu_i per face region, from the model's 68 landmarks (jaw "
+                     "1-17, brows 18-27, nose 28-36, eyes 37-48, mouth 49-68; back: behind the "
+                     "plane through 1 and 17). They multiply the importance; 0 leaves a region "
+                     "out. E.g. --set fit.region_weights.nose=3.0")
+          .Number("region_radius", &O::region_radius, Range::RightOpen(0, 1),
+                  "Full region weight within this fraction of the head height of a region's "
+                  "landmarks ...")
+          .Number("region_falloff", &O::region_falloff, Range::RightOpen(0, 1),
+                  "... then a smooth fade to 1 over this further fraction.")
+          .Number("tangential_weight", &O::tangential_weight, Range::Closed(0, 1),
+                  "Weight of a residual's component along the surface away from the landmarks "
+                  "(a second pass after the Euclidean fit): C's vertices are placed across the "
+                  "surface by the photos but along it only near the landmarks. 1 = the plain "
+                  "Euclidean loss.")
+          .Number("tangential_radius", &O::tangential_radius, Range::Open(0, 1),
+                  "Within this fraction of the head height of a landmark the along-surface "
+                  "component counts fully.")
+          .Number("landmark_share", &O::landmark_share, Range::Closed(0, 1e6),
+                  "Weight of the model's landmark points, together, as a multiple of the total "
+                  "vertex weight: calibration pins C best there. 0 = no landmark term.")
+          .Number("landmark_reprojection_px", &O::landmark_reprojection_px, Range::Above(0),
+                  "A landmark's share is scaled by exp(-(e / this)^2), e = the larger of its "
+                  "multi-view reprojection error and the median: a detector's bias is not "
+                  "fitted instead of C's surface.")
+          .Flag("estimate_pose", &O::estimate_pose,
+                "Estimate C's rotation and translation with alpha: C is placed in O's frame "
+                "only by a similarity.")
+          .Flag("estimate_scale", &O::estimate_scale,
+                "With estimate_pose, also a uniform scale: a reconstruction without a metric "
+                "scale cannot fix the size.")
+          .Number("max_iterations", &O::max_iterations, Range::AtLeast(1),
+                  "Outer iterations of ceres/irls (one linearisation and bounded solve each).")
+          .Number("function_tolerance", &O::function_tolerance, Range::AtLeast(0),
+                  "ceres/irls stop when the relative loss decrease falls below this ...")
+          .Number("parameter_tolerance", &O::parameter_tolerance, Range::AtLeast(0),
+                  "... and the largest parameter change below this.")
+          .Number("irls_delta", &O::irls_delta, Range::Open(0, 1),
+                  "Floor of |r_i| in the IRLS weights, fraction of the bounding-box diagonal; "
+                  "larger floors are faster but stall at kinks of the loss.")
+          .Number("gd_max_iterations", &O::gd_max_iterations, Range::AtLeast(1),
+                  "gd: iteration limit.")
+          .Number("gd_function_tolerance", &O::gd_function_tolerance, Range::AtLeast(0),
+                  "gd: stop when the relative decrease stays below this for 20 iterations.")
+          .Number("blackbox_probe_step", &O::blackbox_probe_step, Range::LeftOpen(0, 0.5),
+                  "Black box: forward-difference step in alpha of the K+1 probes.")
+          .Number("blackbox_inner_iterations", &O::blackbox_inner_iterations, Range::AtLeast(1),
+                  "Black box: IRLS iterations on the linearisation per real model call.")
+          .Number("blackbox_max_evaluations", &O::blackbox_max_evaluations, Range::AtLeast(2),
+                  "Black box: maximum number of generator calls.")
+          .Number("duplicate_cosine", &O::duplicate_cosine, Range::LeftOpen(0, 1),
+                  "Identifiability: weighted target columns with |cosine| above this are "
+                  "flagged near-duplicate.")
+          .Number("bound_tolerance", &O::bound_tolerance, Range::RightOpen(0, 0.5),
+                  "Identifiability: alpha this close to 0 or 1 is flagged at_bound.")
+          .Number("weak_uncertainty", &O::weak_uncertainty, Range::Above(0),
+                  "Identifiability: a standard deviation of alpha above this fraction of the "
+                  "range flags the parameter weak: its morph moves the vertices less than the "
+                  "calibration error.");
+  return schema;
+}
+
 void FitOptions::Check() const {
-  CheckOption(solver == "ceres" || solver == "irls" || solver == "gd", "fit.solver",
-              "must be \"ceres\", \"irls\" or \"gd\", got \"" + solver + "\"");
-  CheckOption(phi == "count" || phi == "none" || phi == "jacobian", "fit.phi",
-              "must be \"count\", \"none\" or \"jacobian\", got \"" + phi + "\"");
-  CheckOption(phi_threshold >= 0.0 && phi_threshold < 1.0, "fit.phi_threshold",
-              "must be in [0, 1)");
+  Schema().CheckValues(*this);
   CheckRegionWeights(region_weights);
-  CheckOption(region_radius >= 0.0 && region_radius < 1.0, "fit.region_radius",
-              "must be in [0, 1)");
-  CheckOption(region_falloff >= 0.0 && region_falloff < 1.0, "fit.region_falloff",
-              "must be in [0, 1)");
-  CheckOption(tangential_weight >= 0.0 && tangential_weight <= 1.0, "fit.tangential_weight",
-              "must be in [0, 1]");
-  CheckOption(tangential_radius > 0.0 && tangential_radius < 1.0, "fit.tangential_radius",
-              "must be in (0, 1)");
-  CheckOption(std::isfinite(landmark_share) && landmark_share >= 0.0 && landmark_share <= 1e6,
-              "fit.landmark_share", "must be a number in [0, 1e6]");
-  CheckOption(std::isfinite(landmark_reprojection_px) && landmark_reprojection_px > 0.0,
-              "fit.landmark_reprojection_px", "must be > 0");
   CheckOption(!estimate_scale || estimate_pose, "fit.estimate_scale",
               "needs fit.estimate_pose: true");
-  CheckOption(max_iterations >= 1, "fit.max_iterations", "must be >= 1");
-  CheckOption(function_tolerance >= 0.0, "fit.function_tolerance", "must be >= 0");
-  CheckOption(parameter_tolerance >= 0.0, "fit.parameter_tolerance", "must be >= 0");
-  CheckOption(irls_delta > 0.0 && irls_delta < 1.0, "fit.irls_delta", "must be in (0, 1)");
-  CheckOption(gd_max_iterations >= 1, "fit.gd_max_iterations", "must be >= 1");
-  CheckOption(gd_function_tolerance >= 0.0, "fit.gd_function_tolerance", "must be >= 0");
-  CheckOption(blackbox_probe_step > 0.0 && blackbox_probe_step <= 0.5, "fit.blackbox_probe_step",
-              "must be in (0, 0.5]");
-  CheckOption(blackbox_inner_iterations >= 1, "fit.blackbox_inner_iterations", "must be >= 1");
-  CheckOption(blackbox_max_evaluations >= 2, "fit.blackbox_max_evaluations", "must be >= 2");
-  CheckOption(duplicate_cosine > 0.0 && duplicate_cosine <= 1.0, "fit.duplicate_cosine",
-              "must be in (0, 1]");
-  CheckOption(weak_uncertainty > 0.0, "fit.weak_uncertainty", "must be > 0");
-  CheckOption(bound_tolerance >= 0.0 && bound_tolerance < 0.5, "fit.bound_tolerance",
-              "must be in [0, 0.5)");
 }
 
 FitOptions FitOptions::FromConfig(const Config& config) {
   FitOptions o;
-  o.solver = config.GetString("fit.solver");
-  o.phi = config.GetString("fit.phi");
-  o.phi_threshold = config.GetDouble("fit.phi_threshold");
-  o.use_importance = config.GetBool("fit.use_importance");
-  // A section of region name -> weight; configs/default.yaml declares every
-  // known region (weight 1), so the config layer already rejects unknown
-  // names and non-numbers; Check() repeats that for options built in code.
-  const nlohmann::json regions =
-      config.Section("fit").value("region_weights", nlohmann::json::object());
-  if (!regions.is_null() && !regions.is_object()) {
-    throw InputError("option 'fit.region_weights' must be a section (region: weight)");
-  }
-  for (auto it = regions.begin(); regions.is_object() && it != regions.end(); ++it) {
-    if (!it.value().is_number()) {
-      throw InputError("option 'fit.region_weights." + it.key() + "' must be a number");
-    }
-    o.region_weights[it.key()] = it.value().get<double>();
-  }
-  o.region_radius = config.GetDouble("fit.region_radius");
-  o.region_falloff = config.GetDouble("fit.region_falloff");
-  o.tangential_weight = config.GetDouble("fit.tangential_weight");
-  o.tangential_radius = config.GetDouble("fit.tangential_radius");
-  o.landmark_share = config.GetDouble("fit.landmark_share");
-  o.landmark_reprojection_px = config.GetDouble("fit.landmark_reprojection_px");
-  o.estimate_pose = config.GetBool("fit.estimate_pose");
-  o.estimate_scale = config.GetBool("fit.estimate_scale");
-  o.max_iterations = config.GetInt("fit.max_iterations");
-  o.function_tolerance = config.GetDouble("fit.function_tolerance");
-  o.parameter_tolerance = config.GetDouble("fit.parameter_tolerance");
-  o.irls_delta = config.GetDouble("fit.irls_delta");
-  o.gd_max_iterations = config.GetInt("fit.gd_max_iterations");
-  o.gd_function_tolerance = config.GetDouble("fit.gd_function_tolerance");
-  o.blackbox_probe_step = config.GetDouble("fit.blackbox_probe_step");
-  o.blackbox_inner_iterations = config.GetInt("fit.blackbox_inner_iterations");
-  o.blackbox_max_evaluations = config.GetInt("fit.blackbox_max_evaluations");
-  o.duplicate_cosine = config.GetDouble("fit.duplicate_cosine");
-  o.bound_tolerance = config.GetDouble("fit.bound_tolerance");
-  o.weak_uncertainty = config.GetDouble("fit.weak_uncertainty");
+  Schema().Read(config, &o);
   o.Check();
   return o;
 }

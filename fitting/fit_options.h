@@ -7,6 +7,7 @@
 #include <string>
 
 #include "core/config.h"
+#include "core/options.h"
 
 namespace headfit {
 
@@ -35,18 +36,18 @@ struct FitOptions {
   // component along the surface far from the landmarks (1 = the plain
   // Euclidean loss; then no second pass), and the radius (fraction of the
   // head height) within which the landmarks make it trusted.
-  double tangential_weight = 1.0;
+  double tangential_weight = 0.01;
   double tangential_radius = 0.03;
   // Weight of the model's landmark points, all together, as a multiple of
   // the total vertex weight sum_i omega_i (weights.h); 0 = no landmark term.
-  double landmark_share = 0.0;
+  double landmark_share = 30.0;
   // The pixel scale of a landmark's confidence exp(-(e / this)^2), e = its
   // multi-view reprojection error (reconstruct/landmarks3d.json).
   double landmark_reprojection_px = 1.0;
   // Estimate rotation and translation of C jointly with alpha.
-  bool estimate_pose = false;
+  bool estimate_pose = true;
   // With estimate_pose: also estimate a uniform scale.
-  bool estimate_scale = false;
+  bool estimate_scale = true;
   // Outer iterations (one linearisation + one bounded inner solve each).
   int max_iterations = 200;
   // Stop when the relative loss decrease of an iteration is below this.
@@ -76,6 +77,8 @@ struct FitOptions {
   // calibration error (e.g. a 0.2 mm target against 1 mm of noise).
   double weak_uncertainty = 0.1;
 
+  // Key, valid values and documentation of every option above.
+  static const OptionSchema<FitOptions>& Schema();
   // Throws InputError("option 'fit.<key>': ...").
   void Check() const;
   static FitOptions FromConfig(const Config& config);

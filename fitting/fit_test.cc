@@ -195,8 +195,12 @@ TEST(FitTest, WarmStartReachesTheColdOptimumInFewerCalls) {
     const auto model = MakeTestModel(spec);
     const Eigen::VectorXd truth = RandomAlpha(model->NumParams(), 23);
     const Vertices c = WithNoise(model->Evaluate(truth), 0.3, 3);
+    // One Euclidean pass without the landmark term: the warm start's gain,
+    // not the second pass's fixed cost.
     FitOptions options;
-    options.estimate_pose = true;
+    options.tangential_weight = 1.0;
+    options.landmark_share = 0.0;
+    options.estimate_scale = false;
     const FitResult cold = FitModel(*model, c, options);
     // Near the optimum, as the last round's alpha is.
     Eigen::VectorXd start = cold.alpha;
@@ -290,20 +294,16 @@ TEST(FitOptionsTest, CheckNamesTheKey) {
     EXPECT_NE(std::string(e.what()).find("fit.solver"), std::string::npos);
   }
   options = FitOptions{};
+  options.estimate_pose = false;
   options.estimate_scale = true;
   EXPECT_THROW(options.Check(), InputError);
 }
 
+// FitOptions{} (the benchmark's, these tests') is what `headfit run` uses.
 TEST(FitOptionsTest, DefaultConfigMatchesStructDefaults) {
   const Config config = Config::Load(DefaultConfigPath(), std::nullopt, {});
-  const FitOptions from_config = FitOptions::FromConfig(config);
-  const FitOptions defaults;
-  EXPECT_EQ(from_config.solver, defaults.solver);
-  EXPECT_EQ(from_config.phi, defaults.phi);
-  EXPECT_EQ(from_config.max_iterations, defaults.max_iterations);
-  EXPECT_DOUBLE_EQ(from_config.irls_delta, defaults.irls_delta);
-  EXPECT_DOUBLE_EQ(from_config.phi_threshold, defaults.phi_threshold);
-  EXPECT_EQ(from_config.blackbox_max_evaluations, defaults.blackbox_max_evaluations);
+  EXPECT_EQ(FitOptions::Schema().Values(FitOptions::FromConfig(config)),
+            FitOptions::Schema().Values(FitOptions{}));
 }
 
 }  // namespace

@@ -128,10 +128,14 @@ TEST(RegionWeightsTest, WeightsFollowTheConfigAndMultiplyImportance) {
 
 TEST(RegionWeightsTest, ZeroWeightRemovesTheRegionFromTheLoss) {
   const auto model = SampleModel();
-  FitOptions options;
+  // Without the landmark term, whose share scales with the vertices' total
+  // weight, so that vertices outside the region keep their weight exactly.
+  FitOptions plain_options;
+  plain_options.landmark_share = 0.0;
+  FitOptions options = plain_options;
   options.region_weights["eyes"] = 0.0;
   const VertexWeights w = WeightsFor(*model, options);
-  const VertexWeights plain = WeightsFor(*model, FitOptions{});
+  const VertexWeights plain = WeightsFor(*model, plain_options);
   const Vertices base = model->Evaluate(model->NeutralAlpha());
   const double height = HeadHeight(*model, base);
   const Eigen::VectorXd to_eyes = DistanceToLandmarks(*model, base, 37, 48);

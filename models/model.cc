@@ -65,14 +65,24 @@ std::vector<int> HeadModel::WeldMap() const {
   return weld;
 }
 
-void ModelOptions::Check() const {
-  if (lad_sex != "female" && lad_sex != "male") {
-    throw InputError("option 'model.lad_sex': must be \"female\" or \"male\", got \"" + lad_sex +
-                     "\"");
-  }
-  if (!(command_timeout_s > 0.0)) {
-    throw InputError("option 'model.command_timeout_s': must be > 0");
-  }
+const OptionSchema<ModelOptions>& ModelOptions::Schema() {
+  using O = ModelOptions;
+  static const OptionSchema<O> schema =
+      OptionSchema<O>("model")
+          .Flag("lad_head_size_bone_scale", &O::lad_head_size_bone_scale,
+                "LAD: apply Head Size as a bone scale about the mHead pivot (spec step 5).")
+          .Flag("lad_include_expressions", &O::lad_include_expressions,
+                "LAD: expose the expression parameters (Express_*, Lipsync, Blink) for fitting.")
+          .Text("lad_sex", &O::lad_sex, {"female", "male"},
+                "LAD: the avatar's sex, a fixed choice that is not fitted.")
+          .Number("command_timeout_s", &O::command_timeout_s, Range::Above(0),
+                  "Black-box models: seconds before one generator run is killed.")
+          .Text("landmarks", &O::landmarks, {},
+                "A landmarks file that replaces the model's own binding (for example one "
+                "written by `headfit model landmarks`); empty: the model's own.");
+  return schema;
 }
+
+void ModelOptions::Check() const { Schema().CheckValues(*this); }
 
 }  // namespace headfit

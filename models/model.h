@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "core/mesh.h"
+#include "core/options.h"
 
 namespace headfit {
 
@@ -204,6 +205,7 @@ struct ModelOptions {
   // binding, e.g. one written by `headfit model landmarks`; empty: the model's.
   std::filesystem::path landmarks;
 
+  static const OptionSchema<ModelOptions>& Schema();  // section "model"
   void Check() const;
 };
 

@@ -9,6 +9,8 @@ add_library(headfit_pipeline
   stage_calibrate.cc
   image_info.cc
   landmark_binding.cc
+  options_registry.cc
+  cmd_options.cc
   quality.cc
   stage_context.cc
   stage_fit.cc
@@ -29,5 +31,6 @@ target_link_libraries(headfit PRIVATE headfit_pipeline CLI11::CLI11)
 set_target_properties(headfit PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
 
 headfit_add_test(NAME pipeline_test
-  SOURCES workspace_test.cc
-  LIBS headfit_pipeline headfit_image_codec opencv_core dlib::dlib)  # dlib: JPEG test photos
+  SOURCES workspace_test.cc options_registry_test.cc
+  LIBS headfit_pipeline headfit_calibration headfit_calibrate headfit_fitting headfit_render
+       headfit_image_codec opencv_core dlib::dlib)  # dlib: JPEG test photos

@@ -130,9 +130,8 @@ int RunSynthCommand(const Args& args) {
   options.render_parts = !no_eyeballs;
 
   const Config config = LoadConfig(common);
-  options.appearance.texture = texture.empty() ? config.GetString("synth.texture") : texture;
-  options.appearance.texture_base = config.GetString("synth.texture_base");
-  options.appearance.texture_detail_strength = config.GetDouble("synth.texture_detail_strength");
+  AppearanceOptions::Schema().Read(config, &options.appearance);
+  if (!texture.empty()) options.appearance.texture = texture;
   options.Check();
   const auto model = LoadModel(model_path, ModelOptionsFromConfig(config));
   Eigen::VectorXd alpha = model->NeutralAlpha();

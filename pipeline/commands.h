@@ -16,6 +16,7 @@ int RunStageCommand(const std::string& stage, const Args& args);  // headfit STA
 int RunModelCommand(const Args& args);                            // headfit model info|eval ...
 int RunSynthCommand(const Args& args);                            // headfit synth ...
 int RunEvalCommand(const Args& args);                             // headfit eval WORK --truth T
+int RunOptionsCommand(const Args& args);                          // headfit options [SECTION]
 // `headfit fit WORK_DIR` is a stage; `headfit fit --model M --calibrated C -o
 // OUT` is the standalone form. RunStageCommand("fit") hands the latter here.
 int RunStandaloneFitCommand(const Args& args);

@@ -49,6 +49,8 @@ const Command kCommands[] = {
     {"synth", "render synthetic photos of a model with ground truth", &headfit::RunSynthCommand},
     {"eval", "compare a workspace with the ground truth of synthetic photos",
      &headfit::RunEvalCommand},
+    {"options", "every option with its default, valid values and meaning (--yaml: the defaults)",
+     &headfit::RunOptionsCommand},
 };
 
 // Error messages are one line on stderr, even when a tool's output or a

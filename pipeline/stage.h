@@ -19,6 +19,7 @@
 #include "core/config.h"
 #include "core/file_util.h"
 #include "core/mesh.h"
+#include "core/options.h"
 #include "models/model.h"
 
 namespace headfit {
@@ -84,6 +85,15 @@ void CheckAllStageOptions(const Config& config);
 void CheckIngestOptions(const Config& config);  // in stage_ingest.cc
 void CheckReportOptions(const Config& config);  // in stage_report.cc
 void CheckRefineOptions(const Config& config);  // in stage_fit.cc
+
+// The schemas of the options the pipeline's own stages declare (the other
+// modules' XxxOptions::Schema()), and all of them in the order of
+// configs/default.yaml, which DefaultOptionsYaml() writes.
+const OptionList& IngestOptionSchema();  // in stage_ingest.cc
+const OptionList& ReportOptionSchema();  // in stage_report.cc
+const OptionList& RefineOptionSchema();  // in stage_fit.cc
+std::vector<const OptionList*> AllOptionSchemas();
+std::string DefaultOptionsYaml();
 
 // Throws InputError (naming `source`) unless C has O's vertex count and, if
 // it has faces, O's faces: C must keep the model's vertex order.

@@ -103,11 +103,7 @@ std::filesystem::path StageContext::UpstreamOutput(const std::string& upstream_s
 
 ModelOptions ModelOptionsFromConfig(const Config& config) {
   ModelOptions options;
-  options.lad_head_size_bone_scale = config.GetBool("model.lad_head_size_bone_scale");
-  options.lad_include_expressions = config.GetBool("model.lad_include_expressions");
-  options.lad_sex = config.GetString("model.lad_sex");
-  options.command_timeout_s = config.GetDouble("model.command_timeout_s");
-  options.landmarks = config.GetString("model.landmarks");
+  ModelOptions::Schema().Read(config, &options);
   options.Check();
   return options;
 }

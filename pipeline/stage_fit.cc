@@ -103,25 +103,39 @@ struct RefineOptions {
   // start_alpha) instead of the neutral one.
   bool warm_start = true;
 
-  void Check() const {
-    CheckOption(rounds >= 0 && rounds <= 10, "fit.refine_rounds", "must be in [0, 10]");
-    CheckOption(levels >= 1, "fit.refine_levels", "must be >= 1");
-    CheckOption(tolerance >= 0, "fit.refine_tolerance", "must be >= 0");
-    CheckOption(iterations_per_level >= 1, "fit.refine_iterations_per_level", "must be >= 1");
-    CheckOption(min_landmark_trust >= 0 && min_landmark_trust <= 1, "fit.refine_min_landmark_trust",
-                "must be in [0, 1]");
-    CheckOption(std::isfinite(landmark_share) && landmark_share >= 0.0 && landmark_share <= 1e6,
-                "fit.refine_landmark_share", "must be a number in [0, 1e6]");
+  static const OptionSchema<RefineOptions>& Schema() {
+    using O = RefineOptions;
+    static const OptionSchema<O> schema =
+        OptionSchema<O>("fit")
+            .Number("refine_rounds", &O::rounds, Range::Closed(0, 10),
+                    "Refinement: calibrate's registration runs again from the fitted T(alpha) "
+                    "instead of O and the fit is repeated, at most this many rounds (0 = off): "
+                    "along the surface C's vertices sit where O's were, where the model's "
+                    "morphs slide them.")
+            .Number("refine_tolerance", &O::tolerance, Range::AtLeast(0),
+                    "A next round runs only while the last moved T(alpha) by more than this "
+                    "fraction of the head height (RMS).")
+            .Number("refine_levels", &O::levels, Range::AtLeast(1),
+                    "A round's registration runs the last this many levels of calibrate's "
+                    "schedule (the template is already close) ...")
+            .Number("refine_iterations_per_level", &O::iterations_per_level, Range::AtLeast(1),
+                    "... with this many correspondence and solve rounds per level.")
+            .Number("refine_min_landmark_trust", &O::min_landmark_trust, Range::Closed(0, 1),
+                    "Rounds run only when calibrate trusts the landmarks at least this much: "
+                    "they pin the template's face in place.")
+            .Number("refine_landmark_share", &O::landmark_share, Range::Closed(0, 1e6),
+                    "fit.landmark_share of the rounds' fits: the refinement's mesh follows the "
+                    "model along the whole surface, so the landmarks' noise would outweigh it "
+                    "at the first fit's share. 0 = no landmark term in the rounds.")
+            .Flag("refine_warm_start", &O::warm_start,
+                  "A round's fit starts from the last round's alpha (black boxes pay for every "
+                  "step with a generator call); false: from neutral.");
+    return schema;
   }
+  void Check() const { Schema().CheckValues(*this); }
   static RefineOptions FromConfig(const Config& config) {
     RefineOptions o;
-    o.rounds = config.GetInt("fit.refine_rounds");
-    o.tolerance = config.GetDouble("fit.refine_tolerance");
-    o.levels = config.GetInt("fit.refine_levels");
-    o.iterations_per_level = config.GetInt("fit.refine_iterations_per_level");
-    o.min_landmark_trust = config.GetDouble("fit.refine_min_landmark_trust");
-    o.landmark_share = config.GetDouble("fit.refine_landmark_share");
-    o.warm_start = config.GetBool("fit.refine_warm_start");
+    Schema().Read(config, &o);
     o.Check();
     return o;
   }
@@ -229,6 +243,8 @@ Json Refine(StageContext& context, const HeadModel& model, const FitOptions& opt
 void CheckRefineOptions(const Config& config) {
   RefineCalibrateOptions(config, RefineOptions::FromConfig(config));
 }
+
+const OptionList& RefineOptionSchema() { return RefineOptions::Schema(); }
 
 void RunFitStage(StageContext& context) {
   const FitOptions options = FitOptions::FromConfig(*context.config);

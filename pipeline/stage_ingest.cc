@@ -44,19 +44,26 @@ struct IngestOptions {
   // Sensor width for EXIF focal lengths without focal-plane data (0: unknown).
   double sensor_width_mm = 0.0;
 
+  static const OptionSchema<IngestOptions>& Schema() {
+    using O = IngestOptions;
+    static const OptionSchema<O> schema =
+        OptionSchema<O>("ingest")
+            .Number("min_images", &O::min_images, Range::AtLeast(1),
+                    "Fewer readable photos than this is an error.")
+            .Number("max_pixels", &O::max_pixels, Range::AtLeast(1),
+                    "Larger photos (width x height) are refused before they are decoded.")
+            .Number("sensor_width_mm", &O::sensor_width_mm, Range::AtLeast(0),
+                    "Sensor width for EXIF focal lengths without focal-plane data or a 35 mm "
+                    "equivalent (0: unknown, COLMAP estimates the focal length).");
+    return schema;
+  }
   static IngestOptions FromConfig(const Config& config) {
     IngestOptions options;
-    options.min_images = config.GetInt("ingest.min_images");
-    options.max_pixels = static_cast<long long>(config.GetDouble("ingest.max_pixels"));
-    options.sensor_width_mm = config.GetDouble("ingest.sensor_width_mm");
+    Schema().Read(config, &options);
     options.Check();
     return options;
   }
-  void Check() const {
-    CheckOption(min_images >= 1, "ingest.min_images", "must be at least 1");
-    CheckOption(max_pixels >= 1, "ingest.max_pixels", "must be positive");
-    CheckOption(sensor_width_mm >= 0, "ingest.sensor_width_mm", "must be >= 0");
-  }
+  void Check() const { Schema().CheckValues(*this); }
 };
 
 bool IsImageExtension(const fs::path& path) {
@@ -137,6 +144,7 @@ Json ReadSidecar(const fs::path& photos_dir) {
 }  // namespace
 
 void CheckIngestOptions(const Config& config) { IngestOptions::FromConfig(config); }
+const OptionList& IngestOptionSchema() { return IngestOptions::Schema(); }
 
 std::vector<fs::path> ListPhotoFiles(const fs::path& photos_dir) {
   std::vector<fs::path> files;

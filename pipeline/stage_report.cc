@@ -40,21 +40,25 @@ struct ReportOptions {
   // Residual (model units) shown as full red; 0 = the 95th percentile.
   double heatmap_max = 0.0;
 
+  static const OptionSchema<ReportOptions>& Schema() {
+    using O = ReportOptions;
+    static const OptionSchema<O> schema =
+        OptionSchema<O>("report")
+            .Number("image_width", &O::image_width, Range::Closed(64, 4096),
+                    "Width in pixels of the report's images (photos are scaled down to it).")
+            .Number("heatmap_views", &O::heatmap_views, Range::Closed(1, 12),
+                    "Views around the head for the residual heat maps.")
+            .Number("heatmap_max", &O::heatmap_max, Range::AtLeast(0),
+                    "Residual (model units) drawn as full red; 0 = the 95th percentile.");
+    return schema;
+  }
   static ReportOptions FromConfig(const Config& config) {
     ReportOptions options;
-    options.image_width = config.GetInt("report.image_width");
-    options.heatmap_views = config.GetInt("report.heatmap_views");
-    options.heatmap_max = config.GetDouble("report.heatmap_max");
+    Schema().Read(config, &options);
     options.Check();
     return options;
   }
-  void Check() const {
-    CheckOption(image_width >= 64 && image_width <= 4096, "report.image_width",
-                "must be in [64, 4096]");
-    CheckOption(heatmap_views >= 1 && heatmap_views <= 12, "report.heatmap_views",
-                "must be in [1, 12]");
-    CheckOption(heatmap_max >= 0, "report.heatmap_max", "must be >= 0");
-  }
+  void Check() const { Schema().CheckValues(*this); }
 };
 
 std::string Format(const char* format, double value) {
@@ -256,6 +260,7 @@ std::string SvgBarChart(const Json& params) {
 }  // namespace
 
 void CheckReportOptions(const Config& config) { ReportOptions::FromConfig(config); }
+const OptionList& ReportOptionSchema() { return ReportOptions::Schema(); }
 
 void RunReportStage(StageContext& context) {
   const ReportOptions options = ReportOptions::FromConfig(*context.config);

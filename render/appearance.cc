@@ -87,19 +87,26 @@ Vector3d Mix(const Vector3d& a, const Vector3d& b, double t) { return a + t * (b
 
 }  // namespace
 
+const OptionSchema<AppearanceOptions>& AppearanceOptions::Schema() {
+  using O = AppearanceOptions;
+  static const OptionSchema<O> schema =
+      OptionSchema<O>("synth")
+          .Text("texture", &O::texture, {"auto", "procedural"},
+                "Skin of the synthetic head: the model's own texture through its UVs when it "
+                "has one (LAD), or always the procedural skin. The --texture flag overrides it.")
+          .Text("texture_base", &O::texture_base, {"procedural", "tone"},
+                "Textured skin: the colour under the texture layers, the procedural pattern "
+                "(its blotches and pores give SIFT keypoints) or one uniform tone.")
+          .Number("texture_detail_strength", &O::texture_detail_strength, Range::Closed(0, 4),
+                  "Textured skin: strength of the grain layer; 1 = as the model's layer set, 0 "
+                  "= none.");
+  return schema;
+}
+
 void AppearanceOptions::Check() const {
+  Schema().CheckValues(*this);
   if (!(freckles >= 0.0 && freckles <= 1.0)) {
     throw InputError("option 'synth.freckles': must be in [0, 1]");
-  }
-  if (texture != "auto" && texture != "procedural") {
-    throw InputError("option 'synth.texture': must be auto or procedural, got '" + texture + "'");
-  }
-  if (!(texture_detail_strength >= 0.0 && texture_detail_strength <= 4.0)) {
-    throw InputError("option 'synth.texture_detail_strength': must be in [0, 4]");
-  }
-  if (texture_base != "tone" && texture_base != "procedural") {
-    throw InputError("option 'synth.texture_base': must be tone or procedural, got '" +
-                     texture_base + "'");
   }
 }
 

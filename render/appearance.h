@@ -23,6 +23,7 @@
 #include <vector>
 
 #include "core/mesh.h"
+#include "core/options.h"
 #include "models/model.h"
 #include "render/texture.h"
 
@@ -48,6 +49,8 @@ struct AppearanceOptions {
   // freckles) in place of the uniform colour.
   std::string texture_base = "procedural";
 
+  // The options of config section "synth" (the others are synth's flags).
+  static const OptionSchema<AppearanceOptions>& Schema();
   void Check() const;
 };
 
