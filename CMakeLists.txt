@@ -47,7 +47,14 @@ if(HEADFIT_BUILD_TESTS)
   add_custom_target(headfit_unit_tests)
 endif()
 
-# Absolute paths the tests use to find the repository and ../shared.
+include(GNUInstallDirs)
+# bin -> share/headfit, the way FindDataFile (core/data_dir.h) goes from the
+# running executable to its installed data.
+file(RELATIVE_PATH HEADFIT_INSTALL_DATA_RELATIVE ${CMAKE_INSTALL_FULL_BINDIR}
+     ${CMAKE_INSTALL_FULL_DATADIR}/headfit)
+
+# Absolute paths the tests use to find the repository and ../shared (and,
+# last, the programs their data when run from the build folder).
 set(HEADFIT_SOURCE_DIR ${CMAKE_CURRENT_SOURCE_DIR})
 add_compile_definitions(HEADFIT_VERSION="${PROJECT_VERSION}"
                         HEADFIT_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
@@ -83,3 +90,29 @@ if(HEADFIT_BUILD_TESTS)
 endif()
 add_subdirectory(bench)
 add_subdirectory(fuzz)
+
+# `cmake --install build --prefix P`: the command line, the black-box example
+# it finds beside itself, and the data FindDataFile looks for under
+# P/share/headfit (the same layout as the source tree). Tests, bench, fuzz
+# and the model tools stay in the build. dlib's and OpenCV's data files are
+# Debian's (/usr/share), named in configs/default.yaml.
+install(TARGETS headfit headfit_blackbox_example RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+set(HEADFIT_DATA_DESTINATION ${CMAKE_INSTALL_DATADIR}/headfit)
+install(FILES configs/default.yaml configs/lad_landmarks.json
+        DESTINATION ${HEADFIT_DATA_DESTINATION}/configs)
+install(DIRECTORY sample_data/model sample_data/blackbox
+        DESTINATION ${HEADFIT_DATA_DESTINATION}/sample_data)
+
+# `cpack -G DEB` in the build folder: a .deb installing into /usr.
+set(CPACK_GENERATOR DEB)
+set(CPACK_PACKAGE_NAME headfit)
+set(CPACK_PACKAGE_CONTACT "headfit maintainers <headfit@localhost>")
+set(CPACK_PACKAGE_DESCRIPTION_SUMMARY
+    "Fits a parametric head model's parameters to photos of a head")
+set(CPACK_PACKAGING_INSTALL_PREFIX /usr)
+set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
+set(CPACK_DEBIAN_PACKAGE_SECTION science)
+set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
+# Run-time programs and data, not libraries dpkg-shlibdeps can see.
+set(CPACK_DEBIAN_PACKAGE_DEPENDS "colmap, libdlib-data, opencv-data")
+include(CPack)

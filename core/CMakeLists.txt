@@ -1,5 +1,6 @@
 add_library(headfit_core
   config.cc
+  data_dir.cc
   file_util.cc
   interrupt.cc
   log.cc
@@ -12,6 +13,10 @@ target_link_libraries(headfit_core
   PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json
   PRIVATE OpenMeshCore yaml-cpp OpenSSL::Crypto)
 target_link_libraries(headfit_core PRIVATE Threads::Threads)  # interrupt watcher
+# Installed data relative to the executable, not an absolute prefix, so that
+# a moved or copied install finds its own data (core/data_dir.h).
+set_source_files_properties(data_dir.cc PROPERTIES COMPILE_DEFINITIONS
+  HEADFIT_INSTALL_DATA_RELATIVE="${HEADFIT_INSTALL_DATA_RELATIVE}")
 
 # Test support: locating ../shared and skipping (or failing under CI).
 if(HEADFIT_BUILD_TESTS)
@@ -20,5 +25,5 @@ if(HEADFIT_BUILD_TESTS)
 endif()
 
 headfit_add_test(NAME core_test
-  SOURCES config_test.cc file_util_test.cc mesh_test.cc interrupt_test.cc markup_test.cc parallel_test.cc
+  SOURCES config_test.cc data_dir_test.cc file_util_test.cc mesh_test.cc interrupt_test.cc markup_test.cc parallel_test.cc
   LIBS headfit_core)

@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <sstream>
 
+#include "core/data_dir.h"
 #include "core/error.h"
 #include "core/file_util.h"
 
@@ -303,7 +304,7 @@ std::string Config::ToYaml() const {
 
 std::filesystem::path DefaultConfigPath() {
   if (const char* env = std::getenv("HEADFIT_DEFAULT_CONFIG")) return env;
-  return std::filesystem::path(HEADFIT_SOURCE_DIR) / "configs" / "default.yaml";
+  return FindDataFile("configs/default.yaml");
 }
 
 void CheckOption(bool ok, const std::string& key, const std::string& problem) {

@@ -51,8 +51,8 @@ class Config {
   nlohmann::json root_ = nlohmann::json::object();
 };
 
-// The default configuration shipped in the repository (configs/default.yaml),
-// located beside the executable's source tree or installed data dir.
+// The default configuration shipped with headfit (configs/default.yaml, found
+// by FindDataFile), or the file $HEADFIT_DEFAULT_CONFIG names.
 std::filesystem::path DefaultConfigPath();
 
 // Helpers for Check() implementations: throw InputError("<key>: ...").

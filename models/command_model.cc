@@ -33,6 +33,7 @@
 #include <sstream>
 #include <thread>
 
+#include "core/data_dir.h"
 #include "core/error.h"
 #include "core/interrupt.h"
 #include "models/landmarks_io.h"
@@ -48,12 +49,6 @@ std::string Replace(std::string text, const std::string& from, const std::string
     text.replace(at, from.size(), to);
   }
   return text;
-}
-
-std::filesystem::path ExecutableDir() {
-  std::error_code ec;
-  const auto exe = std::filesystem::read_symlink("/proc/self/exe", ec);
-  return ec ? std::filesystem::path() : exe.parent_path();
 }
 
 // Resolves argv[0] as documented above; returns it unchanged when only

@@ -7,6 +7,7 @@
 #include <numeric>
 #include <set>
 
+#include "core/data_dir.h"
 #include "core/error.h"
 #include "core/log.h"
 #include "models/landmarks_io.h"
@@ -54,9 +55,7 @@ struct DriverLink {
 
 }  // namespace
 
-std::filesystem::path LadLandmarksPath() {
-  return std::filesystem::path(HEADFIT_SOURCE_DIR) / "configs" / "lad_landmarks.json";
-}
+std::filesystem::path LadLandmarksPath() { return FindDataFile("configs/lad_landmarks.json"); }
 
 std::unique_ptr<HeadModel> LoadLadModel(const std::filesystem::path& xml_path,
                                         const ModelOptions& options) {
@@ -325,11 +324,16 @@ std::unique_ptr<LadModel> LadModel::Load(const std::filesystem::path& xml_path,
 
   model->LoadEyes(xml_path, male_default);
 
-  const std::filesystem::path landmarks = LadLandmarksPath();
-  if (std::filesystem::exists(landmarks)) {
+  // A missing map is not fatal: a model without landmarks gets them bound by
+  // detection at its first run.
+  std::filesystem::path landmarks;
+  try {
+    landmarks = LadLandmarksPath();
+  } catch (const InputError& e) {
+    LogWarning(std::string("LAD landmark map: ") + e.what() + "; no landmarks");
+  }
+  if (!landmarks.empty()) {
     model->landmarks_ = ReadLandmarkMap(landmarks, n, static_cast<int>(mesh.faces.rows()));
-  } else {
-    LogWarning("LAD landmark map " + landmarks.string() + " not found; no landmarks");
   }
   return model;
 }

@@ -15,6 +15,7 @@
 #include <ctime>
 #include <map>
 
+#include "core/data_dir.h"
 #include "core/error.h"
 #include "core/interrupt.h"
 #include "core/log.h"
@@ -279,7 +280,7 @@ StageOutcome RunStage(const fs::path& work_dir, const std::string& stage, const 
 
 fs::path EffectiveConfigPath(const fs::path& work_dir) { return work_dir / "config.yaml"; }
 
-fs::path DefaultModelPath() { return fs::path(HEADFIT_SOURCE_DIR) / "sample_data" / "model"; }
+fs::path DefaultModelPath() { return FindDataFile("sample_data/model"); }
 
 WorkspaceLock::WorkspaceLock(const fs::path& work_dir, const std::string& command) {
   std::error_code ec;

@@ -63,3 +63,15 @@ headfit_add_test(NAME report_test
   LABELS e2e)
 target_compile_definitions(report_test PRIVATE HEADFIT_EXECUTABLE="$<TARGET_FILE:headfit>")
 add_dependencies(report_test headfit)
+
+# `cmake --install` into a temporary prefix, run from elsewhere after a move
+# (a few seconds: label e2e, in the default run).
+headfit_add_test(NAME install_test
+  SOURCES install_test.cc
+  LIBS headfit_core
+  LABELS e2e)
+if(TARGET install_test)
+  add_dependencies(install_test headfit headfit_blackbox_example)
+  target_compile_definitions(install_test PRIVATE HEADFIT_BINARY_DIR="${PROJECT_BINARY_DIR}"
+                             HEADFIT_CMAKE_COMMAND="${CMAKE_COMMAND}")
+endif()
