@@ -39,6 +39,11 @@ find_package(yaml-cpp REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(OpenSSL REQUIRED COMPONENTS Crypto)
 find_package(Threads REQUIRED)
+# Photo metadata (pipeline/image_info.cc): libexif for JPEG's EXIF, libtiff
+# (also render/'s decoder) for TIFF files' tags.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(LIBEXIF REQUIRED IMPORTED_TARGET libexif)
+find_package(TIFF REQUIRED)
 if(HEADFIT_BUILD_TESTS)
   find_package(GTest REQUIRED)
   enable_testing()

@@ -17,7 +17,7 @@ headfit_add_fuzzer(fuzz_obj fuzz_obj.cc headfit_core)
 headfit_add_fuzzer(fuzz_config fuzz_config.cc headfit_core)
 # The header parsers alone, so the fuzzer does not pull in the whole pipeline.
 add_library(headfit_fuzz_image_info STATIC ${PROJECT_SOURCE_DIR}/pipeline/image_info.cc)
-target_link_libraries(headfit_fuzz_image_info PUBLIC headfit_core)
+target_link_libraries(headfit_fuzz_image_info PUBLIC headfit_core PkgConfig::LIBEXIF TIFF::TIFF)
 headfit_add_fuzzer(fuzz_image_header fuzz_image_header.cc headfit_fuzz_image_info)
 
 # The model readers, each built from only the sources it needs.

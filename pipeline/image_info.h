@@ -30,7 +30,8 @@ struct ExifInfo {
   std::string model;
 };
 
-// EXIF of a JPEG (APP1) or TIFF; empty fields when absent or malformed.
+// EXIF of a JPEG (APP1, read with libexif) or the tags of a TIFF file (read
+// with libtiff); empty fields when absent or malformed.
 ExifInfo ParseExif(std::string_view bytes);
 
 // Focal length in pixels for an image `width` pixels wide, and how it was

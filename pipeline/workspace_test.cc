@@ -180,6 +180,90 @@ TEST(ImageInfoTest, ExifFocalLengthIsConvertedToPixels) {
   EXPECT_FALSE(FocalLengthInPixels(ExifInfo{}, 1000, 800, 0).has_value());
   // Garbage never crashes.
   EXPECT_FALSE(ParseExif(jpeg.substr(0, 20)).focal_mm.has_value());
+  // A comment segment before APP1 (which libexif's own JPEG scan stops at).
+  const std::string comment = std::string("\xff\xfe\x00\x07", 4) + "hello";
+  const ExifInfo after_comment = ParseExif(jpeg.substr(0, 2) + comment + jpeg.substr(2));
+  ASSERT_TRUE(after_comment.focal_mm.has_value());
+  EXPECT_DOUBLE_EQ(*after_comment.focal_mm, 50.0);
+}
+
+// A 2x2 RGB TIFF whose IFD0 (orientation 6, make, model) and EXIF IFD lie
+// after `pad` bytes, as libtiff writes them after the pixels.
+std::string TiffWithExif(size_t pad) {
+  std::string t("II*\0", 4);
+  auto u16 = [&](uint16_t v) {
+    t += char(v & 255);
+    t += char(v >> 8);
+  };
+  auto u32 = [&](uint32_t v) {
+    u16(v & 0xffff);
+    u16(v >> 16);
+  };
+  auto entry = [&](uint16_t tag, uint16_t type, uint32_t count, uint32_t value) {
+    u16(tag);
+    u16(type);
+    u32(count);
+    u32(value);
+  };
+  const uint32_t ifd0 = uint32_t(8 + 12 + pad);
+  u32(ifd0);
+  t += std::string(12, '\x40') + std::string(pad, '\0');
+  const uint32_t extra = ifd0 + 2 + 12 * 14 + 4;  // bits per sample, make, model
+  const uint32_t exif = extra + 6 + 6 + 12;
+  u16(14);
+  entry(256, 3, 1, 2);
+  entry(257, 3, 1, 2);
+  entry(258, 3, 3, extra);
+  entry(259, 3, 1, 1);
+  entry(262, 3, 1, 2);
+  entry(271, 2, 6, extra + 6);
+  entry(272, 2, 12, extra + 12);
+  entry(273, 4, 1, 8);
+  entry(274, 3, 1, 6);
+  entry(277, 3, 1, 3);
+  entry(278, 3, 1, 2);
+  entry(279, 4, 1, 12);
+  entry(284, 3, 1, 1);
+  entry(0x8769, 4, 1, exif);
+  u32(0);
+  u16(8);
+  u16(8);
+  u16(8);
+  t += std::string("Canon\0", 6) + std::string("EOS 5D Mk  \0", 12);
+  const uint32_t rationals = exif + 2 + 12 * 5 + 4;
+  u16(5);
+  entry(0x920A, 5, 1, rationals);  // FocalLength 83/2
+  entry(0xA002, 4, 1, 4000);       // PixelXDimension
+  entry(0xA20E, 5, 1, rationals + 8);
+  entry(0xA210, 3, 1, 3);  // per cm
+  entry(0xA405, 3, 1, 75);
+  u32(0);
+  for (uint32_t v : {83u, 2u, 100u, 1u}) u32(v);
+  return t;
+}
+
+TEST(ImageInfoTest, TiffFileTagsAreReadWhereverItsDirectoriesLie) {
+  // Beyond the first 64 KiB too, where libexif would stop.
+  for (size_t pad : {size_t{0}, size_t{100000}}) {
+    const std::string tiff = TiffWithExif(pad);
+    const ImageHeader header = ParseImageHeader(tiff, "a.tif");
+    EXPECT_EQ(header.format, "tiff");
+    EXPECT_EQ(header.width, 2);
+    EXPECT_EQ(header.height, 2);
+    const ExifInfo exif = ParseExif(tiff);
+    EXPECT_EQ(exif.orientation, 6) << pad;
+    EXPECT_EQ(exif.make, "Canon");
+    EXPECT_EQ(exif.model, "EOS 5D Mk");
+    ASSERT_TRUE(exif.focal_mm.has_value()) << pad;
+    EXPECT_DOUBLE_EQ(*exif.focal_mm, 41.5);
+    EXPECT_DOUBLE_EQ(*exif.focal_35mm, 75.0);
+    EXPECT_EQ(exif.pixel_x_dimension, 4000);
+    EXPECT_DOUBLE_EQ(*exif.focal_plane_px_per_mm, 10.0);
+    // Cut inside IFD0: an error naming the file, no tags.
+    const std::string cut = tiff.substr(0, 8 + 12 + pad + 20);
+    EXPECT_THROW(ParseImageHeader(cut, "cut.tif"), InputError);
+    EXPECT_EQ(ParseExif(cut).orientation, 1);
+  }
 }
 
 }  // namespace
