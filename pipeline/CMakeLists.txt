@@ -1,3 +1,9 @@
+# The refinement: calibrate <-> fit rounds on values, below the workspace.
+add_library(headfit_refinement refinement.cc)
+target_include_directories(headfit_refinement PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(headfit_refinement
+  PUBLIC headfit_core headfit_models headfit_calibrate headfit_fitting)
+
 # The pipeline: workspace, stages and the `headfit` command line.
 add_library(headfit_pipeline
   cmd_eval.cc
@@ -23,7 +29,7 @@ add_library(headfit_pipeline
 target_include_directories(headfit_pipeline PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(headfit_pipeline
   PUBLIC headfit_core headfit_models
-  PRIVATE headfit_fitting headfit_render headfit_calibration headfit_calibrate
+  PRIVATE headfit_refinement headfit_fitting headfit_render headfit_calibration headfit_calibrate
           CLI11::CLI11 headfit_image_codec opencv_core opencv_imgproc Threads::Threads
           PkgConfig::LIBEXIF TIFF::TIFF)  # image_info.cc
 
@@ -35,3 +41,7 @@ headfit_add_test(NAME pipeline_test
   SOURCES workspace_test.cc options_registry_test.cc
   LIBS headfit_pipeline headfit_calibration headfit_calibrate headfit_fitting headfit_render
        headfit_image_codec opencv_core dlib::dlib)  # dlib: JPEG test photos
+
+headfit_add_test(NAME refinement_test
+  SOURCES refinement_test.cc
+  LIBS headfit_refinement)

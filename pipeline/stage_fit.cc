@@ -16,6 +16,7 @@
 #include "core/mesh.h"
 #include "fitting/fit.h"
 #include "fitting/fit_outputs.h"
+#include "pipeline/refinement.h"
 #include "pipeline/stage.h"
 
 namespace headfit {
@@ -73,175 +74,33 @@ std::optional<LandmarkConfidence> ReadLandmarkConfidence(StageContext& context,
   return confidence;
 }
 
-// The refinement: calibrate's registration run again from the fitted model
-// T(alpha) instead of O, onto the same photo data, and the fit repeated on
-// the result. Calibrate's C is model-free, so along the surface (where no
-// photo pins them) its vertices stay where O's were; LAD's morphs slide the
-// face's vertices between the landmarks, and C's vertex i is then not the
-// model's vertex i. Starting from T(alpha) puts them where the model says,
-// and the registration only corrects what the data show (fitting/README.md).
-struct RefineOptions {
-  // At most this many rounds; ...
-  int rounds = 5;
-  // ... the next runs only while the last one moved T(alpha) by more than
-  // this fraction of the head height (RMS over the vertices): the rounds
-  // are a fixed-point iteration, stopped when the template settles.
-  double tolerance = 0.0015;
-  // The registration of a round runs the last `levels` of calibrate's
-  // stiffness schedule (the template is already close), ...
-  int levels = 4;
-  // ... with this many correspondence + solve rounds per level.
-  int iterations_per_level = 1;
-  // Rounds run only when the registration trusts the landmarks at least this
-  // much (LandmarkTrust): they pin the template's face in place.
-  double min_landmark_trust = 0.5;
-  // The rounds' fits weigh the landmark points by this share instead of
-  // fit.landmark_share (FitOptions::landmark_share): calibrate pins model-free
-  // C only at the landmarks, the refinement's mesh along the whole surface.
-  double landmark_share = 5.0;
-  // Each round's fit starts from the last round's alpha (FitModel's
-  // start_alpha) instead of the neutral one.
-  bool warm_start = true;
-
-  static const OptionSchema<RefineOptions>& Schema() {
-    using O = RefineOptions;
-    static const OptionSchema<O> schema =
-        OptionSchema<O>("fit")
-            .Number("refine_rounds", &O::rounds, Range::Closed(0, 10),
-                    "Refinement: calibrate's registration runs again from the fitted T(alpha) "
-                    "instead of O and the fit is repeated, at most this many rounds (0 = off): "
-                    "along the surface C's vertices sit where O's were, where the model's "
-                    "morphs slide them.")
-            .Number("refine_tolerance", &O::tolerance, Range::AtLeast(0),
-                    "A next round runs only while the last moved T(alpha) by more than this "
-                    "fraction of the head height (RMS).")
-            .Number("refine_levels", &O::levels, Range::AtLeast(1),
-                    "A round's registration runs the last this many levels of calibrate's "
-                    "schedule (the template is already close) ...")
-            .Number("refine_iterations_per_level", &O::iterations_per_level, Range::AtLeast(1),
-                    "... with this many correspondence and solve rounds per level.")
-            .Number("refine_min_landmark_trust", &O::min_landmark_trust, Range::Closed(0, 1),
-                    "Rounds run only when calibrate trusts the landmarks at least this much: "
-                    "they pin the template's face in place.")
-            .Number("refine_landmark_share", &O::landmark_share, Range::Closed(0, 1e6),
-                    "fit.landmark_share of the rounds' fits: the refinement's mesh follows the "
-                    "model along the whole surface, so the landmarks' noise would outweigh it "
-                    "at the first fit's share. 0 = no landmark term in the rounds.")
-            .Flag("refine_warm_start", &O::warm_start,
-                  "A round's fit starts from the last round's alpha (black boxes pay for every "
-                  "step with a generator call); false: from neutral.");
-    return schema;
-  }
-  void Check() const { Schema().CheckValues(*this); }
-  static RefineOptions FromConfig(const Config& config) {
-    RefineOptions o;
-    Schema().Read(config, &o);
-    o.Check();
-    return o;
-  }
-};
-
-// calibrate's options with the refinement's shorter schedule.
-CalibrateOptions RefineCalibrateOptions(const Config& config, const RefineOptions& refine) {
-  CalibrateOptions options = CalibrateOptions::FromConfig(config);
-  std::vector<double>& schedule = options.nonrigid.deformation == "displacement"
-                                      ? options.nonrigid.displacement_stiffness_schedule
-                                      : options.nonrigid.stiffness_schedule;
-  if (static_cast<int>(schedule.size()) > refine.levels) {
-    schedule.erase(schedule.begin(), schedule.end() - refine.levels);
-  }
-  options.nonrigid.iterations_per_level = refine.iterations_per_level;
-  options.Check();
-  return options;
-}
-
-// Alpha as a JSON array.
-Json AlphaJson(const Eigen::VectorXd& alpha) {
-  return std::vector<double>(alpha.data(), alpha.data() + alpha.size());
-}
-
-// Runs the refinement's rounds after the fit `result` to C, replacing it by
-// the last round's; writes the last round's mesh to refined.obj. Returns the
-// record of refine.json, with the reason in "skipped" when no round ran.
-Json Refine(StageContext& context, const HeadModel& model, const FitOptions& options,
-            const LandmarkConfidence* confidence, const RefineOptions& refine, FitResult* result) {
-  std::vector<std::string> names;
-  for (const ParamInfo& p : model.Params()) names.push_back(p.name);
-  Json record = {{"format", "headfit-refine/1"},
-                 {"description",
-                  "round 0: the fit to calibrate/calibrated.obj; round r: calibrate's "
-                  "registration from T(alpha of round r - 1) onto the photo data, then the fit "
-                  "to it (refined.obj: the last round's mesh)"},
-                 {"parameter_names", names},
-                 {"landmark_trust", nullptr},
-                 {"warm_start", refine.warm_start},
-                 {"skipped", nullptr},
-                 {"rounds", Json::array({{{"round", 0},
-                                          {"alpha", AlphaJson(result->alpha)},
-                                          {"loss", result->loss},
-                                          {"fit_ms", result->time_ms},
-                                          {"fit_iterations", result->iterations},
-                                          {"model_evaluations", result->model_evaluations}}})}};
-  if (refine.rounds == 0) {
-    record["skipped"] = "fit.refine_rounds is 0";
-    return record;
-  }
+// The refinement's rounds (pipeline/refinement.h) on this workspace's photo
+// data; writes the last round's mesh to refined.obj.
+RefinementSummary RunRefinement(StageContext& context, const FitOptions& options,
+                                const LandmarkConfidence* confidence, const RefineOptions& refine,
+                                FitResult* result) {
+  if (refine.rounds == 0) return SkippedRefinement(*result, refine, "fit.refine_rounds is 0");
   // A C brought into a workspace without photo data cannot be refined.
   if (!std::filesystem::exists(context.work_dir / "reconstruct" / "manifest.json")) {
-    record["skipped"] = "no reconstruct stage in this workspace";
-    LogInfo("fit: " + record["skipped"].get<std::string>() + "; no refinement");
-    return record;
+    RefinementSummary summary =
+        SkippedRefinement(*result, refine, "no reconstruct stage in this workspace");
+    LogInfo("fit: " + *summary.skipped + "; no refinement");
+    return summary;
   }
-  const CalibrateOptions calibrate_options = RefineCalibrateOptions(*context.config, refine);
-  CalibrationInput input = ReadCalibrationInput(context, calibrate_options);
-  const double trust = LandmarkTrust(input, calibrate_options);
-  record["landmark_trust"] = trust;
-  if (trust < refine.min_landmark_trust) {
-    record["skipped"] = "landmark trust " + std::to_string(trust) +
-                        " < fit.refine_min_landmark_trust " +
-                        std::to_string(refine.min_landmark_trust);
-    LogInfo("fit: " + record["skipped"].get<std::string>() +
-            ": no refinement (measured no better with detected landmarks; fitting/README.md)");
-    return record;
-  }
-  FitOptions round_options = options;
-  round_options.landmark_share = refine.landmark_share;
-  Mesh refined;
-  for (int round = 1; round <= refine.rounds; ++round) {
-    input.base.vertices = result->fitted;  // T(alpha) of the last fit
-    const CalibrationResult registration = Calibrate(input, calibrate_options);
-    FitResult next = FitModel(model, registration.calibrated.vertices, round_options, confidence,
-                              refine.warm_start ? &result->alpha : nullptr);
-    const double change = (next.alpha - result->alpha).cwiseAbs().maxCoeff();
-    const double moved = std::sqrt((next.fitted - result->fitted).rowwise().squaredNorm().mean()) /
-                         input.model_height;
-    const double seconds = registration.diagnostics.value("seconds", 0.0);
-    LogInfo("fit: refinement round " + std::to_string(round) + ": registration from T(alpha) in " +
-            std::to_string(seconds) + " s, loss " + std::to_string(next.loss) +
-            ", largest parameter change " + std::to_string(change) + ", T(alpha) moved " +
-            std::to_string(100.0 * moved) + " % of the head height (RMS)");
-    record["rounds"].push_back({{"round", round},
-                                {"alpha", AlphaJson(next.alpha)},
-                                {"loss", next.loss},
-                                {"largest_parameter_change", change},
-                                {"fitted_rms_change_rel_height", moved},
-                                {"registration_seconds", seconds},
-                                {"fit_ms", next.time_ms},
-                                {"fit_iterations", next.iterations},
-                                {"model_evaluations", next.model_evaluations},
-                                {"warnings", registration.warnings}});
-    *result = std::move(next);
-    refined = registration.calibrated;
-    if (moved <= refine.tolerance) break;
-  }
-  WriteMesh(context.stage_dir / "refined.obj", refined);
-  return record;
+  const CalibrateOptions calibrate_options =
+      RefinementCalibrateOptions(CalibrateOptions::FromConfig(*context.config), refine);
+  const RefinementSummary summary =
+      Refine(context.Model(), ReadCalibrationInput(context, calibrate_options), calibrate_options,
+             options, confidence, refine, result);
+  if (!summary.skipped) WriteMesh(context.stage_dir / "refined.obj", summary.refined);
+  return summary;
 }
 
 }  // namespace
 
 void CheckRefineOptions(const Config& config) {
-  RefineCalibrateOptions(config, RefineOptions::FromConfig(config));
+  RefinementCalibrateOptions(CalibrateOptions::FromConfig(config),
+                             RefineOptions::FromConfig(config));
 }
 
 const OptionList& RefineOptionSchema() { return RefineOptions::Schema(); }
@@ -265,8 +124,8 @@ void RunFitStage(StageContext& context) {
 
   // The previous run's refinement must not outlive this one.
   std::filesystem::remove(context.stage_dir / "refined.obj");
-  const Json refinement =
-      Refine(context, model, options, confidence ? &*confidence : nullptr, refine, &result);
+  const Json refinement = RefinementJson(
+      RunRefinement(context, options, confidence ? &*confidence : nullptr, refine, &result), model);
   WriteJsonFile(context.stage_dir / "refine.json", refinement);
   WriteFitOutputs(context.stage_dir, model, result);
   context.summary = FitSummaryJson(model, result);
