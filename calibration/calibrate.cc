@@ -147,6 +147,420 @@ double LandmarkTrust(const CalibrationInput& input, const CalibrateOptions& opti
   return noise ? TrustOfLandmarkNoise(*noise, options.landmark_noise_px) : 1.0;
 }
 
+namespace {
+
+// The calibration's steps, each on values; Calibrate() below chains them.
+
+// A model landmark binding with its triangulated position.
+struct LandmarkPair {
+  int ibug;
+  BoundPoint point;
+  Eigen::Vector3d model;
+  Eigen::Vector3d world;
+};
+
+// binding_of[ibug] (1-based; null when the model does not bind it).
+std::vector<const LandmarkBinding*> BindingsByIbug(const LandmarkMap& map) {
+  std::vector<const LandmarkBinding*> binding_of(kNumIbugLandmarks + 1, nullptr);
+  for (const auto& b : map.bindings) {
+    if (b.ibug_index < 1 || b.ibug_index > kNumIbugLandmarks) continue;
+    binding_of[b.ibug_index] = &b;
+  }
+  return binding_of;
+}
+
+std::vector<LandmarkPair> PairLandmarks(const CalibrationInput& input,
+                                        const std::vector<const LandmarkBinding*>& binding_of) {
+  std::vector<LandmarkPair> pairs;
+  for (int i = 1; i <= kNumIbugLandmarks; ++i) {
+    if (!binding_of[i] || static_cast<int>(input.landmarks3d.size()) < i ||
+        !input.landmarks3d[i - 1]) {
+      continue;
+    }
+    LandmarkPair p;
+    p.ibug = i;
+    p.point = BoundPointOf(*binding_of[i], input.base.faces);
+    p.model = p.point.On(input.base.vertices);
+    p.world = *input.landmarks3d[i - 1];
+    pairs.push_back(p);
+  }
+  return pairs;
+}
+
+// StageError saying whether the model's landmark map or the photos fall short.
+void CheckEnoughLandmarkPairs(const CalibrationInput& input, size_t num_pairs,
+                              const CalibrateOptions& options) {
+  if (static_cast<int>(num_pairs) >= options.min_landmarks) return;
+  int num_registered = 0;
+  for (const auto& v : input.views) num_registered += v.registered ? 1 : 0;
+  int seen_once = 0;
+  for (int i = 0; i < kNumIbugLandmarks; ++i) {
+    int views = 0;
+    for (const auto& v : input.views) {
+      if (v.registered && static_cast<int>(v.landmarks.size()) > i && v.landmarks[i]) ++views;
+    }
+    if (views == 1) ++seen_once;
+  }
+  int num_triangulated = 0;
+  for (const auto& l : input.landmarks3d) num_triangulated += l ? 1 : 0;
+  if (static_cast<int>(input.landmark_map.bindings.size()) < options.min_landmarks) {
+    // The photos are not the problem: the model lacks the landmark map.
+    throw StageError("calibrate: the model binds only " +
+                     std::to_string(input.landmark_map.bindings.size()) + " of the 68 landmarks (" +
+                     std::to_string(num_triangulated) +
+                     " were triangulated from the photos); bind them with `headfit model "
+                     "landmarks MODEL -o landmarks.json` and pass --set "
+                     "model.landmarks=landmarks.json");
+  }
+  throw StageError(
+      "calibrate: only " + std::to_string(num_pairs) +
+      " landmarks are both triangulated (landmarks3d.json) and bound on the model; need >= " +
+      std::to_string(options.min_landmarks) + ". " + std::to_string(num_registered) +
+      " views are registered and " + std::to_string(seen_once) +
+      " landmarks were found in one view only (a 3D landmark needs two views): add photos "
+      "that see the face from several angles, or check the landmarks stage's overlays");
+}
+
+// Steps 1-2: the landmarks' robust similarity, refined by trimmed ICP on the
+// SfM points near the head.
+struct RigidAlignment {
+  Similarity world_from_model;
+  std::vector<LandmarkPair> inlier_pairs;
+  Eigen::Matrix3Xd head_points;   // the SfM points near the aligned O
+  Eigen::Matrix3Xd inlier_world;  // the inlier landmarks' positions
+  Json landmarks_diagnostics;
+  Json icp_diagnostics;
+};
+
+// The SfM points within `fraction` of the head height of O placed by `t`.
+Eigen::Matrix3Xd PointsNearHead(const CalibrationInput& input, const Similarity& t, double fraction,
+                                double height) {
+  std::vector<int> keep;
+  if (input.points.cols() > 0) {
+    const SurfaceQuery query(t.Apply(input.base.vertices), input.base.faces);
+    const double gate = fraction * height * t.scale;
+    for (int j = 0; j < input.points.cols(); ++j) {
+      if (query.Closest(input.points.col(j)).distance < gate) keep.push_back(j);
+    }
+  }
+  Eigen::Matrix3Xd p(3, keep.size());
+  for (size_t k = 0; k < keep.size(); ++k) p.col(k) = input.points.col(keep[k]);
+  return p;
+}
+
+RigidAlignment AlignRigidly(const CalibrationInput& input, const std::vector<LandmarkPair>& pairs,
+                            double fixed_scale, double height, const CalibrateOptions& options) {
+  const Mesh& base = input.base;
+  Eigen::Matrix3Xd src(3, pairs.size()), dst(3, pairs.size());
+  for (size_t k = 0; k < pairs.size(); ++k) {
+    src.col(k) = pairs[k].model;
+    dst.col(k) = pairs[k].world;
+  }
+  const auto t_rigid = Clock::now();
+  const RobustSimilarityResult robust =
+      EstimateSimilarityRobust(src, dst, fixed_scale, options.landmark_alignment);
+  if (robust.num_inliers < options.min_landmarks) {
+    throw StageError("calibrate: only " + std::to_string(robust.num_inliers) + " of " +
+                     std::to_string(pairs.size()) +
+                     " triangulated landmarks agree with the model's landmark layout; the "
+                     "landmarks or the reconstruction are unreliable");
+  }
+  RigidAlignment rigid;
+  Json rejected_landmarks = Json::array();
+  for (size_t k = 0; k < pairs.size(); ++k) {
+    if (robust.inliers[k]) {
+      rigid.inlier_pairs.push_back(pairs[k]);
+    } else {
+      rejected_landmarks.push_back(pairs[k].ibug);
+    }
+  }
+  rigid.landmarks_diagnostics = {
+      {"pairs", pairs.size()},
+      {"inliers", robust.num_inliers},
+      {"rejected_ibug", rejected_landmarks},
+      {"rms", robust.rms_inliers},
+      {"rms_rel_height", robust.rms_inliers / (height * robust.transform.scale)},
+      {"scale_fixed", fixed_scale > 0}};
+
+  rigid.head_points = PointsNearHead(input, robust.transform, options.head_gate_fraction, height);
+  Eigen::Matrix3Xd lm_model(3, rigid.inlier_pairs.size());
+  rigid.inlier_world.resize(3, rigid.inlier_pairs.size());
+  for (size_t k = 0; k < rigid.inlier_pairs.size(); ++k) {
+    lm_model.col(k) = rigid.inlier_pairs[k].model;
+    rigid.inlier_world.col(k) = rigid.inlier_pairs[k].world;
+  }
+  rigid.world_from_model = robust.transform;
+  Json& diag_icp = rigid.icp_diagnostics;
+  diag_icp = {{"points_total", input.points.cols()},
+              {"points_near_head", rigid.head_points.cols()}};
+  if (rigid.head_points.cols() >= 3) {
+    const IcpResult icp = TrimmedIcp(base, rigid.head_points, lm_model, rigid.inlier_world,
+                                     robust.transform, fixed_scale, options.icp);
+    rigid.world_from_model = icp.transform;
+    diag_icp["iterations"] = icp.iterations;
+    diag_icp["pairs"] = icp.num_pairs;
+    diag_icp["rms_points"] = icp.rms_points;
+    diag_icp["rms_landmarks"] = icp.rms_landmarks;
+    diag_icp["rms_history"] = icp.rms_history;
+    // Re-gate with the refined pose.
+    rigid.head_points =
+        PointsNearHead(input, rigid.world_from_model, options.head_gate_fraction, height);
+  }
+  diag_icp["points_used"] = rigid.head_points.cols();
+  diag_icp["seconds"] = SecondsSince(t_rigid);
+  return rigid;
+}
+
+// Step 3: the non-rigid step's point, 3D landmark and 2D landmark-ray data
+// (world frame); 2D landmarks far from the rigidly aligned O are dropped.
+struct LandmarkData {
+  NonrigidData data;
+  int dropped_2d = 0;
+  std::vector<int> views_per_landmark;  // by iBUG index
+};
+
+LandmarkData CollectNonrigidData(const CalibrationInput& input, const RigidAlignment& rigid,
+                                 const Vertices& rigid_world, bool few_points,
+                                 const std::vector<const LandmarkBinding*>& binding_of,
+                                 const CalibrateOptions& options) {
+  LandmarkData out;
+  NonrigidData& data = out.data;
+  if (!few_points) data.points = rigid.head_points;
+  for (const auto& p : rigid.inlier_pairs) {
+    LandmarkTarget t;
+    t.landmark = p.ibug;
+    t.point = p.point;
+    t.target = p.world;
+    t.weight = IsContour(p.ibug) ? options.contour_landmark_weight : 1.0;
+    data.landmarks.push_back(t);
+  }
+  out.views_per_landmark.assign(kNumIbugLandmarks + 1, 0);
+  for (size_t v = 0; v < input.views.size(); ++v) {
+    const CalibrationView& view = input.views[v];
+    if (!view.registered) continue;
+    for (int i = 1; i <= kNumIbugLandmarks; ++i) {
+      if (!binding_of[i] || static_cast<int>(view.landmarks.size()) < i || !view.landmarks[i - 1]) {
+        continue;
+      }
+      const Eigen::Vector3d& obs = *view.landmarks[i - 1];
+      const BoundPoint bp = BoundPointOf(*binding_of[i], input.base.faces);
+      const Eigen::Vector3d x = bp.On(rigid_world);
+      if (view.ToCamera(x).z() <= 0) continue;
+      if ((view.Project(x) - obs.head<2>()).norm() > options.max_landmark_error_px) {
+        ++out.dropped_2d;
+        continue;
+      }
+      RayTarget r;
+      r.landmark = i;
+      r.view = static_cast<int>(v);
+      r.point = bp;
+      r.origin = view.Center();
+      r.direction = view.RayDirection(obs.head<2>());
+      const double confidence = obs.z() > 0 ? std::min(obs.z(), 1.0) : 1.0;
+      r.weight = confidence * (IsContour(i) ? options.contour_landmark_weight : 1.0);
+      data.rays.push_back(r);
+      ++out.views_per_landmark[i];
+    }
+  }
+  return out;
+}
+
+// The vertices whose rim the silhouette term matches with region "face":
+// between the chin and the brows along the model's chin-to-brow axis. Empty
+// (the whole outline) for region "head", or with a warning when the map
+// lacks the chin or the brows.
+std::vector<bool> SilhouetteVertices(const CalibrationInput& input,
+                                     const std::vector<const LandmarkBinding*>& binding_of,
+                                     const CalibrateOptions& options,
+                                     std::vector<std::string>* warnings) {
+  std::vector<bool> use_vertex;
+  if (options.silhouette.region != "face") return use_vertex;
+  const Mesh& base = input.base;
+  const auto position = [&](int ibug) -> std::optional<Eigen::Vector3d> {
+    if (!binding_of[ibug]) return std::nullopt;
+    return BoundPointOf(*binding_of[ibug], base.faces).On(base.vertices);
+  };
+  Eigen::Vector3d brows = Eigen::Vector3d::Zero();
+  int num_brows = 0;
+  for (int i = 18; i <= 27; ++i) {
+    if (const auto p = position(i)) {
+      brows += *p;
+      ++num_brows;
+    }
+  }
+  const auto chin = position(9);
+  if (chin && num_brows > 0) {
+    brows /= num_brows;
+    const Eigen::Vector3d up = (brows - *chin).normalized();
+    const double low = up.dot(*chin), high = up.dot(brows);
+    use_vertex.resize(base.num_vertices());
+    for (int i = 0; i < base.num_vertices(); ++i) {
+      const double h = up.dot(base.vertices.row(i).transpose());
+      use_vertex[i] = h >= low && h <= high;
+    }
+  } else {
+    warnings->push_back(
+        "calibrate.silhouette_region 'face' needs the chin (iBUG 9) and brow (18-27) "
+        "landmarks in the model's landmark map; using the whole outline");
+  }
+  return use_vertex;
+}
+
+// Step 4: the non-rigid registration of the rigidly aligned O onto `data`,
+// with the landmark terms scaled by the landmarks' trust.
+struct NonrigidStep {
+  Vertices calibrated_world;
+  std::vector<std::string> warnings;
+  Json diagnostics = Json::object();
+};
+
+NonrigidStep RegisterNonrigidly(const CalibrationInput& input, const Vertices& rigid_world,
+                                const NonrigidData& data, bool few_points,
+                                const SilhouetteMatcher* silhouettes, int silhouette_views,
+                                const CalibrateOptions& options) {
+  const auto t_nonrigid = Clock::now();
+  NonrigidStep step;
+  step.calibrated_world = rigid_world;
+  Json& diag_nonrigid = step.diagnostics;
+  if (options.rigid_only) {
+    diag_nonrigid["skipped"] = "calibrate.rigid_only";
+    diag_nonrigid["seconds"] = SecondsSince(t_nonrigid);
+    return step;
+  }
+  NonrigidOptions nonrigid = options.nonrigid;
+  if (options.landmark_noise_px > 0) {
+    const std::optional<double> noise = LandmarkNoisePx(input, options);
+    if (noise) {
+      const double trust = TrustOfLandmarkNoise(*noise, options.landmark_noise_px);
+      nonrigid.ray_weight *= trust;
+      nonrigid.landmark_weight *= trust;
+      diag_nonrigid["landmark_reprojection_median_px"] = *noise;
+      diag_nonrigid["landmark_trust"] = trust;
+      LogVerbose("calibrate: landmarks reproject to a median of " + Fmt(*noise) +
+                 " px across views: trust " + Fmt(trust) + ", ray weight " +
+                 Fmt(nonrigid.ray_weight) + ", 3D landmark weight " +
+                 Fmt(nonrigid.landmark_weight));
+    }
+  }
+  diag_nonrigid["ray_weight"] = nonrigid.ray_weight;
+  diag_nonrigid["landmark_weight"] = nonrigid.landmark_weight;
+  if (few_points) {
+    nonrigid.stiffness_schedule.resize(1);
+    nonrigid.displacement_stiffness_schedule.resize(1);
+  }
+  Mesh rigid_mesh{rigid_world, input.base.faces};
+  const NonrigidResult nr = DeformNonrigid(rigid_mesh, data, nonrigid);
+  step.warnings = nr.warnings;
+  step.calibrated_world = nr.vertices;
+  Json levels = Json::array();
+  for (const auto& l : nr.levels) {
+    levels.push_back({{"stiffness", l.stiffness},
+                      {"points", l.num_points},
+                      {"rms_points", l.rms_points},
+                      {"rms_landmarks", l.rms_landmarks},
+                      {"rms_rays", l.rms_rays},
+                      {"silhouette_rays", l.num_silhouette},
+                      {"rms_silhouette", l.rms_silhouette},
+                      {"flipped_fraction", l.flipped_fraction},
+                      {"accepted", l.accepted},
+                      {"seconds", l.seconds}});
+  }
+  diag_nonrigid["levels"] = levels;
+  diag_nonrigid["deformation"] = nonrigid.deformation;
+  diag_nonrigid["rounds"] = nr.rounds;
+  diag_nonrigid["factorizations"] = nr.factorizations;
+  diag_nonrigid["rays"] = data.rays.size();
+  if (data.silhouette_rays) {
+    // How far the outline of the rigid O and of C lie from the masks'.
+    Json silhouette = {{"views", silhouette_views}};
+    for (const auto& [key, mesh_vertices] :
+         {std::pair<const char*, const Vertices*>{"rigid", &rigid_world},
+          {"calibrated", &step.calibrated_world}}) {
+      SilhouetteMatchStats stats;
+      silhouettes->Rays(*mesh_vertices, &stats);
+      silhouette[key] = {{"rim_points", stats.rim_points},
+                         {"matched", stats.matched},
+                         {"rms_px", stats.rms_px},
+                         {"outline_samples", stats.outline_samples},
+                         {"outline_matched", stats.outline_matched},
+                         {"outline_rms_px", stats.outline_rms_px}};
+    }
+    diag_nonrigid["silhouette"] = silhouette;
+  }
+  diag_nonrigid["landmarks"] = data.landmarks.size();
+  diag_nonrigid["points"] = data.points.cols();
+  diag_nonrigid["seconds"] = SecondsSince(t_nonrigid);
+  return step;
+}
+
+// Per vertex of C (world frame), the distance to the nearest used datum
+// (point or landmark), in model units.
+Eigen::VectorXd DistanceToData(const Vertices& calibrated_world, const RigidAlignment& rigid,
+                               double world_per_model_unit) {
+  Eigen::Matrix3Xd data_points(3, rigid.head_points.cols() + rigid.inlier_pairs.size());
+  data_points << rigid.head_points, rigid.inlier_world;
+  Eigen::VectorXd distance = Eigen::VectorXd::Zero(calibrated_world.rows());
+  const PointIndex index(data_points);
+  std::vector<int> idx;
+  std::vector<double> d2;
+  for (Eigen::Index i = 0; i < calibrated_world.rows(); ++i) {
+    index.Nearest(calibrated_world.row(i).transpose(), 1, &idx, &d2);
+    distance[i] = std::sqrt(d2[0]) / world_per_model_unit;
+  }
+  return distance;
+}
+
+// Point-to-surface RMS of the used points (the closest 90 %), model units.
+double SurfaceRms(const Vertices& world_vertices, const Faces& faces,
+                  const Eigen::Matrix3Xd& head_points, double world_per_model_unit) {
+  if (head_points.cols() == 0) return 0.0;
+  const SurfaceQuery query(world_vertices, faces);
+  std::vector<double> d;
+  for (int j = 0; j < head_points.cols(); ++j)
+    d.push_back(query.Closest(head_points.col(j)).distance);
+  std::sort(d.begin(), d.end());
+  d.resize(std::max<size_t>(1, static_cast<size_t>(0.9 * d.size())));
+  double s = 0;
+  for (double x : d) s += x * x;
+  return std::sqrt(s / d.size()) / world_per_model_unit;
+}
+
+// C's and the rigid O's landmark reprojection per registered view.
+std::vector<ViewReprojection> ViewReprojections(
+    const CalibrationInput& input, const Vertices& calibrated_world, const Vertices& rigid_world,
+    const std::vector<const LandmarkBinding*>& binding_of) {
+  std::vector<ViewReprojection> reprojections;
+  for (const auto& view : input.views) {
+    if (!view.registered) continue;
+    ViewReprojection rep;
+    rep.name = view.name;
+    double sum = 0, sum_rigid = 0;
+    for (int i = 1; i <= kNumIbugLandmarks; ++i) {
+      if (!binding_of[i] || static_cast<int>(view.landmarks.size()) < i || !view.landmarks[i - 1]) {
+        continue;
+      }
+      const BoundPoint bp = BoundPointOf(*binding_of[i], input.base.faces);
+      const Eigen::Vector3d x = bp.On(calibrated_world), x0 = bp.On(rigid_world);
+      if (view.ToCamera(x).z() <= 0) continue;
+      const Eigen::Vector2d obs = view.landmarks[i - 1]->head<2>();
+      const double e = (view.Project(x) - obs).norm();
+      const double e0 = (view.Project(x0) - obs).norm();
+      sum += e * e;
+      sum_rigid += e0 * e0;
+      rep.max_px = std::max(rep.max_px, e);
+      ++rep.num_landmarks;
+    }
+    if (rep.num_landmarks > 0) {
+      rep.rms_px = std::sqrt(sum / rep.num_landmarks);
+      rep.rigid_rms_px = std::sqrt(sum_rigid / rep.num_landmarks);
+    }
+    reprojections.push_back(rep);
+  }
+  return reprojections;
+}
+
+}  // namespace
+
 CalibrationResult Calibrate(const CalibrationInput& input, const CalibrateOptions& options) {
   options.Check();
   const auto start = Clock::now();
@@ -162,134 +576,15 @@ CalibrationResult Calibrate(const CalibrationInput& input, const CalibrateOption
     LogWarning("calibrate: " + message);
   };
 
-  // Landmark pairs: model binding + triangulated position.
-  struct Pair {
-    int ibug;
-    BoundPoint point;
-    Eigen::Vector3d model;
-    Eigen::Vector3d world;
-  };
-  std::vector<Pair> pairs;
-  std::vector<const LandmarkBinding*> binding_of(kNumIbugLandmarks + 1, nullptr);
-  for (const auto& b : input.landmark_map.bindings) {
-    if (b.ibug_index < 1 || b.ibug_index > kNumIbugLandmarks) continue;
-    binding_of[b.ibug_index] = &b;
-  }
-  auto bound_point = [&](const LandmarkBinding& b) { return BoundPointOf(b, base.faces); };
-  for (int i = 1; i <= kNumIbugLandmarks; ++i) {
-    if (!binding_of[i] || static_cast<int>(input.landmarks3d.size()) < i ||
-        !input.landmarks3d[i - 1]) {
-      continue;
-    }
-    Pair p;
-    p.ibug = i;
-    p.point = bound_point(*binding_of[i]);
-    p.model = p.point.On(base.vertices);
-    p.world = *input.landmarks3d[i - 1];
-    pairs.push_back(p);
-  }
-  int num_registered = 0;
-  for (const auto& v : input.views) num_registered += v.registered ? 1 : 0;
-  if (static_cast<int>(pairs.size()) < options.min_landmarks) {
-    int seen_once = 0;
-    for (int i = 0; i < kNumIbugLandmarks; ++i) {
-      int views = 0;
-      for (const auto& v : input.views) {
-        if (v.registered && static_cast<int>(v.landmarks.size()) > i && v.landmarks[i]) ++views;
-      }
-      if (views == 1) ++seen_once;
-    }
-    int num_triangulated = 0;
-    for (const auto& l : input.landmarks3d) num_triangulated += l ? 1 : 0;
-    if (static_cast<int>(input.landmark_map.bindings.size()) < options.min_landmarks) {
-      // The photos are not the problem: the model lacks the landmark map.
-      throw StageError("calibrate: the model binds only " +
-                       std::to_string(input.landmark_map.bindings.size()) +
-                       " of the 68 landmarks (" + std::to_string(num_triangulated) +
-                       " were triangulated from the photos); bind them with `headfit model "
-                       "landmarks MODEL -o landmarks.json` and pass --set "
-                       "model.landmarks=landmarks.json");
-    }
-    throw StageError(
-        "calibrate: only " + std::to_string(pairs.size()) +
-        " landmarks are both triangulated (landmarks3d.json) and bound on the model; need >= " +
-        std::to_string(options.min_landmarks) + ". " + std::to_string(num_registered) +
-        " views are registered and " + std::to_string(seen_once) +
-        " landmarks were found in one view only (a 3D landmark needs two views): add photos "
-        "that see the face from several angles, or check the landmarks stage's overlays");
-  }
+  const std::vector<const LandmarkBinding*> binding_of = BindingsByIbug(input.landmark_map);
+  const std::vector<LandmarkPair> pairs = PairLandmarks(input, binding_of);
+  CheckEnoughLandmarkPairs(input, pairs.size(), options);
 
-  // 1. Robust similarity from the landmark pairs.
+  // 1-2. Rigid: the landmarks' similarity, then ICP on the points.
   const double fixed_scale =
       (input.metric && options.keep_metric_scale) ? input.model_meters_per_unit / 0.001 : 0.0;
-  Eigen::Matrix3Xd src(3, pairs.size()), dst(3, pairs.size());
-  for (size_t k = 0; k < pairs.size(); ++k) {
-    src.col(k) = pairs[k].model;
-    dst.col(k) = pairs[k].world;
-  }
-  const auto t_rigid = Clock::now();
-  const RobustSimilarityResult robust =
-      EstimateSimilarityRobust(src, dst, fixed_scale, options.landmark_alignment);
-  if (robust.num_inliers < options.min_landmarks) {
-    throw StageError("calibrate: only " + std::to_string(robust.num_inliers) + " of " +
-                     std::to_string(pairs.size()) +
-                     " triangulated landmarks agree with the model's landmark layout; the "
-                     "landmarks or the reconstruction are unreliable");
-  }
-  std::vector<Pair> inlier_pairs;
-  Json rejected_landmarks = Json::array();
-  for (size_t k = 0; k < pairs.size(); ++k) {
-    if (robust.inliers[k]) {
-      inlier_pairs.push_back(pairs[k]);
-    } else {
-      rejected_landmarks.push_back(pairs[k].ibug);
-    }
-  }
-  Json diag_landmarks = {{"pairs", pairs.size()},
-                         {"inliers", robust.num_inliers},
-                         {"rejected_ibug", rejected_landmarks},
-                         {"rms", robust.rms_inliers},
-                         {"rms_rel_height", robust.rms_inliers / (height * robust.transform.scale)},
-                         {"scale_fixed", fixed_scale > 0}};
-
-  // 2. Points near the head, then trimmed ICP.
-  auto near_head = [&](const Similarity& t, double fraction) {
-    std::vector<int> keep;
-    if (input.points.cols() == 0) return keep;
-    const SurfaceQuery query(t.Apply(base.vertices), base.faces);
-    const double gate = fraction * height * t.scale;
-    for (int j = 0; j < input.points.cols(); ++j) {
-      if (query.Closest(input.points.col(j)).distance < gate) keep.push_back(j);
-    }
-    return keep;
-  };
-  auto gather = [&](const std::vector<int>& idx) {
-    Eigen::Matrix3Xd p(3, idx.size());
-    for (size_t k = 0; k < idx.size(); ++k) p.col(k) = input.points.col(idx[k]);
-    return p;
-  };
-  Eigen::Matrix3Xd head_points = gather(near_head(robust.transform, options.head_gate_fraction));
-  Eigen::Matrix3Xd lm_model(3, inlier_pairs.size()), lm_world(3, inlier_pairs.size());
-  for (size_t k = 0; k < inlier_pairs.size(); ++k) {
-    lm_model.col(k) = inlier_pairs[k].model;
-    lm_world.col(k) = inlier_pairs[k].world;
-  }
-  Similarity world_from_model = robust.transform;
-  Json diag_icp = {{"points_total", input.points.cols()}, {"points_near_head", head_points.cols()}};
-  if (head_points.cols() >= 3) {
-    const IcpResult icp = TrimmedIcp(base, head_points, lm_model, lm_world, robust.transform,
-                                     fixed_scale, options.icp);
-    world_from_model = icp.transform;
-    diag_icp["iterations"] = icp.iterations;
-    diag_icp["pairs"] = icp.num_pairs;
-    diag_icp["rms_points"] = icp.rms_points;
-    diag_icp["rms_landmarks"] = icp.rms_landmarks;
-    diag_icp["rms_history"] = icp.rms_history;
-    // Re-gate with the refined pose.
-    head_points = gather(near_head(world_from_model, options.head_gate_fraction));
-  }
-  diag_icp["points_used"] = head_points.cols();
-  diag_icp["seconds"] = SecondsSince(t_rigid);
+  const RigidAlignment rigid = AlignRigidly(input, pairs, fixed_scale, height, options);
+  const Eigen::Matrix3Xd& head_points = rigid.head_points;
   const bool few_points = head_points.cols() < options.min_points;
   if (few_points) {
     warn("only " + std::to_string(head_points.cols()) + " SfM points lie near the head (of " +
@@ -297,165 +592,38 @@ CalibrationResult Calibrate(const CalibrationInput& input, const CalibrateOption
          " for a free-form fit): the non-rigid step uses the landmarks only, at the stiffest "
          "level, so C stays close to the rigidly aligned O");
   }
-  const Vertices rigid_world = world_from_model.Apply(base.vertices);
+  const Vertices rigid_world = rigid.world_from_model.Apply(base.vertices);
 
   // 3. Non-rigid data in the world frame.
-  NonrigidData data;
-  if (!few_points) data.points = head_points;
-  for (const auto& p : inlier_pairs) {
-    LandmarkTarget t;
-    t.landmark = p.ibug;
-    t.point = p.point;
-    t.target = p.world;
-    t.weight = IsContour(p.ibug) ? options.contour_landmark_weight : 1.0;
-    data.landmarks.push_back(t);
-  }
-  int dropped_2d = 0;
-  std::vector<int> views_per_landmark(kNumIbugLandmarks + 1, 0);
-  for (size_t v = 0; v < input.views.size(); ++v) {
-    const CalibrationView& view = input.views[v];
-    if (!view.registered) continue;
-    for (int i = 1; i <= kNumIbugLandmarks; ++i) {
-      if (!binding_of[i] || static_cast<int>(view.landmarks.size()) < i || !view.landmarks[i - 1]) {
-        continue;
-      }
-      const Eigen::Vector3d& obs = *view.landmarks[i - 1];
-      const BoundPoint bp = bound_point(*binding_of[i]);
-      const Eigen::Vector3d x = bp.On(rigid_world);
-      if (view.ToCamera(x).z() <= 0) continue;
-      if ((view.Project(x) - obs.head<2>()).norm() > options.max_landmark_error_px) {
-        ++dropped_2d;
-        continue;
-      }
-      RayTarget r;
-      r.landmark = i;
-      r.view = static_cast<int>(v);
-      r.point = bp;
-      r.origin = view.Center();
-      r.direction = view.RayDirection(obs.head<2>());
-      const double confidence = obs.z() > 0 ? std::min(obs.z(), 1.0) : 1.0;
-      r.weight = confidence * (IsContour(i) ? options.contour_landmark_weight : 1.0);
-      data.rays.push_back(r);
-      ++views_per_landmark[i];
-    }
-  }
+  LandmarkData landmark_data =
+      CollectNonrigidData(input, rigid, rigid_world, few_points, binding_of, options);
+  NonrigidData& data = landmark_data.data;
   int silhouette_views = 0;
   for (const auto& view : input.views) silhouette_views += view.registered && view.HasSilhouette();
   std::optional<SilhouetteMatcher> silhouettes;
   if (silhouette_views > 0 && options.nonrigid.silhouette_weight > 0 && !few_points) {
-    std::vector<bool> use_vertex;
-    if (options.silhouette.region == "face") {
-      // Between the chin and the brows, along the model's chin-to-brow axis.
-      const auto position = [&](int ibug) -> std::optional<Eigen::Vector3d> {
-        if (!binding_of[ibug]) return std::nullopt;
-        return bound_point(*binding_of[ibug]).On(base.vertices);
-      };
-      Eigen::Vector3d brows = Eigen::Vector3d::Zero();
-      int num_brows = 0;
-      for (int i = 18; i <= 27; ++i) {
-        if (const auto p = position(i)) {
-          brows += *p;
-          ++num_brows;
-        }
-      }
-      const auto chin = position(9);
-      if (chin && num_brows > 0) {
-        brows /= num_brows;
-        const Eigen::Vector3d up = (brows - *chin).normalized();
-        const double low = up.dot(*chin), high = up.dot(brows);
-        use_vertex.resize(base.num_vertices());
-        for (int i = 0; i < base.num_vertices(); ++i) {
-          const double h = up.dot(base.vertices.row(i).transpose());
-          use_vertex[i] = h >= low && h <= high;
-        }
-      } else {
-        warn(
-            "calibrate.silhouette_region 'face' needs the chin (iBUG 9) and brow (18-27) "
-            "landmarks in the model's landmark map; using the whole outline");
-      }
-    }
+    std::vector<std::string> region_warnings;
+    std::vector<bool> use_vertex = SilhouetteVertices(input, binding_of, options, &region_warnings);
+    for (const std::string& w : region_warnings) warn(w);
     silhouettes.emplace(base.faces, input.views, options.silhouette, std::move(use_vertex));
     data.silhouette_rays = [&](const Vertices& current) { return silhouettes->Rays(current); };
   }
-  if (dropped_2d > 0) {
-    warn(std::to_string(dropped_2d) + " 2D landmarks lie more than " +
+  if (landmark_data.dropped_2d > 0) {
+    warn(std::to_string(landmark_data.dropped_2d) + " 2D landmarks lie more than " +
          Fmt(options.max_landmark_error_px) +
          " px from the aligned model and were ignored (detector failures?)");
   }
 
-  // 4. Non-rigid ICP.
-  const auto t_nonrigid = Clock::now();
-  Vertices calibrated_world = rigid_world;
-  Json diag_nonrigid = Json::object();
-  if (options.rigid_only) {
-    diag_nonrigid["skipped"] = "calibrate.rigid_only";
-  } else {
-    NonrigidOptions nonrigid = options.nonrigid;
-    if (options.landmark_noise_px > 0) {
-      const std::optional<double> noise = LandmarkNoisePx(input, options);
-      if (noise) {
-        const double trust = TrustOfLandmarkNoise(*noise, options.landmark_noise_px);
-        nonrigid.ray_weight *= trust;
-        nonrigid.landmark_weight *= trust;
-        diag_nonrigid["landmark_reprojection_median_px"] = *noise;
-        diag_nonrigid["landmark_trust"] = trust;
-        LogVerbose("calibrate: landmarks reproject to a median of " + Fmt(*noise) +
-                   " px across views: trust " + Fmt(trust) + ", ray weight " +
-                   Fmt(nonrigid.ray_weight) + ", 3D landmark weight " +
-                   Fmt(nonrigid.landmark_weight));
-      }
-    }
-    diag_nonrigid["ray_weight"] = nonrigid.ray_weight;
-    diag_nonrigid["landmark_weight"] = nonrigid.landmark_weight;
-    if (few_points) {
-      nonrigid.stiffness_schedule.resize(1);
-      nonrigid.displacement_stiffness_schedule.resize(1);
-    }
-    Mesh rigid_mesh{rigid_world, base.faces};
-    const NonrigidResult nr = DeformNonrigid(rigid_mesh, data, nonrigid);
-    for (const auto& w : nr.warnings) result.warnings.push_back(w);
-    calibrated_world = nr.vertices;
-    Json levels = Json::array();
-    for (const auto& l : nr.levels) {
-      levels.push_back({{"stiffness", l.stiffness},
-                        {"points", l.num_points},
-                        {"rms_points", l.rms_points},
-                        {"rms_landmarks", l.rms_landmarks},
-                        {"rms_rays", l.rms_rays},
-                        {"silhouette_rays", l.num_silhouette},
-                        {"rms_silhouette", l.rms_silhouette},
-                        {"flipped_fraction", l.flipped_fraction},
-                        {"accepted", l.accepted},
-                        {"seconds", l.seconds}});
-    }
-    diag_nonrigid["levels"] = levels;
-    diag_nonrigid["deformation"] = nonrigid.deformation;
-    diag_nonrigid["rounds"] = nr.rounds;
-    diag_nonrigid["factorizations"] = nr.factorizations;
-    diag_nonrigid["rays"] = data.rays.size();
-    if (data.silhouette_rays) {
-      // How far the outline of the rigid O and of C lie from the masks'.
-      Json silhouette = {{"views", silhouette_views}};
-      for (const auto& [key, mesh_vertices] :
-           {std::pair<const char*, const Vertices*>{"rigid", &rigid_world},
-            {"calibrated", &calibrated_world}}) {
-        SilhouetteMatchStats stats;
-        silhouettes->Rays(*mesh_vertices, &stats);
-        silhouette[key] = {{"rim_points", stats.rim_points},
-                           {"matched", stats.matched},
-                           {"rms_px", stats.rms_px},
-                           {"outline_samples", stats.outline_samples},
-                           {"outline_matched", stats.outline_matched},
-                           {"outline_rms_px", stats.outline_rms_px}};
-      }
-      diag_nonrigid["silhouette"] = silhouette;
-    }
-    diag_nonrigid["landmarks"] = data.landmarks.size();
-    diag_nonrigid["points"] = data.points.cols();
-  }
-  diag_nonrigid["seconds"] = SecondsSince(t_nonrigid);
+  // 4. Non-rigid registration.
+  NonrigidStep nonrigid =
+      RegisterNonrigidly(input, rigid_world, data, few_points,
+                         silhouettes ? &*silhouettes : nullptr, silhouette_views, options);
+  for (auto& w : nonrigid.warnings) result.warnings.push_back(std::move(w));
+  const Vertices& calibrated_world = nonrigid.calibrated_world;
+  Json& diag_nonrigid = nonrigid.diagnostics;
 
   // 5. Back to the model frame; diagnostics.
+  Similarity world_from_model = rigid.world_from_model;
   result.data_world_from_model = world_from_model;
   if (options.frame == "procrustes" && !options.rigid_only) {
     Similarity procrustes;
@@ -473,71 +641,23 @@ CalibrationResult Calibrate(const CalibrationInput& input, const CalibrateOption
   diag_nonrigid["displacement_mean_rel_height"] = displacement.mean() / height;
   diag_nonrigid["displacement_max_rel_height"] = displacement.maxCoeff() / height;
 
-  // Distance of every vertex of C to the data used (points and landmarks).
-  Eigen::Matrix3Xd data_points(3, head_points.cols() + inlier_pairs.size());
-  data_points << head_points, lm_world;
-  result.distance_to_data = Eigen::VectorXd::Zero(base.num_vertices());
-  {
-    const PointIndex index(data_points);
-    std::vector<int> idx;
-    std::vector<double> d2;
-    for (int i = 0; i < base.num_vertices(); ++i) {
-      index.Nearest(calibrated_world.row(i).transpose(), 1, &idx, &d2);
-      result.distance_to_data[i] = std::sqrt(d2[0]) / world_from_model.scale;
-    }
-  }
-  // Point-to-surface residual of the used points, after the rigid and the
-  // non-rigid step (model units).
-  auto surface_rms = [&](const Vertices& world_vertices) {
-    if (head_points.cols() == 0) return 0.0;
-    const SurfaceQuery query(world_vertices, base.faces);
-    std::vector<double> d;
-    for (int j = 0; j < head_points.cols(); ++j)
-      d.push_back(query.Closest(head_points.col(j)).distance);
-    std::sort(d.begin(), d.end());
-    d.resize(std::max<size_t>(1, static_cast<size_t>(0.9 * d.size())));
-    double s = 0;
-    for (double x : d) s += x * x;
-    return std::sqrt(s / d.size()) / world_from_model.scale;
-  };
-  const double rigid_rms = surface_rms(rigid_world);
-  const double final_rms = surface_rms(calibrated_world);
-
-  // Reprojection per view.
+  result.distance_to_data = DistanceToData(calibrated_world, rigid, world_from_model.scale);
+  const double rigid_rms = SurfaceRms(rigid_world, base.faces, head_points, world_from_model.scale);
+  const double final_rms =
+      SurfaceRms(calibrated_world, base.faces, head_points, world_from_model.scale);
+  result.reprojection = ViewReprojections(input, calibrated_world, rigid_world, binding_of);
   Json diag_views = Json::array();
-  for (const auto& view : input.views) {
-    if (!view.registered) continue;
-    ViewReprojection rep;
-    rep.name = view.name;
-    double sum = 0, sum_rigid = 0;
-    for (int i = 1; i <= kNumIbugLandmarks; ++i) {
-      if (!binding_of[i] || static_cast<int>(view.landmarks.size()) < i || !view.landmarks[i - 1]) {
-        continue;
-      }
-      const BoundPoint bp = bound_point(*binding_of[i]);
-      const Eigen::Vector3d x = bp.On(calibrated_world), x0 = bp.On(rigid_world);
-      if (view.ToCamera(x).z() <= 0) continue;
-      const Eigen::Vector2d obs = view.landmarks[i - 1]->head<2>();
-      const double e = (view.Project(x) - obs).norm();
-      const double e0 = (view.Project(x0) - obs).norm();
-      sum += e * e;
-      sum_rigid += e0 * e0;
-      rep.max_px = std::max(rep.max_px, e);
-      ++rep.num_landmarks;
-    }
-    if (rep.num_landmarks > 0) {
-      rep.rms_px = std::sqrt(sum / rep.num_landmarks);
-      rep.rigid_rms_px = std::sqrt(sum_rigid / rep.num_landmarks);
-    }
+  for (const ViewReprojection& rep : result.reprojection) {
     diag_views.push_back({{"name", rep.name},
                           {"landmarks", rep.num_landmarks},
                           {"rms_px", rep.rms_px},
                           {"max_px", rep.max_px},
                           {"rigid_rms_px", rep.rigid_rms_px}});
-    result.reprojection.push_back(rep);
   }
   int multi_view = 0;
-  for (int i = 1; i <= kNumIbugLandmarks; ++i) multi_view += views_per_landmark[i] >= 2 ? 1 : 0;
+  for (int i = 1; i <= kNumIbugLandmarks; ++i) {
+    multi_view += landmark_data.views_per_landmark[i] >= 2 ? 1 : 0;
+  }
   if (multi_view == 0 && !data.rays.empty()) {
     warn(
         "every 2D landmark was seen in one view only; depth comes from the 3D landmarks and "
@@ -548,8 +668,8 @@ CalibrationResult Calibrate(const CalibrationInput& input, const CalibrateOption
                         {"metric", input.metric},
                         {"frame", options.frame},
                         {"data_world_from_model", result.data_world_from_model.ToJson()},
-                        {"landmark_alignment", diag_landmarks},
-                        {"icp", diag_icp},
+                        {"landmark_alignment", rigid.landmarks_diagnostics},
+                        {"icp", rigid.icp_diagnostics},
                         {"nonrigid", diag_nonrigid},
                         {"surface_rms_rigid", rigid_rms},
                         {"surface_rms_calibrated", final_rms},
