@@ -92,49 +92,6 @@ TEST(EstimateSimilarityRobustTest, TooFewPairsIsAnError) {
   EXPECT_THROW(EstimateSimilarityRobust(two, two, 0.0, {}), StageError);
 }
 
-TEST(PointIndexTest, MatchesBruteForce) {
-  std::mt19937 rng(3);
-  const Eigen::Matrix3Xd points = RandomPoints(500, 1.0, &rng);
-  const PointIndex index(points);
-  const Eigen::Matrix3Xd queries = RandomPoints(50, 1.2, &rng);
-  std::vector<int> idx;
-  std::vector<double> d2;
-  for (int q = 0; q < queries.cols(); ++q) {
-    index.Nearest(queries.col(q), 3, &idx, &d2);
-    ASSERT_EQ(idx.size(), 3u);
-    Eigen::Index best;
-    const double brute =
-        (points.colwise() - queries.col(q)).colwise().squaredNorm().minCoeff(&best);
-    EXPECT_EQ(idx[0], best);
-    EXPECT_NEAR(d2[0], brute, kTight);
-    EXPECT_LE(d2[0], d2[1]);
-  }
-}
-
-TEST(ClosestPointOnTriangleTest, MatchesDenseSampling) {
-  std::mt19937 rng(4);
-  const Eigen::Vector3d a(0, 0, 0), b(1, 0.1, 0), c(0.2, 1, 0.3);
-  for (int trial = 0; trial < 30; ++trial) {
-    const Eigen::Vector3d p = RandomPoints(1, 1.5, &rng).col(0);
-    Eigen::Vector3d bary;
-    const Eigen::Vector3d q = ClosestPointOnTriangle(p, a, b, c, &bary);
-    EXPECT_NEAR(bary.sum(), 1.0, kTight);
-    EXPECT_GE(bary.minCoeff(), -kTight);
-    EXPECT_LT((bary[0] * a + bary[1] * b + bary[2] * c - q).norm(), kTight);
-    double best = 1e300;
-    const int steps = 200;
-    for (int i = 0; i <= steps; ++i) {
-      for (int j = 0; i + j <= steps; ++j) {
-        const double u = double(i) / steps, v = double(j) / steps;
-        best = std::min(best, (a + u * (b - a) + v * (c - a) - p).norm());
-      }
-    }
-    // The sampled minimum can only be larger, by at most the sample spacing.
-    EXPECT_LE((q - p).norm(), best + kTight);
-    EXPECT_GE((q - p).norm(), best - 0.01);
-  }
-}
-
 TEST(TrimmedIcpTest, RefinesAPerturbedPoseOnAPointCloud) {
   // A bumpy open surface (height field), sampled densely with noise.
   const int n = 40;

@@ -7,6 +7,7 @@ add_library(headfit_core
   log.cc
   markup.cc
   mesh.cc
+  mesh_query.cc
   parallel.cc
 )
 target_include_directories(headfit_core PUBLIC ${PROJECT_SOURCE_DIR})
@@ -26,5 +27,6 @@ if(HEADFIT_BUILD_TESTS)
 endif()
 
 headfit_add_test(NAME core_test
-  SOURCES config_test.cc data_dir_test.cc file_util_test.cc mesh_test.cc interrupt_test.cc markup_test.cc parallel_test.cc
+  SOURCES config_test.cc data_dir_test.cc file_util_test.cc mesh_test.cc mesh_query_test.cc
+          interrupt_test.cc markup_test.cc parallel_test.cc
   LIBS headfit_core)

@@ -9,104 +9,13 @@
 #include <unordered_map>
 
 #include "core/error.h"
+#include "core/mesh_query.h"
 #include "render/camera.h"
 
 namespace headfit {
 namespace {
 
 using Eigen::Vector3d;
-
-// Closest point on triangle abc to p (Ericson, Real-Time Collision
-// Detection, 5.1.5), returned as a distance.
-double PointTriangleDistance(const Vector3d& p, const Vector3d& a, const Vector3d& b,
-                             const Vector3d& c) {
-  const Vector3d ab = b - a, ac = c - a, ap = p - a;
-  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
-  if (d1 <= 0 && d2 <= 0) return (p - a).norm();
-  const Vector3d bp = p - b;
-  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
-  if (d3 >= 0 && d4 <= d3) return (p - b).norm();
-  const double vc = d1 * d4 - d3 * d2;
-  if (vc <= 0 && d1 >= 0 && d3 <= 0) return (p - (a + d1 / (d1 - d3) * ab)).norm();
-  const Vector3d cp = p - c;
-  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
-  if (d6 >= 0 && d5 <= d6) return (p - c).norm();
-  const double vb = d5 * d2 - d1 * d6;
-  if (vb <= 0 && d2 >= 0 && d6 <= 0) return (p - (a + d2 / (d2 - d6) * ac)).norm();
-  const double va = d3 * d6 - d5 * d4;
-  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
-    return (p - (b + (d4 - d3) / ((d4 - d3) + (d5 - d6)) * (c - b))).norm();
-  }
-  const double denom = 1.0 / (va + vb + vc);
-  return (p - (a + ab * (vb * denom) + ac * (vc * denom))).norm();
-}
-
-// A uniform grid of triangle bounding boxes for nearest-surface queries.
-class TriangleGrid {
- public:
-  explicit TriangleGrid(const Mesh& mesh) : mesh_(mesh) {
-    lo_ = mesh.vertices.colwise().minCoeff().transpose();
-    const Vector3d hi = mesh.vertices.colwise().maxCoeff().transpose();
-    cell_ = std::max(2.0 * MeanEdgeLength(mesh), 1e-9);
-    for (int k = 0; k < 3; ++k) {
-      dims_[k] = std::max(1, static_cast<int>(std::ceil((hi[k] - lo_[k]) / cell_)) + 1);
-    }
-    for (int f = 0; f < mesh.num_faces(); ++f) {
-      Vector3d a = mesh.vertices.row(mesh.faces(f, 0)).transpose(), b = a;
-      for (int k = 1; k < 3; ++k) {
-        a = a.cwiseMin(mesh.vertices.row(mesh.faces(f, k)).transpose());
-        b = b.cwiseMax(mesh.vertices.row(mesh.faces(f, k)).transpose());
-      }
-      const Eigen::Vector3i c0 = CellOf(a), c1 = CellOf(b);
-      for (int x = c0[0]; x <= c1[0]; ++x)
-        for (int y = c0[1]; y <= c1[1]; ++y)
-          for (int z = c0[2]; z <= c1[2]; ++z) cells_[Key(x, y, z)].push_back(f);
-    }
-  }
-
-  double Distance(const Vector3d& p) const {
-    const Eigen::Vector3i c = CellOf(p);
-    double best = std::numeric_limits<double>::infinity();
-    const int max_ring = std::max({dims_[0], dims_[1], dims_[2]});
-    for (int ring = 0; ring <= max_ring; ++ring) {
-      // Every point within ring * cell of p lies in the searched cube.
-      if (best <= (ring - 1) * cell_) break;
-      for (int x = c[0] - ring; x <= c[0] + ring; ++x)
-        for (int y = c[1] - ring; y <= c[1] + ring; ++y)
-          for (int z = c[2] - ring; z <= c[2] + ring; ++z) {
-            if (std::max({std::abs(x - c[0]), std::abs(y - c[1]), std::abs(z - c[2])}) != ring)
-              continue;
-            const auto it = cells_.find(Key(x, y, z));
-            if (it == cells_.end()) continue;
-            for (int f : it->second) {
-              best = std::min(
-                  best, PointTriangleDistance(p, mesh_.vertices.row(mesh_.faces(f, 0)).transpose(),
-                                              mesh_.vertices.row(mesh_.faces(f, 1)).transpose(),
-                                              mesh_.vertices.row(mesh_.faces(f, 2)).transpose()));
-            }
-          }
-    }
-    return best;
-  }
-
- private:
-  Eigen::Vector3i CellOf(const Vector3d& p) const {
-    Eigen::Vector3i c;
-    for (int k = 0; k < 3; ++k) {
-      c[k] = std::clamp(static_cast<int>(std::floor((p[k] - lo_[k]) / cell_)), 0, dims_[k] - 1);
-    }
-    return c;
-  }
-  int64_t Key(int x, int y, int z) const {
-    return (static_cast<int64_t>(x) * dims_[1] + y) * dims_[2] + z;
-  }
-
-  const Mesh& mesh_;
-  Vector3d lo_;
-  double cell_;
-  int dims_[3];
-  std::unordered_map<int64_t, std::vector<int>> cells_;
-};
 
 // Face / side / back by position in the model frame: "face" is in front of
 // the head centre and inside the landmarks' frontal bounding box (grown by
@@ -159,7 +68,8 @@ Json Rmse(double sum_sq, double count) {
 // and the rest ("along": vertices slid over the surface, which photos pin
 // only at the landmarks). Fills result[prefix + "_aligned_rmse_rel_face"]
 // and its "_across" / "_along" parts.
-void EvaluateAlignedFace(const Mesh& mesh, const Mesh& truth, const TriangleGrid& truth_surface,
+void EvaluateAlignedFace(const Mesh& mesh, const Mesh& truth,
+                         const ExactSurfaceDistance& truth_surface,
                          const std::vector<int>& face_vertices, double head_height,
                          const std::string& prefix, Json& result) {
   const int n = static_cast<int>(face_vertices.size());
@@ -200,7 +110,7 @@ void EvaluateMesh(const Mesh& mesh, const std::string& prefix, const Mesh& truth
   // from it, whatever their placement along it. The per-vertex figure also
   // counts vertices slid along the surface, which photos only pin at the
   // landmarks; the gap between the two is that sliding.
-  std::optional<TriangleGrid> surface;
+  std::optional<ExactSurfaceDistance> surface;
   if (per_vertex && truth.num_faces() > 0) surface.emplace(truth);
   double surface_sum = 0.0, surface_face_sum = 0.0, surface_face_count = 0.0;
   double sum = 0.0, count = 0.0, wsum = 0.0, wtotal = 0.0, max_err = 0.0;
@@ -326,7 +236,7 @@ std::vector<double> DistancesToTruth(const Mesh& query, const Mesh& truth, std::
   }
   if (method) *method = "point-to-surface";
   if (truth.num_faces() == 0) throw InputError("eval: truth.obj has no faces");
-  const TriangleGrid grid(truth);
+  const ExactSurfaceDistance grid(truth);
   for (int v = 0; v < query.num_vertices(); ++v) {
     distances[v] = grid.Distance(query.vertices.row(v).transpose());
   }
