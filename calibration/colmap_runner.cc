@@ -40,6 +40,15 @@ int ColmapModelId(const std::string& model) {
   throw InputError("COLMAP camera model '" + model + "' is not supported");
 }
 
+// The one adapter of COLMAP's database: every read and write below goes
+// through it. It knows the schema of COLMAP 3.6 to 3.8 (Debian 12 ships 3.8,
+// which writes PRAGMA user_version 3800): images with their prior_q/prior_t
+// columns, two_view_geometries with F, E, H, qvec and tvec. COLMAP 3.9
+// (user_version 3900) moved the priors to a table of their own, so a newer
+// database is refused by name instead of half-read. 0 = a database written
+// without a version (older COLMAP, or by hand in the tests).
+constexpr int kNewestColmapSchema = 3899;
+
 struct Database {
   explicit Database(const std::filesystem::path& path, bool write) : path_(path) {
     const int flags = write ? SQLITE_OPEN_READWRITE : SQLITE_OPEN_READONLY;
@@ -48,6 +57,27 @@ struct Database {
       sqlite3_close(db_);
       throw StageError("cannot open COLMAP database " + path.string() + ": " + message);
     }
+    const int version = UserVersion();
+    if (version > kNewestColmapSchema) {
+      sqlite3_close(db_);
+      db_ = nullptr;
+      throw StageError("COLMAP database " + path.string() + " has schema version " +
+                       std::to_string(version) +
+                       " (PRAGMA user_version); headfit reads and writes COLMAP 3.6-3.8's "
+                       "(up to " +
+                       std::to_string(kNewestColmapSchema) +
+                       "): run Debian 12's colmap 3.8, or set reconstruct.colmap to one");
+    }
+  }
+  int UserVersion() {
+    sqlite3_stmt* statement = nullptr;
+    int version = 0;
+    if (sqlite3_prepare_v2(db_, "PRAGMA user_version", -1, &statement, nullptr) == SQLITE_OK &&
+        sqlite3_step(statement) == SQLITE_ROW) {
+      version = sqlite3_column_int(statement, 0);
+    }
+    sqlite3_finalize(statement);
+    return version;
   }
   ~Database() { sqlite3_close(db_); }
   Database(const Database&) = delete;

@@ -130,6 +130,39 @@ TEST(ColmapTracksTest, MissingImageIsAStageError) {
   EXPECT_THROW(AppendColmapTracks(path, points), StageError);
 }
 
+// A newer COLMAP's database (3.9 moved the pose priors out of images) is
+// refused by its schema version, naming the file, before anything is read
+// or written; 3.8's own version is accepted.
+TEST(ColmapDatabaseTest, SchemaNewerThanColmap38IsRefusedByName) {
+  const auto dir = testing::MakeTempDir("colmap-schema");
+  const auto path = dir / "database.db";
+  {
+    Db db(path);
+    CreateTables(&db);
+    db.Exec("PRAGMA user_version = 3900");
+  }
+  std::map<int, std::vector<std::optional<Eigen::Vector2d>>> points;
+  points[1] = {Eigen::Vector2d(1, 2)};
+  try {
+    AppendColmapTracks(path, points);
+    FAIL() << "expected StageError";
+  } catch (const StageError& e) {
+    const std::string message = e.what();
+    EXPECT_NE(message.find(path.string()), std::string::npos) << message;
+    EXPECT_NE(message.find("schema version 3900"), std::string::npos) << message;
+    EXPECT_NE(message.find("3.6-3.8"), std::string::npos) << message;
+  }
+  {
+    Db db(path);
+    db.Exec("PRAGMA user_version = 3800");
+  }
+  try {
+    AppendColmapTracks(path, points);
+  } catch (const StageError& e) {
+    EXPECT_EQ(std::string(e.what()).find("schema version"), std::string::npos) << e.what();
+  }
+}
+
 // COLMAP 3.8's cameras and images tables (the columns the sharing reads).
 void CreateCameraTables(Db* db) {
   db->Exec(
