@@ -29,7 +29,7 @@ add_library(headfit_pipeline
 target_include_directories(headfit_pipeline PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(headfit_pipeline
   PUBLIC headfit_core headfit_models
-  PRIVATE headfit_refinement headfit_fitting headfit_render headfit_calibration headfit_calibrate
+  PRIVATE headfit_refinement headfit_evaluation headfit_fitting headfit_render headfit_calibration headfit_calibrate
           CLI11::CLI11 headfit_image_codec opencv_core opencv_imgproc Threads::Threads
           PkgConfig::LIBEXIF TIFF::TIFF)  # image_info.cc
 

@@ -14,7 +14,7 @@
 #include "pipeline/quality.h"
 #include "pipeline/workspace.h"
 #include "pipeline/stage.h"
-#include "render/evaluation.h"
+#include "evaluation/evaluation.h"
 
 namespace headfit {
 namespace {

@@ -14,7 +14,6 @@ target_link_libraries(headfit_image_codec
 add_library(headfit_render
   appearance.cc
   camera.cc
-  evaluation.cc
   noise.cc
   overlay.cc
   rasterizer.cc
@@ -37,7 +36,7 @@ add_library(headfit_render_testing STATIC test_head_model.cc)
 target_link_libraries(headfit_render_testing PUBLIC headfit_models)
 
 headfit_add_test(NAME render_test
-  SOURCES rasterizer_test.cc renderer_test.cc synth_test.cc evaluation_test.cc
+  SOURCES rasterizer_test.cc renderer_test.cc synth_test.cc
     tga_test.cc texture_test.cc camera_test.cc image_codec_test.cc
   # dlib: a JPEG encoder independent of the codec; zlib: hand-built PNGs.
   LIBS headfit_render headfit_render_testing dlib::dlib ZLIB::ZLIB)

@@ -17,8 +17,8 @@
 // into *_aligned_across_* along the truth's normals and *_aligned_along_*
 // over its surface), and "missing": messages for absent stage outputs, whose
 // figures are null rather than guessed.
-#ifndef HEADFIT_RENDER_EVALUATION_H_
-#define HEADFIT_RENDER_EVALUATION_H_
+#ifndef HEADFIT_EVALUATION_EVALUATION_H_
+#define HEADFIT_EVALUATION_EVALUATION_H_
 
 #include <filesystem>
 #include <vector>
@@ -57,4 +57,4 @@ std::filesystem::path ResolveTruthModel(const std::filesystem::path& truth_json)
 
 }  // namespace headfit
 
-#endif  // HEADFIT_RENDER_EVALUATION_H_
+#endif  // HEADFIT_EVALUATION_EVALUATION_H_
