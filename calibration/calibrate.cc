@@ -89,10 +89,7 @@ void CalibrateOptions::Check() const {
 }
 
 CalibrateOptions CalibrateOptions::FromConfig(const Config& config) {
-  CalibrateOptions o;
-  Schema().Read(config, &o);
-  o.Check();
-  return o;
+  return ReadOptions<CalibrateOptions>(config);
 }
 
 // ---- the calibration ------------------------------------------------------

@@ -96,10 +96,7 @@ const OptionSchema<GuidedLandmarksOptions>& GuidedLandmarksOptions::Schema() {
 }
 
 GuidedLandmarksOptions GuidedLandmarksOptions::FromConfig(const Config& config) {
-  GuidedLandmarksOptions options;
-  Schema().Read(config, &options);
-  options.Check();
-  return options;
+  return ReadOptions<GuidedLandmarksOptions>(config);
 }
 
 void GuidedLandmarksOptions::Check() const { Schema().CheckValues(*this); }

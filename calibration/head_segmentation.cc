@@ -199,10 +199,7 @@ const OptionSchema<HeadSegmentationOptions>& HeadSegmentationOptions::Schema() {
 }
 
 HeadSegmentationOptions HeadSegmentationOptions::FromConfig(const Config& config) {
-  HeadSegmentationOptions options;
-  Schema().Read(config, &options);
-  options.Check();
-  return options;
+  return ReadOptions<HeadSegmentationOptions>(config);
 }
 
 cv::Mat SegmentHead(const cv::Mat& image, const ImageLandmarks& landmarks,

@@ -289,10 +289,7 @@ const OptionSchema<LandmarksOptions>& LandmarksOptions::Schema() {
 }
 
 LandmarksOptions LandmarksOptions::FromConfig(const Config& config) {
-  LandmarksOptions options;
-  Schema().Read(config, &options);
-  options.Check();
-  return options;
+  return ReadOptions<LandmarksOptions>(config);
 }
 
 }  // namespace headfit

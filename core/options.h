@@ -357,6 +357,16 @@ OptionSchema<Options>& OptionSchema<Options>::Nested(Access access, const Option
   return *this;
 }
 
+// An XxxOptions read from `config` by its Schema() and checked: the body of
+// every FromConfig().
+template <typename Options>
+Options ReadOptions(const Config& config) {
+  Options options;
+  Options::Schema().Read(config, &options);
+  options.Check();
+  return options;
+}
+
 // configs/default.yaml as the schemas declare it: `header` (comment lines),
 // then per section (in the order of first appearance in `lists`) each
 // option's documentation as a comment and its default.

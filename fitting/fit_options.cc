@@ -91,11 +91,6 @@ void FitOptions::Check() const {
               "needs fit.estimate_pose: true");
 }
 
-FitOptions FitOptions::FromConfig(const Config& config) {
-  FitOptions o;
-  Schema().Read(config, &o);
-  o.Check();
-  return o;
-}
+FitOptions FitOptions::FromConfig(const Config& config) { return ReadOptions<FitOptions>(config); }
 
 }  // namespace headfit

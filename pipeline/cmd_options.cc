@@ -33,9 +33,8 @@ int RunOptionsCommand(const Args& args) {
     if (!section.empty() && list->section() != section) continue;
     found = true;
     if (list->section() != current) {
+      std::cout << (current.empty() ? "" : "\n") << list->section() << ":\n";
       current = list->section();
-      std::cout << (current == AllOptionSchemas().front()->section() ? "" : "\n") << current
-                << ":\n";
     }
     for (const OptionInfo& info : list->Describe()) {
       std::cout << "  " << current << "." << info.key << " = " << info.default_value.dump();

@@ -60,10 +60,7 @@ const OptionSchema<RefineOptions>& RefineOptions::Schema() {
 void RefineOptions::Check() const { Schema().CheckValues(*this); }
 
 RefineOptions RefineOptions::FromConfig(const Config& config) {
-  RefineOptions o;
-  Schema().Read(config, &o);
-  o.Check();
-  return o;
+  return ReadOptions<RefineOptions>(config);
 }
 
 CalibrateOptions RefinementCalibrateOptions(CalibrateOptions calibrate,

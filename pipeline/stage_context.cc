@@ -102,10 +102,7 @@ std::filesystem::path StageContext::UpstreamOutput(const std::string& upstream_s
 }
 
 ModelOptions ModelOptionsFromConfig(const Config& config) {
-  ModelOptions options;
-  ModelOptions::Schema().Read(config, &options);
-  options.Check();
-  return options;
+  return ReadOptions<ModelOptions>(config);
 }
 
 void CheckAllStageOptions(const Config& config) {

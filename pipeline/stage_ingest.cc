@@ -58,10 +58,7 @@ struct IngestOptions {
     return schema;
   }
   static IngestOptions FromConfig(const Config& config) {
-    IngestOptions options;
-    Schema().Read(config, &options);
-    options.Check();
-    return options;
+    return ReadOptions<IngestOptions>(config);
   }
   void Check() const { Schema().CheckValues(*this); }
 };

@@ -53,10 +53,7 @@ struct ReportOptions {
     return schema;
   }
   static ReportOptions FromConfig(const Config& config) {
-    ReportOptions options;
-    Schema().Read(config, &options);
-    options.Check();
-    return options;
+    return ReadOptions<ReportOptions>(config);
   }
   void Check() const { Schema().CheckValues(*this); }
 };
