@@ -110,7 +110,8 @@ TEST(MeshQueryTest, SurfaceQueriesMatchBruteForce) {
   const ExactSurfaceDistance exact(sphere);
   std::mt19937 rng(5);
   std::uniform_real_distribution<double> radius(0.95, 1.05);
-  for (const Eigen::Vector3d& direction : RandomPoints(40, 1.0, &rng).colwise()) {
+  const Eigen::Matrix3Xd directions = RandomPoints(40, 1.0, &rng);
+  for (const Eigen::Vector3d& direction : directions.colwise()) {
     const Eigen::Vector3d p = radius(rng) * direction.normalized();
     const double brute = BruteForceDistance(sphere, p);
     const SurfacePoint closest = near_query.Closest(p);
@@ -119,7 +120,8 @@ TEST(MeshQueryTest, SurfaceQueriesMatchBruteForce) {
     EXPECT_NEAR(exact.Distance(p), brute, kTight);
   }
   // Far from the surface (the evaluation of a poor fit): still exact.
-  for (const Eigen::Vector3d& p : RandomPoints(20, 4.0, &rng).colwise()) {
+  const Eigen::Matrix3Xd far_points = RandomPoints(20, 4.0, &rng);
+  for (const Eigen::Vector3d& p : far_points.colwise()) {
     EXPECT_NEAR(exact.Distance(p), BruteForceDistance(sphere, p), kTight);
   }
 }

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <opencv2/core.hpp>
 
+#include "core/config.h"
 #include "core/file_util.h"
 #include "core/testing.h"
 #include "render/image_codec.h"
@@ -34,12 +35,29 @@ TEST(CliTest, HelpListsEveryCommandAndEachCommandHasHelp) {
   const auto top = RunHeadfit("--help");
   EXPECT_EQ(top.exit_code, 0);
   for (const char* command : {"run", "ingest", "landmarks", "reconstruct", "calibrate", "fit",
-                              "report", "model", "synth", "eval"}) {
+                              "report", "model", "synth", "eval", "options"}) {
     EXPECT_NE(top.output.find(std::string("  ") + command), std::string::npos) << command;
     const auto help = RunHeadfit(std::string(command) + " --help");
     EXPECT_EQ(help.exit_code, 0) << command << ": " << help.output;
     EXPECT_NE(help.output.find("sage"), std::string::npos) << command << ": " << help.output;
   }
+}
+
+// Every option with its default, valid values and meaning; --yaml writes
+// the shipped defaults exactly.
+TEST(CliTest, OptionsListsEveryOptionAndWritesTheDefaults) {
+  const auto yaml = RunHeadfit("options --yaml");
+  EXPECT_EQ(yaml.exit_code, 0);
+  EXPECT_EQ(yaml.output, ReadFileToString(DefaultConfigPath()));
+  const auto fit = RunHeadfit("options fit");
+  EXPECT_EQ(fit.exit_code, 0);
+  EXPECT_NE(fit.output.find("fit.tangential_weight = 0.01  (in [0, 1])"), std::string::npos)
+      << fit.output;
+  EXPECT_EQ(fit.output.find("calibrate."), std::string::npos) << fit.output;
+  const auto unknown = RunHeadfit("options nosuch");
+  EXPECT_EQ(unknown.exit_code, 1);
+  EXPECT_EQ(CountLines(unknown.output), 1) << unknown.output;
+  EXPECT_NE(unknown.output.find("nosuch"), std::string::npos) << unknown.output;
 }
 
 TEST(CliTest, ErrorsAreOneLineWithNonZeroExit) {
