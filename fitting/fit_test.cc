@@ -258,8 +258,12 @@ TEST(FitTest, BlackBoxWithSteppedOutputStopsNearTheOptimum) {
   const QuantisedModel model(*inner, 2e-3);
   const Eigen::VectorXd truth = RandomAlpha(model.NumParams(), 29);
   const Vertices c = WithNoise(inner->Evaluate(truth), 0.2, 4);
+  // The black box's stepped output on its own: one Euclidean pass, no scale
+  // (the second, tangential pass and the scale would meet the steps again).
   FitOptions options;
-  options.estimate_pose = true;
+  options.estimate_scale = false;
+  options.tangential_weight = 1.0;
+  options.landmark_share = 0.0;
   const FitResult r = FitModel(model, c, options);
   EXPECT_LT(r.model_evaluations, 20 * (model.NumParams() + 1)) << r.termination;
   EXPECT_LT(MaxError(r.alpha, truth), 0.02);
