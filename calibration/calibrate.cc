@@ -731,22 +731,8 @@ Eigen::Matrix3Xd ReadPlyPoints(const std::filesystem::path& path) {
 
 std::vector<CalibrationView> ReadViews(const std::filesystem::path& cameras_json,
                                        const std::filesystem::path& landmarks_json, bool* metric) {
-  const std::string source = cameras_json.string();
-  const Json cameras = ReadJsonFile(cameras_json);
-  if (!cameras.contains("images") || !cameras["images"].is_object()) {
-    throw InputError(source + ": no \"images\" object");
-  }
-  if (metric) {
-    *metric = false;
-    if (cameras.contains("scale") && cameras["scale"].is_object()) {
-      const Json& s = cameras["scale"];
-      if (s.contains("metric") && s["metric"].is_boolean()) {
-        *metric = s["metric"].get<bool>();
-      } else if (s.contains("method") && s["method"].is_string()) {
-        *metric = s["method"].get<std::string>() != "free";
-      }
-    }
-  }
+  const CamerasFile cameras = ReadCamerasFile(cameras_json);
+  if (metric) *metric = cameras.Metric();
   Json landmarks = Json::object();
   if (!landmarks_json.empty()) {
     const Json all = ReadJsonFile(landmarks_json);
@@ -757,38 +743,22 @@ std::vector<CalibrationView> ReadViews(const std::filesystem::path& cameras_json
   }
   std::vector<CalibrationView> views;
   try {
-    for (const auto& [name, entry] : cameras["images"].items()) {
+    for (const auto& [name, entry] : cameras.images) {
       CalibrationView v;
       v.name = name;
-      v.registered = entry.value("registered", false);
+      v.registered = entry.registered;
       if (v.registered) {
-        v.fx = entry.at("fx").get<double>();
-        v.fy = entry.at("fy").get<double>();
-        v.cx = entry.at("cx").get<double>();
-        v.cy = entry.at("cy").get<double>();
-        v.width = entry.value("width", 0);
-        v.height = entry.value("height", 0);
-        if (entry.contains("distortion") && entry["distortion"].is_object()) {
-          const Json& d = entry["distortion"];
-          v.k1 = d.value("k1", 0.0);
-          v.k2 = d.value("k2", 0.0);
-          v.p1 = d.value("p1", 0.0);
-          v.p2 = d.value("p2", 0.0);
-        }
-        const Json& m = entry.at("camera_from_world");
-        if (!m.is_array() || m.size() != 4) {
-          throw InputError(source + ": image '" + name + "': camera_from_world must be 4 rows");
-        }
-        for (int r = 0; r < 4; ++r) {
-          if (!m[r].is_array() || m[r].size() != 4) {
-            throw InputError(source + ": image '" + name + "': camera_from_world row " +
-                             std::to_string(r) + " must have 4 numbers");
-          }
-          for (int c = 0; c < 4; ++c) v.camera_from_world(r, c) = m[r][c].get<double>();
-        }
-        if (!(v.fx > 0 && v.fy > 0) || !v.camera_from_world.allFinite()) {
-          throw InputError(source + ": image '" + name + "': bad intrinsics or pose");
-        }
+        v.fx = entry.fx;
+        v.fy = entry.fy;
+        v.cx = entry.cx;
+        v.cy = entry.cy;
+        v.width = entry.width;
+        v.height = entry.height;
+        v.k1 = entry.k1;
+        v.k2 = entry.k2;
+        v.p1 = entry.p1;
+        v.p2 = entry.p2;
+        v.camera_from_world = entry.camera_from_world;
       }
       v.landmarks.assign(kNumIbugLandmarks, std::nullopt);
       if (landmarks.contains(name) && landmarks[name].contains("landmarks") &&
@@ -807,46 +777,13 @@ std::vector<CalibrationView> ReadViews(const std::filesystem::path& cameras_json
       views.push_back(v);
     }
   } catch (const Json::exception& e) {
-    throw InputError(source + ": " + e.what());
+    throw InputError(landmarks_json.string() + ": " + e.what());
   }
   return views;
 }
 
 std::vector<std::optional<Eigen::Vector3d>> ReadLandmarks3d(const std::filesystem::path& path) {
-  const std::string source = path.string();
-  const Json json = ReadJsonFile(path);
-  const Json& list = json.contains("landmarks") ? json["landmarks"] : json;
-  if (!list.is_array()) throw InputError(source + ": no \"landmarks\" array");
-  std::vector<std::optional<Eigen::Vector3d>> out(kNumIbugLandmarks);
-  try {
-    for (size_t k = 0; k < list.size(); ++k) {
-      const Json& e = list[k];
-      int ibug = static_cast<int>(k) + 1;
-      const Json* xyz = &e;
-      if (e.is_object()) {
-        ibug = e.value("ibug", ibug);
-        xyz = &e.at("xyz");
-      }
-      if (ibug < 1 || ibug > kNumIbugLandmarks) {
-        throw InputError(source + ": landmark " + std::to_string(k) + " has iBUG index " +
-                         std::to_string(ibug) + " outside 1..68");
-      }
-      if (xyz->is_null()) continue;
-      if (!xyz->is_array() || xyz->size() != 3) {
-        throw InputError(source + ": landmark " + std::to_string(ibug) +
-                         ": xyz must be 3 numbers or null");
-      }
-      const Eigen::Vector3d p((*xyz)[0].get<double>(), (*xyz)[1].get<double>(),
-                              (*xyz)[2].get<double>());
-      if (!p.allFinite()) {
-        throw InputError(source + ": landmark " + std::to_string(ibug) + " is not finite");
-      }
-      out[ibug - 1] = p;
-    }
-  } catch (const Json::exception& e) {
-    throw InputError(source + ": " + e.what());
-  }
-  return out;
+  return ReadLandmarks3dFile(path).Positions();
 }
 
 }  // namespace headfit

@@ -5,6 +5,7 @@ add_library(headfit_calibrate
   ${CMAKE_CURRENT_LIST_DIR}/calibrate.cc
   ${CMAKE_CURRENT_LIST_DIR}/nonrigid.cc
   ${CMAKE_CURRENT_LIST_DIR}/oracle.cc
+  ${CMAKE_CURRENT_LIST_DIR}/reconstruct_files.cc
   ${CMAKE_CURRENT_LIST_DIR}/rigid_alignment.cc
   ${CMAKE_CURRENT_LIST_DIR}/silhouette.cc
   ${CMAKE_CURRENT_LIST_DIR}/view.cc
@@ -30,6 +31,7 @@ headfit_add_test(NAME calibrate_test
           ${CMAKE_CURRENT_LIST_DIR}/calibrate_test.cc
           ${CMAKE_CURRENT_LIST_DIR}/silhouette_test.cc
           ${CMAKE_CURRENT_LIST_DIR}/oracle_test.cc
+          ${CMAKE_CURRENT_LIST_DIR}/reconstruct_files_test.cc
   LIBS headfit_calibrate)
 
 # Non-rigid accuracy on a synthetic head: several seconds. (headfit_calibration,

@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "calibration/nonrigid.h"
+#include "calibration/reconstruct_files.h"
 #include "calibration/rigid_alignment.h"
 #include "calibration/silhouette.h"
 #include "calibration/view.h"
@@ -146,7 +147,8 @@ std::optional<double> MedianLandmarkReprojectionPx(
 // landmark is seen in two views.
 double LandmarkTrust(const CalibrationInput& input, const CalibrateOptions& options);
 
-// landmarks3d.json: 68 entries (index = iBUG - 1), nullopt where missing.
+// landmarks3d.json's positions (ReadLandmarks3dFile(path).Positions()): 68
+// entries (index = iBUG - 1), nullopt where missing.
 std::vector<std::optional<Eigen::Vector3d>> ReadLandmarks3d(const std::filesystem::path& path);
 
 }  // namespace headfit

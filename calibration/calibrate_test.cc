@@ -161,9 +161,12 @@ TEST(ReadViewsTest, ReadsCamerasLandmarksAndScale) {
   const auto dir = testing::MakeTempDir("calibrate_views");
   WriteJsonFile(
       dir / "cameras.json",
-      Json{{"images",
+      Json{{"format", "headfit-cameras/1"},
+           {"images",
             {{"a.jpg",
               {{"registered", true},
+               {"width", 640},
+               {"height", 480},
                {"fx", 1000.0},
                {"fy", 1000.0},
                {"cx", 320.0},
@@ -189,7 +192,8 @@ TEST(ReadViewsTest, ReadsCamerasLandmarksAndScale) {
 
   WriteJsonFile(
       dir / "landmarks3d.json",
-      Json{{"landmarks", {{{"ibug", 1}, {"xyz", {1, 2, 3}}}, {{"ibug", 2}, {"xyz", nullptr}}}}});
+      Json{{"format", "headfit-landmarks3d/1"},
+           {"landmarks", {{{"ibug", 1}, {"xyz", {1, 2, 3}}}, {{"ibug", 2}, {"xyz", nullptr}}}}});
   const auto l3 = ReadLandmarks3d(dir / "landmarks3d.json");
   ASSERT_EQ(l3.size(), 68u);
   EXPECT_EQ(*l3[0], Eigen::Vector3d(1, 2, 3));

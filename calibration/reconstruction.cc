@@ -909,47 +909,43 @@ nlohmann::json Reconstruct(const ImageSet& images,
   LogInfo("reconstruct: scale '" + scale.method + "' = " + FormatDouble(s) +
           (scale.metric ? " (world in mm)" : " (arbitrary units)"));
 
-  Json cameras_json = Json::object();
+  CamerasFile cameras_file;
+  cameras_file.mode = known_rig ? "known-rig" : "sfm";
   for (const auto& photo : images.images) {
+    CameraEntry& entry = cameras_file.images[photo.name];
     const auto it = registered.find(photo.name);
-    if (it == registered.end()) {
-      cameras_json[photo.name] = {{"registered", false}};
-      continue;
-    }
+    if (it == registered.end()) continue;  // registered = false
     const CameraIntrinsics& k = it->second.intrinsics;
     const Eigen::Matrix4d camera_from_world = ScaleCameraFromWorld(it->second.camera_from_world, s);
-    const Eigen::Vector3d centre = RigidInverse(camera_from_world).topRightCorner<3, 1>();
     const ColmapImage* image = model.FindImage(colmap_name_of[photo.name]);
     const ColmapCamera& camera = model.cameras.at(image->camera_id);
-    cameras_json[photo.name] = {
-        {"registered", true},
-        {"width", k.width},
-        {"height", k.height},
-        {"fx", k.fx},
-        {"fy", k.fy},
-        {"cx", k.cx},
-        {"cy", k.cy},
-        {"distortion", {{"k1", k.k1}, {"k2", k.k2}, {"p1", k.p1}, {"p2", k.p2}}},
-        {"colmap_camera_model", camera.model},
-        {"colmap_camera_id", camera.camera_id},
-        {"camera_from_world", Matrix4dToJson(camera_from_world)},
-        {"centre", {centre.x(), centre.y(), centre.z()}},
-        {"num_observations", image->observations.size()}};
+    entry.registered = true;
+    entry.width = k.width;
+    entry.height = k.height;
+    entry.fx = k.fx;
+    entry.fy = k.fy;
+    entry.cx = k.cx;
+    entry.cy = k.cy;
+    entry.k1 = k.k1;
+    entry.k2 = k.k2;
+    entry.p1 = k.p1;
+    entry.p2 = k.p2;
+    entry.camera_from_world = camera_from_world;
+    entry.centre = RigidInverse(camera_from_world).topRightCorner<3, 1>();
+    entry.colmap_camera_model = camera.model;
+    entry.colmap_camera_id = camera.camera_id;
+    entry.num_observations = static_cast<int>(image->observations.size());
   }
-  WriteJsonFile(out_dir / "cameras.json",
-                Json{{"format", "headfit-cameras/1"},
-                     {"pixel_convention", "0-based pixel centres (COLMAP's cx, cy minus 0.5)"},
-                     {"mode", known_rig ? "known-rig" : "sfm"},
-                     {"images", cameras_json},
-                     {"num_images", n},
-                     {"num_registered", num_registered},
-                     {"unregistered", unregistered},
-                     {"num_points", model.points.size()},
-                     {"mean_reprojection_error", model.MeanReprojectionError()},
-                     {"landmark_tracks", landmark_tracks},
-                     {"camera_sharing", camera_sharing},
-                     {"scale", scale.ToJson()},
-                     {"colmap_model", model_dir.string()}});
+  cameras_file.num_images = n;
+  cameras_file.num_registered = num_registered;
+  cameras_file.unregistered = unregistered;
+  cameras_file.num_points = static_cast<int>(model.points.size());
+  cameras_file.mean_reprojection_error = model.MeanReprojectionError();
+  cameras_file.landmark_tracks = landmark_tracks;
+  cameras_file.camera_sharing = camera_sharing;
+  cameras_file.scale = scale.ToJson();
+  cameras_file.colmap_model = model_dir.string();
+  WriteCamerasFile(out_dir / "cameras.json", cameras_file);
 
   Mesh cloud;
   cloud.vertices.resize(static_cast<int>(model.points.size()), 3);
@@ -968,26 +964,24 @@ nlohmann::json Reconstruct(const ImageSet& images,
   attributes.scalars = {{"reprojection_error", errors}, {"track_length", track_lengths}};
   WritePlyWithAttributes(out_dir / "points.ply", cloud, attributes);
 
-  Json landmarks_json = Json::array();
+  Landmarks3dFile landmarks3d;
+  landmarks3d.units = scale.metric ? "mm" : "arbitrary";
+  landmarks3d.num_triangulated = num_landmarks3d;
+  landmarks3d.median_error_px_as_detected = detected_median_error;
   for (int k = 0; k < kNumLandmarks; ++k) {
     const auto& t = triangulated[k];
-    Json used = Json::array(), rejected = Json::array();
-    for (int v : t.inlier_views) used.push_back(view_names[v]);
-    for (int v : t.outlier_views) rejected.push_back(view_names[v]);
-    Json entry = {{"index", k},
-                  {"ibug", k + 1},
-                  {"num_views", t.xyz ? t.inlier_views.size() : 0},
-                  {"views", used},
-                  {"rejected_views", rejected},
-                  {"reprojection_error_px", t.xyz ? Json(t.rms_reprojection_error_px) : Json()}};
+    Landmark3dEntry entry;
+    entry.ibug = k + 1;
+    entry.num_views = t.xyz ? static_cast<int>(t.inlier_views.size()) : 0;
+    for (int v : t.inlier_views) entry.views.push_back(view_names[v]);
+    for (int v : t.outlier_views) entry.rejected_views.push_back(view_names[v]);
     if (t.xyz) {
-      const Eigen::Vector3d p = s * *t.xyz;
-      entry["xyz"] = {p.x(), p.y(), p.z()};
+      entry.xyz = Eigen::Vector3d(s * *t.xyz);
+      entry.reprojection_error_px = t.rms_reprojection_error_px;
     } else {
-      entry["xyz"] = nullptr;
-      entry["failure"] = t.failure;
+      entry.failure = t.failure;
     }
-    landmarks_json.push_back(entry);
+    landmarks3d.landmarks.push_back(entry);
   }
   // The 2D landmarks as used (after guidance), for calibrate.
   Json landmarks2d = Json::object();
@@ -1005,15 +999,7 @@ nlohmann::json Reconstruct(const ImageSet& images,
                                                  {"coordinates", "0-based pixels"},
                                                  {"guided_by_geometry", guidance["used"]},
                                                  {"images", landmarks2d}});
-  WriteJsonFile(out_dir / "landmarks3d.json", Json{{"format", "headfit-landmarks3d/1"},
-                                                   {"scheme", "ibug68"},
-                                                   {"units", scale.metric ? "mm" : "arbitrary"},
-                                                   {"num_triangulated", num_landmarks3d},
-                                                   {"median_error_px_as_detected",
-                                                    detected_median_error
-                                                        ? Json(*detected_median_error)
-                                                        : Json()},
-                                                   {"landmarks", landmarks_json}});
+  WriteLandmarks3dFile(out_dir / "landmarks3d.json", landmarks3d);
 
   timings["total_s"] = SecondsSince(start);
   return Json{{"mode", known_rig ? "known-rig" : "sfm"},
@@ -1035,31 +1021,23 @@ nlohmann::json Reconstruct(const ImageSet& images,
               {"timings", timings}};
 }
 
-std::map<std::string, RegisteredCamera> ReadCamerasFile(const std::filesystem::path& path) {
-  const Json json = ReadJsonFile(path);
-  if (!json.contains("images") || !json.at("images").is_object()) {
-    throw InputError(path.string() + ": expected {\"images\": {...}}");
-  }
+std::map<std::string, RegisteredCamera> RegisteredCameras(const CamerasFile& file) {
   std::map<std::string, RegisteredCamera> cameras;
-  for (const auto& [name, entry] : json.at("images").items()) {
-    if (!entry.value("registered", false)) continue;
-    const std::string source = path.string() + ": image '" + name + "'";
+  for (const auto& [name, entry] : file.images) {
+    if (!entry.registered) continue;
     RegisteredCamera camera;
     CameraIntrinsics& k = camera.intrinsics;
-    k.width = entry.value("width", 0);
-    k.height = entry.value("height", 0);
-    k.fx = entry.at("fx").get<double>();
-    k.fy = entry.at("fy").get<double>();
-    k.cx = entry.at("cx").get<double>();
-    k.cy = entry.at("cy").get<double>();
-    if (entry.contains("distortion")) {
-      const Json& d = entry.at("distortion");
-      k.k1 = d.value("k1", 0.0);
-      k.k2 = d.value("k2", 0.0);
-      k.p1 = d.value("p1", 0.0);
-      k.p2 = d.value("p2", 0.0);
-    }
-    camera.camera_from_world = Matrix4dFromJson(entry.at("camera_from_world"), source);
+    k.width = entry.width;
+    k.height = entry.height;
+    k.fx = entry.fx;
+    k.fy = entry.fy;
+    k.cx = entry.cx;
+    k.cy = entry.cy;
+    k.k1 = entry.k1;
+    k.k2 = entry.k2;
+    k.p1 = entry.p1;
+    k.p2 = entry.p2;
+    camera.camera_from_world = entry.camera_from_world;
     cameras[name] = camera;
   }
   return cameras;

@@ -18,6 +18,7 @@
 #include "calibration/image_set.h"
 #include "calibration/landmarks.h"
 #include "calibration/metric_scale.h"
+#include "calibration/reconstruct_files.h"
 #include "calibration/triangulation.h"
 #include "core/options.h"
 
@@ -100,8 +101,9 @@ struct RegisteredCamera {
   CameraIntrinsics intrinsics;
   Eigen::Matrix4d camera_from_world = Eigen::Matrix4d::Identity();
 };
-// Reads cameras.json: the registered images by name.
-std::map<std::string, RegisteredCamera> ReadCamerasFile(const std::filesystem::path& path);
+// The registered images of cameras.json (calibration/reconstruct_files.h)
+// by name, as the projection code here takes them.
+std::map<std::string, RegisteredCamera> RegisteredCameras(const CamerasFile& file);
 
 }  // namespace headfit
 

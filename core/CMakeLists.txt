@@ -1,6 +1,7 @@
 add_library(headfit_core
   config.cc
   data_dir.cc
+  file_format.cc
   options.cc
   file_util.cc
   interrupt.cc
@@ -26,5 +27,5 @@ if(HEADFIT_BUILD_TESTS)
 endif()
 
 headfit_add_test(NAME core_test
-  SOURCES config_test.cc data_dir_test.cc file_util_test.cc mesh_test.cc interrupt_test.cc markup_test.cc parallel_test.cc
+  SOURCES config_test.cc data_dir_test.cc file_format_test.cc file_util_test.cc mesh_test.cc interrupt_test.cc markup_test.cc parallel_test.cc
   LIBS headfit_core)

@@ -6,6 +6,8 @@
 #include <cstdlib>
 #include <fstream>
 
+#include "core/error.h"
+
 namespace headfit::testing {
 
 std::filesystem::path SourceDir() { return HEADFIT_SOURCE_DIR; }
@@ -53,6 +55,26 @@ std::string WithExifOrientation(const std::string& jpeg, int orientation) {
   app1 += static_cast<char>((payload.size() + 2) >> 8);
   app1 += static_cast<char>((payload.size() + 2) & 255);
   return jpeg.substr(0, 2) + app1 + payload + jpeg.substr(2);
+}
+
+::testing::AssertionResult HasAll(const std::string& text,
+                                  std::initializer_list<const char*> parts) {
+  for (const char* part : parts) {
+    if (text.find(part) == std::string::npos) {
+      return ::testing::AssertionFailure() << "\"" << text << "\" lacks \"" << part << "\"";
+    }
+  }
+  return ::testing::AssertionSuccess();
+}
+
+std::string InputErrorOf(const std::function<void()>& action) {
+  try {
+    action();
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  ADD_FAILURE() << "no InputError thrown";
+  return "";
 }
 
 }  // namespace headfit::testing

@@ -6,6 +6,8 @@
 #include <sys/types.h>
 
 #include <filesystem>
+#include <functional>
+#include <initializer_list>
 #include <string>
 
 namespace headfit::testing {
@@ -23,6 +25,13 @@ bool ProcessAlive(pid_t pid);
 // `jpeg` (a JFIF/EXIF-less JPEG file's bytes) with an APP1 EXIF segment
 // holding only IFD0's Orientation tag, as a phone stores a turned photo.
 std::string WithExifOrientation(const std::string& jpeg, int orientation);
+// Success when `text` holds every one of `parts`: a message must name the
+// file, the field, the versions it is about.
+::testing::AssertionResult HasAll(const std::string& text,
+                                  std::initializer_list<const char*> parts);
+// The message of the InputError that `action` throws; fails (and returns "")
+// when it throws none.
+std::string InputErrorOf(const std::function<void()>& action);
 
 }  // namespace headfit::testing
 

@@ -10,12 +10,13 @@
 #include <vector>
 
 #include "calibration/landmarks.h"
+#include "calibration/reconstruct_files.h"
 #include "calibration/reconstruction.h"
 #include "calibration/rigid_alignment.h"
 #include "core/config.h"
 #include "core/error.h"
-#include "core/mesh.h"
 #include "core/log.h"
+#include "core/mesh.h"
 #include "core/parallel.h"
 #include "pipeline/workspace.h"
 #include "render/camera.h"
@@ -162,7 +163,8 @@ Json EvaluateWithoutTruth(const std::filesystem::path& work_dir, const HeadModel
   const Eigen::Matrix4d world_from_model = SimilarityFromObject(
       alignment["world_from_model"], alignment_path.string(), "world_from_model");
   const Mesh calibrated = ReadMesh(Required(work_dir, "calibrate", "calibrated.obj"));
-  const auto cameras = ReadCamerasFile(Required(work_dir, "reconstruct", "cameras.json"));
+  const auto cameras =
+      RegisteredCameras(ReadCamerasFile(Required(work_dir, "reconstruct", "cameras.json")));
   const std::filesystem::path landmarks_path = Required(work_dir, "landmarks", "landmarks.json");
   const auto landmarks = ReadLandmarksFile(landmarks_path);
   const Vertices world = PlaceFittedInPhotos(fitted, calibrated, world_from_model);
@@ -292,11 +294,11 @@ Json EvaluateWithoutTruth(const std::filesystem::path& work_dir, const HeadModel
 Json LeaveOneViewOut(const std::filesystem::path& work_dir, const Config& config) {
   namespace fs = std::filesystem;
   const Json full = ReadJsonFile(Required(work_dir, "fit", "params.json")).at("params");
-  const Json cameras = ReadJsonFile(Required(work_dir, "reconstruct", "cameras.json"));
+  const CamerasFile cameras = ReadCamerasFile(Required(work_dir, "reconstruct", "cameras.json"));
   const Json landmarks = ReadJsonFile(Required(work_dir, "landmarks", "landmarks.json"));
   std::vector<std::string> views;
-  for (const auto& [name, camera] : cameras.at("images").items()) {
-    if (camera.value("registered", false)) views.push_back(name);
+  for (const auto& [name, camera] : cameras.images) {
+    if (camera.registered) views.push_back(name);
   }
   const fs::path scratch = work_dir / "eval_loo.tmp";
   fs::remove_all(scratch);
@@ -326,9 +328,9 @@ Json LeaveOneViewOut(const std::filesystem::path& work_dir, const Config& config
           fs::copy(work_dir / stage / file, fold / stage / file, fs::copy_options::recursive);
         }
       }
-      Json fold_cameras = cameras;
-      fold_cameras["images"][view] = {{"registered", false}};
-      WriteJsonFile(fold / "reconstruct" / "cameras.json", fold_cameras);
+      CamerasFile fold_cameras = cameras;
+      fold_cameras.images[view] = CameraEntry{};  // not registered
+      WriteCamerasFile(fold / "reconstruct" / "cameras.json", fold_cameras);
       Json fold_landmarks = landmarks;
       Json& entry = fold_landmarks["images"][view];
       entry["landmarks"] = nullptr;

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "calibration/calibrate.h"
+#include "calibration/reconstruct_files.h"
 #include "core/error.h"
 #include "core/file_util.h"
 #include "core/log.h"
@@ -35,19 +36,13 @@ std::optional<LandmarkConfidence> ReadLandmarkConfidence(StageContext& context,
     return std::nullopt;
   }
   context.UpstreamOutput("reconstruct", "landmarks3d.json");
-  const Json landmarks = ReadJsonFile(path);
-  if (!landmarks.contains("landmarks") || !landmarks["landmarks"].is_array()) {
-    throw InputError(path.string() + ": no \"landmarks\" array");
-  }
+  const Landmarks3dFile landmarks = ReadLandmarks3dFile(path);
   LandmarkConfidence confidence;
   std::map<int, double> errors;  // triangulated landmarks only
-  for (const Json& entry : landmarks["landmarks"]) {
-    const Json ibug = entry.value("ibug", Json());
-    const Json error = entry.value("reprojection_error_px", Json());
-    if (!ibug.is_number_integer()) throw InputError(path.string() + ": landmark without \"ibug\"");
+  for (const Landmark3dEntry& entry : landmarks.landmarks) {
     // Not triangulated: C's point there rests on no landmark data.
-    confidence[ibug.get<int>()] = 0.0;
-    if (error.is_number()) errors[ibug.get<int>()] = error.get<double>();
+    confidence[entry.ibug] = 0.0;
+    if (entry.reprojection_error_px) errors[entry.ibug] = *entry.reprojection_error_px;
   }
   // A landmark is trusted no more than the set's median error says: a
   // detector's landmark that happens to triangulate well is still biased
@@ -58,8 +53,9 @@ std::optional<LandmarkConfidence> ReadLandmarkConfidence(StageContext& context,
   double median = sorted.empty() ? 0.0 : sorted[sorted.size() / 2];
   // Measured before reconstruct's guidance kept the points that agree with
   // the geometry: a selection's agreement overstates its precision.
-  const Json as_detected = landmarks.value("median_error_px_as_detected", Json());
-  if (as_detected.is_number()) median = std::max(median, as_detected.get<double>());
+  if (landmarks.median_error_px_as_detected) {
+    median = std::max(median, *landmarks.median_error_px_as_detected);
+  }
   double sum = 0.0;
   for (const auto& [ibug, error] : errors) {
     confidence[ibug] = LandmarkConfidenceFromReprojection(std::max(error, median),

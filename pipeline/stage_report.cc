@@ -17,6 +17,7 @@
 #include <optional>
 #include <sstream>
 
+#include "calibration/reconstruct_files.h"
 #include "core/error.h"
 #include "core/log.h"
 #include "core/markup.h"
@@ -89,17 +90,16 @@ std::string RefinementHtml(const Json& refine) {
 
 // One line on the cameras (reconstruct/cameras.json): how they were found,
 // how many photos registered, and whether the landmarks pinned them.
-std::string CamerasHtml(const Json& cameras) {
-  if (cameras.is_null() || !cameras.contains("num_registered")) return "";
-  const bool known_rig = cameras.value("mode", "") == "known-rig";
+std::string CamerasHtml(const std::optional<CamerasFile>& cameras) {
+  if (!cameras) return "";
+  const bool known_rig = cameras->mode == "known-rig";
   std::string html = std::string("<p>Cameras: ") +
                      (known_rig ? "the given rig's poses" : "COLMAP's structure from motion") +
-                     ", " + std::to_string(cameras.value("num_registered", 0)) + " of " +
-                     std::to_string(cameras.value("num_images", 0)) + " photos registered, " +
-                     std::to_string(cameras.value("num_points", 0)) +
-                     " points, mean reprojection error " +
-                     Format("%.2f", cameras.value("mean_reprojection_error", 0.0)) + " px";
-  const Json sharing = cameras.value("camera_sharing", Json());
+                     ", " + std::to_string(cameras->num_registered) + " of " +
+                     std::to_string(cameras->num_images) + " photos registered, " +
+                     std::to_string(cameras->num_points) + " points, mean reprojection error " +
+                     Format("%.2f", cameras->mean_reprojection_error) + " px";
+  const Json& sharing = cameras->camera_sharing;
   if (!known_rig && sharing.is_object() && sharing.contains("single_camera")) {
     html += std::string("; ") +
             (sharing.value("single_camera", true) ? "one shared camera" : "one camera per photo");
@@ -107,7 +107,7 @@ std::string CamerasHtml(const Json& cameras) {
       html += " (" + EscapeMarkup(sharing["reason"].get<std::string>()) + ")";
     }
   }
-  const Json tracks = cameras.value("landmark_tracks", Json());
+  const Json& tracks = cameras->landmark_tracks;
   if (tracks.is_object() && tracks.value("used", false)) {
     html += "; the landmarks were tracks of it (median reprojection error " +
             Format("%.2f", tracks.value("median_error_px", 0.0)) + " px)";
@@ -161,6 +161,26 @@ Json StageJson(const fs::path& work_dir, const std::string& stage, const std::st
   } catch (const InputError& e) {
     LogWarning(e.what());
     return nullptr;
+  }
+}
+
+// A typed file of a completed stage (`read`: its reader), or nullopt with a
+// warning when the stage has not completed or the file is unreadable: the
+// report shows what there is.
+template <typename Reader>
+auto StageFile(const fs::path& work_dir, const std::string& stage, const std::string& file,
+               StageContext* context, Reader read, const std::string& consequence = "")
+    -> std::optional<decltype(read(fs::path()))> {
+  const fs::path manifest = work_dir / stage / "manifest.json";
+  const fs::path path = work_dir / stage / file;
+  if (!fs::exists(manifest) || !fs::exists(path)) return std::nullopt;
+  try {
+    if (ReadJsonFile(manifest).value("status", "") != "done") return std::nullopt;
+    context->AddInput(path);
+    return read(path);
+  } catch (const InputError& e) {
+    LogWarning(e.what() + consequence);
+    return std::nullopt;
   }
 }
 
@@ -273,8 +293,10 @@ void RunReportStage(StageContext& context) {
   }
   const Json images = StageJson(context.work_dir, "ingest", "images.json", &context);
   const Json landmarks = StageJson(context.work_dir, "landmarks", "landmarks.json", &context);
-  const Json cameras = StageJson(context.work_dir, "reconstruct", "cameras.json", &context);
-  const Json landmarks3d = StageJson(context.work_dir, "reconstruct", "landmarks3d.json", &context);
+  const std::optional<CamerasFile> cameras =
+      StageFile(context.work_dir, "reconstruct", "cameras.json", &context, ReadCamerasFile);
+  const std::optional<Landmarks3dFile> landmarks3d =
+      StageFile(context.work_dir, "reconstruct", "landmarks3d.json", &context, ReadLandmarks3dFile);
   // The landmarks as calibrate used them, after the geometry's guidance.
   const Json used_landmarks = StageJson(context.work_dir, "reconstruct", "landmarks.json", &context);
   const Json alignment = StageJson(context.work_dir, "calibrate", "alignment.json", &context);
@@ -336,7 +358,7 @@ void RunReportStage(StageContext& context) {
 
   // How well the fit explains the photos, without ground truth.
   Json quality;
-  if (fitted && world_from_model && !cameras.is_null() && !landmarks.is_null()) {
+  if (fitted && world_from_model && cameras && !landmarks.is_null()) {
     try {
       quality = EvaluateWithoutTruth(context.work_dir, context.Model());
     } catch (const std::runtime_error& e) {  // StageError, InputError
@@ -467,20 +489,23 @@ void RunReportStage(StageContext& context) {
         }
       }
       std::optional<PinholeCamera> camera;
-      if (!cameras.is_null() && cameras["images"].contains(name) &&
-          cameras["images"][name].value("registered", false)) {
-        PinholeCamera full = PinholeCamera::FromJson(cameras["images"][name], "cameras.json");
+      const CameraEntry* entry = nullptr;
+      if (cameras && cameras->images.count(name)) entry = &cameras->images.at(name);
+      if (entry && entry->registered) {
+        PinholeCamera full;
+        full.fx = entry->fx;
+        full.fy = entry->fy;
+        full.cx = entry->cx;
+        full.cy = entry->cy;
+        full.camera_from_world = entry->camera_from_world;
         full.width = photo.cols;
         full.height = photo.rows;
         camera = Scaled(full, scale);
       }
-      if (camera && !landmarks3d.is_null() && landmarks3d.contains("landmarks")) {
-        for (const Json& l : landmarks3d["landmarks"]) {
-          const Json& xyz = l.contains("xyz") ? l["xyz"] : l.value("position", Json());
-          if (!xyz.is_array() || xyz.size() != 3) continue;
-          const Eigen::Vector3d world(xyz[0].get<double>(), xyz[1].get<double>(),
-                                      xyz[2].get<double>());
-          const Eigen::Vector3d p = camera->ToCamera(world);
+      if (camera && landmarks3d) {
+        for (const Landmark3dEntry& l : landmarks3d->landmarks) {
+          if (!l.xyz) continue;
+          const Eigen::Vector3d p = camera->ToCamera(*l.xyz);
           if (p.z() <= 0) continue;
           const Eigen::Vector2d px = camera->ProjectCamera(p);
           cv::drawMarker(marked, cv::Point2d(px.x(), px.y()), cv::Scalar(40, 40, 230),
