@@ -10,6 +10,7 @@
 
 #include "core/config.h"
 #include "core/error.h"
+#include "core/file_format.h"
 #include "core/file_util.h"
 #include "core/log.h"
 #include "core/statistics.h"
@@ -736,6 +737,7 @@ std::vector<CalibrationView> ReadViews(const std::filesystem::path& cameras_json
   Json landmarks = Json::object();
   if (!landmarks_json.empty()) {
     const Json all = ReadJsonFile(landmarks_json);
+    CheckImageLandmarksFormat(all, landmarks_json);
     if (!all.contains("images") || !all["images"].is_object()) {
       throw InputError(landmarks_json.string() + ": no \"images\" object");
     }

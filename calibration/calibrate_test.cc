@@ -176,7 +176,8 @@ TEST(ReadViewsTest, ReadsCamerasLandmarksAndScale) {
            {"scale", {{"method", "ipd"}, {"metric", true}}}});
   Json lm = Json::array();
   for (int i = 0; i < 68; ++i) lm.push_back(i == 3 ? Json() : Json{i * 1.0, 2.0, 0.5});
-  WriteJsonFile(dir / "landmarks.json", Json{{"images", {{"a.jpg", {{"landmarks", lm}}}}}});
+  WriteJsonFile(dir / "landmarks.json", Json{{"format", "headfit-image-landmarks/1"},
+                                             {"images", {{"a.jpg", {{"landmarks", lm}}}}}});
   bool metric = false;
   const auto views = ReadViews(dir / "cameras.json", dir / "landmarks.json", &metric);
   EXPECT_TRUE(metric);

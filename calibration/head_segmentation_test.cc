@@ -282,7 +282,8 @@ TEST(HeadSegmentationTest, LandmarksFileWithAndWithoutSilhouette) {
   EXPECT_EQ(read.at("view_001.png").NumFound(), kNumLandmarks);
   // Not a path: an error naming the file and the field.
   images["view_001.png"]["silhouette"] = 3;
-  WriteJsonFile(dir / "bad.json", Json{{"images", images}});
+  WriteJsonFile(dir / "bad.json",
+                Json{{"format", "headfit-image-landmarks/1"}, {"images", images}});
   try {
     ReadLandmarksFile(dir / "bad.json");
     ADD_FAILURE() << "a non-string silhouette was accepted";

@@ -8,6 +8,7 @@
 
 #include "calibration/landmark_detector.h"
 #include "core/error.h"
+#include "core/file_format.h"
 #include "core/file_util.h"
 #include "core/log.h"
 #include "core/parallel.h"
@@ -161,7 +162,7 @@ nlohmann::json FindLandmarks(const ImageSet& images, const LandmarksOptions& opt
                      "landmarks.dlib_adjust_threshold");
   }
   if (!without_face.empty()) LogWarning("no face found in: " + missing_list);
-  WriteJsonFile(out_dir / "landmarks.json", Json{{"format", "headfit-landmarks/1"},
+  WriteJsonFile(out_dir / "landmarks.json", Json{{"format", kImageLandmarksFormat.Tag()},
                                                  {"scheme", "ibug68"},
                                                  {"coordinates", "0-based pixels"},
                                                  {"images", json_images}});

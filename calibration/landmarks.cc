@@ -5,6 +5,7 @@
 
 #include "core/config.h"
 #include "core/error.h"
+#include "core/file_format.h"
 #include "core/file_util.h"
 
 namespace headfit {
@@ -222,6 +223,7 @@ ImageLandmarks ReadAnnotationFile(const std::filesystem::path& path) {
 
 std::map<std::string, ImageLandmarks> ReadLandmarksFile(const std::filesystem::path& path) {
   const Json json = ReadJsonFile(path);
+  CheckImageLandmarksFormat(json, path);
   if (!json.contains("images") || !json.at("images").is_object()) {
     throw InputError(path.string() + ": expected {\"images\": {name: {...}}}");
   }

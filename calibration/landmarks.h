@@ -72,7 +72,9 @@ ImageLandmarks ReadAnnotationFile(const std::filesystem::path& path);
 nlohmann::json LandmarksToJson(const ImageLandmarks& landmarks);
 ImageLandmarks LandmarksFromJson(const nlohmann::json& json, const std::string& source);
 
-// Reads WORK_DIR/landmarks/landmarks.json: image name -> landmarks.
+// Reads WORK_DIR/landmarks/landmarks.json (or reconstruct's):
+// image name -> landmarks. Format "headfit-image-landmarks/1", or the older
+// "headfit-landmarks/1" with an "images" object (CheckImageLandmarksFormat).
 std::map<std::string, ImageLandmarks> ReadLandmarksFile(const std::filesystem::path& path);
 
 // Mean point distance between two landmark sets over the points both have,

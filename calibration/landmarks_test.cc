@@ -2,9 +2,12 @@
 
 #include <gtest/gtest.h>
 
+#include <limits>
+
 #include "core/error.h"
 #include "core/file_util.h"
 #include "core/testing.h"
+#include "models/landmarks_io.h"
 
 namespace headfit {
 namespace {
@@ -138,6 +141,35 @@ TEST(LandmarksOptionsTest, CheckNamesTheKey) {
     FAIL();
   } catch (const InputError& error) {
     EXPECT_NE(std::string(error.what()).find("landmarks.backend"), std::string::npos);
+  }
+}
+
+// Per-photo landmarks and a model's binding once shared one tag: the
+// shipped bindings still load as bindings, and neither reader takes the
+// other's file.
+TEST(LandmarksFileTest, PerPhotoLandmarksAndBindingsAreToldApart) {
+  const auto dir = testing::MakeTempDir("landmarks_kinds");
+  ImageLandmarks found;
+  found.points[0] = Landmark2d{{10, 20}, 0.5};
+  const Json images = {{"a.jpg", LandmarksToJson(found)}};
+  WriteJsonFile(dir / "new.json",
+                Json{{"format", "headfit-image-landmarks/1"}, {"images", images}});
+  WriteJsonFile(dir / "old.json", Json{{"format", "headfit-landmarks/1"}, {"images", images}});
+  for (const char* name : {"new.json", "old.json"}) {
+    const auto read = ReadLandmarksFile(dir / name);
+    ASSERT_EQ(read.size(), 1u) << name;
+    EXPECT_EQ(read.at("a.jpg").NumFound(), 1) << name;
+    EXPECT_TRUE(testing::HasAll(
+        testing::InputErrorOf([&] { ReadLandmarkMap(dir / name, 100, 100); }),
+        {name, "per-photo", "\"headfit-image-landmarks/1\"", "\"headfit-landmarks/1\""}));
+  }
+  constexpr int kMany = std::numeric_limits<int>::max();
+  for (const char* shipped : {"sample_data/model/landmarks.json", "configs/lad_landmarks.json"}) {
+    const auto path = testing::SourceDir() / shipped;
+    EXPECT_EQ(ReadLandmarkMap(path, kMany, kMany).bindings.size(), 68u) << shipped;
+    EXPECT_TRUE(testing::HasAll(
+        testing::InputErrorOf([&] { ReadLandmarksFile(path); }),
+        {shipped, "landmark binding", "\"headfit-image-landmarks/1\"", "\"headfit-landmarks/1\""}));
   }
 }
 

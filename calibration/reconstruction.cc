@@ -16,6 +16,7 @@
 #include "calibration/face_mask.h"
 #include "core/config.h"
 #include "core/error.h"
+#include "core/file_format.h"
 #include "core/file_util.h"
 #include "core/log.h"
 #include "core/mesh.h"
@@ -994,7 +995,7 @@ nlohmann::json Reconstruct(const ImageSet& images,
     entry["height"] = photo.height;
     landmarks2d[photo.name] = entry;
   }
-  WriteJsonFile(out_dir / "landmarks.json", Json{{"format", "headfit-landmarks/1"},
+  WriteJsonFile(out_dir / "landmarks.json", Json{{"format", kImageLandmarksFormat.Tag()},
                                                  {"scheme", "ibug68"},
                                                  {"coordinates", "0-based pixels"},
                                                  {"guided_by_geometry", guidance["used"]},

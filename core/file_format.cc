@@ -53,4 +53,51 @@ const nlohmann::json& RequiredField(const nlohmann::json& object, const std::str
   return object[key];
 }
 
+const FileFormat kImageLandmarksFormat{"headfit-image-landmarks", 1, {"headfit-landmarks"}};
+const FileFormat kLandmarkBindingFormat{"headfit-landmarks", 1, {}};
+
+namespace {
+
+bool HasImagesObject(const nlohmann::json& json) {
+  return json.is_object() && json.contains("images") && json["images"].is_object();
+}
+
+std::string TagOf(const nlohmann::json& json) {
+  return json.is_object() && json.contains("format") && json["format"].is_string()
+             ? json["format"].get<std::string>()
+             : "";
+}
+
+}  // namespace
+
+void CheckImageLandmarksFormat(const nlohmann::json& json, const std::filesystem::path& path) {
+  const std::string tag = TagOf(json);
+  if (tag.rfind(kLandmarkBindingFormat.name + "/", 0) == 0 && !HasImagesObject(json)) {
+    throw InputError(path.string() + ": format \"" + tag +
+                     "\" without an \"images\" object is a model's landmark binding, not "
+                     "per-photo landmarks (expected \"" +
+                     kImageLandmarksFormat.Tag() + "\")");
+  }
+  CheckFileFormat(json, path, kImageLandmarksFormat);
+}
+
+void CheckLandmarkBindingFormat(const nlohmann::json& json, const std::filesystem::path& path) {
+  const std::string tag = TagOf(json);
+  const bool per_photo_tag = tag.rfind(kImageLandmarksFormat.name + "/", 0) == 0;
+  const bool old_per_photo = !per_photo_tag && HasImagesObject(json) &&
+                             !(json.contains("landmarks") && json["landmarks"].is_array());
+  if (per_photo_tag || old_per_photo) {
+    const std::string what = per_photo_tag ? "format \"" + tag + "\""
+                             : tag.empty()
+                                 ? std::string("an untagged file with an \"images\" object")
+                                 : "format \"" + tag + "\" with an \"images\" object";
+    throw InputError(path.string() + ": " + what +
+                     " is per-photo landmarks (a landmarks stage's landmarks.json, \"" +
+                     kImageLandmarksFormat.Tag() + "\"), not a model's landmark binding (\"" +
+                     kLandmarkBindingFormat.Tag() + "\")");
+  }
+  if (json.is_object() && json.contains("format"))
+    CheckFileFormat(json, path, kLandmarkBindingFormat);
+}
+
 }  // namespace headfit

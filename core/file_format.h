@@ -35,6 +35,26 @@ int CheckFileFormat(const nlohmann::json& json, const std::filesystem::path& pat
 const nlohmann::json& RequiredField(const nlohmann::json& object, const std::string& key,
                                     const std::filesystem::path& path, const std::string& where);
 
+// The two landmark files. Both were once tagged "headfit-landmarks/1"; the
+// tags live here because models/ (bindings) and calibration/ (per-photo
+// landmarks) must each recognise the other's file to refuse it clearly.
+//
+// Per-photo 2D landmarks, WORK/landmarks/landmarks.json and
+// WORK/reconstruct/landmarks.json: {"images": {name: {...}}}.
+extern const FileFormat kImageLandmarksFormat;  // headfit-image-landmarks/1
+// A model's landmark binding (models/landmarks_io.h, sample_data/model/,
+// configs/lad_landmarks.json): {"landmarks": [{"ibug", "vertex" | "face"}]}.
+extern const FileFormat kLandmarkBindingFormat;  // headfit-landmarks/1
+
+// Per-photo landmarks: the tag is required; the old "headfit-landmarks/1" is
+// accepted when the file has the per-photo "images" object. InputError
+// naming the file and both tags for a binding or another kind of file.
+void CheckImageLandmarksFormat(const nlohmann::json& json, const std::filesystem::path& path);
+// A binding: untagged files are accepted (hand-written model folders have
+// none); per-photo landmarks, old- or new-tagged, are refused naming the
+// file and both tags.
+void CheckLandmarkBindingFormat(const nlohmann::json& json, const std::filesystem::path& path);
+
 }  // namespace headfit
 
 #endif  // HEADFIT_CORE_FILE_FORMAT_H_

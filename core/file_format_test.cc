@@ -57,5 +57,51 @@ TEST(FileFormatTest, RequiredFieldNamesFilePlaceAndKey) {
   }
 }
 
+// The per-photo landmarks and a model's binding were both tagged
+// "headfit-landmarks/1": old files of either kind still load, and each
+// reader refuses the other's file naming the file and both tags.
+TEST(FileFormatTest, TellsPerPhotoLandmarksFromABinding) {
+  const nlohmann::json per_photo_old = {{"format", "headfit-landmarks/1"},
+                                        {"images", nlohmann::json::object()}};
+  const nlohmann::json per_photo = {{"format", "headfit-image-landmarks/1"},
+                                    {"images", nlohmann::json::object()}};
+  const nlohmann::json binding = {{"format", "headfit-landmarks/1"},
+                                  {"landmarks", {{{"ibug", 1}, {"vertex", 3}}}}};
+  const nlohmann::json untagged_binding = {{"landmarks", {{{"ibug", 1}, {"vertex", 3}}}}};
+  EXPECT_NO_THROW(CheckImageLandmarksFormat(per_photo, "lm.json"));
+  EXPECT_NO_THROW(CheckImageLandmarksFormat(per_photo_old, "lm.json"));
+  EXPECT_NO_THROW(CheckLandmarkBindingFormat(binding, "b.json"));
+  EXPECT_NO_THROW(CheckLandmarkBindingFormat(untagged_binding, "b.json"));
+  EXPECT_EQ(kImageLandmarksFormat.Tag(), "headfit-image-landmarks/1");
+  EXPECT_EQ(kLandmarkBindingFormat.Tag(), "headfit-landmarks/1");
+
+  const auto both = {"\"headfit-image-landmarks/1\"", "\"headfit-landmarks/1\""};
+  const std::string binding_as_photos =
+      testing::InputErrorOf([&] { CheckImageLandmarksFormat(binding, "/w/model/landmarks.json"); });
+  EXPECT_TRUE(HasAll(binding_as_photos, both));
+  EXPECT_TRUE(HasAll(binding_as_photos, {"/w/model/landmarks.json", "landmark binding"}));
+  EXPECT_TRUE(
+      HasAll(testing::InputErrorOf([&] { CheckImageLandmarksFormat(untagged_binding, "b.json"); }),
+             {"b.json", "no \"format\"", "headfit-image-landmarks/1"}));
+  for (const auto& photos : {per_photo, per_photo_old}) {
+    const std::string photos_as_binding = testing::InputErrorOf(
+        [&] { CheckLandmarkBindingFormat(photos, "/w/landmarks/landmarks.json"); });
+    EXPECT_TRUE(HasAll(photos_as_binding, both));
+    EXPECT_TRUE(HasAll(photos_as_binding, {"/w/landmarks/landmarks.json", "per-photo"}));
+  }
+  EXPECT_TRUE(HasAll(testing::InputErrorOf([&] {
+                       CheckImageLandmarksFormat({{"format", "headfit-image-landmarks/2"},
+                                                  {"images", nlohmann::json::object()}},
+                                                 "lm.json");
+                     }),
+                     {"lm.json", "headfit-image-landmarks/2", "up to version 1"}));
+  EXPECT_TRUE(HasAll(testing::InputErrorOf([&] {
+                       CheckLandmarkBindingFormat({{"format", "headfit-landmarks/2"},
+                                                   {"landmarks", nlohmann::json::array()}},
+                                                  "b.json");
+                     }),
+                     {"b.json", "headfit-landmarks/2", "up to version 1"}));
+}
+
 }  // namespace
 }  // namespace headfit

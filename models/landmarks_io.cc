@@ -5,6 +5,7 @@
 #include <string>
 
 #include "core/error.h"
+#include "core/file_format.h"
 #include "core/file_util.h"
 
 namespace headfit {
@@ -12,6 +13,7 @@ namespace headfit {
 LandmarkMap ReadLandmarkMap(const std::filesystem::path& path, int num_vertices, int num_faces) {
   const Json json = ReadJsonFile(path);
   const std::string where = path.string();
+  CheckLandmarkBindingFormat(json, path);
   if (!json.is_object() || !json.contains("landmarks") || !json["landmarks"].is_array()) {
     throw InputError(where + ": expected an object with a \"landmarks\" array");
   }
@@ -87,7 +89,7 @@ void WriteLandmarkMap(const std::filesystem::path& path, const LandmarkMap& map)
     }
     list.push_back(entry);
   }
-  WriteJsonFile(path, Json{{"format", "headfit-landmarks/1"}, {"landmarks", list}});
+  WriteJsonFile(path, Json{{"format", kLandmarkBindingFormat.Tag()}, {"landmarks", list}});
 }
 
 int IbugMirror(int i) {
