@@ -1,5 +1,6 @@
 # The pipeline: workspace, stages and the `headfit` command line.
 add_library(headfit_pipeline
+  calibrate_files.cc
   cmd_eval.cc
   cmd_fit.cc
   cmd_model.cc
@@ -32,6 +33,6 @@ target_link_libraries(headfit PRIVATE headfit_pipeline CLI11::CLI11)
 set_target_properties(headfit PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
 
 headfit_add_test(NAME pipeline_test
-  SOURCES workspace_test.cc options_registry_test.cc
+  SOURCES calibrate_files_test.cc workspace_test.cc options_registry_test.cc
   LIBS headfit_pipeline headfit_calibration headfit_calibrate headfit_fitting headfit_render
        headfit_image_codec opencv_core dlib::dlib)  # dlib: JPEG test photos

@@ -18,6 +18,7 @@
 #include "core/log.h"
 #include "core/mesh.h"
 #include "core/parallel.h"
+#include "pipeline/calibrate_files.h"
 #include "pipeline/workspace.h"
 #include "render/camera.h"
 #include "render/image_codec.h"
@@ -156,12 +157,8 @@ Json EvaluateWithoutTruth(const std::filesystem::path& work_dir, const HeadModel
   options.Check();
   const Mesh fitted = ReadMesh(Required(work_dir, "fit", "fitted.obj"));
   const std::filesystem::path alignment_path = Required(work_dir, "calibrate", "alignment.json");
-  const Json alignment = ReadJsonFile(alignment_path);
-  if (!alignment.contains("world_from_model")) {
-    throw InputError(alignment_path.string() + ": no world_from_model");
-  }
-  const Eigen::Matrix4d world_from_model = SimilarityFromObject(
-      alignment["world_from_model"], alignment_path.string(), "world_from_model");
+  const Eigen::Matrix4d world_from_model =
+      ReadAlignmentFile(alignment_path).world_from_model.Matrix();
   const Mesh calibrated = ReadMesh(Required(work_dir, "calibrate", "calibrated.obj"));
   const auto cameras =
       RegisteredCameras(ReadCamerasFile(Required(work_dir, "reconstruct", "cameras.json")));

@@ -18,6 +18,7 @@
 #include "core/log.h"
 #include "core/mesh.h"
 #include "core/parallel.h"
+#include "pipeline/calibrate_files.h"
 #include "pipeline/stage.h"
 #include "render/image_codec.h"
 
@@ -187,12 +188,13 @@ void RunCalibrateStage(StageContext& context) {
                      {"rigid_rms_px", r.rigid_rms_px}});
   }
   WriteJsonFile(dir / "reprojection.json", Json{{"views", views}});
-  WriteJsonFile(dir / "alignment.json", Json{{"format", "headfit-alignment/1"},
-                                             {"world_from_model", result.world_from_model.ToJson()},
-                                             {"model_units", frame.units},
-                                             {"world_units", input.metric ? "mm" : "arbitrary"},
-                                             {"warnings", result.warnings},
-                                             {"diagnostics", result.diagnostics}});
+  AlignmentFile alignment;
+  alignment.world_from_model = result.world_from_model;
+  alignment.model_units = frame.units;
+  alignment.world_units = input.metric ? "mm" : "arbitrary";
+  alignment.warnings = result.warnings;
+  alignment.diagnostics = result.diagnostics;
+  WriteAlignmentFile(dir / "alignment.json", alignment);
 
   // Overlays of C on every registered photo.
   const Vertices world = result.world_from_model.Apply(result.calibrated.vertices);

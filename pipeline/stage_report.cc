@@ -23,6 +23,7 @@
 #include "core/markup.h"
 #include "core/mesh.h"
 #include "core/parallel.h"
+#include "pipeline/calibrate_files.h"
 #include "pipeline/quality.h"
 #include "pipeline/stage.h"
 #include "pipeline/workspace.h"
@@ -184,22 +185,6 @@ auto StageFile(const fs::path& work_dir, const std::string& stage, const std::st
   }
 }
 
-// world_from_model of alignment.json (at `path`). Null, with a warning for
-// one that is not a similarity, when the fitted model cannot be placed in
-// the photos.
-std::optional<Eigen::Matrix4d> WorldFromModel(const Json& alignment, const fs::path& path) {
-  if (alignment.is_null()) return std::nullopt;
-  try {
-    if (!alignment.contains("world_from_model")) {
-      throw InputError(path.string() + ": no world_from_model");
-    }
-    return SimilarityFromObject(alignment["world_from_model"], path.string(), "world_from_model");
-  } catch (const InputError& e) {
-    LogWarning(std::string(e.what()) + "; the fitted model is left out of the photos");
-    return std::nullopt;
-  }
-}
-
 // Shades a mesh seen by `camera` into `canvas` (BGR), blending `opacity`;
 // per-vertex colours (RGB 0..255) or a neutral grey when empty.
 void DrawShadedMesh(const PinholeCamera& camera, const Vertices& world, const Faces& faces,
@@ -299,7 +284,9 @@ void RunReportStage(StageContext& context) {
       StageFile(context.work_dir, "reconstruct", "landmarks3d.json", &context, ReadLandmarks3dFile);
   // The landmarks as calibrate used them, after the geometry's guidance.
   const Json used_landmarks = StageJson(context.work_dir, "reconstruct", "landmarks.json", &context);
-  const Json alignment = StageJson(context.work_dir, "calibrate", "alignment.json", &context);
+  const std::optional<AlignmentFile> alignment =
+      StageFile(context.work_dir, "calibrate", "alignment.json", &context, ReadAlignmentFile,
+                "; the fitted model is left out of the photos");
   const Json params = StageJson(context.work_dir, "fit", "params.json", &context);
   std::optional<Mesh> fitted, calibrated;
   if (!params.is_null() && fs::exists(context.work_dir / "fit" / "fitted.obj")) {
@@ -310,12 +297,13 @@ void RunReportStage(StageContext& context) {
   const fs::path fitted_to = fs::exists(context.work_dir / "fit" / "refined.obj")
                                  ? context.work_dir / "fit" / "refined.obj"
                                  : context.work_dir / "calibrate" / "calibrated.obj";
-  if (!alignment.is_null() && fs::exists(fitted_to)) {
+  if (alignment && fs::exists(fitted_to)) {
     calibrated = ReadMesh(fitted_to);
     context.AddInput(fitted_to);
   }
   const std::optional<Eigen::Matrix4d> world_from_model =
-      WorldFromModel(alignment, context.work_dir / "calibrate" / "alignment.json");
+      alignment ? std::optional<Eigen::Matrix4d>(alignment->world_from_model.Matrix())
+                : std::nullopt;
   // T(alpha) where the photos see the head (pipeline/quality.h).
   std::optional<Vertices> fitted_world;
   const fs::path c_path = context.work_dir / "calibrate" / "calibrated.obj";
