@@ -6,14 +6,31 @@
 namespace headfit {
 namespace {
 
-std::string FormatNumber(double value) {
-  // Shortest text that reads back as the same double.
+// Shortest text that reads back as the same double. As a YAML value it keeps
+// a decimal point (1.0, 1.0e-10), so the config layer types it as a number;
+// in a range's description it reads like the bound's own text (1, 1e6).
+std::string ShortestNumber(double value) {
   char buffer[64];
   const auto result = std::to_chars(buffer, buffer + sizeof(buffer), value);
-  std::string text(buffer, result.ptr);
+  return std::string(buffer, result.ptr);
+}
+
+std::string YamlNumber(double value) {
+  std::string text = ShortestNumber(value);
   const size_t e = text.find('e');
   if (text.find('.') == std::string::npos) {
     text.insert(e == std::string::npos ? text.size() : e, ".0");
+  }
+  return text;
+}
+
+std::string BoundNumber(double value) {
+  std::string text = ShortestNumber(value);
+  const size_t e = text.find("e+");
+  if (e != std::string::npos) {
+    size_t digits = e + 2;
+    while (digits + 1 < text.size() && text[digits] == '0') ++digits;
+    text = text.substr(0, e + 1) + text.substr(digits);
   }
   return text;
 }
@@ -45,27 +62,13 @@ bool Range::Contains(double value) const {
 }
 
 std::string Range::Describe() const {
-  // Ranges of integers read as integers: 1, not 1.0.
-  // Ranges of integers read as integers (1, not 1.0), large bounds as 1e6.
-  auto FormatNumber = [](double value) {
-    char buffer[64];
-    const auto result = std::to_chars(buffer, buffer + sizeof(buffer), value);
-    std::string text(buffer, result.ptr);
-    const size_t e = text.find("e+");
-    if (e != std::string::npos) {
-      size_t digits = e + 2;
-      while (digits + 1 < text.size() && text[digits] == '0') ++digits;
-      text = text.substr(0, e + 1) + text.substr(digits);
-    }
-    return text;
-  };
   const bool has_min = std::isfinite(min_);
   const bool has_max = std::isfinite(max_);
   if (!has_min && !has_max) return "";
-  if (!has_max) return std::string(min_open_ ? "> " : ">= ") + FormatNumber(min_);
-  if (!has_min) return std::string(max_open_ ? "< " : "<= ") + FormatNumber(max_);
-  return std::string("in ") + (min_open_ ? "(" : "[") + FormatNumber(min_) + ", " +
-         FormatNumber(max_) + (max_open_ ? ")" : "]");
+  if (!has_max) return std::string(min_open_ ? "> " : ">= ") + BoundNumber(min_);
+  if (!has_min) return std::string(max_open_ ? "< " : "<= ") + BoundNumber(max_);
+  return std::string("in ") + (min_open_ ? "(" : "[") + BoundNumber(min_) + ", " +
+         BoundNumber(max_) + (max_open_ ? ")" : "]");
 }
 
 namespace options_internal {
@@ -91,7 +94,7 @@ bool Contains(const std::vector<std::string>& names, const std::string& name) {
 std::string OptionValueYaml(const nlohmann::json& value) {
   if (value.is_boolean()) return value.get<bool>() ? "true" : "false";
   if (value.is_number_integer()) return std::to_string(value.get<long long>());
-  if (value.is_number()) return FormatNumber(value.get<double>());
+  if (value.is_number()) return YamlNumber(value.get<double>());
   if (value.is_string()) return value.dump();  // a JSON string is a double-quoted YAML one
   if (value.is_array()) {
     std::string text = "[";

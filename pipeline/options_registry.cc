@@ -5,6 +5,7 @@
 #include "calibration/reconstruction.h"
 #include "fitting/fit_options.h"
 #include "models/model.h"
+#include "pipeline/refinement.h"
 #include "pipeline/stage.h"
 #include "render/appearance.h"
 
@@ -14,7 +15,7 @@ std::vector<const OptionList*> AllOptionSchemas() {
   return {&ModelOptions::Schema(),       &IngestOptionSchema(),
           &LandmarksOptions::Schema(),   &HeadSegmentationOptions::Schema(),
           &ReconstructOptions::Schema(), &CalibrateOptions::Schema(),
-          &FitOptions::Schema(),         &RefineOptionSchema(),
+          &FitOptions::Schema(),         &RefineOptions::Schema(),
           &ReportOptionSchema(),         &AppearanceOptions::Schema()};
 }
 

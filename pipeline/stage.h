@@ -91,7 +91,6 @@ void CheckRefineOptions(const Config& config);  // in stage_fit.cc
 // configs/default.yaml, which DefaultOptionsYaml() writes.
 const OptionList& IngestOptionSchema();  // in stage_ingest.cc
 const OptionList& ReportOptionSchema();  // in stage_report.cc
-const OptionList& RefineOptionSchema();  // in stage_fit.cc
 std::vector<const OptionList*> AllOptionSchemas();
 std::string DefaultOptionsYaml();
 

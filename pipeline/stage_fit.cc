@@ -99,8 +99,6 @@ void CheckRefineOptions(const Config& config) {
                              RefineOptions::FromConfig(config));
 }
 
-const OptionList& RefineOptionSchema() { return RefineOptions::Schema(); }
-
 void RunFitStage(StageContext& context) {
   const FitOptions options = FitOptions::FromConfig(*context.config);
   const auto calibrated_path = context.UpstreamOutput("calibrate", "calibrated.obj");
