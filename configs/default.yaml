@@ -365,6 +365,24 @@ fit:
   # A round's fit starts from the last round's alpha (black boxes pay for every
   # step with a generator call); false: from neutral.
   refine_warm_start: true
+  # Uncertainty by resampling: the photo data are moved as if the head were the
+  # model at this many other alphas near the fitted one, and calibrate, the fit
+  # and its refinement run again on each; what they get wrong is each
+  # parameter's uncertainty (fit/uncertainty.json). 0 = the residual-based
+  # figure alone, which misses C's errors inside the model's span. (in [0, 100])
+  uncertainty_samples: 6
+  # The resampled alphas: the fitted alpha plus this times N(0, 1) per
+  # parameter, clamped to [0, 1]: how far from the fit a face 'like this one'
+  # may lie. A parameter the photos do not see comes out about this uncertain.
+  # (in (0, 1])
+  uncertainty_spread: 0.15
+  # A resampled face whose median parameter error is above this (and 5x the
+  # faces' typical one) is a failure of its own, counted apart and left out of
+  # the parameters' spread. (> 0)
+  uncertainty_gross_failure: 0.05
+  # Seed of the resampled alphas' draws: the same photos give the same
+  # uncertainties. (>= 0)
+  uncertainty_seed: 1
 
 # The HTML report (pipeline/stage_report.cc).
 report:

@@ -20,6 +20,11 @@ nlohmann::json ParamIdentifiability::ToJson() const {
   j["std_per_unit_noise"] =
       std_per_unit_noise < 0.0 ? nlohmann::json(nullptr) : nlohmann::json(std_per_unit_noise);
   j["uncertainty"] = uncertainty < 0.0 ? nlohmann::json(nullptr) : nlohmann::json(uncertainty);
+  if (uncertainty_resampled >= 0.0) {
+    j["uncertainty_noise"] =
+        uncertainty_noise < 0.0 ? nlohmann::json(nullptr) : nlohmann::json(uncertainty_noise);
+    j["uncertainty_resampled"] = uncertainty_resampled;
+  }
   j["max_cosine"] = max_cosine;
   j["flags"] = flags;
   if (!duplicates.empty()) j["duplicates"] = duplicates;
@@ -163,6 +168,28 @@ std::vector<ParamIdentifiability> AnalyseIdentifiability(
           id.HasFlag("scale_ambiguous") || id.HasFlag("undetermined") || id.HasFlag("weak"));
   }
   return out;
+}
+
+void CombineUncertainty(const Eigen::VectorXd& resampled, const FitOptions& options,
+                        std::vector<ParamIdentifiability>* identifiability) {
+  for (size_t p = 0; p < identifiability->size(); ++p) {
+    ParamIdentifiability& id = (*identifiability)[p];
+    if (id.HasFlag("not_fitted") || static_cast<Eigen::Index>(p) >= resampled.size()) continue;
+    id.uncertainty_noise = id.uncertainty;
+    id.uncertainty_resampled = resampled[static_cast<Eigen::Index>(p)];
+    if (id.uncertainty < 0.0) continue;  // undetermined stays infinite
+    id.uncertainty = std::hypot(id.uncertainty_noise, id.uncertainty_resampled);
+    auto add = [&id](const char* flag) {
+      if (!id.HasFlag(flag)) id.flags.push_back(flag);
+    };
+    if (id.uncertainty > options.weak_uncertainty && !id.HasFlag("no_weighted_support")) {
+      add("weak");
+    }
+    if (id.HasFlag("at_bound") && id.uncertainty > 0.5 * options.weak_uncertainty) {
+      add("at_bound_untrusted");
+    }
+    id.identifiable = id.identifiable && !id.HasFlag("weak") && !id.HasFlag("at_bound_untrusted");
+  }
 }
 
 }  // namespace headfit

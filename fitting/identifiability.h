@@ -34,6 +34,10 @@ struct ParamIdentifiability {
   double sensitivity = 0.0;
   double std_per_unit_noise = 0.0;  // < 0: undetermined (infinite)
   double uncertainty = 0.0;         // < 0: undetermined (infinite)
+  // With CombineUncertainty: the residual-based figure and the resampled one
+  // that `uncertainty` then combines (< 0: not computed).
+  double uncertainty_noise = -1.0;
+  double uncertainty_resampled = -1.0;
   double max_cosine = 0.0;          // against another parameter
   std::vector<std::string> flags;
   std::vector<std::string> duplicates;
@@ -52,6 +56,16 @@ std::vector<ParamIdentifiability> AnalyseIdentifiability(
     const RowJacobian& jacobian, const Eigen::VectorXd& omega, const Vertices& residual,
     const Vertices& target, bool estimate_pose, bool estimate_scale, const FitOptions& options,
     const NormalEquationBuilder* normal = nullptr);
+
+// Folds a per-parameter uncertainty measured by resampling the whole method
+// (all K parameters, 0 where none) into each fitted parameter's:
+// uncertainty = sqrt(noise^2 + resampled^2) (the resampled faces keep the
+// photos' one noise draw, so it is not in their spread), and the flags
+// follow it: weak above fit.weak_uncertainty, at_bound_untrusted when a
+// parameter sits at a bound with an uncertainty above half that (the bound,
+// not the photos, holds it there).
+void CombineUncertainty(const Eigen::VectorXd& resampled, const FitOptions& options,
+                        std::vector<ParamIdentifiability>* identifiability);
 
 }  // namespace headfit
 

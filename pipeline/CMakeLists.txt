@@ -1,8 +1,9 @@
 # The refinement: calibrate <-> fit rounds on values, below the workspace.
-add_library(headfit_refinement refinement.cc)
+add_library(headfit_refinement refinement.cc uncertainty.cc)
 target_include_directories(headfit_refinement PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(headfit_refinement
-  PUBLIC headfit_core headfit_models headfit_calibrate headfit_fitting)
+  PUBLIC headfit_core headfit_models headfit_calibrate headfit_fitting
+  PRIVATE opencv_core opencv_imgproc)
 
 # The pipeline: workspace, stages and the `headfit` command line.
 add_library(headfit_pipeline
@@ -45,4 +46,8 @@ headfit_add_test(NAME pipeline_test
 
 headfit_add_test(NAME refinement_test
   SOURCES refinement_test.cc
+  LIBS headfit_refinement)
+
+headfit_add_test(NAME uncertainty_test
+  SOURCES uncertainty_test.cc
   LIBS headfit_refinement)

@@ -7,6 +7,7 @@
 #include "models/model.h"
 #include "pipeline/refinement.h"
 #include "pipeline/stage.h"
+#include "pipeline/uncertainty.h"
 #include "render/appearance.h"
 
 namespace headfit {
@@ -16,7 +17,8 @@ std::vector<const OptionList*> AllOptionSchemas() {
           &LandmarksOptions::Schema(),   &HeadSegmentationOptions::Schema(),
           &ReconstructOptions::Schema(), &CalibrateOptions::Schema(),
           &FitOptions::Schema(),         &RefineOptions::Schema(),
-          &ReportOptionSchema(),         &AppearanceOptions::Schema()};
+          &UncertaintyOptions::Schema(), &ReportOptionSchema(),
+          &AppearanceOptions::Schema()};
 }
 
 std::string DefaultOptionsYaml() {

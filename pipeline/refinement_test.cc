@@ -4,63 +4,14 @@
 
 #include "calibration/calibrate_test_scene.h"
 #include "core/error.h"
+#include "pipeline/scene_model_testing.h"
 
 namespace headfit {
 namespace {
 
-// A two-parameter morph model over the calibrate tests' head: parameter 0
-// adds the scene's smooth deformation (2 alpha_0 of it; the scene's truth is
-// alpha_0 = 0.5), parameter 1 widens the head about its centre (neutral 0.5).
-class SceneModel : public HeadModel {
- public:
-  explicit SceneModel(const test_scene::Scene& scene)
-      : base_(scene.base), landmarks_(scene.input.landmark_map) {
-    deform_ = scene.truth_model.vertices - scene.base.vertices;
-    widen_ = Vertices::Zero(base_.num_vertices(), 3);
-    widen_.col(0) = 0.2 * base_.vertices.col(0);
-    params_ = {{"deform", "deform", "deform", 0.0, 1.0, 0.0, true},
-               {"width", "width", "width", 0.0, 1.0, 0.5, true}};
-  }
-  std::string Kind() const override { return "morph"; }
-  std::string Name() const override { return "scene"; }
-  std::filesystem::path Source() const override { return "scene"; }
-  const std::vector<ParamInfo>& Params() const override { return params_; }
-  int NumVertices() const override { return base_.num_vertices(); }
-  const Faces& GetFaces() const override { return base_.faces; }
-  bool HasJacobian() const override { return true; }
-  Eigen::SparseMatrix<double> Jacobian(const Eigen::VectorXd&) const override {
-    Eigen::SparseMatrix<double> jacobian(3 * NumVertices(), 2);
-    std::vector<Eigen::Triplet<double>> entries;
-    for (int i = 0; i < NumVertices(); ++i) {
-      for (int c = 0; c < 3; ++c) {
-        entries.emplace_back(3 * i + c, 0, 2.0 * deform_(i, c));
-        if (widen_(i, c) != 0.0) entries.emplace_back(3 * i + c, 1, widen_(i, c));
-      }
-    }
-    jacobian.setFromTriplets(entries.begin(), entries.end());
-    return jacobian;
-  }
-  const LandmarkMap& Landmarks() const override { return landmarks_; }
-  const Eigen::VectorXd& Importance() const override { return importance_; }
-  const ModelFrame& Frame() const override { return frame_; }
-
- protected:
-  Vertices DoEvaluate(const Eigen::VectorXd& alpha) const override {
-    return base_.vertices + 2.0 * alpha[0] * deform_ + (alpha[1] - 0.5) * widen_;
-  }
-
- private:
-  Mesh base_;
-  LandmarkMap landmarks_;
-  Vertices deform_, widen_;
-  std::vector<ParamInfo> params_;
-  Eigen::VectorXd importance_;
-  ModelFrame frame_;
-};
-
 struct Fixture {
   test_scene::Scene scene = test_scene::MakeScene(/*deform=*/true, 3000, 11);
-  SceneModel model{scene};
+  test_scene::SceneModel model{scene};
   CalibrateOptions calibrate;
   FitOptions fit;
   FitResult first;

@@ -1,7 +1,9 @@
 // The fit stage: WORK_DIR/calibrate/calibrated.obj + the workspace's model
 // -> WORK_DIR/fit/{params.json, fitted.obj, residuals.ply, weights.ply}, and
 // its refinement (below), which also reads the reconstruct and landmarks
-// stages' files -> fit/{refine.json, refined.obj}.
+// stages' files -> fit/{refine.json, refined.obj}, and the uncertainty by
+// resampling on the same files -> fit/uncertainty.json (its figures also in
+// params.json's identifiability).
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
@@ -17,8 +19,10 @@
 #include "core/mesh.h"
 #include "fitting/fit.h"
 #include "fitting/fit_outputs.h"
+#include "pipeline/calibrate_files.h"
 #include "pipeline/refinement.h"
 #include "pipeline/stage.h"
+#include "pipeline/uncertainty.h"
 
 namespace headfit {
 
@@ -92,11 +96,47 @@ RefinementSummary RunRefinement(StageContext& context, const FitOptions& options
   return summary;
 }
 
+// The uncertainty by resampling (pipeline/uncertainty.h) on this
+// workspace's photo data, folded into result's identifiability; returns
+// fit/uncertainty.json's content.
+Json RunUncertainty(StageContext& context, const Mesh& calibrated, const FitOptions& options,
+                    const LandmarkConfidence* confidence, const RefineOptions* refine,
+                    FitResult* result) {
+  const UncertaintyOptions uncertainty = UncertaintyOptions::FromConfig(*context.config);
+  const HeadModel& model = context.Model();
+  ResampledUncertainty resampled;
+  resampled.resampled = Eigen::VectorXd::Zero(model.NumParams());
+  if (uncertainty.samples == 0) {
+    resampled.skipped = "fit.uncertainty_samples is 0";
+  } else if (!std::filesystem::exists(context.work_dir / "reconstruct" / "manifest.json")) {
+    resampled.skipped = "no reconstruct stage in this workspace";
+  } else {
+    const CalibrateOptions calibrate_options = CalibrateOptions::FromConfig(*context.config);
+    const AlignmentFile alignment =
+        ReadAlignmentFile(context.UpstreamOutput("calibrate", "alignment.json"));
+    LogInfo("fit: uncertainty by resampling " + std::to_string(uncertainty.samples) +
+            " faces around the fitted one (fit.uncertainty_samples)");
+    resampled = ResampleUncertainty(model, ReadCalibrationInput(context, calibrate_options),
+                                    alignment.world_from_model.Apply(calibrated.vertices),
+                                    calibrate_options, options, confidence, refine, *result,
+                                    uncertainty);
+  }
+  if (resampled.skipped) {
+    LogInfo("fit: " + *resampled.skipped +
+            ": the uncertainty is the residual-based figure alone, which misses C's errors "
+            "inside the model's span");
+  } else {
+    CombineUncertainty(resampled.resampled, options, &result->identifiability);
+  }
+  return UncertaintyJson(resampled, model, uncertainty);
+}
+
 }  // namespace
 
 void CheckRefineOptions(const Config& config) {
   RefinementCalibrateOptions(CalibrateOptions::FromConfig(config),
                              RefineOptions::FromConfig(config));
+  UncertaintyOptions::FromConfig(config).Check();
 }
 
 void RunFitStage(StageContext& context) {
@@ -118,9 +158,14 @@ void RunFitStage(StageContext& context) {
 
   // The previous run's refinement must not outlive this one.
   std::filesystem::remove(context.stage_dir / "refined.obj");
-  const Json refinement = RefinementJson(
-      RunRefinement(context, options, confidence ? &*confidence : nullptr, refine, &result), model);
+  const RefinementSummary refinement_summary =
+      RunRefinement(context, options, confidence ? &*confidence : nullptr, refine, &result);
+  const Json refinement = RefinementJson(refinement_summary, model);
+  const Json uncertainty =
+      RunUncertainty(context, calibrated, options, confidence ? &*confidence : nullptr,
+                     refinement_summary.skipped ? nullptr : &refine, &result);
   WriteJsonFile(context.stage_dir / "refine.json", refinement);
+  WriteJsonFile(context.stage_dir / "uncertainty.json", uncertainty);
   WriteFitOutputs(context.stage_dir, model, result);
   context.summary = FitSummaryJson(model, result);
   context.summary["refine"] = {{"rounds", refinement["rounds"].size() - 1},
