@@ -5,7 +5,8 @@ For each model, N fresh random faces (seeds drawn at run time from the OS and
 printed, so that no figure can be tuned to them) are rendered as a 12-view
 ring by `headfit synth`, run through `headfit run` with exact landmarks
 (the renderer's annotations) and with dlib's, and compared with the truth by
-`headfit eval`. Printed: param_mae per face, the median and the worst; each
+`headfit eval`. Printed: param_mae per face, the median and the worst, and how
+often the reported uncertainty covers the error (|error| <= 2 u); each
 parameter's error over the faces; and what the prior alone would score (the
 model's neutral values, and 0.5 for every slider), since the fit must not be
 worse than that. Written to OUT_DIR: sweep.csv (one row per face and
@@ -156,7 +157,8 @@ def main():
                                [a for kv in args.set for a in ("--set", kv)], log)
                 seconds = time.time() - start
                 row = {"model": model_name, "seed": seed, "landmarks": landmarks,
-                       "param_mae": "", "param_max_err": "", "verdict": "",
+                       "param_mae": "", "param_max_err": "", "coverage": "",
+                       "covered": "", "pairs": "", "verdict": "",
                        "prior_neutral_mae": f"{prior_neutral:.4f}",
                        "prior_half_mae": f"{prior_half:.4f}", "seconds": f"{seconds:.1f}",
                        "error": ""}
@@ -165,6 +167,10 @@ def main():
                     result = json.load(open(os.path.join(work, "eval.json")))
                     row["param_mae"] = f"{result['param_mae']:.4f}"
                     row["param_max_err"] = f"{result['param_max_err']:.4f}"
+                    if "uncertainty_coverage" in result:
+                        row["coverage"] = f"{result['uncertainty_coverage']:.3f}"
+                        row["covered"] = result["uncertainty_covered"]
+                        row["pairs"] = result["uncertainty_count"]
                     row["verdict"] = (result.get("quality") or {}).get("verdict_line", "")
                     # The prior over the parameters param_mae counts (the fitted ones).
                     fitted = [k for k in result.get("param_errors", {}) if k in truth]
@@ -181,7 +187,8 @@ def main():
                 print(f"{model_name:6s} seed {seed:10d} {landmarks:5s} param_mae "
                       f"{row['param_mae'] or 'failed':7s} (prior: neutral "
                       f"{row['prior_neutral_mae']}, 0.5 {row['prior_half_mae']})  "
-                      f"{seconds:5.1f} s  {row['verdict']}", flush=True)
+                      f"{seconds:5.1f} s  coverage {row['coverage'] or '-'}  {row['verdict']}",
+                      flush=True)
 
     with open(os.path.join(args.output, "sweep.csv"), "w", newline="") as out:
         writer = csv.DictWriter(out, fieldnames=list(rows[0].keys()))
@@ -196,9 +203,11 @@ def main():
                              f"{max(errors):.4f}", len(errors)])
     summary = ["# Seed sweep", "", f"Seeds: {', '.join(str(s) for s in seeds)}", "",
                "| model | landmarks | faces | param_mae median | worst | prior (neutral) median "
-               "| prior (0.5) median | worse than neutral | worse than 0.5 | failed |",
-               "|---|---|---|---|---|---|---|---|---|---|"]
+               "| prior (0.5) median | worse than neutral | worse than 0.5 | failed "
+               "| uncertainty coverage |",
+               "|---|---|---|---|---|---|---|---|---|---|---|"]
     print("\nsummary")
+    all_covered = all_pairs = 0
     for model_name in args.models.split(","):
         for landmarks in args.landmarks.split(","):
             group = [r for r in rows if r["model"] == model_name and r["landmarks"] == landmarks]
@@ -208,12 +217,23 @@ def main():
             worse_half = sum(float(r["param_mae"]) > float(r["prior_half_mae"]) for r in done)
             neutral_median = statistics.median(float(r["prior_neutral_mae"]) for r in group)
             half_median = statistics.median(float(r["prior_half_mae"]) for r in group)
+            covered = sum(int(r["covered"]) for r in done if r["pairs"] != "")
+            pairs = sum(int(r["pairs"]) for r in done if r["pairs"] != "")
+            all_covered += covered
+            all_pairs += pairs
             line = (f"| {model_name} | {landmarks} | {len(done)} | "
                     f"{statistics.median(maes) if maes else float('nan'):.4f} | "
                     f"{max(maes) if maes else float('nan'):.4f} | {neutral_median:.4f} | "
-                    f"{half_median:.4f} | {worse} | {worse_half} | {len(group) - len(done)} |")
+                    f"{half_median:.4f} | {worse} | {worse_half} | {len(group) - len(done)} | "
+                    + (f"{covered / pairs:.3f} ({covered} of {pairs}) |" if pairs else "- |"))
             summary.append(line)
             print(line)
+    if all_pairs:
+        line = (f"Uncertainty coverage over the sweep (|error| <= 2 uncertainty, fitted "
+                f"(face, parameter) pairs): {all_covered / all_pairs:.3f} "
+                f"({all_covered} of {all_pairs})")
+        summary += ["", line]
+        print(line)
     summary += ["", "Largest mean per-parameter errors:", ""]
     for (model_name, landmarks, name), errors in sorted(
             per_parameter.items(), key=lambda kv: -statistics.mean(kv[1]))[:15]:

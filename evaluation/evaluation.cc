@@ -317,6 +317,9 @@ Json EvaluateAgainstTruth(const std::filesystem::path& work_dir,
     if (fitted.contains("identifiability") && fitted["identifiability"].is_object()) {
       double identifiable_sum = 0.0;
       int identifiable_count = 0;
+      // Whether the reported uncertainty covers the error: |error| <= 2 u
+      // (an undetermined parameter's u is infinite and covers anything).
+      int covered = 0, with_uncertainty = 0;
       Json weak = Json::array();
       for (const auto& [name, error] : errors.items()) {
         if (!error.is_number() || !fitted["identifiability"].contains(name)) continue;
@@ -327,6 +330,16 @@ Json EvaluateAgainstTruth(const std::filesystem::path& work_dir,
         } else {
           weak.push_back(name);
         }
+        if (id.is_object() && id.contains("uncertainty")) {
+          ++with_uncertainty;
+          const Json& u = id["uncertainty"];
+          covered += u.is_null() || (u.is_number() && error.get<double>() <= 2.0 * u.get<double>());
+        }
+      }
+      if (with_uncertainty > 0) {
+        result["uncertainty_covered"] = covered;
+        result["uncertainty_count"] = with_uncertainty;
+        result["uncertainty_coverage"] = static_cast<double>(covered) / with_uncertainty;
       }
       result["param_count_identifiable"] = identifiable_count;
       result["param_mae_identifiable"] =

@@ -8,14 +8,17 @@
 //  - std_per_unit_noise_k: standard deviation of alpha_k for i.i.d. vertex
 //    noise of 1 model unit per coordinate, from the weighted least-squares
 //    sandwich G^+ (A^T Omega^2 A) G^+ (pose marginalised);
-//  - uncertainty_k = that times the residual RMS of the supported vertices;
+//  - uncertainty_k = that times the residual RMS of the supported vertices
+//    (blind to what C gets wrong inside the model's span; the fit stage
+//    folds in a figure measured by resampling, CombineUncertainty);
 //  - flags: no_weighted_support (the targets touch only zero-weight
 //    vertices), near_duplicate (|cosine| of weighted target columns above
 //    fit.duplicate_cosine; `duplicates` names the partners), scale_ambiguous
 //    / pose_ambiguous (a column nearly equal to the scale / a rigid motion
 //    column when the pose is free), undetermined (in the null space of G),
 //    weak (uncertainty above fit.weak_uncertainty: the data cannot place
-//    it), at_bound (within fit.bound_tolerance of 0 or 1), not_fitted.
+//    it), at_bound (within fit.bound_tolerance of 0 or 1), not_fitted, and
+//    with CombineUncertainty at_bound_untrusted.
 #ifndef HEADFIT_FITTING_IDENTIFIABILITY_H_
 #define HEADFIT_FITTING_IDENTIFIABILITY_H_
 

@@ -96,8 +96,13 @@ int RunEvalCommand(const Args& args) {
             << "param_max_err        " << Figure(result["param_max_err"]) << "\n"
             << "param_mae_identifiable " << Figure(result["param_mae_identifiable"]) << " ("
             << result.value("param_count_identifiable", 0) << " of "
-            << result.value("param_count", 0) << " parameters)\n"
-            << "fitted_rmse          " << Figure(result["fitted_rmse"], units) << "\n"
+            << result.value("param_count", 0) << " parameters)\n";
+  if (result.contains("uncertainty_coverage")) {
+    std::cout << "uncertainty_coverage " << Figure(result["uncertainty_coverage"]) << " ("
+              << result.value("uncertainty_covered", 0) << " of "
+              << result.value("uncertainty_count", 0) << " errors within 2 uncertainties)\n";
+  }
+  std::cout << "fitted_rmse          " << Figure(result["fitted_rmse"], units) << "\n"
             << "fitted_rmse_rel      " << Figure(result["fitted_rmse_rel"]) << "\n"
             << "calibrated_rmse      " << Figure(result["calibrated_rmse"], units) << "\n"
             << "calibrated_rmse_rel  " << Figure(result["calibrated_rmse_rel"]) << "\n"

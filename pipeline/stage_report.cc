@@ -221,11 +221,32 @@ PinholeCamera Scaled(const PinholeCamera& camera, double s) {
   return scaled;
 }
 
+// One line on how the uncertainties were measured (fit/uncertainty.json).
+std::string UncertaintyHtml(const Json& uncertainty) {
+  if (!uncertainty.is_object()) return "";
+  if (uncertainty.contains("skipped") && uncertainty["skipped"].is_string()) {
+    return "<p>Error bars: &#177;2 of the residual-based uncertainty alone (" +
+           EscapeMarkup(uncertainty["skipped"].get<std::string>()) +
+           "); it misses what C gets wrong inside the model's span.</p>\n";
+  }
+  const int faces = static_cast<int>(uncertainty.value("faces", Json::array()).size());
+  const int gross = uncertainty.value("gross_failures", 0);
+  std::string line = "<p>Error bars: &#177;2 uncertainties, measured by running calibrate and the "
+                     "fit again on the photo data moved as if the head were " +
+                     std::to_string(faces) + " other faces near this one (fit/uncertainty.json)";
+  if (gross > 0) {
+    line += "; " + std::to_string(gross) +
+            " of them came out wrong in most parameters, a sign that calibrate may fail on "
+            "faces like this one";
+  }
+  return line + ".</p>\n";
+}
+
 std::string SvgBarChart(const Json& params) {
   const Json& values = params["params"];
   const Json identifiability = params.value("identifiability", Json::object());
   const int rows = static_cast<int>(values.size());
-  const int row_h = 18, label_w = 260, bar_w = 360, width = label_w + bar_w + 260;
+  const int row_h = 18, label_w = 260, bar_w = 360, width = label_w + bar_w + 340;
   std::ostringstream svg;
   svg << "<svg xmlns='http://www.w3.org/2000/svg' width='" << width << "' height='"
       << rows * row_h + 30 << "' font-family='sans-serif' font-size='12'>";
@@ -236,12 +257,17 @@ std::string SvgBarChart(const Json& params) {
     const double v = it.value().is_number() ? it.value().get<double>() : 0.0;
     const int y = 18 + row * row_h;
     std::string flags;
+    std::optional<double> uncertainty;
     if (identifiability.contains(it.key())) {
       const Json& info = identifiability[it.key()];
       if (info.contains("flags") && info["flags"].is_array()) {
         for (const Json& flag : info["flags"]) {
           if (flag.is_string()) flags += (flags.empty() ? "" : ", ") + flag.get<std::string>();
         }
+      }
+      if (info.contains("uncertainty") && info["uncertainty"].is_number() &&
+          flags.find("not_fitted") == std::string::npos) {
+        uncertainty = info["uncertainty"].get<double>();
       }
     }
     const bool flagged = !flags.empty();
@@ -252,7 +278,20 @@ std::string SvgBarChart(const Json& params) {
     svg << "<rect x='" << label_w << "' y='" << y + 2 << "' width='"
         << std::lround(std::clamp(v, 0.0, 1.0) * bar_w) << "' height='" << row_h - 5 << "' fill='"
         << (flagged ? "#d08c2c" : "#3b7dd8") << "'/>";
+    // The error bar spans +-2 uncertainties: where the truth lies for about
+    // 19 faces in 20 (fit/uncertainty.json).
+    if (uncertainty) {
+      const auto x_of = [&](double a) {
+        return label_w + std::lround(std::clamp(a, 0.0, 1.0) * bar_w);
+      };
+      const long lo = x_of(v - 2.0 * *uncertainty), hi = x_of(v + 2.0 * *uncertainty);
+      const int mid = y + 2 + (row_h - 5) / 2;
+      svg << "<path d='M" << lo << " " << mid << "H" << hi << "M" << lo << " " << mid - 4 << "V"
+          << mid + 4 << "M" << hi << " " << mid - 4 << "V" << mid + 4
+          << "' stroke='#222' stroke-width='1.5' fill='none'/>";
+    }
     svg << "<text x='" << label_w + bar_w + 6 << "' y='" << y + 12 << "'>" << Format("%.3f", v)
+        << (uncertainty ? Format(" &#177; %.3f", *uncertainty) : std::string())
         << (flagged ? "  [" + EscapeMarkup(flags) + "]" : "") << "</text>";
   }
   svg << "</svg>";
@@ -368,6 +407,7 @@ void RunReportStage(StageContext& context) {
          << " iterations, " << params.value("model_evaluations", 0)
          << " model evaluations. Orange bars are "
          << "flagged as poorly determined by the data.</p>\n"
+         << UncertaintyHtml(StageJson(context.work_dir, "fit", "uncertainty.json", &context))
          << SvgBarChart(params) << "\n"
          << RefinementHtml(StageJson(context.work_dir, "fit", "refine.json", &context));
   }

@@ -101,7 +101,8 @@ UncertaintyOptions UncertaintyOptions::FromConfig(const Config& config) {
 }
 
 CalibrationInput ResynthesizedInput(const CalibrationInput& observed, const Vertices& fitted,
-                                    const Vertices& sample, const Faces& faces) {
+                                    const Vertices& sample, const Faces& faces,
+                                    const std::vector<Eigen::Vector3d>* landmark_shift) {
   if (fitted.rows() != sample.rows()) {
     throw std::invalid_argument("ResynthesizedInput: the two heads differ in vertex count");
   }
@@ -127,7 +128,10 @@ CalibrationInput ResynthesizedInput(const CalibrationInput& observed, const Vert
     const int l = binding.ibug_index - 1;
     if (l < 0) continue;
     const Eigen::Vector3d from = map.Position(binding, fitted, faces);
-    const Eigen::Vector3d to = map.Position(binding, sample, faces);
+    Eigen::Vector3d to = map.Position(binding, sample, faces);
+    if (landmark_shift && static_cast<size_t>(l) < landmark_shift->size()) {
+      to += (*landmark_shift)[l];
+    }
     if (static_cast<size_t>(l) < moved.landmarks3d.size() && moved.landmarks3d[l]) {
       *moved.landmarks3d[l] += to - from;
     }
@@ -176,6 +180,18 @@ ResampledUncertainty ResampleUncertainty(const HeadModel& model, const Calibrati
   }
   const Faces& faces = model.GetFaces();
   const Vertices fitted_world = world_from_fit.Apply(result.fitted);
+  // The landmarks' own error is resampled as well (a wild bootstrap): what
+  // T(alpha_hat) leaves of each triangulated landmark, its sign drawn per
+  // face. A detector's error repeats in every view, so moving the faces
+  // alone would carry it along unchanged and hide its effect.
+  std::vector<Eigen::Vector3d> landmark_residual(input.landmarks3d.size(), Eigen::Vector3d::Zero());
+  for (const LandmarkBinding& binding : input.landmark_map.bindings) {
+    const size_t l = static_cast<size_t>(binding.ibug_index - 1);
+    if (l < landmark_residual.size() && input.landmarks3d[l]) {
+      landmark_residual[l] =
+          *input.landmarks3d[l] - input.landmark_map.Position(binding, fitted_world, faces);
+    }
+  }
   std::mt19937_64 random(static_cast<uint64_t>(options.seed));
   std::normal_distribution<double> normal(0.0, 1.0);
   const std::optional<CalibrateOptions> refine_calibrate =
@@ -194,9 +210,16 @@ ResampledUncertainty ResampleUncertainty(const HeadModel& model, const Calibrati
         face.alpha_true[p] = std::clamp(result.alpha[p] + step, 0.0, 1.0);
       }
     }
+    // Sign +1 keeps a landmark's error as observed, -1 reverses it: the
+    // data then move by -2 x the residual.
+    std::vector<Eigen::Vector3d> landmark_shift(landmark_residual.size());
+    for (size_t l = 0; l < landmark_residual.size(); ++l) {
+      landmark_shift[l] = (random() & 1) ? Eigen::Vector3d::Zero() : Eigen::Vector3d(-2.0 * landmark_residual[l]);
+    }
     try {
       const Vertices sample_world = world_from_fit.Apply(model.Evaluate(face.alpha_true));
-      const CalibrationInput moved = ResynthesizedInput(input, fitted_world, sample_world, faces);
+      const CalibrationInput moved =
+          ResynthesizedInput(input, fitted_world, sample_world, faces, &landmark_shift);
       const CalibrationResult calibrated = Calibrate(moved, calibrate_options);
       FitResult fit = FitModel(model, calibrated.calibrated.vertices, fit_options, confidence,
                                &result.alpha);
