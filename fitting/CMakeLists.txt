@@ -2,6 +2,7 @@
 add_library(headfit_fitting
   box_qp.cc
   fit.cc
+  correspondence.cc
   fit_options.cc
   fit_outputs.cc
   identifiability.cc
@@ -25,7 +26,7 @@ headfit_add_test(NAME fitting_test
   SOURCES box_qp_test.cc loss_test.cc fit_test.cc identifiability_test.cc
           fit_outputs_test.cc real_models_test.cc region_weights_test.cc
           normal_equations_test.cc tangential_metric_test.cc
-          landmark_term_test.cc
+          landmark_term_test.cc correspondence_test.cc
   LIBS headfit_fitting headfit_fitting_test_models)
 
 headfit_add_test(NAME fitting_slow_test

@@ -53,9 +53,11 @@ nlohmann::json FitSummaryJson(const HeadModel& model, const FitResult& result) {
 }
 
 void WriteFitOutputs(const std::filesystem::path& dir, const HeadModel& model,
-                     const FitResult& result) {
+                     const FitResult& result, const nlohmann::json& params_extra) {
   std::filesystem::create_directories(dir);
-  WriteJsonFile(dir / "params.json", FitParamsJson(model, result));
+  nlohmann::json params = FitParamsJson(model, result);
+  params.update(params_extra);
+  WriteJsonFile(dir / "params.json", params);
 
   Mesh fitted;
   fitted.vertices = result.fitted;

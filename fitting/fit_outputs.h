@@ -1,7 +1,8 @@
 // Files of the fit stage (WORK_DIR/fit or the standalone OUT_DIR):
 //   params.json   {"model", "params": {name: alpha}, "raw_values": {name: raw},
 //                  "loss", "solver", "iterations", "model_evaluations",
-//                  "time_ms", "identifiability": {name: {...}}}
+//                  "time_ms", "identifiability": {name: {...}}}; the
+//                  standalone form adds "correspondence" and "fit_options"
 //   fitted.obj    T(alpha-hat) with the model's faces
 //   residuals.ply T(alpha-hat) with per-vertex "residual" and a heatmap colour
 //   weights.ply   the base mesh with per-vertex "nu", "phi", "omega"
@@ -22,8 +23,11 @@ namespace headfit {
 nlohmann::json FitParamsJson(const HeadModel& model, const FitResult& result);
 
 // Writes the files above atomically into `dir` (created if missing).
+// `params_extra`'s keys are added to params.json (the standalone fit's
+// record of how it was set up).
 void WriteFitOutputs(const std::filesystem::path& dir, const HeadModel& model,
-                     const FitResult& result);
+                     const FitResult& result,
+                     const nlohmann::json& params_extra = nlohmann::json::object());
 
 // A short summary for the stage manifest.
 nlohmann::json FitSummaryJson(const HeadModel& model, const FitResult& result);

@@ -2,6 +2,7 @@
 
 #include <iostream>
 
+#include "core/file_util.h"
 #include "core/log.h"
 
 namespace headfit {
@@ -18,10 +19,18 @@ void ApplyVerbosity(const CommonOptions& options) {
   if (options.verbose) SetVerbosity(Verbosity::kVerbose);
 }
 
-Config LoadConfig(const CommonOptions& options) {
-  std::optional<std::filesystem::path> user;
-  if (!options.config_file.empty()) user = options.config_file;
-  return Config::Load(DefaultConfigPath(), user, options.overrides);
+Config LoadConfig(const CommonOptions& options) { return LoadConfig(options, "", ""); }
+
+Config LoadConfig(const CommonOptions& options, const std::string& implied_yaml,
+                  const std::string& implied_source) {
+  const std::filesystem::path defaults = DefaultConfigPath();
+  Config config = Config::FromYamlText(ReadFileToString(defaults), defaults.string());
+  if (!implied_yaml.empty()) config.MergeYamlText(implied_yaml, implied_source);
+  if (!options.config_file.empty()) {
+    config.MergeYamlText(ReadFileToString(options.config_file), options.config_file);
+  }
+  for (const std::string& assignment : options.overrides) config.ApplyOverride(assignment);
+  return config;
 }
 
 std::optional<int> ParseArgs(CLI::App& app, const std::vector<std::string>& args) {

@@ -24,6 +24,10 @@ void AddCommonOptions(CLI::App& app, CommonOptions* options);
 void ApplyVerbosity(const CommonOptions& options);
 // defaults <- --config <- --set.
 Config LoadConfig(const CommonOptions& options);
+// defaults <- `implied_yaml` (defaults a command's own flag implies, named
+// `implied_source` in errors) <- --config <- --set: what the user writes wins.
+Config LoadConfig(const CommonOptions& options, const std::string& implied_yaml,
+                  const std::string& implied_source);
 
 // Parses `args` (without program and command name). Returns an exit code
 // when the process should stop (help shown: 0; bad usage: 2).

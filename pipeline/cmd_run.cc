@@ -134,7 +134,8 @@ int RunStageCommand(const std::string& stage, const Args& args) {
   }
   CLI::App app("Run the '" + stage + "' stage in an existing workspace" +
                    (stage == "fit" ? ".\nStandalone form: headfit fit --model MODEL "
-                                     "--calibrated C.obj -o OUT_DIR"
+                                     "--calibrated C.obj -o OUT_DIR "
+                                     "[--correspondence dense|model-free]"
                                    : std::string(".")),
                stage);
   std::string work_dir;

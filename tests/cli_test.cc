@@ -110,5 +110,65 @@ TEST(CliTest, SecondRunSkipsIngestAndFromIngestRerunsIt) {
   EXPECT_NE(changed.output.find("options changed"), std::string::npos) << changed.output;
 }
 
+// `headfit fit --model M --calibrated C`: what C is decides the defaults
+// (--correspondence, dense by default), the user's --set still wins, and
+// params.json records both.
+TEST(CliTest, StandaloneFitRecordsItsCorrespondenceAndExplicitOptionsWin) {
+  const fs::path dir = testing::MakeTempDir("cli-standalone-fit");
+  const std::string model = "'" + (testing::SourceDir() / "sample_data/model").string() + "'";
+  const fs::path calibrated = dir / "my C.obj";
+  ASSERT_EQ(
+      RunHeadfit("model eval " + model + " --neutral -o '" + calibrated.string() + "'").exit_code,
+      0);
+  const std::string fit = "fit --model " + model + " -q --calibrated '" + calibrated.string() +
+                          "' -o '" + dir.string() + "/";
+  const auto params_of = [&](const std::string& out) {
+    return ReadJsonFile(dir / out / "params.json");
+  };
+
+  const auto dense = RunHeadfit(fit + "dense'");
+  ASSERT_EQ(dense.exit_code, 0) << dense.output;
+  Json params = params_of("dense");
+  EXPECT_EQ(params["correspondence"], "dense");
+  EXPECT_EQ(params["fit_options"]["landmark_share"].get<double>(), 0.0);
+  EXPECT_EQ(params["fit_options"]["tangential_weight"].get<double>(), 1.0);
+  EXPECT_EQ(params["fit_options"]["estimate_pose"], true);
+
+  const auto model_free = RunHeadfit(fit + "model-free' --correspondence model-free");
+  ASSERT_EQ(model_free.exit_code, 0) << model_free.output;
+  params = params_of("model-free");
+  EXPECT_EQ(params["correspondence"], "model-free");
+  EXPECT_EQ(params["fit_options"]["landmark_share"].get<double>(), 30.0);
+  EXPECT_EQ(params["fit_options"]["tangential_weight"].get<double>(), 0.01);
+
+  const auto explicit_set =
+      RunHeadfit(fit + "set' --correspondence dense --set fit.tangential_weight=0.5");
+  ASSERT_EQ(explicit_set.exit_code, 0) << explicit_set.output;
+  params = params_of("set");
+  EXPECT_EQ(params["fit_options"]["tangential_weight"].get<double>(), 0.5);
+  EXPECT_EQ(params["fit_options"]["landmark_share"].get<double>(), 0.0);
+
+  const auto unknown = RunHeadfit(fit + "unknown' --correspondence sparse");
+  EXPECT_EQ(unknown.exit_code, 1);
+  EXPECT_EQ(CountLines(unknown.output), 1) << unknown.output;
+  EXPECT_TRUE(testing::HasAll(unknown.output, {"--correspondence", "'sparse'", "model-free"}))
+      << unknown.output;
+  // A landmark term would weigh a dense C's own (noisy) landmark vertices.
+  const auto landmarks = RunHeadfit(fit + "landmarks' --set fit.landmark_share=30");
+  EXPECT_EQ(landmarks.exit_code, 1);
+  EXPECT_EQ(CountLines(landmarks.output), 1) << landmarks.output;
+  EXPECT_TRUE(testing::HasAll(landmarks.output, {"fit.landmark_share", "--correspondence dense"}))
+      << landmarks.output;
+  const auto missing =
+      RunHeadfit("fit --model " + model + " --calibrated '" + (dir / "no such C.obj").string() +
+                 "' -o '" + (dir / "missing").string() + "'");
+  EXPECT_EQ(missing.exit_code, 1);
+  EXPECT_EQ(CountLines(missing.output), 1) << missing.output;
+  EXPECT_NE(missing.output.find("no such C.obj"), std::string::npos) << missing.output;
+  for (const char* failed : {"unknown", "landmarks", "missing"}) {
+    EXPECT_FALSE(fs::exists(dir / failed)) << failed;
+  }
+}
+
 }  // namespace
 }  // namespace headfit
