@@ -75,6 +75,22 @@ TEST(EvaluationTest, ReportsErrorsAndMissingOutputs) {
   EXPECT_NEAR(result["param_mae_identifiable"].get<double>(), 0.0, 1e-9);
   EXPECT_EQ(result["param_count_identifiable"].get<int>(), 1);
   EXPECT_EQ(result["params_not_identifiable"], Json::array({"nose"}));
+  EXPECT_FALSE(result.contains("uncertainty_coverage"));  // no uncertainty given
+
+  // Coverage: nose's 0.1 error lies within 2 x 0.06 but not 2 x 0.04; an
+  // undetermined parameter (uncertainty null) covers anything.
+  for (const double nose_uncertainty : {0.06, 0.04}) {
+    WriteJsonFile(dir / "work" / "fit" / "params.json",
+                  {{"params", {{"width", fitted[0]}, {"nose", fitted[1]}}},
+                   {"identifiability",
+                    {{"width", {{"uncertainty", nullptr}}},
+                     {"nose", {{"uncertainty", nose_uncertainty}}}}}});
+    result = EvaluateAgainstTruth(dir / "work", truth, *model);
+    EXPECT_EQ(result["uncertainty_count"].get<int>(), 2);
+    EXPECT_EQ(result["uncertainty_covered"].get<int>(), nose_uncertainty > 0.05 ? 2 : 1);
+    EXPECT_NEAR(result["uncertainty_coverage"].get<double>(), nose_uncertainty > 0.05 ? 1.0 : 0.5,
+                1e-12);
+  }
   std::filesystem::remove_all(dir);
 }
 
