@@ -43,7 +43,8 @@ headfit_add_e2e_program(interrupt_test FAST "InterruptTest.*" SLOW "InterruptSlo
 
 # The synthetic-photo regression suite: the default run's cases, the others
 # labelled slow.
-headfit_add_e2e_program(e2e_test FAST "E2eTest.*" SLOW "Suite/E2eSlowTest.*" FAST_TIMEOUT 900)
+headfit_add_e2e_program(e2e_test FAST "E2eTest.*" SLOW "Suite/E2eSlowTest.*:SeedSweepSlowTest.*"
+                        FAST_TIMEOUT 900)
 
 # A model without landmarks: option errors in the default run, the binding
 # by detection (rendering, dlib) labelled slow.

@@ -9,6 +9,8 @@
 
 #include <algorithm>
 #include <cstdlib>
+#include <random>
+#include <vector>
 #include <string>
 
 #include "core/config.h"
@@ -116,6 +118,18 @@ void RunCase(const E2eCase& c) {
     EXPECT_EQ(refine["rounds"].size(), 1u);
     EXPECT_FALSE(fs::exists(work / "fit" / "refined.obj"));
   }
+  // The uncertainty by resampling ran (fit/uncertainty.json) and never
+  // claims less than the residual-based figure; the report draws it.
+  const Json uncertainty = ReadJsonFile(work / "fit" / "uncertainty.json");
+  EXPECT_TRUE(uncertainty["skipped"].is_null()) << uncertainty["skipped"];
+  EXPECT_EQ(uncertainty["faces"].size(), static_cast<size_t>(config.GetInt("fit.uncertainty_samples")));
+  const Json params = ReadJsonFile(work / "fit" / "params.json");
+  for (const auto& [name, id] : params["identifiability"].items()) {
+    if (!id["uncertainty"].is_number() || !id.contains("uncertainty_noise")) continue;
+    EXPECT_GE(id["uncertainty"].get<double>(), id["uncertainty_noise"].get<double>()) << name;
+  }
+  std::printf("[%s] uncertainty_coverage %s\n", c.name.c_str(),
+              result.value("uncertainty_coverage", Json()).dump().c_str());
   // Exact landmarks become tracks of the structure from motion (their median
   // reprojection error is under reconstruct.landmark_tracks_max_error_px);
   // a detector's are left out of it.
@@ -234,6 +248,52 @@ TEST(E2eTest, LeaveOneViewOut) {
             std::string::npos);
   EXPECT_NE(eval.output.find("parameters stable to"), std::string::npos) << eval.output;
   EXPECT_FALSE(fs::exists(root / "work" / "eval_loo.tmp"));
+}
+
+// Issue 29's seed sweep at N = 3 (bench/seed_sweep.py runs the full one):
+// fresh faces per model, seeds drawn at run time and printed so that no
+// bound can be tuned to them, 12-view ring, exact landmarks.
+TEST(SeedSweepSlowTest, FreshFacesPerModel) {
+  HEADFIT_REQUIRE_SHARED("lad/avatar_lad.xml");
+  struct Bounds {
+    std::string model;
+    // The sweep's measured level (six faces: sample median 0.013, worst
+    // 0.016; LAD 0.023, 0.034), with room for three random faces' median.
+    double median, worst;
+  };
+  std::random_device entropy;
+  for (const Bounds& bounds : {Bounds{"sample_data/model", 0.025, 0.04}, Bounds{"lad", 0.03, 0.045}}) {
+    std::vector<double> maes;
+    int covered = 0, pairs = 0;
+    for (int face = 0; face < 3; ++face) {
+      const unsigned seed = entropy() % 2000000000u + 1000u;
+      std::printf("[sweep] %s seed %u\n", bounds.model.c_str(), seed);
+      const fs::path root = testing::MakeTempDir("sweep-" + std::to_string(seed));
+      const std::string model = ModelPath(bounds.model);
+      const auto synth = RunHeadfit("synth --model '" + model + "' -o '" + (root / "photos").string() +
+                                    "' --annotations --views 12 --random " + std::to_string(seed) + " -q");
+      ASSERT_EQ(synth.exit_code, 0) << synth.output;
+      const std::string work = (root / "work").string();
+      const auto run = RunHeadfit("run '" + (root / "photos").string() + "' -o '" + work +
+                                  "' --model '" + model + "' -q");
+      ASSERT_EQ(run.exit_code, 0) << "seed " << seed << ": " << run.output;
+      const auto eval = RunHeadfit("eval '" + work + "' --truth '" +
+                                   (root / "photos" / "truth.json").string() + "' -q");
+      ASSERT_EQ(eval.exit_code, 0) << eval.output;
+      const Json result = ReadJsonFile(root / "work" / "eval.json");
+      maes.push_back(result["param_mae"].get<double>());
+      covered += result["uncertainty_covered"].get<int>();
+      pairs += result["uncertainty_count"].get<int>();
+      std::printf("[sweep] %s seed %u param_mae %.4f coverage %d of %d\n", bounds.model.c_str(),
+                  seed, maes.back(), result["uncertainty_covered"].get<int>(),
+                  result["uncertainty_count"].get<int>());
+    }
+    std::sort(maes.begin(), maes.end());
+    EXPECT_LE(maes[1], bounds.median) << bounds.model;
+    EXPECT_LE(maes[2], bounds.worst) << bounds.model;
+    // Issue 29's target: |error| <= 2 uncertainty for 90 % of the pairs.
+    EXPECT_GE(covered, 0.9 * pairs) << bounds.model << ": " << covered << " of " << pairs;
+  }
 }
 
 class E2eSlowTest : public ::testing::TestWithParam<E2eCase> {};
