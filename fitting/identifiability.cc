@@ -24,6 +24,7 @@ nlohmann::json ParamIdentifiability::ToJson() const {
     j["uncertainty_noise"] =
         uncertainty_noise < 0.0 ? nlohmann::json(nullptr) : nlohmann::json(uncertainty_noise);
     j["uncertainty_resampled"] = uncertainty_resampled;
+    j["response"] = std::isfinite(response) ? nlohmann::json(response) : nlohmann::json(nullptr);
   }
   j["max_cosine"] = max_cosine;
   j["flags"] = flags;
@@ -171,12 +172,16 @@ std::vector<ParamIdentifiability> AnalyseIdentifiability(
 }
 
 void CombineUncertainty(const Eigen::VectorXd& resampled, const FitOptions& options,
-                        std::vector<ParamIdentifiability>* identifiability) {
+                        std::vector<ParamIdentifiability>* identifiability,
+                        const Eigen::VectorXd* response) {
   for (size_t p = 0; p < identifiability->size(); ++p) {
     ParamIdentifiability& id = (*identifiability)[p];
     if (id.HasFlag("not_fitted") || static_cast<Eigen::Index>(p) >= resampled.size()) continue;
     id.uncertainty_noise = id.uncertainty;
     id.uncertainty_resampled = resampled[static_cast<Eigen::Index>(p)];
+    if (response && static_cast<Eigen::Index>(p) < response->size()) {
+      id.response = (*response)[static_cast<Eigen::Index>(p)];
+    }
     if (id.uncertainty < 0.0) continue;  // undetermined stays infinite
     id.uncertainty = std::hypot(id.uncertainty_noise, id.uncertainty_resampled);
     auto add = [&id](const char* flag) {

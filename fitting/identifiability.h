@@ -22,6 +22,7 @@
 #ifndef HEADFIT_FITTING_IDENTIFIABILITY_H_
 #define HEADFIT_FITTING_IDENTIFIABILITY_H_
 
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -41,6 +42,9 @@ struct ParamIdentifiability {
   // that `uncertainty` then combines (< 0: not computed).
   double uncertainty_noise = -1.0;
   double uncertainty_resampled = -1.0;
+  // How much of a change of the parameter the method follows (resampled;
+  // NaN: not measured).
+  double response = std::numeric_limits<double>::quiet_NaN();
   double max_cosine = 0.0;          // against another parameter
   std::vector<std::string> flags;
   std::vector<std::string> duplicates;
@@ -67,8 +71,10 @@ std::vector<ParamIdentifiability> AnalyseIdentifiability(
 // follow it: weak above fit.weak_uncertainty, at_bound_untrusted when a
 // parameter sits at a bound with an uncertainty above half that (the bound,
 // not the photos, holds it there).
+// `response` (optional, all K) is recorded beside it.
 void CombineUncertainty(const Eigen::VectorXd& resampled, const FitOptions& options,
-                        std::vector<ParamIdentifiability>* identifiability);
+                        std::vector<ParamIdentifiability>* identifiability,
+                        const Eigen::VectorXd* response = nullptr);
 
 }  // namespace headfit
 

@@ -126,7 +126,8 @@ Json RunUncertainty(StageContext& context, const Mesh& calibrated, const FitOpti
             ": the uncertainty is the residual-based figure alone, which misses C's errors "
             "inside the model's span");
   } else {
-    CombineUncertainty(resampled.resampled, options, &result->identifiability);
+    CombineUncertainty(resampled.resampled, options, &result->identifiability,
+                       &resampled.response);
   }
   return UncertaintyJson(resampled, model, uncertainty);
 }

@@ -269,6 +269,13 @@ std::string SvgBarChart(const Json& params) {
           flags.find("not_fitted") == std::string::npos) {
         uncertainty = info["uncertainty"].get<double>();
       }
+      // A parameter whose change the method follows only in part (the
+      // resampled faces' response): the photos do not show all of it.
+      if (info.contains("response") && info["response"].is_number() &&
+          info["response"].get<double>() < 0.8) {
+        flags += (flags.empty() ? "" : ", ") +
+                 Format("follows %.0f %% of a change", 100.0 * info["response"].get<double>());
+      }
     }
     const bool flagged = !flags.empty();
     svg << "<text x='" << label_w - 6 << "' y='" << y + 12 << "' text-anchor='end'>"

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <limits>
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 #include <random>
@@ -272,6 +273,19 @@ ResampledUncertainty ResampleUncertainty(const HeadModel& model, const Calibrati
   }
   out.small_sample_factor = StudentT975(used) / 2.0;
   out.resampled = out.small_sample_factor * (squared / used).cwiseSqrt();
+  // The response: the least-squares slope of the answer's move on the
+  // face's move, per parameter.
+  Eigen::VectorXd moved_together = Eigen::VectorXd::Zero(k), moved = Eigen::VectorXd::Zero(k);
+  for (const ResampledFace& face : out.faces) {
+    if (face.failure) continue;
+    const Eigen::VectorXd truth_step = face.alpha_true - result.alpha;
+    moved_together += truth_step.cwiseProduct(face.alpha_fitted - result.alpha);
+    moved += truth_step.cwiseAbs2();
+  }
+  out.response = Eigen::VectorXd::Constant(k, std::numeric_limits<double>::quiet_NaN());
+  for (int p = 0; p < k; ++p) {
+    if (moved[p] > 0.0) out.response[p] = moved_together[p] / moved[p];
+  }
   for (int p = 0; p < k; ++p) {
     if (!model.Params()[p].fitted) out.resampled[p] = 0.0;
   }
@@ -285,6 +299,11 @@ Json UncertaintyJson(const ResampledUncertainty& uncertainty, const HeadModel& m
   };
   std::vector<std::string> names;
   for (const ParamInfo& p : model.Params()) names.push_back(p.name);
+  Json response = Json::array();
+  for (Eigen::Index p = 0; p < uncertainty.response.size(); ++p) {
+    response.push_back(std::isfinite(uncertainty.response[p]) ? Json(uncertainty.response[p])
+                                                              : Json());
+  }
   Json faces = Json::array();
   for (const ResampledFace& face : uncertainty.faces) {
     Json entry = {{"alpha_true", vector(face.alpha_true)}, {"seconds", face.seconds}};
@@ -299,7 +318,9 @@ Json UncertaintyJson(const ResampledUncertainty& uncertainty, const HeadModel& m
           {"description",
            "each face: the photo data moved as if the head were the model at alpha_true, and "
            "the method's answer on them; resampled: RMS of alpha_fitted - alpha_true over the "
-           "faces that finished and are not gross failures, times small_sample_factor"},
+           "faces that finished and are not gross failures, times small_sample_factor; response: "
+           "slope of alpha_fitted - alpha_hat on alpha_true - alpha_hat (1: the photos see a "
+           "change of the parameter whole, 0: not at all)"},
           {"parameter_names", names},
           {"samples", options.samples},
           {"spread", options.spread},
@@ -308,6 +329,7 @@ Json UncertaintyJson(const ResampledUncertainty& uncertainty, const HeadModel& m
           {"small_sample_factor", uncertainty.small_sample_factor},
           {"gross_failures", uncertainty.gross_failures},
           {"resampled", vector(uncertainty.resampled)},
+          {"response", response},
           {"faces", faces}};
 }
 

@@ -84,6 +84,11 @@ struct ResampledUncertainty {
   // prediction interval for one more face's error, not only B's RMS.
   double small_sample_factor = 0;
   int gross_failures = 0;
+  // Per parameter: how much of a change of it the method's answer follows,
+  // the slope of alpha_fitted_b - alpha_hat on alpha_b - alpha_hat (1 = all;
+  // LAD's ears and nostrils 0.4-0.7: calibrate's C follows only part of
+  // their relief). NaN where no face moved it.
+  Eigen::VectorXd response;
 };
 
 // `calibrated_world`: the mesh the final fit was made to, placed on the

@@ -121,7 +121,13 @@ TEST(ResampleUncertaintyTest, CoversTheErrorsAndFlagsWhatTheDataCannotSee) {
   ASSERT_FALSE(resampled.skipped) << *resampled.skipped;
   ASSERT_EQ(resampled.faces.size(), static_cast<size_t>(options.samples));
   EXPECT_GT(resampled.small_sample_factor, 1.0);
-  CombineUncertainty(resampled.resampled, fit, &result.identifiability);
+  // The method follows a change of what the data see, not of the back.
+  ASSERT_EQ(resampled.response.size(), 3);
+  EXPECT_GT(resampled.response[0], 0.8);
+  EXPECT_LT(resampled.response[0], 1.2);
+  EXPECT_LT(std::abs(resampled.response[2]), 0.5);
+  CombineUncertainty(resampled.resampled, fit, &result.identifiability, &resampled.response);
+  EXPECT_EQ(result.identifiability[2].response, resampled.response[2]);
 
   for (int p = 0; p < 3; ++p) {
     const ParamIdentifiability& id = result.identifiability[p];
