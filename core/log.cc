@@ -14,6 +14,7 @@ namespace {
 Verbosity g_verbosity = Verbosity::kNormal;
 std::mutex g_mutex;
 std::unique_ptr<std::ofstream> g_log_file;
+thread_local bool t_warnings_as_verbose = false;
 
 void Emit(const std::string& line, bool to_console) {
   std::lock_guard<std::mutex> lock(g_mutex);
@@ -28,7 +29,14 @@ Verbosity GetVerbosity() { return g_verbosity; }
 
 void LogInfo(const std::string& message) { Emit(message, g_verbosity >= Verbosity::kNormal); }
 void LogVerbose(const std::string& message) { Emit(message, g_verbosity >= Verbosity::kVerbose); }
-void LogWarning(const std::string& message) { Emit("warning: " + message, true); }
+void LogWarning(const std::string& message) {
+  Emit("warning: " + message, !t_warnings_as_verbose || g_verbosity >= Verbosity::kVerbose);
+}
+
+ScopedWarningsAsVerbose::ScopedWarningsAsVerbose() : previous_(t_warnings_as_verbose) {
+  t_warnings_as_verbose = true;
+}
+ScopedWarningsAsVerbose::~ScopedWarningsAsVerbose() { t_warnings_as_verbose = previous_; }
 
 ScopedLogFile::ScopedLogFile(const std::filesystem::path& path) {
   std::lock_guard<std::mutex> lock(g_mutex);

@@ -18,6 +18,21 @@ void LogInfo(const std::string& message);     // shown unless --quiet
 void LogVerbose(const std::string& message);  // shown with --verbose
 void LogWarning(const std::string& message);  // always shown, "warning: "
 
+// While alive on this thread, warnings reach the console only with
+// --verbose (the stage log still gets them): for work on a copy of the
+// user's data, such as the uncertainty's resampled faces, whose warnings
+// are not about the user's photos.
+class ScopedWarningsAsVerbose {
+ public:
+  ScopedWarningsAsVerbose();
+  ~ScopedWarningsAsVerbose();
+  ScopedWarningsAsVerbose(const ScopedWarningsAsVerbose&) = delete;
+  ScopedWarningsAsVerbose& operator=(const ScopedWarningsAsVerbose&) = delete;
+
+ private:
+  bool previous_;
+};
+
 // While alive, every message is also appended to `path` (the stage log).
 class ScopedLogFile {
  public:

@@ -9,8 +9,10 @@
 #include <utility>
 
 #include "core/error.h"
+#include "core/interrupt.h"
 #include "core/log.h"
 #include "core/mesh_query.h"
+#include "core/parallel.h"
 
 namespace headfit {
 namespace {
@@ -102,8 +104,7 @@ UncertaintyOptions UncertaintyOptions::FromConfig(const Config& config) {
 }
 
 CalibrationInput ResynthesizedInput(const CalibrationInput& observed, const Vertices& fitted,
-                                    const Vertices& sample, const Faces& faces,
-                                    const std::vector<Eigen::Vector3d>* landmark_shift) {
+                                    const Vertices& sample, const Faces& faces) {
   if (fitted.rows() != sample.rows()) {
     throw std::invalid_argument("ResynthesizedInput: the two heads differ in vertex count");
   }
@@ -129,10 +130,7 @@ CalibrationInput ResynthesizedInput(const CalibrationInput& observed, const Vert
     const int l = binding.ibug_index - 1;
     if (l < 0) continue;
     const Eigen::Vector3d from = map.Position(binding, fitted, faces);
-    Eigen::Vector3d to = map.Position(binding, sample, faces);
-    if (landmark_shift && static_cast<size_t>(l) < landmark_shift->size()) {
-      to += (*landmark_shift)[l];
-    }
+    const Eigen::Vector3d to = map.Position(binding, sample, faces);
     if (static_cast<size_t>(l) < moved.landmarks3d.size() && moved.landmarks3d[l]) {
       *moved.landmarks3d[l] += to - from;
     }
@@ -181,27 +179,16 @@ ResampledUncertainty ResampleUncertainty(const HeadModel& model, const Calibrati
   }
   const Faces& faces = model.GetFaces();
   const Vertices fitted_world = world_from_fit.Apply(result.fitted);
-  // The landmarks' own error is resampled as well (a wild bootstrap): what
-  // T(alpha_hat) leaves of each triangulated landmark, its sign drawn per
-  // face. A detector's error repeats in every view, so moving the faces
-  // alone would carry it along unchanged and hide its effect.
-  std::vector<Eigen::Vector3d> landmark_residual(input.landmarks3d.size(), Eigen::Vector3d::Zero());
-  for (const LandmarkBinding& binding : input.landmark_map.bindings) {
-    const size_t l = static_cast<size_t>(binding.ibug_index - 1);
-    if (l < landmark_residual.size() && input.landmarks3d[l]) {
-      landmark_residual[l] =
-          *input.landmarks3d[l] - input.landmark_map.Position(binding, fitted_world, faces);
-    }
-  }
   std::mt19937_64 random(static_cast<uint64_t>(options.seed));
   std::normal_distribution<double> normal(0.0, 1.0);
   const std::optional<CalibrateOptions> refine_calibrate =
       refine ? std::optional<CalibrateOptions>(RefinementCalibrateOptions(calibrate_options, *refine))
              : std::nullopt;
-  int finished = 0;
-  for (int b = 0; b < options.samples; ++b) {
-    const auto start = std::chrono::steady_clock::now();
-    ResampledFace face;
+  // Every face's draws first, in order, so that the faces do not depend on
+  // how the threads run them.
+  std::vector<ResampledFace> faces_to_run(static_cast<size_t>(options.samples));
+  for (size_t b = 0; b < faces_to_run.size(); ++b) {
+    ResampledFace& face = faces_to_run[b];
     face.alpha_true = result.alpha;
     for (int p = 0; p < k; ++p) {
       // Drawn for every parameter so that the draws do not depend on which
@@ -211,16 +198,16 @@ ResampledUncertainty ResampleUncertainty(const HeadModel& model, const Calibrati
         face.alpha_true[p] = std::clamp(result.alpha[p] + step, 0.0, 1.0);
       }
     }
-    // Sign +1 keeps a landmark's error as observed, -1 reverses it: the
-    // data then move by -2 x the residual.
-    std::vector<Eigen::Vector3d> landmark_shift(landmark_residual.size());
-    for (size_t l = 0; l < landmark_residual.size(); ++l) {
-      landmark_shift[l] = (random() & 1) ? Eigen::Vector3d::Zero() : Eigen::Vector3d(-2.0 * landmark_residual[l]);
-    }
+  }
+  // The faces are independent calibrate + fit runs: one per core.
+  ParallelFor(options.samples, 0, [&](int b) {
+    ResampledFace& face = faces_to_run[static_cast<size_t>(b)];
+    const auto start = std::chrono::steady_clock::now();
+    const ScopedWarningsAsVerbose about_a_copy;
     try {
       const Vertices sample_world = world_from_fit.Apply(model.Evaluate(face.alpha_true));
       const CalibrationInput moved =
-          ResynthesizedInput(input, fitted_world, sample_world, faces, &landmark_shift);
+          ResynthesizedInput(input, fitted_world, sample_world, faces);
       const CalibrationResult calibrated = Calibrate(moved, calibrate_options);
       FitResult fit = FitModel(model, calibrated.calibrated.vertices, fit_options, confidence,
                                &result.alpha);
@@ -228,8 +215,8 @@ ResampledUncertainty ResampleUncertainty(const HeadModel& model, const Calibrati
         Refine(model, moved, *refine_calibrate, fit_options, confidence, *refine, &fit);
       }
       face.alpha_fitted = fit.alpha;
-      ++finished;
     } catch (const std::exception& error) {
+      WaitIfInterrupted();  // a black box stopped by Ctrl-C is no failure
       // A moved data set calibrate cannot use says nothing about the error
       // of this one; it is recorded and left out.
       face.failure = error.what();
@@ -239,6 +226,10 @@ ResampledUncertainty ResampleUncertainty(const HeadModel& model, const Calibrati
     LogInfo("fit: uncertainty face " + std::to_string(b + 1) + "/" +
             std::to_string(options.samples) + (face.failure ? " failed: " + *face.failure : "") +
             " (" + std::to_string(face.seconds) + " s)");
+  });
+  int finished = 0;
+  for (ResampledFace& face : faces_to_run) {
+    finished += !face.failure;
     out.faces.push_back(std::move(face));
   }
   if (finished == 0) {

@@ -3,9 +3,6 @@
 // another alpha_b near the fitted one (SfM points, 3D and 2D landmarks and
 // silhouettes displaced by T(alpha_b) - T(alpha_hat), their noise and their
 // gaps kept), and calibrate, the fit and its refinement run again on them.
-// Each landmark's error (what T(alpha_hat) leaves of it) is kept or reversed
-// at random per face, a wild bootstrap: a detector's error repeats in every
-// view, and moved with the face alone it would hide its own effect.
 // The spread of alpha_fitted_b - alpha_b is what the method gets wrong for a
 // face like this one seen by these photos: the regions no datum reaches
 // (ears seen edge-on), relief finer than calibrate's membrane (chin clefts,
@@ -58,12 +55,9 @@ struct UncertaintyOptions {
 // every 3D landmark by its bound point's, every 2D landmark by its bound
 // point's projection, and each silhouette changed where the two heads'
 // projections differ. Everything else of `observed` (cameras, the noise,
-// which data exist) is kept. `landmark_shift` (index = iBUG - 1, world
-// frame; nullptr = none) moves each landmark further, its 3D point and its
-// 2D observations alike (by the projection of the move).
+// which data exist) is kept.
 CalibrationInput ResynthesizedInput(const CalibrationInput& observed, const Vertices& fitted,
-                                    const Vertices& sample, const Faces& faces,
-                                    const std::vector<Eigen::Vector3d>* landmark_shift = nullptr);
+                                    const Vertices& sample, const Faces& faces);
 
 struct ResampledFace {
   Eigen::VectorXd alpha_true;    // alpha_b
