@@ -209,8 +209,10 @@ ResampledUncertainty ResampleUncertainty(const HeadModel& model, const Calibrati
       const CalibrationInput moved =
           ResynthesizedInput(input, fitted_world, sample_world, faces);
       const CalibrationResult calibrated = Calibrate(moved, calibrate_options);
-      FitResult fit = FitModel(model, calibrated.calibrated.vertices, fit_options, confidence,
-                               &result.alpha);
+      // From the neutral alpha, as the fit to the photos' C started: a start
+      // at alpha_hat would stop near it whenever the solver's tolerance
+      // ends it early, and show a response the method does not have.
+      FitResult fit = FitModel(model, calibrated.calibrated.vertices, fit_options, confidence);
       if (refine_calibrate) {
         Refine(model, moved, *refine_calibrate, fit_options, confidence, *refine, &fit);
       }
