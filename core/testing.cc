@@ -5,6 +5,9 @@
 
 #include <cstdlib>
 #include <fstream>
+#include <iostream>
+#include <mutex>
+#include <vector>
 
 #include "core/error.h"
 
@@ -19,12 +22,102 @@ std::filesystem::path SharedDataDir() {
   return (SourceDir() / ".." / "shared" / "data").lexically_normal();
 }
 
-std::filesystem::path MakeTempDir(const std::string& name) {
+namespace {
+
+// Whose end decides a temporary folder's fate.
+enum class TempDirOwner { kTest, kSuite, kProgram };
+
+// Removes the folders MakeTempDir made once their owner ends without a
+// failure: without it every run leaves its folders in /tmp, and repeated test
+// runs fill the disk. A failure keeps them, since they are its evidence.
+class TempDirJanitor : public ::testing::EmptyTestEventListener {
+ public:
+  // The one janitor, appended to gtest's listeners on first use (gtest owns it).
+  static TempDirJanitor& Get() {
+    static TempDirJanitor* const janitor = [] {
+      auto* created = new TempDirJanitor;
+      ::testing::UnitTest::GetInstance()->listeners().Append(created);
+      return created;
+    }();
+    return *janitor;
+  }
+
+  void Register(const std::filesystem::path& dir, TempDirOwner owner) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    dirs_.push_back({dir, owner});
+  }
+
+  void OnTestEnd(const ::testing::TestInfo& test) override {
+    Settle(TempDirOwner::kTest, !test.result()->Failed(),
+           test.test_suite_name() + std::string(".") + test.name());
+  }
+  void OnTestSuiteEnd(const ::testing::TestSuite& suite) override {
+    Settle(TempDirOwner::kSuite, !suite.Failed(), suite.name());
+  }
+  void OnTestProgramEnd(const ::testing::UnitTest& unit_test) override {
+    Settle(TempDirOwner::kProgram, !unit_test.Failed(), "the test program");
+  }
+
+ private:
+  struct OwnedDir {
+    std::filesystem::path dir;
+    TempDirOwner owner;
+  };
+
+  void Settle(TempDirOwner ending, bool passed, const std::string& who) {
+    std::vector<std::filesystem::path> ended;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      for (auto it = dirs_.begin(); it != dirs_.end();) {
+        if (it->owner == ending) {
+          ended.push_back(it->dir);
+          it = dirs_.erase(it);
+        } else {
+          ++it;
+        }
+      }
+    }
+    const char* keep = std::getenv("HEADFIT_KEEP_TEST_DIRS");
+    const bool keep_all = keep != nullptr && std::string(keep) == "1";
+    for (const auto& dir : ended) {
+      std::error_code ec;
+      if (!std::filesystem::exists(dir, ec)) continue;
+      if (passed && !keep_all) {
+        std::filesystem::remove_all(dir, ec);
+      } else if (!passed) {
+        std::cerr << "kept the temporary folder of failed " << who << ": " << dir.string() << "\n";
+      }
+    }
+  }
+
+  std::mutex mutex_;
+  std::vector<OwnedDir> dirs_;
+};
+
+std::filesystem::path MakeFreshTempDir(const std::string& name, TempDirOwner owner) {
   const auto dir = std::filesystem::temp_directory_path() /
                    ("headfit-test-" + name + "-" + std::to_string(::getpid()));
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
+  TempDirJanitor::Get().Register(dir, owner);
   return dir;
+}
+
+}  // namespace
+
+std::filesystem::path MakeTempDir(const std::string& name) {
+  const ::testing::UnitTest& unit_test = *::testing::UnitTest::GetInstance();
+  TempDirOwner owner = TempDirOwner::kProgram;
+  if (unit_test.current_test_info() != nullptr) {
+    owner = TempDirOwner::kTest;
+  } else if (unit_test.current_test_suite() != nullptr) {
+    owner = TempDirOwner::kSuite;
+  }
+  return MakeFreshTempDir(name, owner);
+}
+
+std::filesystem::path MakeProgramTempDir(const std::string& name) {
+  return MakeFreshTempDir(name, TempDirOwner::kProgram);
 }
 
 bool RunningUnderCi() {

@@ -15,8 +15,14 @@ namespace headfit::testing {
 std::filesystem::path SourceDir();
 // ../shared/data relative to the repository root.
 std::filesystem::path SharedDataDir();
-// A fresh, empty temporary folder for one test.
+// A fresh, empty temporary folder, removed when the test that made it ends
+// without failing (made in SetUpTestSuite: when the suite ends; outside any
+// suite: when the program ends). A failed owner keeps it and prints its path
+// so the failure can be inspected; HEADFIT_KEEP_TEST_DIRS=1 keeps them all.
 std::filesystem::path MakeTempDir(const std::string& name);
+// As MakeTempDir, for data that several tests of the program share (a lazily
+// made fixture): removed when the whole program ends without a failure.
+std::filesystem::path MakeProgramTempDir(const std::string& name);
 // True under CI (CI=true), where missing shared data must fail, not skip.
 bool RunningUnderCi();
 // True while process `pid` runs; a zombie (exited, not yet reaped by its

@@ -225,7 +225,7 @@ void ExpectFinishedCleanly(const fs::path& work) {
 // Six 400x300 views rendered by `headfit synth`, once per test program.
 const fs::path& SmallPhotoSet() {
   static const fs::path* photos = [] {
-    auto* dir = new fs::path(testing::MakeTempDir("interrupt-photos") / "photos");
+    auto* dir = new fs::path(testing::MakeProgramTempDir("interrupt-photos") / "photos");
     const auto result = testing::RunHeadfitProcess(
         {"synth", "--model", (testing::SourceDir() / "sample_data" / "model").string(), "-o",
          dir->string(), "--size", "400x300", "--views", "6", "--annotations", "--random", "3",
