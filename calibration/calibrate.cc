@@ -8,6 +8,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "calibration/image_landmarks.h"
 #include "core/config.h"
 #include "core/error.h"
 #include "core/file_format.h"
@@ -851,52 +852,37 @@ std::vector<CalibrationView> ReadViews(const std::filesystem::path& cameras_json
                                        const std::filesystem::path& landmarks_json, bool* metric) {
   const CamerasFile cameras = ReadCamerasFile(cameras_json);
   if (metric) *metric = cameras.Metric();
-  Json landmarks = Json::object();
-  if (!landmarks_json.empty()) {
-    const Json all = ReadJsonFile(landmarks_json);
-    CheckImageLandmarksFormat(all, landmarks_json);
-    if (!all.contains("images") || !all["images"].is_object()) {
-      throw InputError(landmarks_json.string() + ": no \"images\" object");
-    }
-    landmarks = all["images"];
-  }
+  std::map<std::string, ImageLandmarks> landmarks;
+  if (!landmarks_json.empty()) landmarks = ReadLandmarksFile(landmarks_json);
   std::vector<CalibrationView> views;
-  try {
-    for (const auto& [name, entry] : cameras.images) {
-      CalibrationView v;
-      v.name = name;
-      v.registered = entry.registered;
-      if (v.registered) {
-        v.fx = entry.fx;
-        v.fy = entry.fy;
-        v.cx = entry.cx;
-        v.cy = entry.cy;
-        v.width = entry.width;
-        v.height = entry.height;
-        v.k1 = entry.k1;
-        v.k2 = entry.k2;
-        v.p1 = entry.p1;
-        v.p2 = entry.p2;
-        v.camera_from_world = entry.camera_from_world;
-      }
-      v.landmarks.assign(kNumIbugLandmarks, std::nullopt);
-      if (landmarks.contains(name) && landmarks[name].contains("landmarks") &&
-          landmarks[name]["landmarks"].is_array()) {
-        const Json& l = landmarks[name]["landmarks"];
-        for (size_t i = 0; i < l.size() && i < kNumIbugLandmarks; ++i) {
-          if (l[i].is_null()) continue;
-          if (!l[i].is_array() || l[i].size() < 2) {
-            throw InputError(landmarks_json.string() + ": image '" + name + "' landmark " +
-                             std::to_string(i + 1) + " must be [x, y, confidence] or null");
-          }
-          v.landmarks[i] = Eigen::Vector3d(l[i][0].get<double>(), l[i][1].get<double>(),
-                                           l[i].size() > 2 ? l[i][2].get<double>() : 1.0);
-        }
-      }
-      views.push_back(v);
+  for (const auto& [name, entry] : cameras.images) {
+    CalibrationView v;
+    v.name = name;
+    v.registered = entry.registered;
+    if (v.registered) {
+      v.fx = entry.fx;
+      v.fy = entry.fy;
+      v.cx = entry.cx;
+      v.cy = entry.cy;
+      v.width = entry.width;
+      v.height = entry.height;
+      v.k1 = entry.k1;
+      v.k2 = entry.k2;
+      v.p1 = entry.p1;
+      v.p2 = entry.p2;
+      v.camera_from_world = entry.camera_from_world;
     }
-  } catch (const Json::exception& e) {
-    throw InputError(landmarks_json.string() + ": " + e.what());
+    v.landmarks.assign(kNumIbugLandmarks, std::nullopt);
+    const auto found = landmarks.find(name);
+    if (found != landmarks.end()) {
+      const auto& points = found->second.points;
+      for (size_t i = 0; i < points.size() && i < kNumIbugLandmarks; ++i) {
+        if (!points[i]) continue;
+        v.landmarks[i] =
+            Eigen::Vector3d(points[i]->xy.x(), points[i]->xy.y(), points[i]->confidence);
+      }
+    }
+    views.push_back(v);
   }
   return views;
 }

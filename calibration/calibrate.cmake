@@ -3,6 +3,7 @@
 # Included from calibration/CMakeLists.txt.
 add_library(headfit_calibrate
   ${CMAKE_CURRENT_LIST_DIR}/calibrate.cc
+  ${CMAKE_CURRENT_LIST_DIR}/image_landmarks.cc
   ${CMAKE_CURRENT_LIST_DIR}/nonrigid.cc
   ${CMAKE_CURRENT_LIST_DIR}/oracle.cc
   ${CMAKE_CURRENT_LIST_DIR}/reconstruct_files.cc
@@ -32,6 +33,7 @@ headfit_add_test(NAME calibrate_test
           ${CMAKE_CURRENT_LIST_DIR}/silhouette_test.cc
           ${CMAKE_CURRENT_LIST_DIR}/oracle_test.cc
           ${CMAKE_CURRENT_LIST_DIR}/reconstruct_files_test.cc
+          ${CMAKE_CURRENT_LIST_DIR}/image_landmarks_test.cc
   LIBS headfit_calibrate)
 
 # Non-rigid accuracy on a synthetic head: several seconds. (headfit_calibration,

@@ -4,9 +4,12 @@
 #include <cstdio>
 
 #include "core/error.h"
+#include "core/file_format.h"
 #include "core/file_util.h"
 
 namespace headfit {
+
+const FileFormat kImagesFormat{"headfit-images", 1, {}};
 
 bool ImageSet::AllPosesKnown() const {
   if (images.empty()) return false;
@@ -109,8 +112,10 @@ Json Matrix4dToJson(const Eigen::Matrix4d& matrix) {
 
 ImageSet ReadImageSet(const std::filesystem::path& path) {
   const Json json = ReadJsonFile(path);
-  if (json.value("format", std::string()) != "headfit-images/1") {
-    throw InputError(path.string() + ": not a headfit-images/1 file (re-run `headfit ingest`)");
+  try {
+    CheckFileFormat(json, path, kImagesFormat);
+  } catch (const InputError& e) {
+    throw InputError(std::string(e.what()) + "; re-run `headfit ingest`");
   }
   ImageSet set;
   set.photos_dir = json.value("photos_dir", std::string());

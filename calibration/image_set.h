@@ -11,8 +11,11 @@
 #include <vector>
 
 #include "calibration/colmap_model.h"
+#include "core/file_format.h"
 
 namespace headfit {
+
+extern const FileFormat kImagesFormat;  // headfit-images/1
 
 struct PhotoInfo {
   std::string name;            // file name, unique within the set
@@ -61,7 +64,8 @@ CameraSharing PhotosShareOneCamera(const ImageSet& images);
 // stage mixes two versions of a photo set.
 void CheckPhotosUnchanged(const ImageSet& images);
 
-// Reads images.json; throws InputError naming the file and the entry.
+// Reads images.json; throws InputError naming the file and the entry, or
+// the file and both tags for another kind of file or a newer version.
 ImageSet ReadImageSet(const std::filesystem::path& path);
 
 // A 4x4 matrix from JSON rows (list of 4 lists of 4 numbers) and back.

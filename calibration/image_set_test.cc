@@ -92,5 +92,16 @@ TEST(ReadImageSetTest, UprightCopiesLiveInTheImageFolder) {
   EXPECT_EQ(set.images[1].source_path, "/work/ingest/images/b.jpg");
 }
 
+TEST(ReadImageSetTest, RefusesOtherFilesAndNewerVersionsNamingBothTags) {
+  const auto dir = testing::MakeTempDir("image-set-tags");
+  WriteFileAtomic(dir / "cameras.json", R"({"format": "headfit-cameras/1", "images": []})");
+  EXPECT_TRUE(testing::HasAll(
+      testing::InputErrorOf([&] { ReadImageSet(dir / "cameras.json"); }),
+      {"cameras.json", "\"headfit-cameras/1\"", "\"headfit-images/1\"", "headfit ingest"}));
+  WriteFileAtomic(dir / "newer.json", R"({"format": "headfit-images/2", "images": []})");
+  EXPECT_TRUE(testing::HasAll(testing::InputErrorOf([&] { ReadImageSet(dir / "newer.json"); }),
+                              {"newer.json", "version 2"}));
+}
+
 }  // namespace
 }  // namespace headfit

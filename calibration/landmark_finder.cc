@@ -136,7 +136,7 @@ nlohmann::json FindLandmarks(const ImageSet& images, const LandmarksOptions& opt
     DrawLandmarksOverlay(overlay, found[i], options.overlay_point_radius);
     WriteImageAtomic(out_dir / "overlays" / (stem + ".jpg"), overlay);
   });
-  Json json_images = Json::object();
+  ImageLandmarksFile file;
   std::vector<std::string> without_face;
   int with_face = 0;
   for (int i = 0; i < n; ++i) {
@@ -147,10 +147,7 @@ nlohmann::json FindLandmarks(const ImageSet& images, const LandmarksOptions& opt
     } else {
       ++with_face;
     }
-    Json entry = LandmarksToJson(found[i]);
-    entry["width"] = photo.width;
-    entry["height"] = photo.height;
-    json_images[photo.name] = entry;
+    file.images[photo.name] = {found[i], photo.width, photo.height};
   }
   std::string missing_list;
   for (const auto& name : without_face) missing_list += (missing_list.empty() ? "" : ", ") + name;
@@ -162,10 +159,7 @@ nlohmann::json FindLandmarks(const ImageSet& images, const LandmarksOptions& opt
                      "landmarks.dlib_adjust_threshold");
   }
   if (!without_face.empty()) LogWarning("no face found in: " + missing_list);
-  WriteJsonFile(out_dir / "landmarks.json", Json{{"format", kImageLandmarksFormat.Tag()},
-                                                 {"scheme", "ibug68"},
-                                                 {"coordinates", "0-based pixels"},
-                                                 {"images", json_images}});
+  WriteImageLandmarksFile(out_dir / "landmarks.json", file);
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   LogInfo("landmarks: " + std::to_string(with_face) + "/" + std::to_string(n) +

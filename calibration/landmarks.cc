@@ -21,12 +21,6 @@ std::string Trim(const std::string& text) {
 
 }  // namespace
 
-int ImageLandmarks::NumFound() const {
-  int count = 0;
-  for (const auto& point : points) count += point.has_value() ? 1 : 0;
-  return count;
-}
-
 ImageLandmarks ReadPtsFile(const std::filesystem::path& path) {
   const std::string text = ReadFileToString(path);
   std::istringstream stream(text);
@@ -101,75 +95,6 @@ void WritePtsFile(const std::filesystem::path& path, const ImageLandmarks& landm
   WriteFileAtomic(path, out.str());
 }
 
-ImageLandmarks LandmarksFromJson(const Json& json, const std::string& source) {
-  if (!json.is_object() || !json.contains("landmarks")) {
-    throw InputError(source + ": expected an object with \"landmarks\"");
-  }
-  ImageLandmarks landmarks;
-  const Json& points = json.at("landmarks");
-  if (points.is_null()) return landmarks;  // no face found in this image
-  if (!points.is_array() || points.size() != kNumLandmarks) {
-    throw InputError(source + ": \"landmarks\" must be null or a list of 68 entries");
-  }
-  for (int i = 0; i < kNumLandmarks; ++i) {
-    const Json& entry = points[i];
-    if (entry.is_null()) continue;
-    if (!entry.is_array() || entry.size() < 2 || entry.size() > 3 || !entry[0].is_number() ||
-        !entry[1].is_number() || (entry.size() == 3 && !entry[2].is_number())) {
-      throw InputError(source + ": landmark " + std::to_string(i) +
-                       " must be [x, y], [x, y, confidence] or null");
-    }
-    Landmark2d point{{entry[0].get<double>(), entry[1].get<double>()},
-                     entry.size() == 3 ? entry[2].get<double>() : 1.0};
-    if (!point.xy.allFinite()) {
-      throw InputError(source + ": landmark " + std::to_string(i) + " is not finite");
-    }
-    landmarks.points[i] = point;
-  }
-  landmarks.backend = json.value("backend", std::string());
-  landmarks.detector = json.value("detector", std::string());
-  if (json.contains("face_box") && json.at("face_box").is_array() &&
-      json.at("face_box").size() == 4) {
-    std::array<double, 4> box{};
-    for (int k = 0; k < 4; ++k) box[k] = json.at("face_box")[k].get<double>();
-    landmarks.face_box = box;
-  }
-  if (json.contains("silhouette")) {
-    if (!json.at("silhouette").is_string()) {
-      throw InputError(source + ": \"silhouette\" must be a path string");
-    }
-    landmarks.silhouette = json.at("silhouette").get<std::string>();
-  }
-  return landmarks;
-}
-
-Json LandmarksToJson(const ImageLandmarks& landmarks) {
-  Json json = Json::object();
-  if (landmarks.Empty()) {
-    json["landmarks"] = nullptr;
-  } else {
-    Json points = Json::array();
-    for (const auto& point : landmarks.points) {
-      if (point) {
-        points.push_back({point->xy.x(), point->xy.y(), point->confidence});
-      } else {
-        points.push_back(nullptr);
-      }
-    }
-    json["landmarks"] = points;
-  }
-  json["num_found"] = landmarks.NumFound();
-  json["backend"] = landmarks.backend;
-  json["detector"] = landmarks.detector;
-  if (landmarks.face_box) {
-    json["face_box"] = *landmarks.face_box;
-  } else {
-    json["face_box"] = nullptr;
-  }
-  if (!landmarks.silhouette.empty()) json["silhouette"] = landmarks.silhouette;
-  return json;
-}
-
 ImageLandmarks ReadLandmarksJsonFile(const std::filesystem::path& path) {
   ImageLandmarks landmarks = LandmarksFromJson(ReadJsonFile(path), path.string());
   landmarks.backend = "file";
@@ -219,19 +144,6 @@ ImageLandmarks ReadAnnotationFile(const std::filesystem::path& path) {
   if (path.extension() == ".pts") return ReadPtsFile(path);
   if (path.extension() == ".json") return ReadLandmarksJsonFile(path);
   throw InputError(path.string() + ": unknown annotation format (want .pts or .json)");
-}
-
-std::map<std::string, ImageLandmarks> ReadLandmarksFile(const std::filesystem::path& path) {
-  const Json json = ReadJsonFile(path);
-  CheckImageLandmarksFormat(json, path);
-  if (!json.contains("images") || !json.at("images").is_object()) {
-    throw InputError(path.string() + ": expected {\"images\": {name: {...}}}");
-  }
-  std::map<std::string, ImageLandmarks> result;
-  for (const auto& [name, entry] : json.at("images").items()) {
-    result[name] = LandmarksFromJson(entry, path.string() + ": image '" + name + "'");
-  }
-  return result;
 }
 
 double NormalizedMeanError(const ImageLandmarks& estimate, const ImageLandmarks& reference) {

@@ -16,37 +16,12 @@
 #include <string>
 #include <vector>
 
+#include "calibration/image_landmarks.h"
 #include "core/options.h"
 
 namespace headfit {
 
 class Config;
-
-inline constexpr int kNumLandmarks = 68;
-
-// One detected or annotated landmark.
-struct Landmark2d {
-  Eigen::Vector2d xy = Eigen::Vector2d::Zero();  // 0-based pixels
-  double confidence = 1.0;                       // in [0, 1]
-};
-
-// A photo's 68 landmarks; a missing entry was not found (or not visible).
-struct ImageLandmarks {
-  std::vector<std::optional<Landmark2d>> points =
-      std::vector<std::optional<Landmark2d>>(kNumLandmarks);
-  std::string backend;  // "dlib", "file", "truth", ...
-  // Face box [x, y, width, height] in pixels, when a detector found one.
-  std::optional<std::array<double, 4>> face_box;
-  // How the face was found ("frontal", "profile", "profile-flipped",
-  // "neighbours", "annotation").
-  std::string detector;
-  // The head mask of the photo (landmarks.json "silhouette": a PNG path
-  // relative to the landmarks stage folder), empty when none was made.
-  std::string silhouette;
-
-  int NumFound() const;
-  bool Empty() const { return NumFound() == 0; }
-};
 
 // Reads an iBUG .pts file (version 1, n_points 68, `{ ... }`), converting
 // from 1-based to 0-based. Throws InputError naming the file and line.
@@ -67,15 +42,6 @@ std::map<std::string, ImageLandmarks> ReadTruthLandmarks(const std::filesystem::
 std::optional<std::filesystem::path> FindAnnotationFile(const std::filesystem::path& photo);
 // Reads an annotation file by its extension (.pts or .json).
 ImageLandmarks ReadAnnotationFile(const std::filesystem::path& path);
-
-// One image's entry of landmarks.json and back.
-nlohmann::json LandmarksToJson(const ImageLandmarks& landmarks);
-ImageLandmarks LandmarksFromJson(const nlohmann::json& json, const std::string& source);
-
-// Reads WORK_DIR/landmarks/landmarks.json (or reconstruct's):
-// image name -> landmarks. Format "headfit-image-landmarks/1", or the older
-// "headfit-landmarks/1" with an "images" object (CheckImageLandmarksFormat).
-std::map<std::string, ImageLandmarks> ReadLandmarksFile(const std::filesystem::path& path);
 
 // Mean point distance between two landmark sets over the points both have,
 // divided by the outer-eye-corner distance of `reference` (points 37 and 46,

@@ -985,21 +985,16 @@ nlohmann::json Reconstruct(const ImageSet& images,
     landmarks3d.landmarks.push_back(entry);
   }
   // The 2D landmarks as used (after guidance), for calibrate.
-  Json landmarks2d = Json::object();
+  ImageLandmarksFile landmarks2d;
+  landmarks2d.guided_by_geometry = guidance["used"].get<bool>();
   for (const auto& photo : images.images) {
     const auto it = landmarks.find(photo.name);
     if (it == landmarks.end()) continue;
-    Json entry = LandmarksToJson(it->second);
-    entry.erase("silhouette");  // a path relative to the landmarks stage's folder
-    entry["width"] = photo.width;
-    entry["height"] = photo.height;
-    landmarks2d[photo.name] = entry;
+    ImageLandmarksEntry& entry = landmarks2d.images[photo.name];
+    entry = {it->second, photo.width, photo.height};
+    entry.landmarks.silhouette.clear();  // a path relative to the landmarks stage's folder
   }
-  WriteJsonFile(out_dir / "landmarks.json", Json{{"format", kImageLandmarksFormat.Tag()},
-                                                 {"scheme", "ibug68"},
-                                                 {"coordinates", "0-based pixels"},
-                                                 {"guided_by_geometry", guidance["used"]},
-                                                 {"images", landmarks2d}});
+  WriteImageLandmarksFile(out_dir / "landmarks.json", landmarks2d);
   WriteLandmarks3dFile(out_dir / "landmarks3d.json", landmarks3d);
 
   timings["total_s"] = SecondsSince(start);

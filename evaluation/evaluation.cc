@@ -10,6 +10,7 @@
 
 #include "core/error.h"
 #include "core/mesh_query.h"
+#include "fitting/fit_outputs.h"
 #include "render/camera.h"
 
 namespace headfit {
@@ -284,23 +285,21 @@ Json EvaluateAgainstTruth(const std::filesystem::path& work_dir,
   if (!std::filesystem::exists(params_path)) {
     result["missing"].push_back(params_path.string() + " not found: run `headfit fit` first");
   } else {
-    const Json fitted = ReadJsonFile(params_path);
-    if (!fitted.contains("params") || !fitted["params"].is_object()) {
-      throw InputError(params_path.string() + ": expected {\"params\": {name: value01}}");
-    }
+    const FitParamsFile fitted = ReadFitParamsFile(params_path);
     Json errors = Json::object();
     double sum = 0.0, max_err = 0.0;
     int count = 0;
     for (const auto& [name, value] : truth["params"].items()) {
       const int k = model.FindParam(name);
       if (k >= 0 && !model.Params()[k].fitted) continue;
-      if (!fitted["params"].contains(name) || !fitted["params"][name].is_number()) {
+      const auto fitted_value = fitted.params.find(name);
+      if (fitted_value == fitted.params.end()) {
         result["missing"].push_back(params_path.string() + ": no value for parameter '" + name +
                                     "'");
         errors[name] = nullptr;
         continue;
       }
-      const double err = std::abs(fitted["params"][name].get<double>() - value.get<double>());
+      const double err = std::abs(fitted_value->second - value.get<double>());
       errors[name] = err;
       sum += err;
       max_err = std::max(max_err, err);
@@ -314,13 +313,13 @@ Json EvaluateAgainstTruth(const std::filesystem::path& work_dir,
     }
     // The same over the parameters the fit itself called identifiable: the
     // ones whose error the data could have bounded.
-    if (fitted.contains("identifiability") && fitted["identifiability"].is_object()) {
+    if (fitted.identifiability.is_object()) {
       double identifiable_sum = 0.0;
       int identifiable_count = 0;
       Json weak = Json::array();
       for (const auto& [name, error] : errors.items()) {
-        if (!error.is_number() || !fitted["identifiability"].contains(name)) continue;
-        const Json& id = fitted["identifiability"][name];
+        if (!error.is_number() || !fitted.identifiability.contains(name)) continue;
+        const Json& id = fitted.identifiability[name];
         if (id.is_object() && id.value("identifiable", true)) {
           identifiable_sum += error.get<double>();
           ++identifiable_count;

@@ -1,7 +1,9 @@
 #include "fitting/fit_outputs.h"
 
 #include <algorithm>
+#include <type_traits>
 
+#include "core/error.h"
 #include "core/file_util.h"
 #include "core/mesh.h"
 #include "models/lad_export.h"
@@ -9,28 +11,114 @@
 
 namespace headfit {
 
-nlohmann::json FitParamsJson(const HeadModel& model, const FitResult& result) {
-  nlohmann::json j;
-  j["model"] = model.Name();
-  nlohmann::json params = nlohmann::json::object();
-  nlohmann::json raw = nlohmann::json::object();
-  nlohmann::json ident = nlohmann::json::object();
+const FileFormat kFitParamsFormat{"headfit-params", 1, {}};
+
+namespace {
+
+using Json = nlohmann::json;
+
+std::map<std::string, double> NumbersByName(const Json& json, const std::string& key,
+                                            const std::filesystem::path& path, bool required) {
+  std::map<std::string, double> numbers;
+  if (!required && (!json.contains(key) || json[key].is_null())) return numbers;
+  const Json& object = RequiredField(json, key, path, "");
+  if (!object.is_object()) {
+    throw InputError(path.string() + ": \"" + key + "\" must be an object {name: number}");
+  }
+  for (const auto& [name, value] : object.items()) {
+    if (!value.is_number()) {
+      throw InputError(path.string() + ": " + key + ": '" + name + "' must be a number, not " +
+                       value.dump());
+    }
+    numbers[name] = value.get<double>();
+  }
+  return numbers;
+}
+
+template <typename T>
+T OptionalNumber(const Json& json, const std::string& key, const std::filesystem::path& path) {
+  if (!json.contains(key) || json[key].is_null()) return T{};
+  const Json& value = json[key];
+  if (!value.is_number() || (std::is_integral_v<T> && !value.is_number_integer())) {
+    throw InputError(path.string() + ": \"" + key + "\" must be a number, not " + value.dump());
+  }
+  return value.get<T>();
+}
+
+}  // namespace
+
+bool FitParamsFile::operator==(const FitParamsFile& o) const {
+  return model == o.model && params == o.params && raw_values == o.raw_values && loss == o.loss &&
+         solver == o.solver && iterations == o.iterations &&
+         model_evaluations == o.model_evaluations && time_ms == o.time_ms &&
+         identifiability == o.identifiability;
+}
+
+FitParamsFile MakeFitParamsFile(const HeadModel& model, const FitResult& result) {
+  FitParamsFile file;
+  file.model = model.Name();
   const auto& infos = model.Params();
   for (size_t k = 0; k < infos.size(); ++k) {
-    params[infos[k].name] = result.alpha[static_cast<Eigen::Index>(k)];
-    raw[infos[k].name] = infos[k].ToRaw(result.alpha[static_cast<Eigen::Index>(k)]);
+    const double alpha = result.alpha[static_cast<Eigen::Index>(k)];
+    file.params[infos[k].name] = alpha;
+    file.raw_values[infos[k].name] = infos[k].ToRaw(alpha);
     if (k < result.identifiability.size())
-      ident[infos[k].name] = result.identifiability[k].ToJson();
+      file.identifiability[infos[k].name] = result.identifiability[k].ToJson();
   }
-  j["params"] = params;
-  j["raw_values"] = raw;
-  j["loss"] = result.loss;
-  j["solver"] = result.solver;
-  j["iterations"] = result.iterations;
-  j["model_evaluations"] = result.model_evaluations;
-  j["time_ms"] = result.time_ms;
-  j["identifiability"] = ident;
+  file.loss = result.loss;
+  file.solver = result.solver;
+  file.iterations = result.iterations;
+  file.model_evaluations = result.model_evaluations;
+  file.time_ms = result.time_ms;
+  return file;
+}
+
+Json FitParamsFileToJson(const FitParamsFile& file) {
+  Json j;
+  j["format"] = kFitParamsFormat.Tag();
+  j["model"] = file.model;
+  j["params"] = file.params;
+  j["raw_values"] = file.raw_values;
+  j["loss"] = file.loss;
+  j["solver"] = file.solver;
+  j["iterations"] = file.iterations;
+  j["model_evaluations"] = file.model_evaluations;
+  j["time_ms"] = file.time_ms;
+  j["identifiability"] = file.identifiability;
   return j;
+}
+
+FitParamsFile ReadFitParamsFile(const std::filesystem::path& path) {
+  const Json json = ReadJsonFile(path);
+  if (!json.is_object()) throw InputError(path.string() + ": expected a JSON object");
+  if (json.contains("format")) CheckFileFormat(json, path, kFitParamsFormat);
+  FitParamsFile file;
+  if (json.contains("model") && !json["model"].is_null()) {
+    if (!json["model"].is_string())
+      throw InputError(path.string() + ": \"model\" must be a string");
+    file.model = json["model"].get<std::string>();
+  }
+  file.params = NumbersByName(json, "params", path, /*required=*/true);
+  file.raw_values = NumbersByName(json, "raw_values", path, /*required=*/false);
+  file.loss = OptionalNumber<double>(json, "loss", path);
+  if (json.contains("solver") && json["solver"].is_string()) {
+    file.solver = json["solver"].get<std::string>();
+  }
+  file.iterations = OptionalNumber<int>(json, "iterations", path);
+  file.model_evaluations = OptionalNumber<int64_t>(json, "model_evaluations", path);
+  file.time_ms = OptionalNumber<double>(json, "time_ms", path);
+  file.identifiability = Json();
+  if (json.contains("identifiability") && !json["identifiability"].is_null()) {
+    if (!json["identifiability"].is_object()) {
+      throw InputError(path.string() + ": \"identifiability\" must be an object");
+    }
+    file.identifiability = json["identifiability"];
+  }
+  return file;
+}
+
+void WriteFitParamsFile(const std::filesystem::path& path, const FitParamsFile& file) {
+  WriteJsonFile(path, FitParamsFileToJson(file));
 }
 
 nlohmann::json FitSummaryJson(const HeadModel& model, const FitResult& result) {
@@ -55,7 +143,7 @@ nlohmann::json FitSummaryJson(const HeadModel& model, const FitResult& result) {
 void WriteFitOutputs(const std::filesystem::path& dir, const HeadModel& model,
                      const FitResult& result) {
   std::filesystem::create_directories(dir);
-  WriteJsonFile(dir / "params.json", FitParamsJson(model, result));
+  WriteFitParamsFile(dir / "params.json", MakeFitParamsFile(model, result));
 
   Mesh fitted;
   fitted.vertices = result.fitted;

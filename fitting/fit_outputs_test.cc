@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include "core/error.h"
 #include "core/file_util.h"
 #include "core/mesh.h"
 #include "core/testing.h"
@@ -9,6 +10,9 @@
 
 namespace headfit {
 namespace {
+
+using testing::HasAll;
+using testing::InputErrorOf;
 
 TEST(FitOutputsTest, WritesEveryFileWithTheDocumentedKeys) {
   const auto model = testing::MakeTestModel(testing::TestModelSpec{});
@@ -39,6 +43,50 @@ TEST(FitOutputsTest, WritesEveryFileWithTheDocumentedKeys) {
     EXPECT_NE(weights.find(std::string("property double ") + name), std::string::npos) << name;
   }
   EXPECT_TRUE(std::filesystem::exists(dir / "pose.json"));
+}
+
+TEST(FitParamsFileTest, RoundTripsWhatTheFitWrote) {
+  const auto model = testing::MakeTestModel(testing::TestModelSpec{});
+  const FitResult r = FitModel(
+      *model, model->Evaluate(Eigen::VectorXd::Constant(model->NumParams(), 0.3)), FitOptions{});
+  const auto dir = testing::MakeTempDir("fit_params_file");
+  WriteFitOutputs(dir, *model, r);
+  const Json json = ReadJsonFile(dir / "params.json");
+  EXPECT_EQ(json["format"], "headfit-params/1");
+  const FitParamsFile file = ReadFitParamsFile(dir / "params.json");
+  EXPECT_EQ(file, MakeFitParamsFile(*model, r));
+  EXPECT_EQ(file.params.size(), static_cast<size_t>(model->NumParams()));
+  EXPECT_EQ(file.model_evaluations, r.model_evaluations);
+  // Written again, the same bytes.
+  WriteFitParamsFile(dir / "again.json", file);
+  EXPECT_EQ(ReadFileToString(dir / "again.json"), ReadFileToString(dir / "params.json"));
+}
+
+TEST(FitParamsFileTest, ReadsUntaggedFilesAndRefusesOtherTags) {
+  const auto dir = testing::MakeTempDir("fit_params_tags");
+  WriteJsonFile(dir / "untagged.json", {{"params", {{"width", 0.25}}}});
+  const FitParamsFile untagged = ReadFitParamsFile(dir / "untagged.json");
+  EXPECT_EQ(untagged.params.at("width"), 0.25);
+  EXPECT_TRUE(untagged.identifiability.is_null());
+  WriteJsonFile(dir / "other.json", {{"format", "headfit-cameras/1"}, {"params", Json::object()}});
+  EXPECT_TRUE(HasAll(InputErrorOf([&] { ReadFitParamsFile(dir / "other.json"); }),
+                     {"other.json", "headfit-cameras/1", "headfit-params/1"}));
+  WriteJsonFile(dir / "newer.json", {{"format", "headfit-params/2"}, {"params", Json::object()}});
+  EXPECT_TRUE(HasAll(InputErrorOf([&] { ReadFitParamsFile(dir / "newer.json"); }),
+                     {"newer.json", "version 2"}));
+}
+
+TEST(FitParamsFileTest, NamesTheFileAndTheField) {
+  const auto dir = testing::MakeTempDir("fit_params_fields");
+  WriteJsonFile(dir / "none.json", {{"format", "headfit-params/1"}});
+  EXPECT_TRUE(HasAll(InputErrorOf([&] { ReadFitParamsFile(dir / "none.json"); }),
+                     {"none.json", "\"params\""}));
+  WriteJsonFile(dir / "text.json", {{"params", {{"nose", "high"}}}});
+  EXPECT_TRUE(HasAll(InputErrorOf([&] { ReadFitParamsFile(dir / "text.json"); }),
+                     {"text.json", "params", "nose", "number"}));
+  WriteJsonFile(dir / "loss.json", {{"params", Json::object()}, {"loss", "low"}});
+  EXPECT_TRUE(HasAll(InputErrorOf([&] { ReadFitParamsFile(dir / "loss.json"); }),
+                     {"loss.json", "\"loss\""}));
 }
 
 }  // namespace

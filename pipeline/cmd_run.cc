@@ -5,6 +5,7 @@
 
 #include "core/error.h"
 #include "core/log.h"
+#include "fitting/fit_outputs.h"
 #include "pipeline/cli_util.h"
 #include "pipeline/commands.h"
 #include "pipeline/workspace.h"
@@ -22,16 +23,12 @@ void SaveEffectiveConfig(const fs::path& work_dir, const Config& config) {
 void PrintResults(const fs::path& work_dir, const std::vector<StageOutcome>& outcomes) {
   const fs::path params_path = work_dir / "fit" / "params.json";
   if (fs::exists(params_path)) {
-    const Json params = ReadJsonFile(params_path);
-    std::cout << "parameters (" << params.value("model", "?") << "):\n";
-    if (params.contains("params") && params["params"].is_object()) {
-      for (auto it = params["params"].begin(); it != params["params"].end(); ++it) {
-        std::printf("  %-32s %.4f\n", it.key().c_str(), it.value().get<double>());
-      }
+    const FitParamsFile params = ReadFitParamsFile(params_path);
+    std::cout << "parameters (" << (params.model.empty() ? "?" : params.model) << "):\n";
+    for (const auto& [name, alpha] : params.params) {
+      std::printf("  %-32s %.4f\n", name.c_str(), alpha);
     }
-    if (params.contains("loss") && params["loss"].is_number()) {
-      std::printf("loss: %.6g\n", params["loss"].get<double>());
-    }
+    std::printf("loss: %.6g\n", params.loss);
   }
   std::cout << "stage times:\n";
   for (const auto& outcome : outcomes) {

@@ -18,6 +18,7 @@
 #include "core/log.h"
 #include "core/mesh.h"
 #include "core/parallel.h"
+#include "fitting/fit_outputs.h"
 #include "pipeline/calibrate_files.h"
 #include "pipeline/workspace.h"
 #include "render/camera.h"
@@ -290,9 +291,11 @@ Json EvaluateWithoutTruth(const std::filesystem::path& work_dir, const HeadModel
 
 Json LeaveOneViewOut(const std::filesystem::path& work_dir, const Config& config) {
   namespace fs = std::filesystem;
-  const Json full = ReadJsonFile(Required(work_dir, "fit", "params.json")).at("params");
+  const std::map<std::string, double> full =
+      ReadFitParamsFile(Required(work_dir, "fit", "params.json")).params;
   const CamerasFile cameras = ReadCamerasFile(Required(work_dir, "reconstruct", "cameras.json"));
-  const Json landmarks = ReadJsonFile(Required(work_dir, "landmarks", "landmarks.json"));
+  const ImageLandmarksFile landmarks =
+      ReadImageLandmarksFile(Required(work_dir, "landmarks", "landmarks.json"));
   std::vector<std::string> views;
   for (const auto& [name, camera] : cameras.images) {
     if (camera.registered) views.push_back(name);
@@ -301,7 +304,7 @@ Json LeaveOneViewOut(const std::filesystem::path& work_dir, const Config& config
   fs::remove_all(scratch);
   const WorkspaceInfo info = ReadWorkspaceInfo(work_dir);
   std::map<std::string, std::vector<double>> values;
-  for (const auto& [name, value] : full.items()) values[name].push_back(value.get<double>());
+  for (const auto& [name, alpha] : full) values[name].push_back(alpha);
   Json folds = Json::array();
   const Verbosity verbosity = GetVerbosity();
   {
@@ -328,22 +331,23 @@ Json LeaveOneViewOut(const std::filesystem::path& work_dir, const Config& config
       CamerasFile fold_cameras = cameras;
       fold_cameras.images[view] = CameraEntry{};  // not registered
       WriteCamerasFile(fold / "reconstruct" / "cameras.json", fold_cameras);
-      Json fold_landmarks = landmarks;
-      Json& entry = fold_landmarks["images"][view];
-      entry["landmarks"] = nullptr;
-      entry["num_found"] = 0;
-      entry.erase("silhouette");
-      WriteJsonFile(fold / "landmarks" / "landmarks.json", fold_landmarks);
+      // The view keeps its entry (its size, which detector ran) without
+      // landmarks or silhouette, as a photo in which no face was found.
+      ImageLandmarksFile fold_landmarks = landmarks;
+      ImageLandmarks& left_out = fold_landmarks.images[view].landmarks;
+      left_out.points.assign(kNumLandmarks, std::nullopt);
+      left_out.silhouette.clear();
+      WriteImageLandmarksFile(fold / "landmarks" / "landmarks.json", fold_landmarks);
       // The landmarks calibrate uses (after reconstruct's guidance), without
       // the view left out either.
       const fs::path guided = fold / "reconstruct" / "landmarks.json";
       if (fs::exists(guided)) {
-        Json fold_guided = ReadJsonFile(guided);
-        if (fold_guided.contains("images") && fold_guided["images"].contains(view)) {
-          fold_guided["images"][view]["landmarks"] = nullptr;
-          fold_guided["images"][view]["num_found"] = 0;
+        ImageLandmarksFile fold_guided = ReadImageLandmarksFile(guided);
+        const auto entry = fold_guided.images.find(view);
+        if (entry != fold_guided.images.end()) {
+          entry->second.landmarks.points.assign(kNumLandmarks, std::nullopt);
         }
-        WriteJsonFile(guided, fold_guided);
+        WriteImageLandmarksFile(guided, fold_guided);
       }
 
       SetVerbosity(Verbosity::kQuiet);
@@ -351,11 +355,11 @@ Json LeaveOneViewOut(const std::filesystem::path& work_dir, const Config& config
       try {
         RunStage(fold, "calibrate", config, /*force=*/true);
         RunStage(fold, "fit", config, /*force=*/true);
-        const Json params = ReadJsonFile(fold / "fit" / "params.json").at("params");
+        const FitParamsFile params = ReadFitParamsFile(fold / "fit" / "params.json");
         double largest = 0;
-        for (const auto& [name, value] : params.items()) {
-          values[name].push_back(value.get<double>());
-          largest = std::max(largest, std::abs(value.get<double>() - full.at(name).get<double>()));
+        for (const auto& [name, alpha] : params.params) {
+          values[name].push_back(alpha);
+          largest = std::max(largest, std::abs(alpha - full.at(name)));
         }
         fold_result["largest_change"] = largest;
       } catch (const std::runtime_error& e) {  // a fold that cannot calibrate

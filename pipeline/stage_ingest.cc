@@ -26,6 +26,7 @@
 #include <cctype>
 #include <map>
 
+#include "calibration/image_set.h"
 #include "core/error.h"
 #include "core/log.h"
 #include "pipeline/image_info.h"
@@ -303,7 +304,7 @@ void RunIngestStage(StageContext& context) {
     LogInfo("ingest: " + std::to_string(num_turned) +
             " photo(s) stored turned (EXIF orientation), used upright from " + image_dir.string());
   }
-  const Json out = {{"format", "headfit-images/1"},
+  const Json out = {{"format", kImagesFormat.Tag()},
                     {"photos_dir", photos_dir.string()},
                     {"image_dir", image_dir.string()},
                     {"images", images},
