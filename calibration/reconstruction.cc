@@ -431,116 +431,147 @@ ReconstructOptions ReconstructOptions::FromConfig(const Config& config) {
   return o;
 }
 
-nlohmann::json Reconstruct(const ImageSet& images,
-                           const std::map<std::string, ImageLandmarks>& detected_landmarks,
-                           const ReconstructOptions& options,
-                           const std::filesystem::path& out_dir) {
-  // Guidance by the geometry (below) replaces some views' landmarks.
-  std::map<std::string, ImageLandmarks> landmarks = detected_landmarks;
-  const auto start = Clock::now();
-  Json timings = Json::object();
-  const std::filesystem::path executable = FindColmapExecutable(options.colmap);
-  const int n = static_cast<int>(images.images.size());
-  if (n < options.min_registered) {
-    throw InputError("reconstruct needs at least reconstruct.min_registered = " +
-                     std::to_string(options.min_registered) + " photos, got " + std::to_string(n));
-  }
-  CheckViewpointsDiffer(images, landmarks);
-  const bool known_rig = options.use_known_poses && images.AllPosesKnown();
+namespace {
 
-  // A fresh COLMAP workspace each run: a stale database would mix old images.
-  const auto colmap_dir = out_dir / "colmap";
-  std::filesystem::remove_all(colmap_dir);
-  std::filesystem::create_directories(colmap_dir);
-  const auto database = colmap_dir / "database.db";
-  const auto image_root = images.image_dir;
-  std::string image_list;
-  std::vector<std::string> names;
-  for (const auto& photo : images.images) names.push_back(photo.name);
-  std::map<std::string, std::string> colmap_name_of;  // headfit name -> COLMAP name
-  std::map<std::string, std::string> headfit_name_of;
+// COLMAP's workspace for one run, and the two names of each photo.
+struct ColmapWorkspace {
+  std::filesystem::path executable;
+  std::filesystem::path dir;  // out_dir/colmap
+  std::filesystem::path database;
+  std::filesystem::path image_root;
+  std::string image_list;  // COLMAP names, one a line
+  int num_photos = 0;
+  std::vector<std::string> names;                      // headfit names, in images.json order
+  std::map<std::string, std::string> colmap_name_of;   // headfit name -> COLMAP name
+  std::map<std::string, std::string> headfit_name_of;  // COLMAP name -> headfit name
+};
+
+// A fresh COLMAP workspace each run: a stale database would mix old images.
+ColmapWorkspace PrepareColmapWorkspace(const ImageSet& images,
+                                       const std::filesystem::path& executable,
+                                       const std::filesystem::path& out_dir) {
+  ColmapWorkspace ws;
+  ws.executable = executable;
+  ws.num_photos = static_cast<int>(images.images.size());
+  ws.dir = out_dir / "colmap";
+  std::filesystem::remove_all(ws.dir);
+  std::filesystem::create_directories(ws.dir);
+  ws.database = ws.dir / "database.db";
+  ws.image_root = images.image_dir;
+  for (const auto& photo : images.images) ws.names.push_back(photo.name);
   for (const auto& photo : images.images) {
-    const auto relative = photo.path.lexically_relative(image_root);
+    const auto relative = photo.path.lexically_relative(ws.image_root);
     if (relative.empty() || *relative.begin() == "..") {
       throw InputError(photo.path.string() + ": not inside the photo folder " +
-                       image_root.string());
+                       ws.image_root.string());
     }
-    colmap_name_of[photo.name] = relative.generic_string();
-    headfit_name_of[relative.generic_string()] = photo.name;
-    image_list += relative.generic_string() + "\n";
+    ws.colmap_name_of[photo.name] = relative.generic_string();
+    ws.headfit_name_of[relative.generic_string()] = photo.name;
+    ws.image_list += relative.generic_string() + "\n";
   }
-  WriteFileAtomic(colmap_dir / "image_list.txt", image_list);
+  WriteFileAtomic(ws.dir / "image_list.txt", ws.image_list);
+  return ws;
+}
 
-  // Face masks: COLMAP reads <mask_path>/<image name>.png.
-  if (options.use_masks) {
-    std::vector<std::string> unmasked;
-    for (const auto& photo : images.images) {
-      const auto it = landmarks.find(photo.name);
-      cv::Mat mask;
-      if (it != landmarks.end() && it->second.NumFound() >= 3) {
-        mask = FaceMask(it->second, photo.width, photo.height, options.mask_dilation);
-      } else {
-        // Without landmarks the whole photo is used rather than none of it.
-        mask = cv::Mat(photo.height, photo.width, CV_8UC1, cv::Scalar(255));
-        unmasked.push_back(photo.name);
-      }
-      const auto path = colmap_dir / "masks" / (colmap_name_of[photo.name] + ".png");
-      std::filesystem::create_directories(path.parent_path());
-      WriteImageAtomic(path, mask);
-    }
-    if (!unmasked.empty()) {
-      LogWarning("no landmarks, so no face mask, for: " + JoinNames(unmasked));
-    }
-  }
-
-  // Camera priors: one shared known camera, per-photo known cameras, or none.
-  std::vector<CameraIntrinsics> priors;
-  bool all_focal_known = true, all_intrinsics_known = true;
+// Face masks: COLMAP reads <mask_path>/<image name>.png.
+void WriteFaceMasks(const ImageSet& images, const std::map<std::string, ImageLandmarks>& landmarks,
+                    const ReconstructOptions& options, ColmapWorkspace& ws) {
+  std::vector<std::string> unmasked;
   for (const auto& photo : images.images) {
-    priors.push_back(PriorIntrinsics(photo));
-    all_focal_known = all_focal_known && priors.back().fx > 0;
-    all_intrinsics_known = all_intrinsics_known && photo.intrinsics.has_value();
+    const auto it = landmarks.find(photo.name);
+    cv::Mat mask;
+    if (it != landmarks.end() && it->second.NumFound() >= 3) {
+      mask = FaceMask(it->second, photo.width, photo.height, options.mask_dilation);
+    } else {
+      // Without landmarks the whole photo is used rather than none of it.
+      mask = cv::Mat(photo.height, photo.width, CV_8UC1, cv::Scalar(255));
+      unmasked.push_back(photo.name);
+    }
+    const auto path = ws.dir / "masks" / (ws.colmap_name_of[photo.name] + ".png");
+    std::filesystem::create_directories(path.parent_path());
+    WriteImageAtomic(path, mask);
   }
-  bool shared_prior = all_focal_known;
-  for (const auto& k : priors) shared_prior = shared_prior && SameIntrinsics(k, priors[0]);
-  const std::string camera_model = known_rig ? "PINHOLE" : options.camera_model;
+  if (!unmasked.empty()) {
+    LogWarning("no landmarks, so no face mask, for: " + JoinNames(unmasked));
+  }
+}
+
+// How COLMAP is told about the cameras.
+struct CameraSetup {
+  std::vector<CameraIntrinsics> priors;  // per photo, fx = 0 where unknown
+  bool all_focal_known = true;
+  bool all_intrinsics_known = true;
+  bool shared_prior = false;  // every photo has the same known intrinsics
+  std::string camera_model;
+  bool single_camera = false;
+  Json camera_sharing;  // the choice and its reason, for cameras.json
+  // Per-photo known intrinsics, written into the database after extraction.
+  bool update_database_cameras = false;
+};
+
+// Camera priors: one shared known camera, per-photo known cameras, or none.
+CameraSetup ChooseCameras(const ImageSet& images, const ReconstructOptions& options,
+                          bool known_rig) {
+  CameraSetup setup;
+  for (const auto& photo : images.images) {
+    setup.priors.push_back(PriorIntrinsics(photo));
+    setup.all_focal_known = setup.all_focal_known && setup.priors.back().fx > 0;
+    setup.all_intrinsics_known = setup.all_intrinsics_known && photo.intrinsics.has_value();
+  }
+  setup.shared_prior = setup.all_focal_known;
+  for (const auto& k : setup.priors) {
+    setup.shared_prior = setup.shared_prior && SameIntrinsics(k, setup.priors[0]);
+  }
+  setup.camera_model = known_rig ? "PINHOLE" : options.camera_model;
   // One shared camera or one per photo: a rig of several cameras, or
   // photos of different sizes, in one shared camera register 2 of 6.
-  bool single_camera = options.single_camera == "true";
-  Json camera_sharing = {{"option", options.single_camera}};
+  setup.single_camera = options.single_camera == "true";
+  setup.camera_sharing = {{"option", options.single_camera}};
   if (options.single_camera == "auto") {
     const CameraSharing sharing = PhotosShareOneCamera(images);
-    single_camera = sharing.shared;
-    camera_sharing["reason"] = sharing.reason;
+    setup.single_camera = sharing.shared;
+    setup.camera_sharing["reason"] = sharing.reason;
   } else {
-    camera_sharing["reason"] = "reconstruct.single_camera is " + options.single_camera;
+    setup.camera_sharing["reason"] = "reconstruct.single_camera is " + options.single_camera;
   }
-  LogInfo(std::string("reconstruct: ") + (single_camera ? "one shared camera" : "one camera per photo") +
-          " (" + camera_sharing["reason"].get<std::string>() + ")");
+  LogInfo(std::string("reconstruct: ") +
+          (setup.single_camera ? "one shared camera" : "one camera per photo") + " (" +
+          setup.camera_sharing["reason"].get<std::string>() + ")");
+  setup.update_database_cameras =
+      setup.all_focal_known && !(setup.shared_prior && setup.single_camera);
+  return setup;
+}
 
+// SIFT features of every photo into the database (in parallel parts with
+// headfit's matcher), with the known cameras; returns the database's images
+// and records each photo's keypoint count in `keypoints`.
+std::vector<ColmapDatabaseImage> ExtractFeatures(const ImageSet& images,
+                                                 const ReconstructOptions& options,
+                                                 const CameraSetup& cameras,
+                                                 const ColmapWorkspace& ws, Json* keypoints) {
+  const int n = ws.num_photos;
   const std::string seed = std::to_string(options.random_seed);
   const std::string threads = std::to_string(options.num_threads);
   ColmapArgs extract = {
       {"random_seed", seed},
-      {"database_path", database.string()},
-      {"image_path", image_root.string()},
-      {"image_list_path", (colmap_dir / "image_list.txt").string()},
-      {"ImageReader.camera_model", camera_model},
+      {"database_path", ws.database.string()},
+      {"image_path", ws.image_root.string()},
+      {"image_list_path", (ws.dir / "image_list.txt").string()},
+      {"ImageReader.camera_model", cameras.camera_model},
       {"SiftExtraction.use_gpu", "0"},
       {"SiftExtraction.num_threads", threads},
       {"SiftExtraction.max_image_size", std::to_string(options.max_image_size)},
       {"SiftExtraction.max_num_features", std::to_string(options.max_num_features)}};
-  const bool update_database_cameras = all_focal_known && !(shared_prior && single_camera);
-  if (shared_prior && single_camera) {
+  if (cameras.shared_prior && cameras.single_camera) {
     SetArg(&extract, "ImageReader.single_camera", "1");
     SetArg(&extract, "ImageReader.camera_params",
-           JoinParams(ColmapParams(camera_model, priors[0])));
-  } else if (update_database_cameras) {
+           JoinParams(ColmapParams(cameras.camera_model, cameras.priors[0])));
+  } else if (cameras.update_database_cameras) {
     SetArg(&extract, "ImageReader.single_camera_per_image", "1");
   } else {
-    SetArg(&extract, "ImageReader.single_camera", single_camera ? "1" : "0");
+    SetArg(&extract, "ImageReader.single_camera", cameras.single_camera ? "1" : "0");
   }
-  if (options.use_masks) SetArg(&extract, "ImageReader.mask_path", (colmap_dir / "masks").string());
+  if (options.use_masks) SetArg(&extract, "ImageReader.mask_path", (ws.dir / "masks").string());
   if (options.preset == "face-capture") {
     // Skin has little texture: keep weaker extrema and describe them robustly
     // under the strong perspective change of close-up views.
@@ -549,7 +580,6 @@ nlohmann::json Reconstruct(const ImageSet& images,
     SetArg(&extract, "SiftExtraction.peak_threshold", "0.004");
   }
   ApplyUserArgs(&extract, options.feature_extractor_args, "reconstruct.feature_extractor_args");
-  auto step_start = Clock::now();
   LogInfo("reconstruct: extracting features (" + std::to_string(n) + " photos)");
   const int num_chunks =
       options.matcher == "headfit"
@@ -558,36 +588,35 @@ nlohmann::json Reconstruct(const ImageSet& images,
                             : std::max(1, static_cast<int>(std::thread::hardware_concurrency())))
           : 1;
   if (num_chunks <= 1) {
-    RunColmap(executable, "feature_extractor", extract, "features", "Processed file \\[", n);
+    RunColmap(ws.executable, "feature_extractor", extract, "features", "Processed file \\[", n);
   } else {
-    ExtractInChunks(executable, extract, colmap_dir, image_list, num_chunks);
+    ExtractInChunks(ws.executable, extract, ws.dir, ws.image_list, num_chunks);
     // Each part made its own shared camera.
-    if (single_camera) SetColmapCameraSharing(database, /*shared=*/true);
+    if (cameras.single_camera) SetColmapCameraSharing(ws.database, /*shared=*/true);
   }
-  timings["feature_extractor_s"] = SecondsSince(step_start);
 
-  const auto database_images = ReadColmapDatabaseImages(database);
-  if (update_database_cameras) {
+  const auto database_images = ReadColmapDatabaseImages(ws.database);
+  if (cameras.update_database_cameras) {
     // Per-photo known intrinsics: COLMAP's command line takes only one set.
     for (const auto& db_image : database_images) {
-      const auto name = headfit_name_of.at(db_image.name);
+      const auto name = ws.headfit_name_of.at(db_image.name);
       const int index =
           static_cast<int>(std::find_if(images.images.begin(), images.images.end(),
                                         [&](const PhotoInfo& p) { return p.name == name; }) -
                            images.images.begin());
       ColmapCamera camera;
       camera.camera_id = db_image.camera_id;
-      camera.model = camera_model;
-      camera.width = priors[index].width;
-      camera.height = priors[index].height;
-      camera.params = ColmapParams(camera_model, priors[index]);
-      WriteColmapDatabaseCamera(database, camera);
+      camera.model = cameras.camera_model;
+      camera.width = cameras.priors[index].width;
+      camera.height = cameras.priors[index].height;
+      camera.params = ColmapParams(cameras.camera_model, cameras.priors[index]);
+      WriteColmapDatabaseCamera(ws.database, camera);
     }
   }
-  Json keypoints = Json::object();
+  *keypoints = Json::object();
   std::vector<std::string> featureless;
-  for (const auto& [name, count] : ReadColmapKeypointCounts(database)) {
-    keypoints[name] = count;
+  for (const auto& [name, count] : ReadColmapKeypointCounts(ws.database)) {
+    (*keypoints)[name] = count;
     if (count < 50) featureless.push_back(name);
   }
   if (!featureless.empty()) {
@@ -595,147 +624,172 @@ nlohmann::json Reconstruct(const ImageSet& images,
                " (blurred, dark or textureless photos, or masks too tight: "
                "reconstruct.mask_dilation)");
   }
+  return database_images;
+}
 
+// Feature matches into the database: headfit's repeatable matcher (its
+// summary returned) or COLMAP's exhaustive one (null returned).
+Json MatchFeatures(const ReconstructOptions& options, const ColmapWorkspace& ws) {
   Json matching_summary;
   if (options.matcher == "headfit") {
-    step_start = Clock::now();
     LogInfo("reconstruct: matching features (headfit's repeatable matcher)");
-    matching_summary = MatchColmapDatabase(database, options.matching);
+    matching_summary = MatchColmapDatabase(ws.database, options.matching);
   } else {
-    ColmapArgs match = {{"random_seed", seed},
-                        {"database_path", database.string()},
+    ColmapArgs match = {{"random_seed", std::to_string(options.random_seed)},
+                        {"database_path", ws.database.string()},
                         {"SiftMatching.use_gpu", "0"},
-                        {"SiftMatching.num_threads", threads}};
+                        {"SiftMatching.num_threads", std::to_string(options.num_threads)}};
     if (options.preset == "face-capture") SetArg(&match, "SiftMatching.guided_matching", "1");
     ApplyUserArgs(&match, options.matcher_args, "reconstruct.matcher_args");
-    step_start = Clock::now();
     LogInfo("reconstruct: matching features");
-    const int blocks = (n + 49) / 50;
-    RunColmap(executable, "exhaustive_matcher", match, "matching", "Matching block \\[",
+    const int blocks = (ws.num_photos + 49) / 50;
+    RunColmap(ws.executable, "exhaustive_matcher", match, "matching", "Matching block \\[",
               blocks * blocks);
   }
-  timings["matcher_s"] = SecondsSince(step_start);
+  return matching_summary;
+}
 
-  const auto sparse_dir = colmap_dir / "sparse";
-  std::filesystem::create_directories(sparse_dir);
-  std::filesystem::path model_dir;
-  SparseModel sparse;
-  step_start = Clock::now();
-  ColmapArgs map = {{"random_seed", seed},
-                    {"database_path", database.string()},
-                    {"image_path", image_root.string()},
-                    {"Mapper.num_threads", threads}};
-  if (all_intrinsics_known || known_rig) {
+// The mapper's (and point triangulator's) arguments both modes share.
+ColmapArgs BaseMapperArgs(const ReconstructOptions& options, const CameraSetup& cameras,
+                          bool known_rig, const ColmapWorkspace& ws) {
+  ColmapArgs map = {{"random_seed", std::to_string(options.random_seed)},
+                    {"database_path", ws.database.string()},
+                    {"image_path", ws.image_root.string()},
+                    {"Mapper.num_threads", std::to_string(options.num_threads)}};
+  if (cameras.all_intrinsics_known || known_rig) {
     // Calibrated cameras: keep their intrinsics fixed.
     SetArg(&map, "Mapper.ba_refine_focal_length", "0");
     SetArg(&map, "Mapper.ba_refine_principal_point", "0");
     SetArg(&map, "Mapper.ba_refine_extra_params", "0");
   }
-  if (n <= options.two_view_tracks_max_photos) {
+  if (ws.num_photos <= options.two_view_tracks_max_photos) {
     SetArg(&map, "Mapper.tri_ignore_two_view_tracks", "0");
   }
-  if (known_rig) {
-    ColmapModel rig;
-    for (const auto& db_image : database_images) {
-      const PhotoInfo* photo = images.Find(headfit_name_of.at(db_image.name));
-      rig.cameras[db_image.camera_id] = PinholeToColmap(db_image.camera_id, *photo->intrinsics);
-      WriteColmapDatabaseCamera(database, rig.cameras[db_image.camera_id]);
-      ColmapImage image;
-      image.image_id = db_image.image_id;
-      image.camera_id = db_image.camera_id;
-      image.name = db_image.name;
-      image.SetCameraFromWorld(*photo->camera_from_world);
-      rig.images[image.image_id] = image;
-    }
-    WriteColmapTextModel(colmap_dir / "known_poses", rig);
-    model_dir = sparse_dir / "0";
-    std::filesystem::create_directories(model_dir);
-    SetArg(&map, "input_path", (colmap_dir / "known_poses").string());
-    SetArg(&map, "output_path", model_dir.string());
-    map.erase(std::remove_if(map.begin(), map.end(),
-                             [](const auto& kv) { return kv.first == "Mapper.num_threads"; }),
-              map.end());
-    ApplyUserArgs(&map, options.mapper_args, "reconstruct.mapper_args");
-    LogInfo("reconstruct: triangulating with the known poses (known-rig mode)");
-    RunColmap(executable, "point_triangulator", map, "triangulation", "Triangulating image #", n);
-    sparse = ReadSparseModel(executable, model_dir, colmap_dir / "text", images, colmap_name_of);
-  } else {
-    if (options.preset == "face-capture") {
-      // Few, close views of a small object: accept weaker initial pairs and
-      // registrations than COLMAP's defaults (tuned for scenes). The initial
-      // triangulation angle stays at COLMAP's 16 degrees: from a pair 10
-      // degrees apart a rounded object's relative pose is ambiguous, and
-      // COLMAP halves the angle itself when no pair qualifies.
-      SetArg(&map, "Mapper.init_min_num_inliers", "50");
-      SetArg(&map, "Mapper.init_max_error", "4");
-      SetArg(&map, "Mapper.abs_pose_min_num_inliers", "15");
-      SetArg(&map, "Mapper.abs_pose_min_inlier_ratio", "0.15");
-      SetArg(&map, "Mapper.abs_pose_max_error", "12");
-      SetArg(&map, "Mapper.min_num_matches", "10");
-      SetArg(&map, "Mapper.multiple_models", "0");
-    }
-    ApplyUserArgs(&map, options.mapper_args, "reconstruct.mapper_args");
-    LogInfo("reconstruct: structure from motion (COLMAP mapper)");
-    std::string mapper_failure;
-    model_dir = RunMapper(executable, map, sparse_dir, n, &mapper_failure);
-    std::optional<SparseModel> first;
-    if (!model_dir.empty()) {
-      first = ReadSparseModel(executable, model_dir, colmap_dir / "text", images, colmap_name_of);
-    }
-    const int first_registered = first ? static_cast<int>(first->registered.size()) : 0;
-    if (options.single_camera == "auto" && first_registered < n) {
-      // The other choice once, on the same features and matches.
-      Json retry = {{"single_camera", !single_camera},
-                    {"first_registered", first_registered},
-                    {"used", false}};
-      if (!SetColmapCameraSharing(database, !single_camera)) {
-        retry["skipped"] = "photos of different sizes cannot share one camera";
-      } else {
-        LogInfo("reconstruct: " + std::to_string(first_registered) + "/" + std::to_string(n) +
-                " photos registered with " +
-                (single_camera ? "one shared camera" : "one camera per photo") +
-                "; the mapper again with " +
-                (single_camera ? "one camera per photo" : "one shared camera"));
-        std::string failure;
-        const std::filesystem::path other_dir =
-            RunMapper(executable, map, colmap_dir / "sparse_other_cameras", n, &failure);
-        std::optional<SparseModel> other;
-        if (!other_dir.empty()) {
-          other = ReadSparseModel(executable, other_dir, colmap_dir / "text_other_cameras", images,
-                                  colmap_name_of);
-        }
-        const int other_registered = other ? static_cast<int>(other->registered.size()) : 0;
-        retry["registered"] = other_registered;
-        if (other_registered > first_registered) {
-          first = std::move(other);
-          model_dir = other_dir;
-          mapper_failure = failure;
-          single_camera = !single_camera;
-          retry["used"] = true;
-          camera_sharing["reason"] = camera_sharing["reason"].get<std::string>() +
-                                     "; the other choice registered more photos (" +
-                                     std::to_string(other_registered) + " against " +
-                                     std::to_string(first_registered) + ")";
-        } else {
-          SetColmapCameraSharing(database, single_camera);  // as the kept model saw it
-        }
-      }
-      camera_sharing["retry"] = retry;
-    }
-    if (!first) {
-      throw StageError(
-          "COLMAP registered no photos of " + JoinNames(names) +
-          ": no initial pair could be matched. Try more photos with more overlap (15-30 "
-          "degrees apart), reconstruct.preset face-capture, a known focal length "
-          "(intrinsics.json), or reconstruct.use_masks false" +
-          (mapper_failure.empty() ? std::string() : " (" + mapper_failure + ")"));
-    }
-    if (!mapper_failure.empty()) LogWarning(mapper_failure);
-    sparse = std::move(*first);
-  }
-  camera_sharing["single_camera"] = single_camera;
-  timings[known_rig ? "point_triangulator_s" : "mapper_s"] = SecondsSince(step_start);
+  return map;
+}
 
+// Known-rig mode: the given poses, COLMAP only triangulates the points.
+SparseModel TriangulateWithKnownPoses(const ImageSet& images,
+                                      const std::vector<ColmapDatabaseImage>& database_images,
+                                      const ReconstructOptions& options, ColmapArgs map,
+                                      const ColmapWorkspace& ws, std::filesystem::path* model_dir) {
+  ColmapModel rig;
+  for (const auto& db_image : database_images) {
+    const PhotoInfo* photo = images.Find(ws.headfit_name_of.at(db_image.name));
+    rig.cameras[db_image.camera_id] = PinholeToColmap(db_image.camera_id, *photo->intrinsics);
+    WriteColmapDatabaseCamera(ws.database, rig.cameras[db_image.camera_id]);
+    ColmapImage image;
+    image.image_id = db_image.image_id;
+    image.camera_id = db_image.camera_id;
+    image.name = db_image.name;
+    image.SetCameraFromWorld(*photo->camera_from_world);
+    rig.images[image.image_id] = image;
+  }
+  WriteColmapTextModel(ws.dir / "known_poses", rig);
+  *model_dir = ws.dir / "sparse" / "0";
+  std::filesystem::create_directories(*model_dir);
+  SetArg(&map, "input_path", (ws.dir / "known_poses").string());
+  SetArg(&map, "output_path", model_dir->string());
+  map.erase(std::remove_if(map.begin(), map.end(),
+                           [](const auto& kv) { return kv.first == "Mapper.num_threads"; }),
+            map.end());
+  ApplyUserArgs(&map, options.mapper_args, "reconstruct.mapper_args");
+  LogInfo("reconstruct: triangulating with the known poses (known-rig mode)");
+  RunColmap(ws.executable, "point_triangulator", map, "triangulation", "Triangulating image #",
+            ws.num_photos);
+  return ReadSparseModel(ws.executable, *model_dir, ws.dir / "text", images, ws.colmap_name_of);
+}
+
+// The SfM mapper's arguments: the shared ones, the face-capture preset's and
+// the user's.
+ColmapArgs SfmMapperArgs(ColmapArgs map, const ReconstructOptions& options) {
+  if (options.preset == "face-capture") {
+    // Few, close views of a small object: accept weaker initial pairs and
+    // registrations than COLMAP's defaults (tuned for scenes). The initial
+    // triangulation angle stays at COLMAP's 16 degrees: from a pair 10
+    // degrees apart a rounded object's relative pose is ambiguous, and
+    // COLMAP halves the angle itself when no pair qualifies.
+    SetArg(&map, "Mapper.init_min_num_inliers", "50");
+    SetArg(&map, "Mapper.init_max_error", "4");
+    SetArg(&map, "Mapper.abs_pose_min_num_inliers", "15");
+    SetArg(&map, "Mapper.abs_pose_min_inlier_ratio", "0.15");
+    SetArg(&map, "Mapper.abs_pose_max_error", "12");
+    SetArg(&map, "Mapper.min_num_matches", "10");
+    SetArg(&map, "Mapper.multiple_models", "0");
+  }
+  ApplyUserArgs(&map, options.mapper_args, "reconstruct.mapper_args");
+  return map;
+}
+
+// Structure from motion by COLMAP's mapper; with single_camera "auto" and
+// photos left unregistered, once more with the other camera sharing, kept
+// when it registers more (recorded in cameras->camera_sharing).
+SparseModel RunStructureFromMotion(const ImageSet& images, const ReconstructOptions& options,
+                                   const ColmapArgs& map, const ColmapWorkspace& ws,
+                                   CameraSetup* cameras, std::filesystem::path* model_dir) {
+  const int n = ws.num_photos;
+  bool& single_camera = cameras->single_camera;
+  Json& camera_sharing = cameras->camera_sharing;
+  LogInfo("reconstruct: structure from motion (COLMAP mapper)");
+  std::string mapper_failure;
+  *model_dir = RunMapper(ws.executable, map, ws.dir / "sparse", n, &mapper_failure);
+  std::optional<SparseModel> first;
+  if (!model_dir->empty()) {
+    first = ReadSparseModel(ws.executable, *model_dir, ws.dir / "text", images, ws.colmap_name_of);
+  }
+  const int first_registered = first ? static_cast<int>(first->registered.size()) : 0;
+  if (options.single_camera == "auto" && first_registered < n) {
+    // The other choice once, on the same features and matches.
+    Json retry = {
+        {"single_camera", !single_camera}, {"first_registered", first_registered}, {"used", false}};
+    if (!SetColmapCameraSharing(ws.database, !single_camera)) {
+      retry["skipped"] = "photos of different sizes cannot share one camera";
+    } else {
+      LogInfo("reconstruct: " + std::to_string(first_registered) + "/" + std::to_string(n) +
+              " photos registered with " +
+              (single_camera ? "one shared camera" : "one camera per photo") +
+              "; the mapper again with " +
+              (single_camera ? "one camera per photo" : "one shared camera"));
+      std::string failure;
+      const std::filesystem::path other_dir =
+          RunMapper(ws.executable, map, ws.dir / "sparse_other_cameras", n, &failure);
+      std::optional<SparseModel> other;
+      if (!other_dir.empty()) {
+        other = ReadSparseModel(ws.executable, other_dir, ws.dir / "text_other_cameras", images,
+                                ws.colmap_name_of);
+      }
+      const int other_registered = other ? static_cast<int>(other->registered.size()) : 0;
+      retry["registered"] = other_registered;
+      if (other_registered > first_registered) {
+        first = std::move(other);
+        *model_dir = other_dir;
+        mapper_failure = failure;
+        single_camera = !single_camera;
+        retry["used"] = true;
+        camera_sharing["reason"] = camera_sharing["reason"].get<std::string>() +
+                                   "; the other choice registered more photos (" +
+                                   std::to_string(other_registered) + " against " +
+                                   std::to_string(first_registered) + ")";
+      } else {
+        SetColmapCameraSharing(ws.database, single_camera);  // as the kept model saw it
+      }
+    }
+    camera_sharing["retry"] = retry;
+  }
+  if (!first) {
+    throw StageError("COLMAP registered no photos of " + JoinNames(ws.names) +
+                     ": no initial pair could be matched. Try more photos with more overlap (15-30 "
+                     "degrees apart), reconstruct.preset face-capture, a known focal length "
+                     "(intrinsics.json), or reconstruct.use_masks false" +
+                     (mapper_failure.empty() ? std::string() : " (" + mapper_failure + ")"));
+  }
+  if (!mapper_failure.empty()) LogWarning(mapper_failure);
+  return std::move(*first);
+}
+
+void RequireEnoughRegistered(const SparseModel& sparse, const ReconstructOptions& options,
+                             const ColmapWorkspace& ws) {
+  const int n = ws.num_photos;
   LogInfo("reconstruct: " + std::to_string(sparse.registered.size()) + "/" + std::to_string(n) +
           " photos registered, " + std::to_string(sparse.model.points.size()) + " points, mean " +
           "reprojection error " + FormatDouble(sparse.model.MeanReprojectionError()) + " px");
@@ -746,150 +800,155 @@ nlohmann::json Reconstruct(const ImageSet& images,
                      "); not registered: " + JoinNames(sparse.unregistered) +
                      ". Try reconstruct.preset face-capture, more photos with more overlap, "
                      "a known focal length (intrinsics.json), or check the face masks in " +
-                     (colmap_dir / "masks").string());
+                     (ws.dir / "masks").string());
   }
-  LandmarkTriangulation triangulation =
-      TriangulateLandmarks(sparse.registered, landmarks, options.triangulation);
+}
+
+// Guidance by the geometry: views' landmarks detected again near the
+// triangulated points, or dropped where the geometry does not support them;
+// the landmarks triangulated again when any changed. Returns the record.
+Json GuideLandmarksByGeometry(const ImageSet& images, const SparseModel& sparse,
+                              const ReconstructOptions& options,
+                              const std::filesystem::path& out_dir,
+                              std::map<std::string, ImageLandmarks>* landmarks,
+                              LandmarkTriangulation* triangulation) {
   Json guidance = {{"used", false}};
-  // The detector's noise as found, before guidance selects the points that
-  // agree with the geometry (the fit's landmark weights use it).
-  const std::optional<double> detected_median_error = triangulation.MedianErrorPx();
   if (!options.guided.enabled) {
     guidance["skipped"] = "reconstruct.guided_landmarks is false";
-  } else {
-    step_start = Clock::now();
-    std::vector<GuidedView> guided_views;
-    for (const auto& [name, camera] : sparse.registered) {
-      guided_views.push_back({name, camera.intrinsics, camera.camera_from_world});
-    }
-    std::vector<std::optional<Eigen::Vector3d>> xyz(kNumLandmarks);
-    for (int k = 0; k < kNumLandmarks; ++k) xyz[k] = triangulation.points[k].xyz;
-    const std::vector<GuidedViewReport> reports =
-        GuideLandmarks(images, guided_views, xyz, options.detector, options.guided, &landmarks,
-                       out_dir / "guided_overlays");
-    if (reports.empty()) {
-      guidance["skipped"] = "no detected landmarks (annotations or truth are used as given)";
-    } else {
-      int redetected = 0, dropped = 0, hidden = 0, unsupported = 0;
-      for (const auto& r : reports) {
-        redetected += r.action == "redetected";
-        dropped += r.action == "dropped";
-        hidden += r.hidden_dropped;
-        unsupported += r.unsupported_dropped;
-      }
-      LogInfo("reconstruct: landmarks guided by the geometry: " + std::to_string(redetected) +
-              " views detected again, " + std::to_string(dropped) + " without support, " +
-              std::to_string(hidden) + " hidden jaw points and " + std::to_string(unsupported) +
-              " unsupported points left out");
-      triangulation = TriangulateLandmarks(sparse.registered, landmarks, options.triangulation);
-      guidance = {{"used", true},
-                  {"views_redetected", redetected},
-                  {"views_dropped", dropped},
-                  {"hidden_jaw_points_dropped", hidden},
-                  {"unsupported_points_dropped", unsupported},
-                  {"views", GuidedReportsToJson(reports)},
-                  {"seconds", SecondsSince(step_start)}};
-    }
+    return guidance;
   }
-  timings["guided_landmarks_s"] = guidance.value("seconds", 0.0);
+  const auto step_start = Clock::now();
+  std::vector<GuidedView> guided_views;
+  for (const auto& [name, camera] : sparse.registered) {
+    guided_views.push_back({name, camera.intrinsics, camera.camera_from_world});
+  }
+  std::vector<std::optional<Eigen::Vector3d>> xyz(kNumLandmarks);
+  for (int k = 0; k < kNumLandmarks; ++k) xyz[k] = triangulation->points[k].xyz;
+  const std::vector<GuidedViewReport> reports =
+      GuideLandmarks(images, guided_views, xyz, options.detector, options.guided, landmarks,
+                     out_dir / "guided_overlays");
+  if (reports.empty()) {
+    guidance["skipped"] = "no detected landmarks (annotations or truth are used as given)";
+    return guidance;
+  }
+  int redetected = 0, dropped = 0, hidden = 0, unsupported = 0;
+  for (const auto& r : reports) {
+    redetected += r.action == "redetected";
+    dropped += r.action == "dropped";
+    hidden += r.hidden_dropped;
+    unsupported += r.unsupported_dropped;
+  }
+  LogInfo("reconstruct: landmarks guided by the geometry: " + std::to_string(redetected) +
+          " views detected again, " + std::to_string(dropped) + " without support, " +
+          std::to_string(hidden) + " hidden jaw points and " + std::to_string(unsupported) +
+          " unsupported points left out");
+  *triangulation = TriangulateLandmarks(sparse.registered, *landmarks, options.triangulation);
+  return {{"used", true},
+          {"views_redetected", redetected},
+          {"views_dropped", dropped},
+          {"hidden_jaw_points_dropped", hidden},
+          {"unsupported_points_dropped", unsupported},
+          {"views", GuidedReportsToJson(reports)},
+          {"seconds", SecondsSince(step_start)}};
+}
 
-  // Landmark tracks: the mapper again, with the landmarks among its matches.
+// Landmark tracks: the mapper again, with the landmarks among its matches,
+// when they agree with the first model; its model replaces the first when it
+// registers as many photos. Returns the record.
+Json AddLandmarkTracks(const ImageSet& images,
+                       const std::vector<ColmapDatabaseImage>& database_images,
+                       const std::map<std::string, ImageLandmarks>& landmarks,
+                       const ReconstructOptions& options, bool known_rig, const ColmapArgs& map,
+                       const ColmapWorkspace& ws, SparseModel* sparse,
+                       std::filesystem::path* model_dir, LandmarkTriangulation* triangulation) {
+  const int n = ws.num_photos;
   Json landmark_tracks = {{"used", false}};
   if (known_rig) {
     landmark_tracks["skipped"] = "known-rig mode: the poses are given";
-  } else if (options.landmark_tracks_max_error_px <= 0.0) {
+    return landmark_tracks;
+  }
+  if (options.landmark_tracks_max_error_px <= 0.0) {
     landmark_tracks["skipped"] = "reconstruct.landmark_tracks_max_error_px is 0";
-  } else {
-    const std::optional<double> median = triangulation.MedianErrorPx();
-    landmark_tracks["median_error_px"] = median ? Json(*median) : Json();
-    landmark_tracks["max_error_px"] = options.landmark_tracks_max_error_px;
-    if (!median || *median > options.landmark_tracks_max_error_px) {
-      landmark_tracks["skipped"] = "median landmark reprojection error above the threshold";
-    } else {
-      step_start = Clock::now();
-      std::map<std::string, int> image_id_of;
-      for (const auto& db_image : database_images) {
-        image_id_of[headfit_name_of.at(db_image.name)] = db_image.image_id;
-      }
-      std::map<int, std::vector<std::optional<Eigen::Vector2d>>> points_by_image;
-      int num_tracks = 0;
-      for (int k = 0; k < kNumLandmarks; ++k) {
-        const TriangulatedPoint& t = triangulation.points[k];
-        if (!t.xyz || t.rms_reprojection_error_px > 2.0 * options.landmark_tracks_max_error_px) {
-          continue;
-        }
-        ++num_tracks;
-        for (int v : t.inlier_views) {
-          const std::string& name = triangulation.view_names[v];
-          auto& points = points_by_image[image_id_of.at(name)];
-          points.resize(kNumLandmarks);
-          // COLMAP's pixel convention puts the top-left corner at 0.
-          points[k] = landmarks.at(name).points[k]->xy + Eigen::Vector2d(0.5, 0.5);
-        }
-      }
-      LogInfo("reconstruct: structure from motion again with " + std::to_string(num_tracks) +
-              " landmark tracks (median landmark error " + FormatDouble(*median) + " px)");
-      std::map<int, int> first_added;
-      std::string failure;
-      std::filesystem::path second_dir;
-      std::optional<SparseModel> second;
-      // An extra: whatever goes wrong here leaves the first model in place.
-      try {
-        first_added = AppendColmapTracks(database, points_by_image);
-        second_dir = RunMapper(executable, map, colmap_dir / "sparse_landmarks", n, &failure);
-        if (!second_dir.empty()) {
-          second = ReadSparseModel(executable, second_dir, colmap_dir / "text_landmarks", images,
-                                   colmap_name_of);
-        }
-      } catch (const std::runtime_error& error) {  // StageError, InputError
-        failure = error.what();
-        second.reset();
-      }
-      landmark_tracks["tracks"] = num_tracks;
-      landmark_tracks["seconds"] = SecondsSince(step_start);
-      if (second && second->registered.size() >= sparse.registered.size()) {
-        // The landmarks' own points are calibrate's 3D landmarks already.
-        const int dropped = DropAddedTrackPoints(first_added, &second->model);
-        LogInfo("reconstruct: " + std::to_string(second->registered.size()) + "/" +
-                std::to_string(n) + " photos registered, " +
-                std::to_string(second->model.points.size()) + " points (" +
-                std::to_string(dropped) + " landmark-only points left out), mean reprojection " +
-                "error " + FormatDouble(second->model.MeanReprojectionError()) + " px");
-        sparse = std::move(*second);
-        model_dir = second_dir;
-        triangulation = TriangulateLandmarks(sparse.registered, landmarks, options.triangulation);
-        landmark_tracks["used"] = true;
-        landmark_tracks["landmark_only_points_dropped"] = dropped;
-      } else {
-        const std::string why =
-            second ? "it registered " + std::to_string(second->registered.size()) + " photos, " +
-                         "the first model " + std::to_string(sparse.registered.size())
-            : failure.empty() ? std::string("it made no model")
-                              : "it failed (" + failure + ")";
-        LogWarning("reconstruct: the mapper with landmark tracks is not used: " + why);
-        landmark_tracks["skipped"] = why;
-      }
+    return landmark_tracks;
+  }
+  const std::optional<double> median = triangulation->MedianErrorPx();
+  landmark_tracks["median_error_px"] = median ? Json(*median) : Json();
+  landmark_tracks["max_error_px"] = options.landmark_tracks_max_error_px;
+  if (!median || *median > options.landmark_tracks_max_error_px) {
+    landmark_tracks["skipped"] = "median landmark reprojection error above the threshold";
+    return landmark_tracks;
+  }
+  const auto step_start = Clock::now();
+  std::map<std::string, int> image_id_of;
+  for (const auto& db_image : database_images) {
+    image_id_of[ws.headfit_name_of.at(db_image.name)] = db_image.image_id;
+  }
+  std::map<int, std::vector<std::optional<Eigen::Vector2d>>> points_by_image;
+  int num_tracks = 0;
+  for (int k = 0; k < kNumLandmarks; ++k) {
+    const TriangulatedPoint& t = triangulation->points[k];
+    if (!t.xyz || t.rms_reprojection_error_px > 2.0 * options.landmark_tracks_max_error_px) {
+      continue;
+    }
+    ++num_tracks;
+    for (int v : t.inlier_views) {
+      const std::string& name = triangulation->view_names[v];
+      auto& points = points_by_image[image_id_of.at(name)];
+      points.resize(kNumLandmarks);
+      // COLMAP's pixel convention puts the top-left corner at 0.
+      points[k] = landmarks.at(name).points[k]->xy + Eigen::Vector2d(0.5, 0.5);
     }
   }
-  timings["landmark_tracks_s"] = landmark_tracks.value("seconds", 0.0);
-  const ColmapModel& model = sparse.model;
-  const std::map<std::string, RegisteredCamera>& registered = sparse.registered;
-  const std::vector<std::string>& unregistered = sparse.unregistered;
-  const int num_registered = static_cast<int>(registered.size());
-  if (!unregistered.empty()) LogWarning("not registered: " + JoinNames(unregistered));
-  const std::vector<std::string>& view_names = triangulation.view_names;
-  const std::vector<TriangulatedPoint>& triangulated = triangulation.points;
-  std::vector<std::optional<Eigen::Vector3d>> landmark_xyz(kNumLandmarks);
-  for (int k = 0; k < kNumLandmarks; ++k) landmark_xyz[k] = triangulated[k].xyz;
-  const int num_landmarks3d = static_cast<int>(
-      std::count_if(landmark_xyz.begin(), landmark_xyz.end(), [](const auto& p) { return p; }));
-  if (num_landmarks3d == 0) {
-    LogWarning(
-        "no landmark could be triangulated (each needs two registered views that found "
-        "it); the calibrate stage will lack 3D landmarks");
+  LogInfo("reconstruct: structure from motion again with " + std::to_string(num_tracks) +
+          " landmark tracks (median landmark error " + FormatDouble(*median) + " px)");
+  std::map<int, int> first_added;
+  std::string failure;
+  std::filesystem::path second_dir;
+  std::optional<SparseModel> second;
+  // An extra: whatever goes wrong here leaves the first model in place.
+  try {
+    first_added = AppendColmapTracks(ws.database, points_by_image);
+    second_dir = RunMapper(ws.executable, map, ws.dir / "sparse_landmarks", n, &failure);
+    if (!second_dir.empty()) {
+      second = ReadSparseModel(ws.executable, second_dir, ws.dir / "text_landmarks", images,
+                               ws.colmap_name_of);
+    }
+  } catch (const std::runtime_error& error) {  // StageError, InputError
+    failure = error.what();
+    second.reset();
   }
+  landmark_tracks["tracks"] = num_tracks;
+  landmark_tracks["seconds"] = SecondsSince(step_start);
+  if (second && second->registered.size() >= sparse->registered.size()) {
+    // The landmarks' own points are calibrate's 3D landmarks already.
+    const int dropped = DropAddedTrackPoints(first_added, &second->model);
+    LogInfo("reconstruct: " + std::to_string(second->registered.size()) + "/" + std::to_string(n) +
+            " photos registered, " + std::to_string(second->model.points.size()) + " points (" +
+            std::to_string(dropped) + " landmark-only points left out), mean reprojection " +
+            "error " + FormatDouble(second->model.MeanReprojectionError()) + " px");
+    *sparse = std::move(*second);
+    *model_dir = second_dir;
+    *triangulation = TriangulateLandmarks(sparse->registered, landmarks, options.triangulation);
+    landmark_tracks["used"] = true;
+    landmark_tracks["landmark_only_points_dropped"] = dropped;
+  } else {
+    const std::string why = second ? "it registered " + std::to_string(second->registered.size()) +
+                                         " photos, " + "the first model " +
+                                         std::to_string(sparse->registered.size())
+                            : failure.empty() ? std::string("it made no model")
+                                              : "it failed (" + failure + ")";
+    LogWarning("reconstruct: the mapper with landmark tracks is not used: " + why);
+    landmark_tracks["skipped"] = why;
+  }
+  return landmark_tracks;
+}
 
-  // Metric scale, applied to everything written below.
+// Metric scale (ArUco markers, a known rig or the landmarks' typical size),
+// applied to everything reconstruct writes.
+ScaleResult MetricScale(const ImageSet& images,
+                        const std::map<std::string, RegisteredCamera>& registered,
+                        const ReconstructOptions& options, bool known_rig,
+                        const std::vector<std::optional<Eigen::Vector3d>>& landmark_xyz) {
   ScaleResult scale;
   if (options.scale.method == "marker") {
     std::vector<TriangulationView> marker_views;
@@ -906,19 +965,27 @@ nlohmann::json Reconstruct(const ImageSet& images,
   } else {
     scale = EstimateScale(options.scale, known_rig, landmark_xyz);
   }
-  const double s = scale.scale;
-  LogInfo("reconstruct: scale '" + scale.method + "' = " + FormatDouble(s) +
+  LogInfo("reconstruct: scale '" + scale.method + "' = " + FormatDouble(scale.scale) +
           (scale.metric ? " (world in mm)" : " (arbitrary units)"));
+  return scale;
+}
 
+// cameras.json: every photo's camera in the scaled world, and the records.
+void WriteCameras(const ImageSet& images, const SparseModel& sparse, const ScaleResult& scale,
+                  bool known_rig, const Json& landmark_tracks, const Json& camera_sharing,
+                  const std::filesystem::path& model_dir, const ColmapWorkspace& ws,
+                  const std::filesystem::path& out_dir) {
+  const ColmapModel& model = sparse.model;
+  const double s = scale.scale;
   CamerasFile cameras_file;
   cameras_file.mode = known_rig ? "known-rig" : "sfm";
   for (const auto& photo : images.images) {
     CameraEntry& entry = cameras_file.images[photo.name];
-    const auto it = registered.find(photo.name);
-    if (it == registered.end()) continue;  // registered = false
+    const auto it = sparse.registered.find(photo.name);
+    if (it == sparse.registered.end()) continue;  // registered = false
     const CameraIntrinsics& k = it->second.intrinsics;
     const Eigen::Matrix4d camera_from_world = ScaleCameraFromWorld(it->second.camera_from_world, s);
-    const ColmapImage* image = model.FindImage(colmap_name_of[photo.name]);
+    const ColmapImage* image = model.FindImage(ws.colmap_name_of.at(photo.name));
     const ColmapCamera& camera = model.cameras.at(image->camera_id);
     entry.registered = true;
     entry.width = k.width;
@@ -937,9 +1004,9 @@ nlohmann::json Reconstruct(const ImageSet& images,
     entry.colmap_camera_id = camera.camera_id;
     entry.num_observations = static_cast<int>(image->observations.size());
   }
-  cameras_file.num_images = n;
-  cameras_file.num_registered = num_registered;
-  cameras_file.unregistered = unregistered;
+  cameras_file.num_images = ws.num_photos;
+  cameras_file.num_registered = static_cast<int>(sparse.registered.size());
+  cameras_file.unregistered = sparse.unregistered;
   cameras_file.num_points = static_cast<int>(model.points.size());
   cameras_file.mean_reprojection_error = model.MeanReprojectionError();
   cameras_file.landmark_tracks = landmark_tracks;
@@ -947,7 +1014,10 @@ nlohmann::json Reconstruct(const ImageSet& images,
   cameras_file.scale = scale.ToJson();
   cameras_file.colmap_model = model_dir.string();
   WriteCamerasFile(out_dir / "cameras.json", cameras_file);
+}
 
+// points.ply: COLMAP's points, scaled, with colour, error and track length.
+void WritePointCloud(const ColmapModel& model, double s, const std::filesystem::path& out_dir) {
   Mesh cloud;
   cloud.vertices.resize(static_cast<int>(model.points.size()), 3);
   cloud.faces.resize(0, 3);
@@ -964,18 +1034,27 @@ nlohmann::json Reconstruct(const ImageSet& images,
   }
   attributes.scalars = {{"reprojection_error", errors}, {"track_length", track_lengths}};
   WritePlyWithAttributes(out_dir / "points.ply", cloud, attributes);
+}
 
+// landmarks3d.json (scaled) and the 2D landmarks as used (after guidance),
+// landmarks.json, for calibrate.
+void WriteLandmarkFiles(const ImageSet& images,
+                        const std::map<std::string, ImageLandmarks>& landmarks,
+                        const LandmarkTriangulation& triangulation, const ScaleResult& scale,
+                        int num_landmarks3d, const std::optional<double>& detected_median_error,
+                        bool guided, const std::filesystem::path& out_dir) {
+  const double s = scale.scale;
   Landmarks3dFile landmarks3d;
   landmarks3d.units = scale.metric ? "mm" : "arbitrary";
   landmarks3d.num_triangulated = num_landmarks3d;
   landmarks3d.median_error_px_as_detected = detected_median_error;
   for (int k = 0; k < kNumLandmarks; ++k) {
-    const auto& t = triangulated[k];
+    const auto& t = triangulation.points[k];
     Landmark3dEntry entry;
     entry.ibug = k + 1;
     entry.num_views = t.xyz ? static_cast<int>(t.inlier_views.size()) : 0;
-    for (int v : t.inlier_views) entry.views.push_back(view_names[v]);
-    for (int v : t.outlier_views) entry.rejected_views.push_back(view_names[v]);
+    for (int v : t.inlier_views) entry.views.push_back(triangulation.view_names[v]);
+    for (int v : t.outlier_views) entry.rejected_views.push_back(triangulation.view_names[v]);
     if (t.xyz) {
       entry.xyz = Eigen::Vector3d(s * *t.xyz);
       entry.reprojection_error_px = t.rms_reprojection_error_px;
@@ -984,9 +1063,8 @@ nlohmann::json Reconstruct(const ImageSet& images,
     }
     landmarks3d.landmarks.push_back(entry);
   }
-  // The 2D landmarks as used (after guidance), for calibrate.
   ImageLandmarksFile landmarks2d;
-  landmarks2d.guided_by_geometry = guidance["used"].get<bool>();
+  landmarks2d.guided_by_geometry = guided;
   for (const auto& photo : images.images) {
     const auto it = landmarks.find(photo.name);
     if (it == landmarks.end()) continue;
@@ -996,6 +1074,89 @@ nlohmann::json Reconstruct(const ImageSet& images,
   }
   WriteImageLandmarksFile(out_dir / "landmarks.json", landmarks2d);
   WriteLandmarks3dFile(out_dir / "landmarks3d.json", landmarks3d);
+}
+
+}  // namespace
+
+nlohmann::json Reconstruct(const ImageSet& images,
+                           const std::map<std::string, ImageLandmarks>& detected_landmarks,
+                           const ReconstructOptions& options,
+                           const std::filesystem::path& out_dir) {
+  // Guidance by the geometry (below) replaces some views' landmarks.
+  std::map<std::string, ImageLandmarks> landmarks = detected_landmarks;
+  const auto start = Clock::now();
+  Json timings = Json::object();
+  const std::filesystem::path executable = FindColmapExecutable(options.colmap);
+  const int n = static_cast<int>(images.images.size());
+  if (n < options.min_registered) {
+    throw InputError("reconstruct needs at least reconstruct.min_registered = " +
+                     std::to_string(options.min_registered) + " photos, got " + std::to_string(n));
+  }
+  CheckViewpointsDiffer(images, landmarks);
+  const bool known_rig = options.use_known_poses && images.AllPosesKnown();
+
+  ColmapWorkspace ws = PrepareColmapWorkspace(images, executable, out_dir);
+  if (options.use_masks) WriteFaceMasks(images, landmarks, options, ws);
+  CameraSetup cameras = ChooseCameras(images, options, known_rig);
+
+  auto step_start = Clock::now();
+  Json keypoints;
+  const std::vector<ColmapDatabaseImage> database_images =
+      ExtractFeatures(images, options, cameras, ws, &keypoints);
+  timings["feature_extractor_s"] = SecondsSince(step_start);
+  step_start = Clock::now();
+  const Json matching_summary = MatchFeatures(options, ws);
+  timings["matcher_s"] = SecondsSince(step_start);
+
+  std::filesystem::create_directories(ws.dir / "sparse");
+  std::filesystem::path model_dir;
+  step_start = Clock::now();
+  const ColmapArgs base_map = BaseMapperArgs(options, cameras, known_rig, ws);
+  // The SfM mapper's arguments, which the landmark tracks' second run reuses.
+  ColmapArgs map = base_map;
+  SparseModel sparse;
+  if (known_rig) {
+    sparse = TriangulateWithKnownPoses(images, database_images, options, base_map, ws, &model_dir);
+  } else {
+    map = SfmMapperArgs(base_map, options);
+    sparse = RunStructureFromMotion(images, options, map, ws, &cameras, &model_dir);
+  }
+  cameras.camera_sharing["single_camera"] = cameras.single_camera;
+  timings[known_rig ? "point_triangulator_s" : "mapper_s"] = SecondsSince(step_start);
+  RequireEnoughRegistered(sparse, options, ws);
+
+  LandmarkTriangulation triangulation =
+      TriangulateLandmarks(sparse.registered, landmarks, options.triangulation);
+  // The detector's noise as found, before guidance selects the points that
+  // agree with the geometry (the fit's landmark weights use it).
+  const std::optional<double> detected_median_error = triangulation.MedianErrorPx();
+  const Json guidance =
+      GuideLandmarksByGeometry(images, sparse, options, out_dir, &landmarks, &triangulation);
+  timings["guided_landmarks_s"] = guidance.value("seconds", 0.0);
+  const Json landmark_tracks =
+      AddLandmarkTracks(images, database_images, landmarks, options, known_rig, map, ws, &sparse,
+                        &model_dir, &triangulation);
+  timings["landmark_tracks_s"] = landmark_tracks.value("seconds", 0.0);
+
+  const int num_registered = static_cast<int>(sparse.registered.size());
+  if (!sparse.unregistered.empty()) LogWarning("not registered: " + JoinNames(sparse.unregistered));
+  std::vector<std::optional<Eigen::Vector3d>> landmark_xyz(kNumLandmarks);
+  for (int k = 0; k < kNumLandmarks; ++k) landmark_xyz[k] = triangulation.points[k].xyz;
+  const int num_landmarks3d = static_cast<int>(
+      std::count_if(landmark_xyz.begin(), landmark_xyz.end(), [](const auto& p) { return p; }));
+  if (num_landmarks3d == 0) {
+    LogWarning(
+        "no landmark could be triangulated (each needs two registered views that found "
+        "it); the calibrate stage will lack 3D landmarks");
+  }
+
+  const ScaleResult scale =
+      MetricScale(images, sparse.registered, options, known_rig, landmark_xyz);
+  WriteCameras(images, sparse, scale, known_rig, landmark_tracks, cameras.camera_sharing, model_dir,
+               ws, out_dir);
+  WritePointCloud(sparse.model, scale.scale, out_dir);
+  WriteLandmarkFiles(images, landmarks, triangulation, scale, num_landmarks3d,
+                     detected_median_error, guidance["used"].get<bool>(), out_dir);
 
   timings["total_s"] = SecondsSince(start);
   return Json{{"mode", known_rig ? "known-rig" : "sfm"},
@@ -1003,13 +1164,13 @@ nlohmann::json Reconstruct(const ImageSet& images,
               {"num_images", n},
               {"two_view_tracks", n <= options.two_view_tracks_max_photos},
               {"num_registered", num_registered},
-              {"unregistered", unregistered},
-              {"num_points", model.points.size()},
-              {"mean_reprojection_error_px", model.MeanReprojectionError()},
+              {"unregistered", sparse.unregistered},
+              {"num_points", sparse.model.points.size()},
+              {"mean_reprojection_error_px", sparse.model.MeanReprojectionError()},
               {"num_landmarks3d", num_landmarks3d},
               {"landmark_tracks", landmark_tracks},
               {"guided_landmarks", guidance},
-              {"camera_sharing", camera_sharing},
+              {"camera_sharing", cameras.camera_sharing},
               {"matcher", options.matcher},
               {"matching", matching_summary},
               {"keypoints", keypoints},

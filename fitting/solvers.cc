@@ -169,107 +169,46 @@ Eigen::MatrixXd ForwardDifferenceJacobian(const HeadModel& model, const Eigen::V
   return j;
 }
 
-SolverResult SolveIrls(const FitProblem& problem, const FitOptions& options, bool use_ceres) {
-  const HeadModel& model = *problem.model;
-  const std::vector<int>& free = problem.free_params;
-  const int kf = static_cast<int>(free.size());
-  const int pd = PoseDims(problem);
-  const double delta = options.irls_delta * problem.diagonal;
-  // A step whose result differs from the linear prediction by more than this
-  // crossed a kink: re-evaluate the Jacobian there.
-  const double kink_tolerance = 1e-9 * problem.diagonal;
+namespace {
 
-  SolverResult res;
-  res.alpha = problem.start_alpha;
-  res.pose = problem.start_pose;
-  res.vertices =
-      problem.start_vertices.rows() > 0 ? problem.start_vertices : model.Evaluate(res.alpha);
-  if (problem.start_jacobian.rows() > 0) {
-    res.jacobian = problem.start_jacobian;
-  } else {
-    RowJacobian j = FreeColumns(model.Jacobian(res.alpha), free);
-    res.jacobian.swap(j);  // Eigen 3.4 sparse matrices copy on "move"
-    ++res.jacobian_evaluations;
+// One IRLS solve: the state its steps share (the iterate, the Jacobian and
+// its normal-equation products, the kink and Newton bookkeeping), so that
+// each step is a named method rather than a lambda inside one long loop.
+class IrlsSolver {
+ public:
+  IrlsSolver(const FitProblem& problem, const FitOptions& options, bool use_ceres)
+      : problem_(problem),
+        options_(options),
+        use_ceres_(use_ceres),
+        model_(*problem.model),
+        free_(problem.free_params),
+        kf_(static_cast<int>(free_.size())),
+        pd_(PoseDims(problem)),
+        delta_(options.irls_delta * problem.diagonal),
+        kink_tolerance_(1e-9 * problem.diagonal),
+        side_lock_(Eigen::VectorXi::Zero(kf_)),
+        looks_linear_(problem.jacobian_constant) {}
+
+  SolverResult Solve() {
+    Start();
+    for (int iter = 0; iter < options_.max_iterations; ++iter) {
+      if (Iterate() == Next::kStop) break;
+    }
+    res_.normal = normal_;
+    return std::move(res_);
   }
-  Vertices target_now = res.pose.Apply(problem.target);
-  res.loss = WeightedLoss(res.vertices, target_now, problem.omega);
-  res.loss_history.push_back(res.loss);
-  res.termination = "max_iterations";
-  bool jacobian_current = true;  // evaluated at res.alpha
-  // Per-vertex products of res.jacobian, rebuilt whenever it changes (and
-  // handed on with the result for the identifiability analysis).
-  auto normal = std::make_shared<const NormalEquationBuilder>(res.jacobian);
-  // At a kink the model reports the right-hand piece. When no step helps on
-  // it, the pieces on both sides (Jacobians just below / above) are compared:
-  // each kinked parameter takes the side whose one-sided slope of F
-  // descends, and the next step may move it only into that side, where its
-  // linearisation is exact.
-  bool tried_pieces = false;
-  Eigen::VectorXi side_lock = Eigen::VectorXi::Zero(kf);  // +1 up only, -1 down only
-  // No kinks seen (see FitProblem::jacobian_constant): nothing to compare.
-  bool looks_linear = problem.jacobian_constant;
-  auto try_other_pieces = [&]() {
-    if (tried_pieces || looks_linear) return false;
-    tried_pieces = true;
-    // Probe a little to either side: alpha may sit a rounding error away
-    // from the kink on either side.
-    Eigen::VectorXd below = res.alpha, above = res.alpha;
-    for (int k : free) {
-      below[k] = std::max(0.0, below[k] - 1e-6);
-      above[k] = std::min(1.0, above[k] + 1e-6);
-    }
-    const Eigen::SparseMatrix<double> j_above = model.Jacobian(above);
-    const Eigen::SparseMatrix<double> j_below = model.Jacobian(below);
-    res.jacobian_evaluations += 2;
-    // The same piece on both sides (linear models; kinked ones away from
-    // their kinks): nothing to compare.
-    if (SameSparse(j_above, j_below)) return false;
-    const RowJacobian right = FreeColumns(j_above, free);
-    const RowJacobian left = FreeColumns(j_below, free);
-    const Eigen::SparseMatrix<double> diff = Eigen::SparseMatrix<double>(left - right);
-    std::vector<bool> kinked(static_cast<size_t>(kf), false);
-    bool any = false;
-    const double scale = 1e-12 * (1.0 + right.coeffs().cwiseAbs().maxCoeff());
-    for (int k = 0; k < diff.outerSize(); ++k) {
-      for (Eigen::SparseMatrix<double>::InnerIterator it(diff, k); it; ++it) {
-        if (std::abs(it.value()) > scale) kinked[k] = any = true;
-      }
-    }
-    if (!any) return false;
-    const Eigen::VectorXd g_right = LossGradient(res.vertices, target_now, problem.omega, right);
-    const Eigen::VectorXd g_left = LossGradient(res.vertices, target_now, problem.omega, left);
-    std::vector<bool> use_left(static_cast<size_t>(kf), false);
-    side_lock.setZero();
-    for (int k = 0; k < kf; ++k) {
-      if (!kinked[k]) continue;
-      // Slope of F when increasing (right piece) / decreasing (left piece).
-      const double up = g_right[k], down = -g_left[k];
-      use_left[k] = down < 0.0 && down < up;
-      side_lock[k] = use_left[k] ? -1 : +1;
-    }
-    std::vector<Eigen::Triplet<double>> t;
-    const Eigen::SparseMatrix<double> rc = right, lc = left;
-    for (int k = 0; k < kf; ++k) {
-      const auto& src = use_left[k] ? lc : rc;
-      for (Eigen::SparseMatrix<double>::InnerIterator it(src, k); it; ++it) {
-        t.emplace_back(it.row(), k, it.value());
-      }
-    }
-    RowJacobian mixed(right.rows(), kf);
-    mixed.setFromTriplets(t.begin(), t.end());
-    res.jacobian.swap(mixed);
-    normal = std::make_shared<const NormalEquationBuilder>(res.jacobian);
-    jacobian_current = true;
-    return true;
+
+ private:
+  enum class Next { kContinue, kStop };
+
+  // A line-search candidate.
+  struct Trial {
+    Eigen::VectorXd alpha;
+    FitPose pose;
+    Vertices vertices, target;
+    double loss = 0.0;
   };
-  auto refresh_jacobian = [&]() {
-    looks_linear = false;  // only a step that missed its prediction gets here
-    RowJacobian j = FreeColumns(model.Jacobian(res.alpha), free);
-    res.jacobian.swap(j);
-    normal = std::make_shared<const NormalEquationBuilder>(res.jacobian);
-    ++res.jacobian_evaluations;
-    jacobian_current = true;
-  };
+
   // Newton acceleration. IRLS converges linearly (each step gains a roughly
   // constant factor, ~0.15 on the benchmark heads: 11-14 iterations). Once a
   // step decreases F by less than kNewtonAfter (relative) the residuals are
@@ -283,107 +222,238 @@ SolverResult SolveIrls(const FitProblem& problem, const FitOptions& options, boo
   // discarded and IRLS takes over again (for good after kMaxNewtonFailures).
   // Both models have the same gradient, so the fixed point - the optimum -
   // is the same.
-  constexpr double kNewtonAfter = 0.6;
-  constexpr int kMaxNewtonFailures = 2;
-  bool newton = false;
-  int newton_failures = 0;
-  // Before giving up on a step: a stale Jacobian is re-evaluated first, then
-  // the pieces on both sides of a kink are tried. False: really stop.
-  auto retry_before_stopping = [&]() {
-    if (!jacobian_current) {
-      refresh_jacobian();
-      return true;
+  static constexpr double kNewtonAfter = 0.6;
+  static constexpr int kMaxNewtonFailures = 2;
+
+  // The starting point, its Jacobian (given or evaluated) and loss.
+  void Start() {
+    res_.alpha = problem_.start_alpha;
+    res_.pose = problem_.start_pose;
+    res_.vertices =
+        problem_.start_vertices.rows() > 0 ? problem_.start_vertices : model_.Evaluate(res_.alpha);
+    if (problem_.start_jacobian.rows() > 0) {
+      res_.jacobian = problem_.start_jacobian;
+    } else {
+      RowJacobian j = FreeColumns(model_.Jacobian(res_.alpha), free_);
+      res_.jacobian.swap(j);  // Eigen 3.4 sparse matrices copy on "move"
+      ++res_.jacobian_evaluations;
     }
-    return try_other_pieces();
-  };
-  for (int iter = 0; iter < options.max_iterations; ++iter) {
-    if (res.loss == 0.0) {
-      res.termination = "zero_loss";
-      break;
+    target_now_ = res_.pose.Apply(problem_.target);
+    res_.loss = WeightedLoss(res_.vertices, target_now_, problem_.omega);
+    res_.loss_history.push_back(res_.loss);
+    res_.termination = "max_iterations";
+    normal_ = std::make_shared<const NormalEquationBuilder>(res_.jacobian);
+  }
+
+  // One iteration: the inner step, the line search, and acceptance or one of
+  // the reasons to stop (recorded in res_.termination).
+  Next Iterate() {
+    if (res_.loss == 0.0) {
+      res_.termination = "zero_loss";
+      return Next::kStop;
     }
-    const Eigen::VectorXd x = FreeValues(res.alpha, free);
+    const Eigen::VectorXd x = FreeValues(res_.alpha, free_);
     Eigen::VectorXd lo = -x;
-    Eigen::VectorXd hi = Eigen::VectorXd::Ones(kf) - x;
-    for (int k = 0; k < kf; ++k) {
-      if (side_lock[k] > 0) lo[k] = 0.0;
-      if (side_lock[k] < 0) hi[k] = 0.0;
+    Eigen::VectorXd hi = Eigen::VectorXd::Ones(kf_) - x;
+    for (int k = 0; k < kf_; ++k) {
+      if (side_lock_[k] > 0) lo[k] = 0.0;
+      if (side_lock_[k] < 0) hi[k] = 0.0;
     }
     Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
-    const InnerSolve step = IrlsStep(*normal, res.vertices, target_now, problem.omega, delta, pd,
-                                     lo, hi, use_ceres, &centroid, newton);
+    const InnerSolve step = IrlsStep(*normal_, res_.vertices, target_now_, problem_.omega, delta_,
+                                     pd_, lo, hi, use_ceres_, &centroid, newton_);
     if (!step.ok) {
-      if (newton) {
-        newton = false;
-        ++newton_failures;
-        continue;
+      if (newton_) {
+        DropNewton();
+        return Next::kContinue;
       }
-      res.termination = "no_support";
-      break;
+      res_.termination = "no_support";
+      return Next::kStop;
     }
-    const double alpha_step = kf > 0 ? step.z.head(kf).cwiseAbs().maxCoeff() : 0.0;
-    const double pose_step = PoseStepLength(step.z, kf, pd, problem.diagonal);
-    if (alpha_step <= options.parameter_tolerance &&
-        pose_step <= options.parameter_tolerance * problem.diagonal) {
-      if (retry_before_stopping()) continue;
-      res.termination = "parameter_tolerance";
-      break;
+    const double alpha_step = kf_ > 0 ? step.z.head(kf_).cwiseAbs().maxCoeff() : 0.0;
+    const double pose_step = PoseStepLength(step.z, kf_, pd_, problem_.diagonal);
+    if (alpha_step <= options_.parameter_tolerance &&
+        pose_step <= options_.parameter_tolerance * problem_.diagonal) {
+      if (RetryBeforeStopping()) return Next::kContinue;
+      res_.termination = "parameter_tolerance";
+      return Next::kStop;
     }
-    // Backtracking on the true loss (the majoriser guarantees descent for
-    // linear models at tau = 1; kinks and the linearised rotation may not).
-    // A Newton step gets the full length only (see above).
-    double tau = 1.0;
-    bool accepted = false;
-    Eigen::VectorXd alpha_new;
-    FitPose pose_new;
-    Vertices vertices_new, target_new;
-    double loss_new = 0.0;
-    const int max_trials = newton ? 1 : 12;
-    for (int ls = 0; ls < max_trials; ++ls, tau *= 0.5) {
-      alpha_new = WithFree(res.alpha, free, x + tau * step.z.head(kf));
-      pose_new = PoseIncrement(step.z, kf, pd, tau, centroid).After(res.pose);
-      vertices_new = model.Evaluate(alpha_new);
-      target_new = pd > 0 ? pose_new.Apply(problem.target) : target_now;
-      loss_new = WeightedLoss(vertices_new, target_new, problem.omega);
-      if (loss_new <= res.loss) {
-        accepted = true;
-        break;
-      }
+    Trial trial;
+    const bool accepted = LineSearch(step, x, centroid, &trial);
+    if (!accepted && newton_) {
+      DropNewton();
+      return Next::kContinue;
     }
-    if (!accepted && newton) {
-      newton = false;
-      ++newton_failures;
-      continue;
-    }
-    ++res.iterations;
+    ++res_.iterations;
     if (!accepted) {
-      if (retry_before_stopping()) continue;
-      res.termination = "no_descent";
-      break;
+      if (RetryBeforeStopping()) return Next::kContinue;
+      res_.termination = "no_descent";
+      return Next::kStop;
     }
-    const Eigen::VectorXd dx = FreeValues(alpha_new, free) - x;
-    const Eigen::VectorXd predicted = Flatten(res.vertices) + res.jacobian * dx;
-    const double mismatch = (Flatten(vertices_new) - predicted).cwiseAbs().maxCoeff();
-    const double rel = (res.loss - loss_new) / res.loss;
-    res.alpha = alpha_new;
-    res.pose = pose_new;
-    res.vertices = std::move(vertices_new);
-    target_now = std::move(target_new);
-    res.loss = loss_new;
-    res.loss_history.push_back(res.loss);
-    tried_pieces = false;
-    side_lock.setZero();
-    jacobian_current = mismatch <= kink_tolerance;
-    if (!jacobian_current) refresh_jacobian();
-    if (!newton && rel < kNewtonAfter && newton_failures < kMaxNewtonFailures) newton = true;
-    if (rel < options.function_tolerance &&
-        dx.cwiseAbs().maxCoeff() < std::sqrt(options.parameter_tolerance)) {
-      if (try_other_pieces()) continue;
-      res.termination = "function_tolerance";
-      break;
-    }
+    return Accept(x, std::move(trial));
   }
-  res.normal = normal;
-  return res;
+
+  // Backtracking on the true loss (the majoriser guarantees descent for
+  // linear models at tau = 1; kinks and the linearised rotation may not).
+  // A Newton step gets the full length only (see kNewtonAfter). True when a
+  // length decreased the loss; `trial` holds the last length tried.
+  bool LineSearch(const InnerSolve& step, const Eigen::VectorXd& x, const Eigen::Vector3d& centroid,
+                  Trial* trial) const {
+    double tau = 1.0;
+    const int max_trials = newton_ ? 1 : 12;
+    for (int ls = 0; ls < max_trials; ++ls, tau *= 0.5) {
+      trial->alpha = WithFree(res_.alpha, free_, x + tau * step.z.head(kf_));
+      trial->pose = PoseIncrement(step.z, kf_, pd_, tau, centroid).After(res_.pose);
+      trial->vertices = model_.Evaluate(trial->alpha);
+      trial->target = pd_ > 0 ? trial->pose.Apply(problem_.target) : target_now_;
+      trial->loss = WeightedLoss(trial->vertices, trial->target, problem_.omega);
+      if (trial->loss <= res_.loss) return true;
+    }
+    return false;
+  }
+
+  // Moves to the accepted trial; re-linearises when the step crossed a kink
+  // (its result missed the linear prediction), switches to Newton steps
+  // once progress slows, and stops at the function tolerance.
+  Next Accept(const Eigen::VectorXd& x, Trial trial) {
+    const Eigen::VectorXd dx = FreeValues(trial.alpha, free_) - x;
+    const Eigen::VectorXd predicted = Flatten(res_.vertices) + res_.jacobian * dx;
+    const double mismatch = (Flatten(trial.vertices) - predicted).cwiseAbs().maxCoeff();
+    const double rel = (res_.loss - trial.loss) / res_.loss;
+    res_.alpha = trial.alpha;
+    res_.pose = trial.pose;
+    res_.vertices = std::move(trial.vertices);
+    target_now_ = std::move(trial.target);
+    res_.loss = trial.loss;
+    res_.loss_history.push_back(res_.loss);
+    tried_pieces_ = false;
+    side_lock_.setZero();
+    jacobian_current_ = mismatch <= kink_tolerance_;
+    if (!jacobian_current_) RefreshJacobian();
+    if (!newton_ && rel < kNewtonAfter && newton_failures_ < kMaxNewtonFailures) newton_ = true;
+    if (rel < options_.function_tolerance &&
+        dx.cwiseAbs().maxCoeff() < std::sqrt(options_.parameter_tolerance)) {
+      if (TryOtherPieces()) return Next::kContinue;
+      res_.termination = "function_tolerance";
+      return Next::kStop;
+    }
+    return Next::kContinue;
+  }
+
+  void DropNewton() {
+    newton_ = false;
+    ++newton_failures_;
+  }
+
+  // Before giving up on a step: a stale Jacobian is re-evaluated first, then
+  // the pieces on both sides of a kink are tried. False: really stop.
+  bool RetryBeforeStopping() {
+    if (!jacobian_current_) {
+      RefreshJacobian();
+      return true;
+    }
+    return TryOtherPieces();
+  }
+
+  void RefreshJacobian() {
+    looks_linear_ = false;  // only a step that missed its prediction gets here
+    RowJacobian j = FreeColumns(model_.Jacobian(res_.alpha), free_);
+    res_.jacobian.swap(j);
+    normal_ = std::make_shared<const NormalEquationBuilder>(res_.jacobian);
+    ++res_.jacobian_evaluations;
+    jacobian_current_ = true;
+  }
+
+  // At a kink the model reports the right-hand piece. When no step helps on
+  // it, the pieces on both sides (Jacobians just below / above) are compared:
+  // each kinked parameter takes the side whose one-sided slope of F
+  // descends, and the next step may move it only into that side, where its
+  // linearisation is exact. True when it changed the Jacobian.
+  bool TryOtherPieces() {
+    if (tried_pieces_ || looks_linear_) return false;
+    tried_pieces_ = true;
+    // Probe a little to either side: alpha may sit a rounding error away
+    // from the kink on either side.
+    Eigen::VectorXd below = res_.alpha, above = res_.alpha;
+    for (int k : free_) {
+      below[k] = std::max(0.0, below[k] - 1e-6);
+      above[k] = std::min(1.0, above[k] + 1e-6);
+    }
+    const Eigen::SparseMatrix<double> j_above = model_.Jacobian(above);
+    const Eigen::SparseMatrix<double> j_below = model_.Jacobian(below);
+    res_.jacobian_evaluations += 2;
+    // The same piece on both sides (linear models; kinked ones away from
+    // their kinks): nothing to compare.
+    if (SameSparse(j_above, j_below)) return false;
+    const RowJacobian right = FreeColumns(j_above, free_);
+    const RowJacobian left = FreeColumns(j_below, free_);
+    const Eigen::SparseMatrix<double> diff = Eigen::SparseMatrix<double>(left - right);
+    std::vector<bool> kinked(static_cast<size_t>(kf_), false);
+    bool any = false;
+    const double scale = 1e-12 * (1.0 + right.coeffs().cwiseAbs().maxCoeff());
+    for (int k = 0; k < diff.outerSize(); ++k) {
+      for (Eigen::SparseMatrix<double>::InnerIterator it(diff, k); it; ++it) {
+        if (std::abs(it.value()) > scale) kinked[k] = any = true;
+      }
+    }
+    if (!any) return false;
+    const Eigen::VectorXd g_right = LossGradient(res_.vertices, target_now_, problem_.omega, right);
+    const Eigen::VectorXd g_left = LossGradient(res_.vertices, target_now_, problem_.omega, left);
+    std::vector<bool> use_left(static_cast<size_t>(kf_), false);
+    side_lock_.setZero();
+    for (int k = 0; k < kf_; ++k) {
+      if (!kinked[k]) continue;
+      // Slope of F when increasing (right piece) / decreasing (left piece).
+      const double up = g_right[k], down = -g_left[k];
+      use_left[k] = down < 0.0 && down < up;
+      side_lock_[k] = use_left[k] ? -1 : +1;
+    }
+    std::vector<Eigen::Triplet<double>> t;
+    const Eigen::SparseMatrix<double> rc = right, lc = left;
+    for (int k = 0; k < kf_; ++k) {
+      const auto& src = use_left[k] ? lc : rc;
+      for (Eigen::SparseMatrix<double>::InnerIterator it(src, k); it; ++it) {
+        t.emplace_back(it.row(), k, it.value());
+      }
+    }
+    RowJacobian mixed(right.rows(), kf_);
+    mixed.setFromTriplets(t.begin(), t.end());
+    res_.jacobian.swap(mixed);
+    normal_ = std::make_shared<const NormalEquationBuilder>(res_.jacobian);
+    jacobian_current_ = true;
+    return true;
+  }
+
+  const FitProblem& problem_;
+  const FitOptions& options_;
+  const bool use_ceres_;
+  const HeadModel& model_;
+  const std::vector<int>& free_;
+  const int kf_;
+  const int pd_;
+  const double delta_;
+  // A step whose result differs from the linear prediction by more than this
+  // crossed a kink: re-evaluate the Jacobian there.
+  const double kink_tolerance_;
+
+  SolverResult res_;
+  Vertices target_now_;
+  bool jacobian_current_ = true;  // evaluated at res_.alpha
+  // Per-vertex products of res_.jacobian, rebuilt whenever it changes (and
+  // handed on with the result for the identifiability analysis).
+  std::shared_ptr<const NormalEquationBuilder> normal_;
+  bool tried_pieces_ = false;
+  Eigen::VectorXi side_lock_;  // +1 up only, -1 down only
+  // No kinks seen (see FitProblem::jacobian_constant): nothing to compare.
+  bool looks_linear_;
+  bool newton_ = false;
+  int newton_failures_ = 0;
+};
+
+}  // namespace
+
+SolverResult SolveIrls(const FitProblem& problem, const FitOptions& options, bool use_ceres) {
+  return IrlsSolver(problem, options, use_ceres).Solve();
 }
 
 SolverResult SolveBlackBox(const FitProblem& problem, const FitOptions& options, bool use_ceres) {

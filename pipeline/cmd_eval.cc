@@ -4,17 +4,19 @@
 #include <CLI/CLI.hpp>
 #include <cstdio>
 #include <iostream>
+#include <optional>
+#include <string>
 
 #include "calibration/calibrate.h"
 #include "calibration/oracle.h"
 #include "core/error.h"
 #include "core/log.h"
+#include "evaluation/evaluation.h"
 #include "pipeline/cli_util.h"
 #include "pipeline/commands.h"
 #include "pipeline/quality.h"
-#include "pipeline/workspace.h"
 #include "pipeline/stage.h"
-#include "evaluation/evaluation.h"
+#include "pipeline/workspace.h"
 
 namespace headfit {
 namespace {
@@ -27,9 +29,18 @@ std::string Figure(const Json& value, const std::string& units = "") {
   return units.empty() ? std::string(text) : std::string(text) + " " + units;
 }
 
-}  // namespace
+// What `headfit eval` was asked for.
+struct EvalRequest {
+  std::string work_dir;
+  std::string truth_path;  // empty: quality figures only
+  bool loo = false;
+  bool oracle = false;
+  CommonOptions common;
+};
 
-int RunEvalCommand(const Args& args) {
+// Parses the command line; nullopt with the exit code in `exit_code` when
+// the parser answered itself (--help, an error).
+std::optional<EvalRequest> ParseEvalRequest(const Args& args, int* exit_code) {
   CLI::App app(
       "How well WORK_DIR's fit explains its photos, without ground truth: per view\n"
       "the fitted T(alpha)'s landmarks against the photo's (inner points and jaw\n"
@@ -41,56 +52,65 @@ int RunEvalCommand(const Args& args) {
       "height and per region. Writes WORK_DIR/eval.json. Missing stage outputs\n"
       "are reported (figures null), not guessed.",
       "eval");
-  std::string work_dir, truth_path;
-  CommonOptions common;
-  app.add_option("WORK_DIR", work_dir, "Workspace folder")->required();
-  app.add_option("--truth", truth_path, "truth.json written by headfit synth");
-  bool loo = false;
-  app.add_flag("--loo", loo,
+  EvalRequest request;
+  app.add_option("WORK_DIR", request.work_dir, "Workspace folder")->required();
+  app.add_option("--truth", request.truth_path, "truth.json written by headfit synth");
+  app.add_flag("--loo", request.loo,
                "Also calibrate and fit again once per registered view without that view's "
                "landmarks and outline, and report how far each parameter moves (the spread "
                "over the folds): a parameter that one photo decides is not pinned by the others");
-  bool oracle = false;
-  app.add_flag("--oracle", oracle,
+  app.add_flag("--oracle", request.oracle,
                "Also deform O onto the truth itself (its whole surface and its landmark "
                "points, exactly) by calibrate's non-rigid registration, and report that "
                "mesh as oracle_* (and WORK_DIR/oracle_calibrated.obj): the floor of C's "
                "error for this method, whatever the photos");
-  AddCommonOptions(app, &common);
-  if (auto code = ParseArgs(app, args)) return *code;
-  ApplyVerbosity(common);
-  if (!fs::is_directory(work_dir)) throw InputError(work_dir + ": workspace does not exist");
-  const Config config = LoadConfig(common);
-  if (truth_path.empty()) {
-    if (oracle) throw InputError("--oracle needs --truth");
-    const WorkspaceInfo info = ReadWorkspaceInfo(work_dir);
-    const auto model = LoadWorkspaceModel(work_dir, info.model_path, config);
-    Json quality = EvaluateWithoutTruth(work_dir, *model);
-    if (loo) AddStability(LeaveOneViewOut(work_dir, config), &quality);
-    WriteJsonFile(fs::path(work_dir) / "eval.json", Json{{"quality", quality}});
-    PrintQuality(quality, std::cout);
-    std::cout << (fs::path(work_dir) / "eval.json").string() << "\n";
-    return 0;
+  AddCommonOptions(app, &request.common);
+  if (auto code = ParseArgs(app, args)) {
+    *exit_code = *code;
+    return std::nullopt;
   }
-  const fs::path model_path = ResolveTruthModel(truth_path);
-  const auto model = LoadWorkspaceModel(work_dir, model_path, config);
-  Json result = EvaluateAgainstTruth(work_dir, truth_path, *model);
+  return request;
+}
+
+// Without truth: the quality figures (and the folds with --loo) only.
+void EvaluateQualityOnly(const EvalRequest& request, const Config& config) {
+  const WorkspaceInfo info = ReadWorkspaceInfo(request.work_dir);
+  const auto model = LoadWorkspaceModel(request.work_dir, info.model_path, config);
+  Json quality = EvaluateWithoutTruth(request.work_dir, *model);
+  if (request.loo) AddStability(LeaveOneViewOut(request.work_dir, config), &quality);
+  WriteJsonFile(fs::path(request.work_dir) / "eval.json", Json{{"quality", quality}});
+  PrintQuality(quality, std::cout);
+  std::cout << (fs::path(request.work_dir) / "eval.json").string() << "\n";
+}
+
+// The truth figures, the quality figures when the workspace has a fit, and
+// with --oracle the floor of calibrate's error.
+Json EvaluateWithTruth(const EvalRequest& request, const Config& config) {
+  const fs::path model_path = ResolveTruthModel(request.truth_path);
+  const auto model = LoadWorkspaceModel(request.work_dir, model_path, config);
+  Json result = EvaluateAgainstTruth(request.work_dir, request.truth_path, *model);
   try {
-    result["quality"] = EvaluateWithoutTruth(work_dir, *model);
-    if (loo) AddStability(LeaveOneViewOut(work_dir, config), &result["quality"]);
+    result["quality"] = EvaluateWithoutTruth(request.work_dir, *model);
+    if (request.loo) {
+      AddStability(LeaveOneViewOut(request.work_dir, config), &result["quality"]);
+    }
   } catch (const std::runtime_error& e) {  // a workspace without a fit: truth figures only
     result["quality"] = nullptr;
   }
-  if (oracle) {
-    const Mesh truth_mesh = ReadTruthMesh(truth_path, ReadJsonFile(truth_path));
+  if (request.oracle) {
+    const Mesh truth_mesh = ReadTruthMesh(request.truth_path, ReadJsonFile(request.truth_path));
     const Mesh oracle_mesh =
         OracleCalibration(model->EvaluateMesh(model->NeutralAlpha()), model->Landmarks(),
                           truth_mesh, CalibrateOptions::FromConfig(config).nonrigid);
     EvaluateMeshAgainstTruth(oracle_mesh, "oracle", truth_mesh, *model, &result);
-    WriteMesh(fs::path(work_dir) / "oracle_calibrated.obj", oracle_mesh);
+    WriteMesh(fs::path(request.work_dir) / "oracle_calibrated.obj", oracle_mesh);
   }
-  WriteJsonFile(fs::path(work_dir) / "eval.json", result);
+  return result;
+}
 
+// The truth comparison's figures on the console. By value: a figure that is
+// absent reads as null (operator[] adds it), which only a copy may do.
+void PrintTruthFigures(Json result) {
   const std::string units = result.value("units", std::string());
   std::cout << "param_mae            " << Figure(result["param_mae"]) << "\n"
             << "param_max_err        " << Figure(result["param_max_err"]) << "\n"
@@ -142,7 +162,28 @@ int RunEvalCommand(const Args& args) {
   for (const auto& message : result["missing"]) {
     LogWarning("eval: " + message.get<std::string>());
   }
-  std::cout << (fs::path(work_dir) / "eval.json").string() << "\n";
+}
+
+}  // namespace
+
+int RunEvalCommand(const Args& args) {
+  int exit_code = 0;
+  const std::optional<EvalRequest> request = ParseEvalRequest(args, &exit_code);
+  if (!request) return exit_code;
+  ApplyVerbosity(request->common);
+  if (!fs::is_directory(request->work_dir)) {
+    throw InputError(request->work_dir + ": workspace does not exist");
+  }
+  const Config config = LoadConfig(request->common);
+  if (request->truth_path.empty()) {
+    if (request->oracle) throw InputError("--oracle needs --truth");
+    EvaluateQualityOnly(*request, config);
+    return 0;
+  }
+  const Json result = EvaluateWithTruth(*request, config);
+  WriteJsonFile(fs::path(request->work_dir) / "eval.json", result);
+  PrintTruthFigures(result);
+  std::cout << (fs::path(request->work_dir) / "eval.json").string() << "\n";
   return 0;
 }
 

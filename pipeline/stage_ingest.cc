@@ -172,6 +172,131 @@ std::string PhotoListingHash(const fs::path& photos_dir) {
   return Sha256Hex(listing);
 }
 
+namespace {
+
+// One photo's record of images.json: read, checked (size, completeness,
+// decodable, not a duplicate), turned upright into `upright_dir` when stored
+// turned, with its EXIF and sidecar camera. InputError when it is unusable.
+Json IngestPhoto(const fs::path& file, const IngestOptions& options, const Json& sidecar,
+                 const fs::path& upright_dir, std::map<std::string, std::string>* first_with_hash) {
+  const std::string name = file.filename().string();
+  const std::string bytes = ReadFileToString(file);
+  const ImageHeader header = ParseImageHeader(bytes, file.string());
+  if (static_cast<long long>(header.width) * header.height > options.max_pixels) {
+    throw InputError(file.string() + ": image claims " + std::to_string(header.width) + "x" +
+                     std::to_string(header.height) + " pixels, more than ingest.max_pixels");
+  }
+  CheckComplete(bytes, header, file.string());
+  const cv::Mat stored = DecodePhoto(bytes, file.string(), options.max_pixels);
+  if (stored.cols != header.width || stored.rows != header.height) {
+    throw InputError(file.string() + ": decoded size differs from its header");
+  }
+  const std::string sha = Sha256Hex(bytes);
+  if (const auto it = first_with_hash->find(sha); it != first_with_hash->end()) {
+    throw InputError(file.string() + ": duplicate of " + it->second);
+  }
+  (*first_with_hash)[sha] = name;
+
+  const ExifInfo exif = ParseExif(bytes);
+  const fs::path source_path = fs::absolute(file).lexically_normal();
+  Json record = {{"name", name},
+                 {"path", source_path.string()},
+                 {"source_path", source_path.string()},
+                 {"width", header.width},
+                 {"height", header.height},
+                 {"format", header.format},
+                 {"sha256", sha},
+                 {"orientation", exif.orientation},
+                 {"upright_copy", false},
+                 {"focal_px", nullptr}};
+  if (exif.orientation != 1) {
+    const cv::Mat upright = UprightFromStored(stored, exif.orientation);
+    fs::create_directories(upright_dir);
+    WriteFileAtomic(upright_dir / name, EncodePng(upright, PngCompression::kFast));
+    record["path"] = (upright_dir / name).string();
+    record["width"] = upright.cols;
+    record["height"] = upright.rows;
+    record["upright_copy"] = true;
+    LogVerbose(file.string() + ": EXIF orientation " + std::to_string(exif.orientation) +
+               ", turned upright (" + std::to_string(upright.cols) + "x" +
+               std::to_string(upright.rows) + ")");
+  }
+  Json exif_json = Json::object();
+  if (exif.focal_mm) exif_json["focal_mm"] = *exif.focal_mm;
+  if (exif.focal_35mm) exif_json["focal_35mm"] = *exif.focal_35mm;
+  if (!exif.make.empty()) exif_json["make"] = exif.make;
+  if (!exif.model.empty()) exif_json["model"] = exif.model;
+  record["exif"] = exif_json;
+  if (auto focal =
+          FocalLengthInPixels(exif, header.width, header.height, options.sensor_width_mm)) {
+    record["focal_px"] = focal->focal_px;
+    record["focal_source"] = focal->source;
+  }
+  if (sidecar.contains(name)) {
+    const Json& s = sidecar[name];
+    for (const char* key : {"fx", "fy", "cx", "cy"}) record[key] = s[key];
+    record["focal_px"] = 0.5 * (s["fx"].get<double>() + s["fy"].get<double>());
+    record["focal_source"] = "intrinsics.json";
+    if (s.contains("camera_from_world")) record["camera_from_world"] = s["camera_from_world"];
+  }
+  return record;
+}
+
+// InputError when fewer photos than ingest.min_images are usable.
+void RequireEnoughPhotos(const Json& images, const Json& skipped, size_t num_files,
+                         const IngestOptions& options, const StageContext& context) {
+  if (static_cast<int>(images.size()) < options.min_images) {
+    // One error naming the skipped files, not a warning per file before it.
+    std::string reasons;
+    constexpr size_t kMaxNamed = 4;
+    for (size_t i = 0; i < skipped.size(); ++i) {
+      const std::string reason = skipped[i]["reason"].get<std::string>();
+      LogVerbose("skipped " + reason);  // the stage log has them all
+      if (i < kMaxNamed) reasons += (reasons.empty() ? "" : "; ") + reason;
+    }
+    if (skipped.size() > kMaxNamed) {
+      reasons += "; and " + std::to_string(skipped.size() - kMaxNamed) + " more in " +
+                 (context.stage_dir / "log.txt").string();
+    }
+    throw InputError(context.photos_dir.string() + ": only " + std::to_string(images.size()) +
+                     " usable photo(s) of " + std::to_string(num_files) +
+                     ", ingest.min_images is " + std::to_string(options.min_images) +
+                     "; add photos or replace the unusable ones" +
+                     (reasons.empty() ? std::string() : " (" + reasons + ")"));
+  }
+}
+
+// The folder every later stage reads the photos from: the photo folder, or
+// when any photo was stored turned, upright_dir with its upright copies and
+// links to the others (records' "path" then points there). Returns it and
+// the number turned.
+fs::path ChooseImageDir(const fs::path& photos_dir, const fs::path& upright_dir, Json* images,
+                        int* turned) {
+  int num_turned = 0;
+  for (const Json& record : *images) num_turned += record["upright_copy"].get<bool>() ? 1 : 0;
+  fs::path image_dir = photos_dir;
+  if (num_turned > 0) {
+    image_dir = fs::absolute(upright_dir).lexically_normal();
+    for (Json& record : *images) {
+      const fs::path in_dir = image_dir / record["name"].get<std::string>();
+      if (!record["upright_copy"].get<bool>()) {
+        std::error_code ec;
+        fs::create_symlink(record["source_path"].get<std::string>(), in_dir, ec);
+        if (ec) {
+          throw StageError(in_dir.string() + ": cannot link to the photo: " + ec.message());
+        }
+      }
+      record["path"] = in_dir.string();
+    }
+    LogInfo("ingest: " + std::to_string(num_turned) +
+            " photo(s) stored turned (EXIF orientation), used upright from " + image_dir.string());
+  }
+  *turned = num_turned;
+  return image_dir;
+}
+
+}  // namespace
+
 void RunIngestStage(StageContext& context) {
   const IngestOptions options = IngestOptions::FromConfig(*context.config);
   const std::vector<fs::path> files = ListPhotoFiles(context.photos_dir);
@@ -196,65 +321,7 @@ void RunIngestStage(StageContext& context) {
   for (const fs::path& file : files) {
     const std::string name = file.filename().string();
     try {
-      const std::string bytes = ReadFileToString(file);
-      const ImageHeader header = ParseImageHeader(bytes, file.string());
-      if (static_cast<long long>(header.width) * header.height > options.max_pixels) {
-        throw InputError(file.string() + ": image claims " + std::to_string(header.width) + "x" +
-                         std::to_string(header.height) + " pixels, more than ingest.max_pixels");
-      }
-      CheckComplete(bytes, header, file.string());
-      const cv::Mat stored = DecodePhoto(bytes, file.string(), options.max_pixels);
-      if (stored.cols != header.width || stored.rows != header.height) {
-        throw InputError(file.string() + ": decoded size differs from its header");
-      }
-      const std::string sha = Sha256Hex(bytes);
-      if (const auto it = first_with_hash.find(sha); it != first_with_hash.end()) {
-        throw InputError(file.string() + ": duplicate of " + it->second);
-      }
-      first_with_hash[sha] = name;
-
-      const ExifInfo exif = ParseExif(bytes);
-      const fs::path source_path = fs::absolute(file).lexically_normal();
-      Json record = {{"name", name},
-                     {"path", source_path.string()},
-                     {"source_path", source_path.string()},
-                     {"width", header.width},
-                     {"height", header.height},
-                     {"format", header.format},
-                     {"sha256", sha},
-                     {"orientation", exif.orientation},
-                     {"upright_copy", false},
-                     {"focal_px", nullptr}};
-      if (exif.orientation != 1) {
-        const cv::Mat upright = UprightFromStored(stored, exif.orientation);
-        fs::create_directories(upright_dir);
-        WriteFileAtomic(upright_dir / name, EncodePng(upright, PngCompression::kFast));
-        record["path"] = (upright_dir / name).string();
-        record["width"] = upright.cols;
-        record["height"] = upright.rows;
-        record["upright_copy"] = true;
-        LogVerbose(file.string() + ": EXIF orientation " + std::to_string(exif.orientation) +
-                   ", turned upright (" + std::to_string(upright.cols) + "x" +
-                   std::to_string(upright.rows) + ")");
-      }
-      Json exif_json = Json::object();
-      if (exif.focal_mm) exif_json["focal_mm"] = *exif.focal_mm;
-      if (exif.focal_35mm) exif_json["focal_35mm"] = *exif.focal_35mm;
-      if (!exif.make.empty()) exif_json["make"] = exif.make;
-      if (!exif.model.empty()) exif_json["model"] = exif.model;
-      record["exif"] = exif_json;
-      if (auto focal =
-              FocalLengthInPixels(exif, header.width, header.height, options.sensor_width_mm)) {
-        record["focal_px"] = focal->focal_px;
-        record["focal_source"] = focal->source;
-      }
-      if (sidecar.contains(name)) {
-        const Json& s = sidecar[name];
-        for (const char* key : {"fx", "fy", "cx", "cy"}) record[key] = s[key];
-        record["focal_px"] = 0.5 * (s["fx"].get<double>() + s["fy"].get<double>());
-        record["focal_source"] = "intrinsics.json";
-        if (s.contains("camera_from_world")) record["camera_from_world"] = s["camera_from_world"];
-      }
+      const Json record = IngestPhoto(file, options, sidecar, upright_dir, &first_with_hash);
       images.push_back(record);
       context.AddInput(file);
     } catch (const InputError& e) {
@@ -262,48 +329,13 @@ void RunIngestStage(StageContext& context) {
     }
     progress.Step();
   }
-  if (static_cast<int>(images.size()) < options.min_images) {
-    // One error naming the skipped files, not a warning per file before it.
-    std::string reasons;
-    constexpr size_t kMaxNamed = 4;
-    for (size_t i = 0; i < skipped.size(); ++i) {
-      const std::string reason = skipped[i]["reason"].get<std::string>();
-      LogVerbose("skipped " + reason);  // the stage log has them all
-      if (i < kMaxNamed) reasons += (reasons.empty() ? "" : "; ") + reason;
-    }
-    if (skipped.size() > kMaxNamed) {
-      reasons += "; and " + std::to_string(skipped.size() - kMaxNamed) + " more in " +
-                 (context.stage_dir / "log.txt").string();
-    }
-    throw InputError(context.photos_dir.string() + ": only " + std::to_string(images.size()) +
-                     " usable photo(s) of " + std::to_string(files.size()) +
-                     ", ingest.min_images is " + std::to_string(options.min_images) +
-                     "; add photos or replace the unusable ones" +
-                     (reasons.empty() ? std::string() : " (" + reasons + ")"));
-  }
+  RequireEnoughPhotos(images, skipped, files.size(), options, context);
   for (const Json& skip : skipped) {
     LogWarning(skip["reason"].get<std::string>() + " (skipped)");
   }
   const fs::path photos_dir = fs::absolute(context.photos_dir).lexically_normal();
   int num_turned = 0;
-  for (const Json& record : images) num_turned += record["upright_copy"].get<bool>() ? 1 : 0;
-  fs::path image_dir = photos_dir;
-  if (num_turned > 0) {
-    image_dir = fs::absolute(upright_dir).lexically_normal();
-    for (Json& record : images) {
-      const fs::path in_dir = image_dir / record["name"].get<std::string>();
-      if (!record["upright_copy"].get<bool>()) {
-        std::error_code ec;
-        fs::create_symlink(record["source_path"].get<std::string>(), in_dir, ec);
-        if (ec) {
-          throw StageError(in_dir.string() + ": cannot link to the photo: " + ec.message());
-        }
-      }
-      record["path"] = in_dir.string();
-    }
-    LogInfo("ingest: " + std::to_string(num_turned) +
-            " photo(s) stored turned (EXIF orientation), used upright from " + image_dir.string());
-  }
+  const fs::path image_dir = ChooseImageDir(photos_dir, upright_dir, &images, &num_turned);
   const Json out = {{"format", kImagesFormat.Tag()},
                     {"photos_dir", photos_dir.string()},
                     {"image_dir", image_dir.string()},
