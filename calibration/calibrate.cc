@@ -96,7 +96,7 @@ CalibrateOptions CalibrateOptions::FromConfig(const Config& config) {
 
 // ---- the calibration ------------------------------------------------------
 
-std::optional<double> MedianLandmarkReprojectionPx(
+std::optional<double> MedianLandmarkObservationErrorPx(
     const std::vector<std::optional<Eigen::Vector3d>>& landmarks3d,
     const std::vector<CalibrationView>& views, double max_error_px) {
   std::vector<double> errors;
@@ -130,8 +130,8 @@ namespace {
 
 std::optional<double> LandmarkNoisePx(const CalibrationInput& input,
                                       const CalibrateOptions& options) {
-  std::optional<double> noise =
-      MedianLandmarkReprojectionPx(input.landmarks3d, input.views, options.max_landmark_error_px);
+  std::optional<double> noise = MedianLandmarkObservationErrorPx(input.landmarks3d, input.views,
+                                                                 options.max_landmark_error_px);
   if (noise && input.detected_landmark_noise_px) {
     noise = std::max(*noise, *input.detected_landmark_noise_px);
   }

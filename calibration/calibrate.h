@@ -69,7 +69,7 @@ struct CalibrateOptions {
   // The landmark terms of the non-rigid step (the 2D landmark rays and the
   // triangulated 3D landmarks) are weighted by the landmarks' trust
   // exp(-(e / landmark_noise_px)^2), e = their median multi-view
-  // reprojection error (MedianLandmarkReprojectionPx): nonrigid.ray_weight
+  // reprojection error (MedianLandmarkObservationErrorPx): nonrigid.ray_weight
   // and nonrigid.landmark_weight are multiplied by it. Exact landmarks
   // (~0.4 px) pin C hard; a detector's (2-5 px) not at all: its errors are
   // biased alike in every view, so its rays and the 3D points triangulated
@@ -137,12 +137,16 @@ std::vector<CalibrationView> ReadViews(const std::filesystem::path& cameras_json
 // `max_error_px` are detector failures the rays leave out, so they are left
 // out here too. nullopt when no landmark qualifies. Index of `landmarks3d` =
 // iBUG - 1, as in ReadLandmarks3d.
-std::optional<double> MedianLandmarkReprojectionPx(
+// Not reconstruct's MedianLandmarkTriangulationErrorPx (one RMS per landmark,
+// over the views its robust triangulation kept): calibrate weighs every
+// landmark ray, so it counts every observation, those the triangulation
+// rejected included, against the landmarks it is given.
+std::optional<double> MedianLandmarkObservationErrorPx(
     const std::vector<std::optional<Eigen::Vector3d>>& landmarks3d,
     const std::vector<CalibrationView>& views, double max_error_px);
 
 // The weight the registration gives the landmark terms:
-// exp(-(e / options.landmark_noise_px)^2), e = MedianLandmarkReprojectionPx
+// exp(-(e / options.landmark_noise_px)^2), e = MedianLandmarkObservationErrorPx
 // (with options.max_landmark_error_px); 1 when landmark_noise_px is 0 or no
 // landmark is seen in two views.
 double LandmarkTrust(const CalibrationInput& input, const CalibrateOptions& options);

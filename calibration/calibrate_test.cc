@@ -81,15 +81,15 @@ TEST(LandmarkNoiseTest, IsTheMedianOverObservationsThatAreNotDetectorFailures) {
   // Views 0-2 see every landmark 100 px off (failed detections), views 3-4
   // 5 px off: only the 5 px are the landmarks' noise.
   SetObservations(&s, [](size_t k) { return k < 3 ? 100.0 : 5.0; });
-  const auto noise = MedianLandmarkReprojectionPx(s.input.landmarks3d, s.input.views, 40.0);
+  const auto noise = MedianLandmarkObservationErrorPx(s.input.landmarks3d, s.input.views, 40.0);
   ASSERT_TRUE(noise.has_value());
   EXPECT_NEAR(*noise, 5.0, 1e-6);
   // With a gate beyond the failures they count (and dominate the median).
-  EXPECT_NEAR(*MedianLandmarkReprojectionPx(s.input.landmarks3d, s.input.views, 200.0), 100.0,
+  EXPECT_NEAR(*MedianLandmarkObservationErrorPx(s.input.landmarks3d, s.input.views, 200.0), 100.0,
               1e-6);
   // Views that are not registered do not count.
   for (size_t k = 3; k < s.input.views.size(); ++k) s.input.views[k].registered = false;
-  EXPECT_NEAR(*MedianLandmarkReprojectionPx(s.input.landmarks3d, s.input.views, 200.0), 100.0,
+  EXPECT_NEAR(*MedianLandmarkObservationErrorPx(s.input.landmarks3d, s.input.views, 200.0), 100.0,
               1e-6);
 }
 
@@ -99,9 +99,9 @@ TEST(LandmarkNoiseTest, LandmarksSeenInOneViewOnlyDoNotMeasureIt) {
   for (size_t k = 1; k < s.input.views.size(); ++k) {
     s.input.views[k].landmarks.assign(kNumIbugLandmarks, std::nullopt);
   }
-  EXPECT_FALSE(MedianLandmarkReprojectionPx(s.input.landmarks3d, s.input.views, 40.0));
+  EXPECT_FALSE(MedianLandmarkObservationErrorPx(s.input.landmarks3d, s.input.views, 40.0));
   s.input.landmarks3d.assign(kNumIbugLandmarks, std::nullopt);
-  EXPECT_FALSE(MedianLandmarkReprojectionPx(s.input.landmarks3d, s.input.views, 40.0));
+  EXPECT_FALSE(MedianLandmarkObservationErrorPx(s.input.landmarks3d, s.input.views, 40.0));
 }
 
 TEST(CalibrateTest, LandmarkTermsAreScaledByTheLandmarksNoise) {

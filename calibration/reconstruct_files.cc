@@ -6,6 +6,7 @@
 
 #include "core/error.h"
 #include "core/file_util.h"
+#include "core/statistics.h"
 
 namespace headfit {
 
@@ -357,6 +358,18 @@ void WriteLandmarks3dFile(const fs::path& path, const Landmarks3dFile& file) {
            {"median_error_px_as_detected",
             file.median_error_px_as_detected ? Json(*file.median_error_px_as_detected) : Json()},
            {"landmarks", list}});
+}
+
+std::optional<double> MedianLandmarkTriangulationErrorPx(std::vector<double> rms_errors_px) {
+  return UpperMedian(std::move(rms_errors_px));
+}
+
+std::optional<double> MedianLandmarkTriangulationErrorPx(const Landmarks3dFile& file) {
+  std::vector<double> errors;
+  for (const Landmark3dEntry& entry : file.landmarks) {
+    if (entry.reprojection_error_px) errors.push_back(*entry.reprojection_error_px);
+  }
+  return MedianLandmarkTriangulationErrorPx(std::move(errors));
 }
 
 }  // namespace headfit

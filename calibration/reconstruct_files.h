@@ -109,6 +109,17 @@ struct Landmarks3dFile {
 };
 
 Landmarks3dFile ReadLandmarks3dFile(const std::filesystem::path& path);
+
+// A landmark set's triangulation error: the upper median (core/statistics.h)
+// over the triangulated landmarks of each one's RMS reprojection error over
+// the views its point rests on. Reconstruct gates its landmark tracks on it
+// and records it before guidance (median_error_px_as_detected); the fit
+// floors each landmark's error at it (of the file as written). One figure
+// per landmark, so a landmark seen in many views counts once. nullopt when
+// none is triangulated. (Calibrate's trust in its landmark rays is another
+// figure, per observation: MedianLandmarkObservationErrorPx.)
+std::optional<double> MedianLandmarkTriangulationErrorPx(std::vector<double> rms_errors_px);
+std::optional<double> MedianLandmarkTriangulationErrorPx(const Landmarks3dFile& file);
 void WriteLandmarks3dFile(const std::filesystem::path& path, const Landmarks3dFile& file);
 
 }  // namespace headfit

@@ -296,5 +296,24 @@ TEST(Landmarks3dFileTest, RejectsMissingOrBadFieldsNamingThem) {
                      {"landmark 4", "\"xyz\" must be 3 numbers"}));
 }
 
+// One figure per triangulated landmark; the larger middle one of an even
+// count, as every median of the pipeline.
+TEST(LandmarkQualityTest, TriangulationErrorIsTheUpperMedianOverTriangulatedLandmarks) {
+  Landmarks3dFile file;
+  for (const double error : {4.0, 1.0, 3.0, 2.0}) {
+    Landmark3dEntry entry;
+    entry.ibug = static_cast<int>(file.landmarks.size()) + 1;
+    entry.xyz = Eigen::Vector3d::Zero();
+    entry.reprojection_error_px = error;
+    file.landmarks.push_back(entry);
+  }
+  Landmark3dEntry missing;
+  missing.ibug = 5;
+  file.landmarks.push_back(missing);
+  EXPECT_EQ(MedianLandmarkTriangulationErrorPx(file), 3.0);
+  EXPECT_EQ(MedianLandmarkTriangulationErrorPx({2.0, 9.0, 1.0}), 2.0);
+  EXPECT_FALSE(MedianLandmarkTriangulationErrorPx(Landmarks3dFile{}));
+}
+
 }  // namespace
 }  // namespace headfit

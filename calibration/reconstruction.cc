@@ -311,7 +311,7 @@ struct LandmarkTriangulation {
     for (const auto& p : points) {
       if (p.xyz) errors.push_back(p.rms_reprojection_error_px);
     }
-    return UpperMedian(std::move(errors));
+    return MedianLandmarkTriangulationErrorPx(std::move(errors));
   }
 };
 

@@ -152,8 +152,8 @@ CalibrationInput ReadCalibrationInput(StageContext& context, const CalibrateOpti
   input.points = ReadPlyPoints(points_path);
   input.landmarks3d = ReadLandmarks3d(landmarks3d_path);
   const std::vector<CalibrationView> detected = ReadViews(cameras_path, landmarks_path, nullptr);
-  input.detected_landmark_noise_px = MedianLandmarkReprojectionPx(
-      input.landmarks3d, detected, options.max_landmark_error_px);
+  input.detected_landmark_noise_px =
+      MedianLandmarkObservationErrorPx(input.landmarks3d, detected, options.max_landmark_error_px);
   return input;
 }
 

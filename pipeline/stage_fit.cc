@@ -48,10 +48,7 @@ std::optional<LandmarkConfidence> ReadLandmarkConfidence(StageContext& context,
   // A landmark is trusted no more than the set's median error says: a
   // detector's landmark that happens to triangulate well is still biased
   // like its neighbours (and the median is the detector's noise level).
-  std::vector<double> sorted;
-  for (const auto& [ibug, error] : errors) sorted.push_back(error);
-  std::sort(sorted.begin(), sorted.end());
-  double median = sorted.empty() ? 0.0 : sorted[sorted.size() / 2];
+  double median = MedianLandmarkTriangulationErrorPx(landmarks).value_or(0.0);
   // Measured before reconstruct's guidance kept the points that agree with
   // the geometry: a selection's agreement overstates its precision.
   if (landmarks.median_error_px_as_detected) {
