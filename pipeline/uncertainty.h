@@ -85,9 +85,10 @@ struct ResampledUncertainty {
   Eigen::VectorXd response;
 };
 
-// `calibrated_world`: the mesh the final fit was made to, placed on the
-// photo data (calibrate's C, or the refinement's mesh); `refine` nullptr
-// when the fit ran no refinement rounds (the samples then run none either).
+// `calibrated_world`: calibrate's C placed on the photo data (alignment.json's
+// world_from_model), onto which T(alpha_hat) is placed by a similarity;
+// `refine` nullptr when the fit ran no refinement rounds (the faces then run
+// none either).
 ResampledUncertainty ResampleUncertainty(const HeadModel& model, const CalibrationInput& input,
                                          const Vertices& calibrated_world,
                                          const CalibrateOptions& calibrate_options,
