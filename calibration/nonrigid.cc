@@ -6,6 +6,7 @@
 #include <array>
 #include <chrono>
 #include <cmath>
+#include <mutex>
 #include <cstdint>
 #include <sstream>
 #include <unordered_map>
@@ -345,6 +346,11 @@ using SparseSolver = Eigen::CholmodSupernodalLLT<Eigen::SparseMatrix<double>>;
 using SparseSolver = Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>>;
 #endif
 
+std::mutex& SparseSolverMutex() {
+  static std::mutex mutex;
+  return mutex;
+}
+
 // Nested dissection (METIS) gives a ~30% cheaper factor than CHOLMOD's
 // default minimum-degree choice on closed head meshes; fall back to the
 // default when this CHOLMOD has no METIS.
@@ -541,6 +547,11 @@ NonrigidResult RunLevels(const Vertices& tmpl, const Faces& faces, const Nonrigi
       equations.RestoreBase();
       for_each_data_row(current, add_point);
       const Eigen::SparseMatrix<double>& matrix = equations.Matrix();
+      // CHOLMOD's supernodal factor runs on the system's BLAS, and two
+      // threads factorising at once (the uncertainty's resampled faces run
+      // one per core) failed nearly every factorisation on Debian 12's:
+      // one solver at a time; the rest of a level runs in parallel.
+      const std::lock_guard<std::mutex> one_factorisation_at_a_time(SparseSolverMutex());
       if (!pattern_known) {
         AnalyzePattern(matrix, &solver);
         pattern_known = true;
