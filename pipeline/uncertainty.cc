@@ -103,34 +103,50 @@ UncertaintyOptions UncertaintyOptions::FromConfig(const Config& config) {
   return ReadOptions<UncertaintyOptions>(config);
 }
 
-CalibrationInput ResynthesizedInput(const CalibrationInput& observed, const Vertices& fitted,
-                                    const Vertices& sample, const Faces& faces) {
-  if (fitted.rows() != sample.rows()) {
-    throw std::invalid_argument("ResynthesizedInput: the two heads differ in vertex count");
-  }
-  CalibrationInput moved = observed;
-  const Vertices displacement = sample - fitted;
+DataOnHead::DataOnHead(const CalibrationInput& observed, const Vertices& fitted,
+                       const Faces& faces)
+    : observed_(observed), fitted_(fitted), faces_(faces) {
   const Eigen::Vector3d extent = fitted.colwise().maxCoeff() - fitted.colwise().minCoeff();
   // Points far beyond calibrate's own gate around the head are background:
   // they stay.
   const double gate = 0.5 * extent.maxCoeff();
   const SurfaceQuery surface(fitted, faces);
+  point_anchors_.resize(static_cast<size_t>(observed.points.cols()));
+  for (Eigen::Index j = 0; j < observed.points.cols(); ++j) {
+    const SurfacePoint closest = surface.Closest(observed.points.col(j));
+    if (closest.face >= 0 && closest.distance <= gate) point_anchors_[j] = closest;
+  }
+  fitted_coverage_.resize(observed.views.size());
+  for (size_t v = 0; v < observed.views.size(); ++v) {
+    const CalibrationView& view = observed.views[v];
+    if (view.registered && view.HasSilhouette()) {
+      fitted_coverage_[v] = ProjectedCoverage(view, fitted, faces);
+    }
+  }
+}
+
+CalibrationInput DataOnHead::MovedTo(const Vertices& sample) const {
+  if (fitted_.rows() != sample.rows()) {
+    throw std::invalid_argument("ResynthesizedInput: the two heads differ in vertex count");
+  }
+  CalibrationInput moved = observed_;
+  const Vertices displacement = sample - fitted_;
   for (Eigen::Index j = 0; j < moved.points.cols(); ++j) {
-    const SurfacePoint closest = surface.Closest(moved.points.col(j));
-    if (closest.face < 0 || closest.distance > gate) continue;
+    const std::optional<SurfacePoint>& anchor = point_anchors_[j];
+    if (!anchor) continue;
     Eigen::Vector3d shift = Eigen::Vector3d::Zero();
     for (int c = 0; c < 3; ++c) {
-      shift += closest.barycentric[c] * displacement.row(faces(closest.face, c)).transpose();
+      shift += anchor->barycentric[c] * displacement.row(faces_(anchor->face, c)).transpose();
     }
     moved.points.col(j) += shift;
   }
 
-  const LandmarkMap& map = observed.landmark_map;
+  const LandmarkMap& map = observed_.landmark_map;
   for (const LandmarkBinding& binding : map.bindings) {
     const int l = binding.ibug_index - 1;
     if (l < 0) continue;
-    const Eigen::Vector3d from = map.Position(binding, fitted, faces);
-    const Eigen::Vector3d to = map.Position(binding, sample, faces);
+    const Eigen::Vector3d from = map.Position(binding, fitted_, faces_);
+    const Eigen::Vector3d to = map.Position(binding, sample, faces_);
     if (static_cast<size_t>(l) < moved.landmarks3d.size() && moved.landmarks3d[l]) {
       *moved.landmarks3d[l] += to - from;
     }
@@ -143,15 +159,21 @@ CalibrationInput ResynthesizedInput(const CalibrationInput& observed, const Vert
     }
   }
 
-  for (CalibrationView& view : moved.views) {
+  for (size_t v = 0; v < moved.views.size(); ++v) {
+    CalibrationView& view = moved.views[v];
     if (!view.registered || !view.HasSilhouette()) continue;
-    const std::vector<uint8_t> was = ProjectedCoverage(view, fitted, faces);
-    const std::vector<uint8_t> now = ProjectedCoverage(view, sample, faces);
+    const std::vector<uint8_t>& was = fitted_coverage_[v];
+    const std::vector<uint8_t> now = ProjectedCoverage(view, sample, faces_);
     for (size_t p = 0; p < view.silhouette.size(); ++p) {
       if ((was[p] != 0) != (now[p] != 0)) view.silhouette[p] = now[p];
     }
   }
   return moved;
+}
+
+CalibrationInput ResynthesizedInput(const CalibrationInput& observed, const Vertices& fitted,
+                                    const Vertices& sample, const Faces& faces) {
+  return DataOnHead(observed, fitted, faces).MovedTo(sample);
 }
 
 ResampledUncertainty ResampleUncertainty(const HeadModel& model, const CalibrationInput& input,
@@ -178,7 +200,8 @@ ResampledUncertainty ResampleUncertainty(const HeadModel& model, const Calibrati
     return out;
   }
   const Faces& faces = model.GetFaces();
-  const Vertices fitted_world = world_from_fit.Apply(result.fitted);
+  // Where each datum sits on T(alpha_hat), once for all the faces.
+  const DataOnHead data(input, world_from_fit.Apply(result.fitted), faces);
   std::mt19937_64 random(static_cast<uint64_t>(options.seed));
   std::normal_distribution<double> normal(0.0, 1.0);
   const std::optional<CalibrateOptions> refine_calibrate =
@@ -206,8 +229,7 @@ ResampledUncertainty ResampleUncertainty(const HeadModel& model, const Calibrati
     const ScopedWarningsAsVerbose about_a_copy;
     try {
       const Vertices sample_world = world_from_fit.Apply(model.Evaluate(face.alpha_true));
-      const CalibrationInput moved =
-          ResynthesizedInput(input, fitted_world, sample_world, faces);
+      const CalibrationInput moved = data.MovedTo(sample_world);
       const CalibrationResult calibrated = Calibrate(moved, calibrate_options);
       // From the neutral alpha, as the fit to the photos' C started: a start
       // at alpha_hat would stop near it whenever the solver's tolerance
@@ -241,19 +263,22 @@ ResampledUncertainty ResampleUncertainty(const HeadModel& model, const Calibrati
   // A face the method gets wrong in most parameters at once (calibrate
   // misplaced or folded) is a failure of its own, not the spread of each
   // parameter: it would make every parameter look as uncertain as the worst.
-  std::vector<double> medians;
-  for (const ResampledFace& face : out.faces) {
-    if (!face.failure) medians.push_back(MedianFittedError(model, face));
+  std::vector<double> medians(out.faces.size(), 0.0);
+  std::vector<double> sorted;
+  for (size_t b = 0; b < out.faces.size(); ++b) {
+    if (out.faces[b].failure) continue;
+    medians[b] = MedianFittedError(model, out.faces[b]);
+    sorted.push_back(medians[b]);
   }
-  std::vector<double> sorted = medians;
   std::sort(sorted.begin(), sorted.end());
   const double typical = sorted[sorted.size() / 2];
   const double gross = std::max(options.gross_failure_median, 5.0 * typical);
   Eigen::VectorXd squared = Eigen::VectorXd::Zero(k);
   int used = 0;
-  for (ResampledFace& face : out.faces) {
+  for (size_t b = 0; b < out.faces.size(); ++b) {
+    ResampledFace& face = out.faces[b];
     if (face.failure) continue;
-    const double median = MedianFittedError(model, face);
+    const double median = medians[b];
     if (median > gross) {
       face.failure = "wrong in most parameters (median error " + std::to_string(median) + ")";
       ++out.gross_failures;

@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "calibration/calibrate.h"
+#include "core/mesh_query.h"
 #include "core/options.h"
 #include "fitting/fit.h"
 #include "pipeline/refinement.h"
@@ -58,6 +59,22 @@ struct UncertaintyOptions {
 // which data exist) is kept.
 CalibrationInput ResynthesizedInput(const CalibrationInput& observed, const Vertices& fitted,
                                     const Vertices& sample, const Faces& faces);
+
+// The same for many `sample`s of one `fitted` head: where each datum sits
+// on it (closest surface points, its projected outlines) is found once.
+// `observed` and `faces` are held by reference and must outlive it.
+class DataOnHead {
+ public:
+  DataOnHead(const CalibrationInput& observed, const Vertices& fitted, const Faces& faces);
+  CalibrationInput MovedTo(const Vertices& sample) const;
+
+ private:
+  const CalibrationInput& observed_;
+  const Vertices fitted_;
+  const Faces& faces_;
+  std::vector<std::optional<SurfacePoint>> point_anchors_;  // nullopt: background
+  std::vector<std::vector<uint8_t>> fitted_coverage_;       // per view; empty: no mask
+};
 
 struct ResampledFace {
   Eigen::VectorXd alpha_true;    // alpha_b
